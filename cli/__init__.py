@@ -1,0 +1,1 @@
+"""batbot.cli: the thin Typer app."""

@@ -1,0 +1,8 @@
+"""batbot.core: the pipeline, one module per concept. Nothing here imports the CLI."""
+
+from importlib.metadata import PackageNotFoundError, version
+
+try:
+    __version__ = version("batbot")
+except PackageNotFoundError:  # a source tree that is not installed
+    __version__ = "0.0.0+unknown"

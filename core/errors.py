@@ -1,0 +1,39 @@
+"""The one exception tree of batbot. Messages say what was wrong, the value, and what is allowed."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from pydantic import ValidationError
+
+
+class BatbotError(Exception):
+    """Root of every error batbot raises on purpose."""
+
+
+class InputError(BatbotError, ValueError):
+    """Bad input from a user: a config, a data file, a CLI option. The CLI exits with code 2.
+
+    `field` names what was wrong (a dotted path, with a row for tables); the message carries the
+    value and what is allowed.
+    """
+
+    def __init__(self, field: str, message: str):
+        self.field = field
+        super().__init__(f"{field}: {message}")
+
+
+class DomainError(BatbotError, ValueError):
+    """A well-formed request with no valid answer: an unreachable point, a posture beyond a limit."""
+
+
+def input_error_from_validation(source: str, exc: ValidationError) -> InputError:
+    """The first pydantic error as one InputError line: source, field, message, value."""
+    err = exc.errors()[0]
+    loc = ".".join(str(p) for p in err["loc"])
+    msg = err["msg"].removeprefix("Value error, ")
+    value = err.get("input")
+    if "got" not in msg and not isinstance(value, dict):
+        msg = f"{msg} (got {value!r})"
+    return InputError(f"{source}: {loc}" if loc else source, msg)
