@@ -56,7 +56,8 @@ class BatbotGroup(TyperGroup):
 app = typer.Typer(cls=BatbotGroup, add_completion=False, no_args_is_help=True,
                   pretty_exceptions_enable=False, rich_markup_mode="rich",
                   help="High-speed robotic batting in simulation: throws, vision, hybrid trajectories, "
-                       "PyBullet trials, MCAP logs and statistical reports (Senoo, Namiki, Ishikawa 2006).\n\n"
+                       "PyBullet trials, MCAP logs and statistical reports "
+                       "(Senoo, Namiki, Ishikawa 2006).\n\n"
                        "Add --debug to any command to see a traceback instead of a one-line error.")
 
 
@@ -76,10 +77,10 @@ def main(
 
 @app.command()
 def robot(
-    profile: Annotated[str, typer.Option(help="Limits profile: a shipped name (stock, paper) or a .toml path.")]
-    = "paper",
-    write_urdf: Annotated[bool, typer.Option("--write-urdf",
-                                             help="Regenerate data/robot/wam4_bat.urdf from wam4.toml.")] = False,
+    profile: Annotated[str, typer.Option(
+        help="Limits profile: a shipped name (stock, paper) or a .toml path.")] = "paper",
+    write_urdf: Annotated[bool, typer.Option(
+        "--write-urdf", help="Regenerate data/robot/wam4_bat.urdf from wam4.toml.")] = False,
 ) -> None:
     """Print the robot model: joints, axes, limits, masses, reach, the bat and its virtual joint q5."""
     from batbot.core.robot import URDF_PATH, load_limits, load_params, urdf_limits

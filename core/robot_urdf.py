@@ -172,7 +172,8 @@ def build_urdf(params: dict, limits: dict) -> str:
         previous_fixed = dh[i]
     # Bat: fixed at the tool flange, its frame's z along the forearm axis z4.
     flange_xyz = (dh[3]["a"], -tool["d"], 0.0)  # Tx(a4) Rx(alpha4) Tz(tool_d) from link 4
-    parts.append(_joint_xml("bat_mount", LINK_NAMES[3], BAT_LINK, flange_xyz, (dh[3]["alpha"], 0.0, 0.0), None))
+    flange_rpy = (dh[3]["alpha"], 0.0, 0.0)
+    parts.append(_joint_xml("bat_mount", LINK_NAMES[3], BAT_LINK, flange_xyz, flange_rpy, None))
     parts.append(f'  <link name="{BAT_LINK}">\n')
     parts.append(_inertial_xml(solid_cylinder_inertial(bat["mass"], bat["radius"], bat["length"],
                                                        bat["length"] / 2)))

@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 import ruckig
+
 from batbot.core.errors import DomainError
 
 __all__ = [

@@ -3,7 +3,6 @@
 import subprocess
 import sys
 
-import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -89,7 +88,9 @@ def write_profile(path, fields: dict) -> None:
     path.write_text("".join(f"{k} = {_toml_value(v)}\n" for k, v in fields.items() if v is not None))
 
 
-MALFORMED = st.one_of(st.text(st.characters(min_codepoint=32, max_codepoint=126), max_size=5), st.integers(-5, 5).map(float), st.just(-1.0), st.just(0.0),
+PRINTABLE = st.characters(min_codepoint=32, max_codepoint=126)
+MALFORMED = st.one_of(st.text(PRINTABLE, max_size=5), st.integers(-5, 5).map(float),
+                      st.just(-1.0), st.just(0.0),
                       st.lists(st.floats(allow_nan=True, allow_infinity=True), max_size=6),
                       st.just([1.0, 0.0, -1.0, 2.0]), st.just({"x": 1.0}), st.booleans())
 

@@ -5,6 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
 from batbot.core.trajectory import (
     JerkLimited,
     Quintic,
@@ -12,8 +15,6 @@ from batbot.core.trajectory import (
     plan_jerk_limited,
     quintic_coefficients,
 )
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 EPS = np.finfo(float).eps
 FAST = settings(max_examples=60, deadline=None)
