@@ -182,6 +182,10 @@ class Robot:
         self.bat_radius = float(self.params["bat"]["radius"])
         self.q_min = self.model.lowerPositionLimit.copy()
         self.q_max = self.model.upperPositionLimit.copy()
+        # Plain floats for the per-tick IK: q1..q4 and q5 ranges, and the middle of q1..q4.
+        self._lo5 = [*map(float, self.q_min), float(self.limits.q5_min)]
+        self._hi5 = [*map(float, self.q_max), float(self.limits.q5_max)]
+        self._mid4 = [(a + b) / 2 for a, b in zip(self._lo5[:4], self._hi5[:4], strict=True)]
 
     # ---- forward kinematics -------------------------------------------------------------------
     def _update(self, q: np.ndarray) -> None:
@@ -263,22 +267,26 @@ class Robot:
 
         Up to two branches exist (rho > 0, or rho < 0 with q3 turned by pi); the one inside the
         limits and nearest q_ref (default: the middle of the ranges) is returned. Raises DomainError
-        when none is inside the limits (joint or q5 range).
+        when none is inside the limits (joint or q5 range). Scalar math only: it runs every 1 ms tick.
         """
-        v = self.upper_arm_rotation(q1, q2).T @ (np.asarray(r_b, float) - self.elbow_point(q1, q2))
+        x, y, z = float(r_b[0]), float(r_b[1]), float(r_b[2])
+        c1, s1, c2, s2 = math.cos(q1), math.sin(q1), math.cos(q2), math.sin(q2)
+        # v = T^T (r_b - r_SW), with T's columns x2, y2, z2 (upper_arm_rotation) and r_SW = L_u z2.
+        vx = c1 * c2 * x + s1 * c2 * y - s2 * z
+        vy = -s1 * x + c1 * y
+        vz = c1 * s2 * x + s1 * s2 * y + c2 * z - self.upper_arm_length
         a = self.elbow_offset
-        rho_abs = math.hypot(v[0], v[1])
+        rho_abs = math.hypot(vx, vy)
         candidates = []
         for sign in (1.0, -1.0):
             rho = sign * rho_abs
-            q3 = math.atan2(sign * v[1], sign * v[0]) if rho_abs > 1e-12 else 0.0
-            w_sq = (rho - a) ** 2 + v[2] ** 2
+            q3 = math.atan2(sign * vy, sign * vx) if rho_abs > 1e-12 else 0.0
+            w_sq = (rho - a) ** 2 + vz * vz
             if w_sq < a * a:
                 continue
             q5 = math.sqrt(w_sq - a * a)
-            q4 = math.atan2(rho - a, v[2]) + math.atan2(a, q5)
-            q4 = math.remainder(q4, 2 * math.pi)
-            candidates.append(np.array([q1, q2, q3, q4, q5]))
+            q4 = math.remainder(math.atan2(rho - a, vz) + math.atan2(a, q5), 2 * math.pi)
+            candidates.append((q1, q2, q3, q4, q5))
         # The rho < 0 branch always exists ((-|rho| - a)^2 >= a^2), so candidates is never empty.
         return self._pick(candidates, r_b, q_ref, check_limits)
 
@@ -299,28 +307,29 @@ class Robot:
         candidates, reasons = [], []
         for q1 in (base, -base):
             try:
-                candidates.append(self.hand_posture(r_b, q1, q2, q_ref, check_limits).q5dof)
+                candidates.append(tuple(self.hand_posture(r_b, q1, q2, q_ref, check_limits).q5dof))
             except DomainError as exc:
                 reasons.append(str(exc))
         if not candidates:
             raise DomainError(reasons[0])
         return self._pick(candidates, r_b, q_ref, check_limits)
 
-    def _pick(self, candidates: list[np.ndarray], r_b, q_ref, check_limits: bool) -> HittingPosture:
-        lo = np.append(self.q_min, self.limits.q5_min)
-        hi = np.append(self.q_max, self.limits.q5_max)
-        ref = np.append((self.q_min + self.q_max) / 2, 0.5 * (lo[4] + hi[4])) if q_ref is None else \
-            np.append(np.asarray(q_ref, float)[:4], 0.5 * (lo[4] + hi[4]))
-        inside = [c for c in candidates if np.all(c >= lo - 1e-12) and np.all(c <= hi + 1e-12)]
+    def _pick(self, candidates: list[tuple], r_b, q_ref, check_limits: bool) -> HittingPosture:
+        lo, hi = self._lo5, self._hi5
+        ref = self._mid4 if q_ref is None else [float(v) for v in q_ref[:4]]
+
+        def excess(c) -> tuple[float, int]:  # the largest excursion beyond a limit, and its joint
+            return max((max(lo[j] - c[j], c[j] - hi[j]), j) for j in range(5))
+
+        inside = [c for c in candidates if excess(c)[0] <= 1e-12]
         if check_limits and not inside:
-            best = min(candidates, key=lambda c: float(np.max(np.maximum(lo - c, c - hi))))
-            j = int(np.argmax(np.maximum(lo - best, best - hi)))
-            name = f"q{j + 1}"
-            raise DomainError(f"hitting point {np.round(r_b, 4).tolist()} needs {name} = {best[j]:.4f}, "
-                              f"outside its range [{lo[j]:.4f}, {hi[j]:.4f}]")
+            best = min(candidates, key=lambda c: excess(c)[0])
+            j = excess(best)[1]
+            raise DomainError(f"hitting point {np.round(np.asarray(r_b, float), 4).tolist()} needs "
+                              f"q{j + 1} = {best[j]:.4f}, outside its range [{lo[j]:.4f}, {hi[j]:.4f}]")
         pool = inside if check_limits else candidates
-        best = min(pool, key=lambda c: float(np.sum((c[:4] - ref[:4]) ** 2)))
-        return HittingPosture(best[:4].copy(), float(best[4]))
+        best = min(pool, key=lambda c: sum((c[j] - ref[j]) ** 2 for j in range(4)))
+        return HittingPosture(np.array(best[:4]), float(best[4]))
 
     # ---- description ----------------------------------------------------------------------------
     @cached_property

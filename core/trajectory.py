@@ -20,6 +20,9 @@ edition, offline: no control cycle). Its duration can be longer than the one ask
 * Current state: not checked. A current state beyond the limits (or bound to cross them) is allowed;
   ruckig prepends a brake segment that brings it back as fast as the jerk allows, and the limits are
   exceeded during that segment.
+* A crash: on a joint with qb == q0, ab == a0 != 0 and vb == -v0 (to a few ulps), a pure
+  constant-acceleration arc, ruckig 0.19.4 sometimes fails and sometimes segfaults. That family is
+  refused with a TrajectoryError before ruckig is called (see _check_not_mirror_arc).
 * Duration: the result is the shortest duration >= minimum_duration at which every joint has a
   profile. It exceeds minimum_duration when minimum_duration is below some joint's time-optimal
   duration (limits too tight), or when minimum_duration falls in a joint's blocked interval: with
@@ -315,6 +318,35 @@ def _check_limits(v: dict[str, np.ndarray]) -> None:
             )
 
 
+# Relative closeness (of vb to -v0, ab to a0, qb to q0) under which an input counts as a mirror arc.
+_MIRROR_RTOL = 1e-13
+
+
+def _check_not_mirror_arc(v: dict[str, np.ndarray]) -> None:
+    """Refuse the one input family on which ruckig 0.19.4 crashes; raise TrajectoryError naming the joint.
+
+    A joint with qb == q0, ab == a0 != 0, vb == -v0 and a0 v0 < 0 is solved exactly by one
+    constant-acceleration arc (zero jerk for 2 |v0| / |a0| s). On such inputs, equal to within a few
+    ulps, ruckig's step 1 sometimes fails and sometimes dereferences garbage: a segmentation fault
+    that would kill the process, found by the tests at a rate of about 1 in 100 of these inputs.
+    Perturbed by 1e-14 relative it plans normally.
+    """
+    q0, qb, v0, vb, a0, ab = v["q0"], v["qb"], v["v0"], v["vb"], v["a0"], v["ab"]
+    mirror = (
+        (np.abs(qb - q0) <= _MIRROR_RTOL * np.maximum(np.abs(q0), 1.0))
+        & (np.abs(ab - a0) <= _MIRROR_RTOL * np.abs(a0))
+        & (np.abs(vb + v0) <= _MIRROR_RTOL * np.abs(v0))
+        & (a0 * v0 < 0.0)
+    )
+    bad = np.flatnonzero(mirror)
+    if bad.size:
+        i = bad[0]
+        raise TrajectoryError(
+            f"joint {i}: qb = q0 = {q0[i]}, ab = a0 = {a0[i]}, vb = -v0 = {vb[i]} is a constant-acceleration "
+            "arc, on which ruckig 0.19 crashes or fails; perturb the target (1e-12 relative is enough)"
+        )
+
+
 def _one_line(exc: BaseException) -> str:
     return " ".join(str(exc).split())
 
@@ -338,11 +370,13 @@ def plan_jerk_limited(
     longer (see the module docstring: tight limits, blocked intervals); the result reports
     `lateness`. Raises TrajectoryError (a ValueError) with a one-line message for bad inputs
     (non-finite, non-positive limits, |vb| > v_max, |ab| > a_max) and for anything ruckig rejects
-    or fails on (e.g. a target acceleration reachable only from beyond v_max).
+    or fails on (e.g. a target acceleration reachable only from beyond v_max), and for the
+    constant-acceleration-arc inputs on which ruckig 0.19 crashes (see _check_not_mirror_arc).
     """
     min_duration = _check_duration("min_duration", min_duration, allow_zero=True)
     v = _as_joint_vectors(q0=q0, v0=v0, a0=a0, qb=qb, vb=vb, ab=ab, v_max=v_max, a_max=a_max, j_max=j_max)
     _check_limits(v)
+    _check_not_mirror_arc(v)
     n = v["q0"].shape[0]
     inp = ruckig.InputParameter(n)
     inp.current_position, inp.current_velocity, inp.current_acceleration = v["q0"], v["v0"], v["a0"]

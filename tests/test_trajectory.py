@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from batbot.core.trajectory import (
@@ -17,11 +17,12 @@ from batbot.core.trajectory import (
 )
 
 EPS = np.finfo(float).eps
+TINY = 1e-280  # absolute floor for error bounds that would underflow with tiny inputs
 FAST = settings(max_examples=60, deadline=None)
 
 
 def _floats(lo: float, hi: float) -> st.SearchStrategy[float]:
-    return st.floats(lo, hi, allow_nan=False, allow_infinity=False)
+    return st.floats(lo, hi, allow_nan=False, allow_infinity=False, allow_subnormal=False)
 
 
 def _vec(n: int, lo: float, hi: float) -> st.SearchStrategy[np.ndarray]:
@@ -108,20 +109,20 @@ def test_quintic_derivatives_match_central_differences_of_q(inp):
 
     h = 1e-4 * tb
     qd_fd = (traj.evaluate(t + h)[0] - traj.evaluate(t - h)[0]) / (2 * h)
-    tol1 = 10 * (h**2 / 6 * s3 + 8 * EPS * s0 / h)  # truncation + rounding, x10 margin
+    tol1 = TINY + 10 * (h**2 / 6 * s3 + 8 * EPS * s0 / h)  # truncation + rounding, x10 margin
     assert np.all(np.abs(qd_fd - traj.evaluate(t)[1]) <= tol1)
 
     h = 1e-3 * tb
     q_m, q_0, q_p = traj.evaluate(t - h)[0], traj.evaluate(t)[0], traj.evaluate(t + h)[0]
     qdd_fd = (q_p - 2 * q_0 + q_m) / h**2
-    tol2 = 10 * (h**2 / 12 * s4 + 16 * EPS * s0 / h**2)
+    tol2 = TINY + 10 * (h**2 / 12 * s4 + 16 * EPS * s0 / h**2)
     assert np.all(np.abs(qdd_fd - traj.evaluate(t)[2]) <= tol2)
 
     h = 1e-4 * tb
     jerk_fd = (traj.evaluate(t + h)[2] - traj.evaluate(t - h)[2]) / (2 * h)
     s2 = _abs_poly(_derivative(_derivative(c0)), tb)
     s5 = _abs_poly(_derivative(c4), tb)
-    tol3 = 10 * (h**2 / 6 * s5 + 8 * EPS * s2 / h)
+    tol3 = TINY + 10 * (h**2 / 6 * s5 + 8 * EPS * s2 / h)
     assert np.all(np.abs(jerk_fd - traj.jerk(t)) <= tol3)
 
 
@@ -205,11 +206,16 @@ def ruckig_inputs(draw):
     v0 = np.array([_feasible_velocity(f, a, j, v) for f, a, j, v in zip(fv0, a0, j_max, v_max, strict=True)])
     # ruckig checks the velocity the target was arrived from, vb - ab |ab| / (2 j_max): flip the sign
     vb = np.array([_feasible_velocity(f, -a, j, v) for f, a, j, v in zip(fvb, ab, j_max, v_max, strict=True)])
+    q0 = draw(_vec(n, -2.0, 2.0))
+    qb = draw(_vec(n, -2.0, 2.0))
+    # Hypothesis finds the constant-acceleration arc (qb = q0, ab = a0, vb = -v0) on which ruckig 0.19
+    # crashes; plan_jerk_limited refuses it (tested below), so it is no feasible input here.
+    assume(not _is_mirror_arc(q0, v0, a0, qb, vb, ab))
     return dict(
-        q0=draw(_vec(n, -2.0, 2.0)),
+        q0=q0,
         v0=v0,
         a0=a0,
-        qb=draw(_vec(n, -2.0, 2.0)),
+        qb=qb,
         vb=vb,
         ab=ab,
         v_max=v_max,
@@ -217,6 +223,15 @@ def ruckig_inputs(draw):
         j_max=j_max,
         min_duration=draw(_floats(0.0, 1.0)),
     )
+
+
+def _is_mirror_arc(q0, v0, a0, qb, vb, ab) -> bool:
+    """Some joint is one constant-acceleration arc: back to q0 with the velocity reversed, a unchanged."""
+    q0, v0, a0, qb, vb, ab = (np.asarray(x, dtype=float) for x in (q0, v0, a0, qb, vb, ab))
+    tol = 1e-12  # looser than the module's 1e-13, so no example lands in between
+    arc = (np.abs(qb - q0) <= tol * np.maximum(np.abs(q0), 1.0)) & (np.abs(ab - a0) <= tol * np.abs(a0))
+    arc &= (np.abs(vb + v0) <= tol * np.abs(v0)) & (a0 * v0 < 0)
+    return bool(np.any(arc))
 
 
 def _samples_1khz(seg: JerkLimited) -> np.ndarray:
@@ -267,7 +282,8 @@ def test_ruckig_jerk_is_the_derivative_of_its_acceleration(inp):
     # only rounding remains: qdd = a_k + j (t - t_k), so its error is a few eps (a_max + j_max t)
     tol = 16 * EPS * (inp["a_max"] + inp["j_max"] * (seg.duration + 1.0)) / h
     assert np.all((np.abs(fd - j_0) <= tol)[smooth])
-    assert smooth.mean() > 0.5
+    if seg.duration > 0.01:  # shorter ones have every sample near a switch
+        assert smooth.mean() > 0.5
 
 
 @FAST
@@ -353,3 +369,62 @@ def test_ruckig_infeasible_input_raises_trajectory_error(change, match):
         plan_jerk_limited(**dict(inp, **change))
     assert isinstance(err.value, ValueError)
     assert "\n" not in str(err.value)
+
+
+# Found by hypothesis and a random search: ruckig 0.19.4 segfaults (first three) or fails in step 1
+# (last) on these 1-joint constant-acceleration arcs. Calling ruckig on them would kill the test run.
+MIRROR_ARCS = [
+    dict(q0=0.0, v0=0.05, a0=-20.0, qb=0.0, vb=-0.05, ab=-20.0, v_max=10.0, a_max=100.0, j_max=20.0),
+    dict(
+        q0=0.0,
+        v0=0.014823284369019588,
+        a0=-14.279187684999826,
+        qb=0.0,
+        vb=-0.014823284369019588,
+        ab=-14.279187684999826,
+        v_max=0.5,
+        a_max=41.437829636071456,
+        j_max=3438.765591139643,
+    ),
+    dict(
+        q0=0.0,
+        v0=-0.6076015689557032,
+        a0=76.53192140271217,
+        qb=0.0,
+        vb=0.6076015689557032,
+        ab=76.53192140271217,
+        v_max=8.963153567421857,
+        a_max=84.34611339850325,
+        j_max=2409.940696687834,
+    ),
+    dict(
+        q0=0.0,
+        v0=0.0013482862657887757,
+        a0=-0.32842487917802765,
+        qb=0.0,
+        vb=-0.0013482862657887757,
+        ab=-0.32842487917802765,
+        v_max=7.565320802193205,
+        a_max=1.7752955378597688,
+        j_max=20.0,
+    ),
+]
+
+
+@pytest.mark.parametrize("arc", MIRROR_ARCS)
+def test_ruckig_crashing_arc_is_refused_with_a_trajectory_error(arc):
+    with pytest.raises(TrajectoryError, match=r"joint 0: .*constant-acceleration arc"):
+        plan_jerk_limited(**arc, min_duration=0.0)
+    # the same arc on joint 2 of three, the others ordinary
+    three = {k: [0.5 * v, v * 0.9, v] if k != "qb" else [1.0, -1.0, v] for k, v in arc.items()}
+    with pytest.raises(TrajectoryError, match=r"joint 2: "):
+        plan_jerk_limited(**three, min_duration=0.0)
+
+
+@pytest.mark.parametrize("arc", MIRROR_ARCS)
+def test_ruckig_plans_the_arc_once_perturbed(arc):
+    """The refusal is narrow: a 1e-12 relative change of the target velocity plans normally."""
+    inp = dict(arc, vb=arc["vb"] * (1 + 1e-12))
+    seg = plan_jerk_limited(**inp, min_duration=0.0)
+    _assert_within_limits(seg, inp)
+    _assert_ends_at_target(seg, inp)
