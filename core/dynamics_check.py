@@ -35,7 +35,8 @@ class Violation:
         unit = {"position": "rad", "velocity": "rad/s", "torque": "N m", "j23_motor": "N m (motor)",
                 "command_step": "rad/s"}[self.kind]
         who = "J2/J3 motors" if self.joint == 0 else f"J{self.joint}"
-        return f"{who} {self.kind} {self.value:+.3f} {unit} beyond its limit {self.limit:.3f} at t = {self.t:.3f} s"
+        return (f"{who} {self.kind} {self.value:+.3f} {unit} beyond its limit {self.limit:.3f} "
+                f"at t = {self.t:.3f} s")
 
 
 @dataclass
@@ -82,9 +83,9 @@ class DynamicsChecker:
         The paper's HT quintic is a direct function of the estimate, so a jump of the estimate jumps
         q_d itself; the planned qd does not show it, this does (kind "command_step")."""
         rate = (q_new - q_prev) / dt
-        bad = np.flatnonzero(np.abs(rate) > self.limit_fraction * self.v_max)
-        found = [Violation(t, int(j) + 1, "command_step", float(rate[j]), float(self.limit_fraction * self.v_max[j]))
-                 for j in bad]
+        limit = self.limit_fraction * self.v_max
+        found = [Violation(t, int(j) + 1, "command_step", float(rate[j]), float(limit[j]))
+                 for j in np.flatnonzero(np.abs(rate) > limit)]
         self.violations.extend(found)
         return found
 

@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from enum import Enum
+from enum import StrEnum
 
 import numpy as np
 
@@ -48,7 +48,7 @@ TICK = 0.001  # s: the paper's cycle time for vision, estimation, planning and s
 SW, HT = slice(0, 2), slice(2, 4)
 
 
-class Phase(str, Enum):
+class Phase(StrEnum):
     WAITING = "waiting"
     SWING = "swing"
     FOLLOW_THROUGH = "follow_through"
@@ -205,8 +205,8 @@ class HybridPlanner:
 
     def _initial_plans(self, q_b: np.ndarray):
         if self.variant == "quintic":
-            return (Quintic.from_boundary(self.q_s[SW], 0.0, 0.0, q_b[SW], self.c_v[SW], self.c_a[SW], self.t_b),
-                    self._quintic_ht(q_b[2:4]))
+            sw = Quintic.from_boundary(self.q_s[SW], 0.0, 0.0, q_b[SW], self.c_v[SW], self.c_a[SW], self.t_b)
+            return sw, self._quintic_ht(q_b[2:4])
         sw = self._ruckig(self.q_s[SW], 0.0, 0.0, q_b[SW], SW, self.t_b)
         ht = self._ruckig(self.q_s[HT], 0.0, 0.0, q_b[2:4], HT, self.t_b)
         return sw, ht

@@ -57,7 +57,7 @@ def test_constant_hitting_point_gives_the_single_quintic_plan(robot):
     q_b = robot.hitting_posture(NOMINAL, PAPER.q2, q_ref=planner.q_ref).q
     single = Quintic.from_boundary(PAPER.start_posture, 0.0, 0.0, q_b, PAPER.end_velocity,
                                    PAPER.end_acceleration, T_B)
-    for t, q, qd, qdd, _, phase in log:
+    for t, q, qd, qdd, _, _ in log:
         if t > T_B + 1e-9:
             break
         eq, eqd, eqdd = single.evaluate(t)
