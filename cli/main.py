@@ -95,5 +95,117 @@ def robot(
     describe_robot(limits, console)
 
 
+def parse_vector(name: str, text: str, n: int) -> list[float]:
+    """'x,y,z' -> [x, y, z]; InputError naming the option otherwise."""
+    import math
+
+    parts = [p for p in text.replace(" ", "").split(",") if p]
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        raise InputError(name, f"{text!r} is not {n} comma-separated numbers") from None
+    if len(values) != n or not all(math.isfinite(v) for v in values):
+        raise InputError(name, f"{text!r} must be {n} finite comma-separated numbers (m)")
+    return values
+
+
+@app.command()
+def plan(
+    config: Annotated[Path | None, typer.Option(help="Experiment config (TOML); default: the paper's.")]
+    = None,
+    variant: Annotated[str | None, typer.Option(help="quintic (the paper's) or ruckig (jerk-limited).")]
+    = None,
+    point: Annotated[str | None, typer.Option(
+        help="Hitting point r_b(0) as x,y,z in m (world = shoulder frame); default: the config's nominal.")]
+    = None,
+    move: Annotated[str, typer.Option(
+        help="How far r_b moves during the swing, dx,dy,dz in m (paper Fig. 11: 0,0,0.1).")] = "0,0,0",
+    out: Annotated[Path, typer.Option(help="PNG of q, q̇, q̈, τ against the limits.")]
+    = Path("reports/plan.png"),
+) -> None:
+    """One hybrid swing without physics: limit margins, and q, q̇, q̈, τ plotted against the limits."""
+    import numpy as np
+
+    from batbot.core.config import load_config
+    from batbot.core.plan_preview import moving_point, plot_plan, preview
+    from batbot.core.planner import HybridPlanner
+    from batbot.core.robot import Robot
+
+    cfg = load_config(config)
+    if variant is not None and variant not in ("quintic", "ruckig"):
+        raise InputError("--variant", f"{variant!r} is not allowed; use quintic or ruckig")
+    planner_cfg = cfg.planner.model_copy(update={"variant": variant or cfg.planner.variant})
+    start = np.array(parse_vector("--point", point, 3) if point else planner_cfg.nominal_hit_point)
+    shift = np.array(parse_vector("--move", move, 3))
+    robot = Robot(cfg.robot_profile)
+    planner = HybridPlanner(robot, planner_cfg)
+    record = preview(planner, moving_point(start, shift, planner_cfg.hit_time))
+    if record is None:
+        raise BatbotError(f"no swing: {planner.refusal}")
+    describe_plan(planner, record)
+    title = (f"{planner_cfg.variant} swing, r_b(0) = {np.round(start, 3).tolist()} m, "
+             f"moving {np.round(shift, 3).tolist()} m; profile {robot.limits.name}")
+    console.print(f"wrote {plot_plan(record, planner, out, title)}")
+
+
+def describe_plan(planner, record) -> None:
+    """Print the plan's limit margins and figures."""
+    import numpy as np
+    from rich.table import Table
+
+    u = planner.checker.usage
+    lim = planner.robot.limits
+    table = Table(title=f"{planner.variant} plan: peak use of each limit over swing + follow-through")
+    for col in ("joint", "q_b(0) (rad)", "q_b(t_b) (rad)", "peak |q̇| / ω_max", "peak |τ| (N m)",
+                "peak |τ| / τ_max", "min margin to a stop (rad)"):
+        table.add_column(col, justify="right")
+    for j in range(4):
+        table.add_row(f"J{j + 1}", f"{planner.q_b_initial[j]:+.3f}", f"{planner.q_b[j]:+.3f}",
+                      f"{u.velocity[j]:.2f}", f"{u.peak_torque[j]:.1f}", f"{u.torque[j]:.2f}",
+                      f"{u.position_margin[j]:.3f}")
+    console.print(table)
+    swing = record.t <= record.hit_time + 1e-12
+    console.print(f"q5 (contact point along the bat): {planner.q_b_initial[4]:.3f} → {planner.q_b[4]:.3f} m "
+                  f"(range {lim.q5_min}–{lim.q5_max})")
+    console.print(f"J2/J3 motor coupling peak: {u.j23_motor:.2f} of {lim.j23_motor_torque_max} N m")
+    console.print(f"bat speed: peak {record.bat_speed[swing].max():.2f} m/s during the swing, "
+                  f"{record.bat_speed[swing][-1]:.2f} m/s at impact (paper: about 6 m/s near the hitting point)")
+    if planner.lateness:
+        console.print(f"Ruckig lateness: max {planner.max_lateness * 1e3:.2f} ms over {len(planner.lateness)} plans")
+    if planner.violations:
+        console.print(f"[red]{len(planner.violations)} limit violations[/red], first: "
+                      f"{planner.violations[0].describe()}")
+    else:
+        console.print("no limit violations")
+    del np
+
+
+@app.command()
+def bench(
+    config: Annotated[Path | None, typer.Option(help="Experiment config (TOML); default: the paper's.")]
+    = None,
+    swings: Annotated[int, typer.Option(min=1, max=10000, help="Swings per variant.")] = 30,
+    out: Annotated[Path, typer.Option(help="Where the figures are written (JSON).")]
+    = Path("reports/bench.json"),
+) -> None:
+    """Measure speed: the planner's 1 kHz tick (median, p99) for both variants, and the swing-start tick."""
+    from rich.table import Table
+
+    from batbot.core.bench import run_benchmarks, write_results
+    from batbot.core.config import load_config
+
+    results = run_benchmarks(load_config(config), swings)
+    table = Table(title=f"batbot {results['batbot']} benchmarks (1 kHz budget: 1000 µs per tick; "
+                        f"pinned core: {results['pinned_core']})")
+    for col in ("what", "variant", "median (µs)", "p99 (µs)", "max (µs)", "samples"):
+        table.add_column(col, justify="right" if col not in ("what", "variant") else "left")
+    for what in ("planner_tick", "swing_start"):
+        for variant, s in results[what].items():
+            table.add_row(what.replace("_", " "), variant, f"{s['median_us']:.1f}", f"{s['p99_us']:.1f}",
+                          f"{s['max_us']:.1f}", str(s["samples"]))
+    console.print(table)
+    console.print(f"wrote {write_results(results, out)}")
+
+
 if __name__ == "__main__":  # pragma: no cover
     app()

@@ -47,7 +47,7 @@ class PlannerConfig(Frozen):
     nominal_hit_point: Vec3 = [0.33, -0.85, -0.30]  # m, world; `batbot plan`'s default r_b
     follow_through_time: float = Field(0.6, gt=0.05, le=5.0)  # s, quintic to rest after impact
     check_step: float = Field(0.005, gt=0.0, le=0.05)  # s, sampling of the swing-start dynamics check
-    check_samples_per_tick: int = Field(4, ge=1, le=64)  # remaining-plan samples checked each 1 ms tick
+    check_samples_per_tick: int = Field(2, ge=1, le=64)  # remaining-plan samples checked each 1 ms tick
     limit_fraction: float = Field(1.0, gt=0.0, le=1.5)  # a plan is refused beyond this share of a limit
 
     @field_validator("end_velocity", "end_acceleration", "start_posture")

@@ -4,20 +4,25 @@ Each sample (q, qd, qdd) gives the joint torque tau = M(q) qdd + h(q, qd) + g(q)
 (Pinocchio RNEA), and is compared with the limits profile: position range, |qd| <= omega_max,
 |tau| <= tau_max, and the J2/J3 motor coupling |tau2|/56.5 + |tau3|/33.63 <= motor maximum.
 "Usage" is value / limit (1.0 = at the limit); a violation is usage above `limit_fraction`.
+
+The check runs every 1 ms tick, so its common case (nothing wrong) is a handful of numpy calls: the
+per-sample usages are kept as rows and reduced to peaks only when someone asks (`usage`).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
 from batbot.core.robot import Robot
 
 # J2/J3 joint-to-motor torque coefficients of the cable differential (facts §4: btclient j2mt).
 J2_MOTOR_RATIO = 56.5
 J3_MOTOR_RATIO = 33.63
-KINDS = ("position", "velocity", "torque", "j23_motor", "command_step")
+UNITS = {"position": "rad", "velocity": "rad/s", "torque": "N m", "j23_motor": "N m (motor)",
+         "command_step": "rad/s"}
 
 
 @dataclass(frozen=True)
@@ -32,22 +37,20 @@ class Violation:
 
     def describe(self) -> str:
         """One line: what, where, by how much."""
-        unit = {"position": "rad", "velocity": "rad/s", "torque": "N m", "j23_motor": "N m (motor)",
-                "command_step": "rad/s"}[self.kind]
         who = "J2/J3 motors" if self.joint == 0 else f"J{self.joint}"
-        return (f"{who} {self.kind} {self.value:+.3f} {unit} beyond its limit {self.limit:.3f} "
+        return (f"{who} {self.kind} {self.value:+.3f} {UNITS[self.kind]} beyond its limit {self.limit:.3f} "
                 f"at t = {self.t:.3f} s")
 
 
-@dataclass
+@dataclass(frozen=True)
 class Usage:
-    """Peak usage per joint and kind over everything checked so far (mutable, accumulates)."""
+    """Peaks over everything checked since the last reset."""
 
-    velocity: np.ndarray = field(default_factory=lambda: np.zeros(4))  # peak |qd| / omega_max
-    torque: np.ndarray = field(default_factory=lambda: np.zeros(4))  # peak |tau| / tau_max
-    position_margin: np.ndarray = field(default_factory=lambda: np.full(4, np.inf))  # min rad to a stop
-    j23_motor: float = 0.0  # peak coupled motor torque / its maximum
-    peak_torque: np.ndarray = field(default_factory=lambda: np.zeros(4))  # N m
+    velocity: np.ndarray  # (4,) peak |qd| / omega_max
+    torque: np.ndarray  # (4,) peak |tau| / tau_max
+    peak_torque: np.ndarray  # (4,) N m, peak |tau|
+    position_margin: np.ndarray  # (4,) rad, smallest distance to a stop (< 0: beyond it)
+    j23_motor: float  # peak coupled M2/M3 motor torque / its maximum
 
     def worst(self) -> float:
         """The largest velocity/torque/coupling usage."""
@@ -66,82 +69,91 @@ class DynamicsChecker:
         self.v_max = np.asarray(lim.velocity_max, float)
         self.tau_max = np.asarray(lim.torque_max, float)
         self.j23_max = lim.j23_motor_torque_max
+        # One row of usage per sample: |qd| / omega_max (4), |tau| / tau_max (4), J2/J3 motor share (1).
+        j23 = (np.zeros(2) if self.j23_max is None else
+               self.tau_max[1:3] / (np.array([J2_MOTOR_RATIO, J3_MOTOR_RATIO]) * self.j23_max))
+        self._scale = np.concatenate((1.0 / self.v_max, 1.0 / self.tau_max))
+        self._j23_weights = np.zeros(8)
+        self._j23_weights[5:7] = j23  # applied to the usage row: tau2, tau3 columns
         self.reset()
 
     def reset(self) -> None:
         """Forget peaks and violations (a new trial)."""
-        self.usage = Usage()
         self.violations: list[Violation] = []
+        self._rows: list[np.ndarray] = []  # (k, 9) usage rows
+        self._margins: list[np.ndarray] = []  # (k, 4) rad to the nearest stop
 
-    def torque(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
-        """Eq. 17 with rotor inertia, N m."""
-        return self.robot.inverse_dynamics(q, qd, qdd)
-
-    def check_step(self, t: float, q_prev: np.ndarray, q_new: np.ndarray, dt: float) -> list[Violation]:
-        """A jump of the commanded position between ticks, as a rate (rad/s) against omega_max.
-
-        The paper's HT quintic is a direct function of the estimate, so a jump of the estimate jumps
-        q_d itself; the planned qd does not show it, this does (kind "command_step")."""
-        rate = (q_new - q_prev) / dt
-        limit = self.limit_fraction * self.v_max
-        found = [Violation(t, int(j) + 1, "command_step", float(rate[j]), float(limit[j]))
-                 for j in np.flatnonzero(np.abs(rate) > limit)]
-        self.violations.extend(found)
-        return found
+    @property
+    def usage(self) -> Usage:
+        """Peak usages over every sample checked since reset."""
+        if not self._rows:
+            zeros = np.zeros(4)
+            return Usage(zeros, zeros.copy(), zeros.copy(), np.full(4, np.inf), 0.0)
+        rows = np.concatenate(self._rows).max(axis=0)
+        margin = np.concatenate(self._margins).min(axis=0)
+        return Usage(rows[:4], rows[4:8], rows[4:8] * self.tau_max, margin, float(rows[8]))
 
     def check(self, t: float, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
               record: bool = True) -> list[Violation]:
-        """Check one sample (q, qd, qdd at time t, s); update the peaks; return its violations."""
+        """Check one sample (q, qd, qdd at time t, s); return its violations."""
         return self.check_many(np.array([t]), q[None, :], qd[None, :], qdd[None, :], record)
 
     def check_many(self, times: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
-                   record: bool = True) -> list[Violation]:
-        """Check samples (one per row, times in s); update the peaks; return the violations found,
-        the first per joint and kind, in time order (and record them if `record`)."""
-        tau = np.empty_like(q)
-        for k in range(q.shape[0]):
-            tau[k] = self.robot.inverse_dynamics(q[k], qd[k], qdd[k])
-        v_use = np.abs(qd) / self.v_max
-        t_use = np.abs(tau) / self.tau_max
+                   record: bool = True, q_prev: np.ndarray | None = None, dt: float = 0.0) -> list[Violation]:
+        """Check samples (one per row, times in s); return the violations found, the first per joint
+        and kind, in time order (recorded too if `record`).
+
+        With `q_prev` (the previous tick's command), the first row's jump from it, (q - q_prev) / dt,
+        is checked against omega_max as kind "command_step": the paper's HT quintic is a direct
+        function of the estimate, so a jump of the estimate jumps q_d itself, which qd does not show.
+        """
+        model, data = self.robot.model, self.robot.data
+        k = q.shape[0]
+        both = np.empty((k, 8))  # qd, then tau
+        both[:, :4] = qd
+        for i in range(k):
+            both[i, 4:] = pin.rnea(model, data, q[i], qd[i], qdd[i])  # eq. 17 with rotor inertia
+        rows = np.empty((k, 9))
+        np.multiply(np.abs(both), self._scale, out=rows[:, :8])
+        rows[:, 8] = rows[:, :8] @ self._j23_weights
         margin = np.minimum(q - self.q_min, self.q_max - q)  # rad, < 0 beyond a stop
-        u = self.usage
-        np.maximum(u.velocity, v_use.max(axis=0), out=u.velocity)
-        np.maximum(u.torque, t_use.max(axis=0), out=u.torque)
-        np.maximum(u.peak_torque, np.abs(tau).max(axis=0), out=u.peak_torque)
-        np.minimum(u.position_margin, margin.min(axis=0), out=u.position_margin)
-        j23 = None
-        if self.j23_max is not None:
-            j23 = (np.abs(tau[:, 1]) / J2_MOTOR_RATIO + np.abs(tau[:, 2]) / J3_MOTOR_RATIO) / self.j23_max
-            u.j23_motor = max(u.j23_motor, float(j23.max()))
+        self._rows.append(rows)
+        self._margins.append(margin)
         f = self.limit_fraction
-        if (v_use.max() <= f and t_use.max() <= f and margin.min() >= 0.0
-                and (j23 is None or j23.max() <= f)):
+        step = None if q_prev is None else (q[0] - q_prev) / dt
+        fine = rows.max() <= f and margin.min() >= 0.0
+        if fine and (step is None or (np.abs(step) <= f * self.v_max).all()):
             return []  # the common case: nothing to report
-        found = self._violations(times, q, qd, tau, margin, v_use, t_use, j23)
+        found = self._violations(times, q, qd, both[:, 4:], margin, rows, step)
         if record:
             self.violations.extend(found)
         return found
 
-    def _violations(self, times, q, qd, tau, margin, v_use, t_use, j23) -> list[Violation]:
+    def _violations(self, times, q, qd, tau, margin, rows, step) -> list[Violation]:
         f = self.limit_fraction
         found: dict[tuple[int, str], Violation] = {}
 
         def first(mask: np.ndarray, kind: str, values: np.ndarray, limits: np.ndarray) -> None:
             for j in range(mask.shape[1]):
-                rows = np.flatnonzero(mask[:, j])
-                if rows.size:
-                    k = rows[0]
-                    found.setdefault((j + 1, kind), Violation(float(times[k]), j + 1, kind,
-                                                              float(values[k, j]), float(limits[k, j])))
+                hits = np.flatnonzero(mask[:, j])
+                if hits.size:
+                    i = hits[0]
+                    found.setdefault((j + 1, kind), Violation(float(times[i]), j + 1, kind,
+                                                              float(values[i, j]), float(limits[i, j])))
 
-        stops = np.where(q < self.q_min, self.q_min, self.q_max)
-        first(margin < 0.0, "position", q, stops)
-        first(v_use > f, "velocity", qd, np.broadcast_to(f * self.v_max, q.shape))
-        first(t_use > f, "torque", tau, np.broadcast_to(f * self.tau_max, q.shape))
-        if j23 is not None:
-            rows = np.flatnonzero(j23 > f)
-            if rows.size:
-                k = rows[0]
-                found[(0, "j23_motor")] = Violation(float(times[k]), 0, "j23_motor",
-                                                    float(j23[k] * self.j23_max), f * self.j23_max)
+        first(margin < 0.0, "position", q, np.where(q < self.q_min, self.q_min, self.q_max))
+        first(rows[:, :4] > f, "velocity", qd, np.broadcast_to(f * self.v_max, q.shape))
+        first(rows[:, 4:8] > f, "torque", tau, np.broadcast_to(f * self.tau_max, q.shape))
+        if self.j23_max is not None:
+            hits = np.flatnonzero(rows[:, 8] > f)
+            if hits.size:
+                i = hits[0]
+                found[(0, "j23_motor")] = Violation(float(times[i]), 0, "j23_motor",
+                                                    float(rows[i, 8] * self.j23_max), f * self.j23_max)
+        if step is not None:
+            limit = f * self.v_max
+            for j in np.flatnonzero(np.abs(step) > limit):
+                found[(int(j) + 1, "command_step")] = Violation(float(times[0]), int(j) + 1, "command_step",
+                                                                float(step[j]), float(limit[j]))
         return sorted(found.values(), key=lambda v: (v.t, v.joint))
+

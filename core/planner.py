@@ -42,7 +42,7 @@ from batbot.core.config import PlannerConfig
 from batbot.core.dynamics_check import DynamicsChecker, Violation
 from batbot.core.errors import DomainError
 from batbot.core.robot import Robot
-from batbot.core.trajectory import JerkLimited, Quintic, TrajectoryError, plan_jerk_limited
+from batbot.core.trajectory import JerkLimited, JerkLimitedPlanner, Quintic, TrajectoryError
 
 TICK = 0.001  # s: the paper's cycle time for vision, estimation, planning and servo
 SW, HT = slice(0, 2), slice(2, 4)
@@ -100,10 +100,15 @@ class HybridPlanner:
         self.v_max = np.asarray(lim.velocity_max, float)
         self.a_max = np.asarray(lim.acceleration_max, float)
         self.j_max = np.asarray(lim.jerk_max, float)
+        self._jerk_limited = {name: JerkLimitedPlanner(self.v_max[j], self.a_max[j], self.j_max[j])
+                              for name, j in (("sw", SW), ("ht", HT), ("all", slice(0, 4)))}
         # Branch reference for l^-1: the nominal hitting posture (where the swing is designed to end).
         self.q_ref = robot.hitting_posture(np.asarray(config.nominal_hit_point, float), config.q2,
                                            q_ref=self.q_s, check_limits=False).q
         self.command = Command()
+        self._grid = np.arange(config.check_samples_per_tick, dtype=float)
+        self._check_times = np.empty(config.check_samples_per_tick + 1)
+        self._q_prev = np.zeros(4)  # rad, the previous tick's command (for the command-step check)
         self.reset()
 
     # ---- state --------------------------------------------------------------------------------
@@ -120,9 +125,13 @@ class HybridPlanner:
         self.lateness: list[float] = []  # s per Ruckig plan, SW first
         self.refusal: str | None = None
         self.replans = 0
-        self._sw_plan: Quintic | JerkLimited | None = None
+        self.first_plans = None  # (SW, HT) as planned at swing start from r_b(0) alone
+        # quintic: one 4-joint Quintic in _ht_plan whose SW columns never change (_sw_plan None);
+        # ruckig: a 2-joint SW plan and a 2-joint HT plan.
+        self._sw_plan: JerkLimited | None = None
         self._ht_plan: Quintic | JerkLimited | None = None
         self._ht_plan_start = 0.0  # swing time at which the current Ruckig HT plan starts, s
+        self._shift = np.zeros(4)  # rad, the quintic's per-tick change of q_b (SW entries stay 0)
         self._follow: Quintic | JerkLimited | None = None
         self._grid_offset = 0
         self.command.q[:] = self.q_s
@@ -152,13 +161,12 @@ class HybridPlanner:
             s = min(t - self.swing_start, self.t_b)
             if estimate is not None and estimate.confident:
                 self._replan_ht(s, estimate.point)
-            q_prev = self.command.q.copy()
+            self._q_prev[:] = self.command.q
             if s >= self.t_b - 1e-9:
                 self._impact(t)
             else:
                 self._command_swing(s)
                 self._check_tick(s)
-            self.checker.check_step(t, q_prev, self.command.q, TICK)
         if self.phase is Phase.FOLLOW_THROUGH:
             s = t - self.swing_start - self.t_b
             if s >= self._follow.duration - 1e-9:
@@ -199,24 +207,26 @@ class HybridPlanner:
         self.q_b = q_b.copy()
         self.hit_points.append((0.0, np.asarray(estimate.point, float).copy()))
         self._sw_plan, self._ht_plan, self._ht_plan_start = sw, ht, 0.0
+        self.first_plans = (sw, ht)
         self.command.q5 = posture.q5
         self._event(t, "swing_start", f"r_b(0) = {np.round(estimate.point, 4).tolist()}")
         self._command_swing(0.0)
 
     def _initial_plans(self, q_b: np.ndarray):
+        """(SW plan, HT plan) from r_b(0). The quintic's SW and HT joints share one 4-joint Quintic
+        (eq. 11 treats joints independently), so SW is None for it."""
         if self.variant == "quintic":
-            sw = Quintic.from_boundary(self.q_s[SW], 0.0, 0.0, q_b[SW], self.c_v[SW], self.c_a[SW], self.t_b)
-            return sw, self._quintic_ht(q_b[2:4])
-        sw = self._ruckig(self.q_s[SW], 0.0, 0.0, q_b[SW], SW, self.t_b)
-        ht = self._ruckig(self.q_s[HT], 0.0, 0.0, q_b[2:4], HT, self.t_b)
+            return None, Quintic.from_boundary(self.q_s, 0.0, 0.0, q_b[:4], self.c_v, self.c_a, self.t_b)
+        sw = self._ruckig("sw", self.q_s[SW], 0.0, 0.0, q_b[SW], self.t_b)
+        ht = self._ruckig("ht", self.q_s[HT], 0.0, 0.0, q_b[2:4], self.t_b)
         return sw, ht
 
-    def _quintic_ht(self, q_b_ht: np.ndarray) -> Quintic:
-        return Quintic.from_boundary(self.q_s[HT], 0.0, 0.0, q_b_ht, self.c_v[HT], self.c_a[HT], self.t_b)
-
-    def _ruckig(self, q0, v0, a0, qb, joints: slice, duration: float) -> JerkLimited:
-        plan = plan_jerk_limited(q0, v0, a0, qb, self.c_v[joints], self.c_a[joints], self.v_max[joints],
-                                 self.a_max[joints], self.j_max[joints], max(duration, 0.0))
+    def _ruckig(self, joints: str, q0, v0, a0, qb, duration: float) -> JerkLimited:
+        """A jerk-limited segment to (qb, c_v, c_a) for the SW or HT joints; its lateness is recorded."""
+        sl = SW if joints == "sw" else HT
+        zeros = np.zeros(2)
+        plan = self._jerk_limited[joints].plan(q0 + zeros, v0 + zeros, a0 + zeros, qb, self.c_v[sl],
+                                               self.c_a[sl], max(duration, 0.0))
         self.lateness.append(plan.lateness)
         return plan
 
@@ -242,8 +252,9 @@ class HybridPlanner:
         self.replans += 1
         self.hit_points.append((s, np.asarray(point, float).copy()))
         if self.variant == "quintic":
+            self._shift[2:] = hand.q[2:4] - q_b[2:4]
+            self._ht_plan = self._ht_plan.retarget(self._shift)  # eq. 11 is linear in q_b
             self._set_ht_target(hand)
-            self._ht_plan = self._quintic_ht(q_b[2:4])
             return
         if np.array_equal(hand.q[2:4], q_b[2:4]):
             return  # same target: the current jerk-limited plan already ends there on time
@@ -251,7 +262,7 @@ class HybridPlanner:
         start = max(s - TICK, 0.0)
         q0, v0, a0 = self._ht_plan.evaluate(start - self._ht_plan_start)
         try:
-            plan = self._ruckig(q0, v0, a0, hand.q[2:4], HT, self.t_b - start)
+            plan = self._ruckig("ht", q0, v0, a0, hand.q[2:4], self.t_b - start)
         except TrajectoryError as exc:
             self._event(self.swing_start + s, "ht_plan_kept", str(exc))
             return
@@ -269,35 +280,39 @@ class HybridPlanner:
         return s - self._ht_plan_start if self.variant == "ruckig" else s
 
     def _command_swing(self, s: float) -> None:
-        q_sw, qd_sw, qdd_sw = self._sw_plan.evaluate(s)
-        q_ht, qd_ht, qdd_ht = self._ht_plan.evaluate(self._ht_time(s))
         c = self.command
-        c.q[SW], c.q[HT] = q_sw, q_ht
-        c.qd[SW], c.qd[HT] = qd_sw, qd_ht
-        c.qdd[SW], c.qdd[HT] = qdd_sw, qdd_ht
+        c.q[:], c.qd[:], c.qdd[:] = self._evaluate_swing(s)
 
     def _check_tick(self, s: float) -> None:
-        """The commanded state now plus a few samples of the remaining plan, on a grid that rotates
-        by one tick per tick, checked in one batch."""
+        """The commanded state now plus `check_samples_per_tick` samples of the remaining plan, on a
+        grid of stride (time left) / n that rotates by one tick per tick, checked in one batch: over
+        `stride` ticks every remaining millisecond is checked once."""
         n = self.config.check_samples_per_tick
-        stride_ticks = max(int((self.t_b - s) / (n * TICK)), 1)
-        offset = self._grid_offset % stride_ticks
+        ticks_left = int(round((self.t_b - s) / TICK))
+        stride = max(ticks_left // n, 1)
+        offset = self._grid_offset % stride
         self._grid_offset += 1
-        ahead = s + TICK * (offset + stride_ticks * np.arange(1, n + 1))
-        times = np.concatenate(([s], ahead[ahead <= self.t_b]))
-        q, qd, qdd = self._evaluate_swing(times)
-        self.checker.check_many(times + self.swing_start, q, qd, qdd)
+        times = self._check_times
+        times[0] = s
+        times[1:] = s + TICK * (1 + offset + stride * self._grid)
+        m = 1 + int(np.count_nonzero(times[1:] <= self.t_b + 1e-12))
+        q, qd, qdd = self._evaluate_swing(times[:m])
+        self.checker.check_many(times[:m] + self.swing_start, q, qd, qdd, q_prev=self._q_prev, dt=TICK)
 
-    def _evaluate_swing(self, times: np.ndarray):
-        """(q, qd, qdd) of the current swing plan at swing times (rows)."""
-        q_sw, qd_sw, qdd_sw = self._sw_plan.evaluate(times)
-        q_ht, qd_ht, qdd_ht = self._ht_plan.evaluate(self._ht_time(times))
-        return np.hstack([q_sw, q_ht]), np.hstack([qd_sw, qd_ht]), np.hstack([qdd_sw, qdd_ht])
+    def _evaluate_swing(self, times):
+        """(q, qd, qdd) of the current swing plan at swing time(s), s: (4,) or (len, 4)."""
+        if self._sw_plan is None:
+            return self._ht_plan.evaluate(times)
+        sw = self._sw_plan.evaluate(times)
+        ht = self._ht_plan.evaluate(self._ht_time(times))
+        return tuple(np.concatenate((a, b), axis=-1) for a, b in zip(sw, ht, strict=True))
 
     # ---- impact and follow-through ------------------------------------------------------------
     def _impact(self, t: float) -> None:
         self._command_swing(self.t_b)
         c = self.command
+        self.checker.check_many(np.array([t]), c.q[None, :], c.qd[None, :], c.qdd[None, :],
+                                q_prev=self._q_prev, dt=TICK)
         self._event(t, "planned_impact", f"q = {np.round(c.q, 4).tolist()}")
         q0, v0, a0 = c.q.copy(), c.qd.copy(), c.qdd.copy()
         duration = self.config.follow_through_time
@@ -307,8 +322,8 @@ class HybridPlanner:
         if self.variant == "quintic":
             self._follow = Quintic.from_boundary(q0, v0, a0, q_rest, 0.0, 0.0, duration)
         else:
-            self._follow = plan_jerk_limited(q0, v0, np.clip(a0, -self.a_max, self.a_max), q_rest, 0.0, 0.0,
-                                             self.v_max, self.a_max, self.j_max, duration)
+            self._follow = self._jerk_limited["all"].plan(q0, v0, np.clip(a0, -self.a_max, self.a_max), q_rest,
+                                                          np.zeros(4), np.zeros(4), duration)
         self.phase = Phase.FOLLOW_THROUGH
         times = np.arange(0.0, self._follow.duration + 1e-12, self.config.check_step)
         q, qd, qdd = self._follow.evaluate(times)

@@ -36,6 +36,7 @@ edition, offline: no control cycle). Its duration can be longer than the one ask
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 import numpy.typing as npt
@@ -45,6 +46,7 @@ from batbot.core.errors import DomainError
 
 __all__ = [
     "JerkLimited",
+    "JerkLimitedPlanner",
     "Quintic",
     "TrajectoryError",
     "plan_jerk_limited",
@@ -157,6 +159,21 @@ def _derivative(c: np.ndarray) -> np.ndarray:
     return c[1:] * np.arange(1.0, c.shape[0])[:, None]
 
 
+def _stacked(coeffs: np.ndarray) -> np.ndarray:
+    """(6, 4n) power-basis matrix whose product with [1, t, ..., t^5] gives q, qd, qdd and jerk."""
+    n = coeffs.shape[1]
+    out = np.zeros((6, 4 * n))
+    c = coeffs
+    for d in range(4):
+        out[: 6 - d, d * n : (d + 1) * n] = c
+        c = _derivative(c)
+    return out
+
+
+# Coefficients of the end-position basis of eq. 11: d k / d qb = [0, 0, 0, 10/tb^3, -15/tb^4, 6/tb^5].
+_END_BASIS = np.array([0.0, 0.0, 0.0, 10.0, -15.0, 6.0])
+
+
 @dataclass(frozen=True, eq=False)
 class Quintic:
     """A quintic joint trajectory q(t) = sum_i coeffs[i] t^i over [0, duration].
@@ -164,13 +181,14 @@ class Quintic:
     `coeffs` is (6, n) (stored read-only), `duration` the boundary time tb in s. `evaluate` and
     `jerk` evaluate the polynomial as it stands for any t, including outside [0, duration]: whether
     to extrapolate is the caller's decision. Compared by identity (eq=False), since it holds arrays.
+    Evaluation is one product of the powers of t with a precomputed (6, 4n) matrix, cheap enough
+    for the 1 kHz loop (t <= a few s, so the power basis loses nothing against Horner's scheme).
     """
 
     coeffs: np.ndarray
     duration: float  # s
-    _d1: np.ndarray = field(init=False, repr=False)  # coefficients of qd
-    _d2: np.ndarray = field(init=False, repr=False)  # coefficients of qdd
-    _d3: np.ndarray = field(init=False, repr=False)  # coefficients of the jerk
+    _stack: np.ndarray = field(init=False, repr=False)  # (6, 4n): q, qd, qdd, jerk blocks
+    _end_stack: np.ndarray = field(init=False, repr=False)  # (6, 4): d _stack / d qb_j, one joint
 
     def __post_init__(self) -> None:
         coeffs = np.array(self.coeffs, dtype=float)
@@ -179,16 +197,13 @@ class Quintic:
         if not np.all(np.isfinite(coeffs)):
             raise TrajectoryError("coeffs must all be finite")
         duration = _check_duration("duration", self.duration, allow_zero=False)
-        d1 = _derivative(coeffs)
-        d2 = _derivative(d1)
-        d3 = _derivative(d2)
-        for arr in (coeffs, d1, d2, d3):
-            arr.flags.writeable = False
+        coeffs.flags.writeable = False
+        stack = _stacked(coeffs)
+        stack.flags.writeable = False
         object.__setattr__(self, "coeffs", coeffs)
         object.__setattr__(self, "duration", duration)
-        object.__setattr__(self, "_d1", d1)
-        object.__setattr__(self, "_d2", d2)
-        object.__setattr__(self, "_d3", d3)
+        object.__setattr__(self, "_stack", stack)
+        object.__setattr__(self, "_end_stack", _stacked((_END_BASIS / duration ** np.arange(6.0))[:, None]))
 
     @classmethod
     def from_boundary(
@@ -204,22 +219,49 @@ class Quintic:
         """The quintic from (q0, v0, a0) at t = 0 to (qb, cv, ca) at t = tb; see quintic_coefficients."""
         return cls(quintic_coefficients(q0, v0, a0, qb, cv, ca, tb), tb)
 
+    def retarget(self, shift: np.ndarray) -> Quintic:
+        """The same boundary problem with the end position moved by `shift` (rad, shape (n,)).
+
+        Eq. 11 is linear in qb, so k3..k5 move by shift * (10/tb^3, -15/tb^4, 6/tb^5): the paper's
+        per-tick HT re-plan, without re-validating the unchanged inputs.
+        """
+        shift = np.asarray(shift, dtype=float)
+        if shift.shape != (self.n,) or not np.all(np.isfinite(shift)):
+            raise TrajectoryError(f"shift must be {self.n} finite values, got {shift!r}")
+        new = object.__new__(Quintic)
+        stack = self._stack + (self._end_stack[:, :, None] * shift).reshape(6, 4 * self.n)
+        stack.flags.writeable = False
+        coeffs = stack[:, : self.n]  # a read-only view: the q block of the stack
+        object.__setattr__(new, "coeffs", coeffs)
+        object.__setattr__(new, "duration", self.duration)
+        object.__setattr__(new, "_stack", stack)
+        object.__setattr__(new, "_end_stack", self._end_stack)
+        return new
+
     @property
     def n(self) -> int:
         """Number of joints."""
         return self.coeffs.shape[1]
 
+    def _values(self, t: npt.ArrayLike) -> tuple[bool, np.ndarray]:
+        scalar, tt = _times(t)
+        if scalar:
+            t2 = tt * tt
+            powers = np.array((1.0, tt, t2, t2 * tt, t2 * t2, t2 * t2 * tt))
+        else:
+            powers = np.vander(tt, 6, increasing=True)
+        return scalar, powers @ self._stack
+
     def evaluate(self, t: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q, qd, qdd) at time(s) t in s: shapes (n,) for a scalar t, (len(t), n) for a 1-D t."""
-        scalar, tt = _times(t)
-        if not scalar:
-            tt = tt[:, None]
-        return _horner(self.coeffs, tt), _horner(self._d1, tt), _horner(self._d2, tt)
+        n = self.n
+        _, v = self._values(t)
+        return v[..., :n], v[..., n : 2 * n], v[..., 2 * n : 3 * n]
 
     def jerk(self, t: npt.ArrayLike) -> np.ndarray:
         """Jerk (rad/s^3) at time(s) t in s: shape (n,) for a scalar t, (len(t), n) for a 1-D t."""
-        scalar, tt = _times(t)
-        return _horner(self._d3, tt if scalar else tt[:, None])
+        n = self.n
+        return self._values(t)[1][..., 3 * n :]
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -257,13 +299,16 @@ class JerkLimited:
     requested_duration: float  # s
     independent_min_durations: tuple[float, ...]  # s, time-optimal duration of each joint alone
     _traj: ruckig.Trajectory = field(repr=False)
-    _edges: np.ndarray = field(repr=False)  # (n, 9) jerk switching times, s
-    _jerks: np.ndarray = field(repr=False)  # (n, 10) jerk per phase, rad/s^3
+
+    @cached_property
+    def _jerk_profile(self) -> tuple[np.ndarray, np.ndarray]:
+        """(n, 9) jerk switching times (s) and (n, 10) jerks (rad/s^3), built on first use only."""
+        return _jerk_table(self._traj.profiles[0])
 
     @property
     def n(self) -> int:
         """Number of joints."""
-        return self._edges.shape[0]
+        return self._traj.degrees_of_freedom
 
     @property
     def lateness(self) -> float:
@@ -290,13 +335,14 @@ class JerkLimited:
         Read from ruckig's piecewise-constant jerk profile (not a finite difference). At a switching
         time the jerk of the phase that starts there is returned.
         """
+        edges, jerks = self._jerk_profile
         scalar, tt = _times(t)
         if scalar:
-            k = np.count_nonzero(self._edges <= self._clamp(tt), axis=1)
-            return self._jerks[np.arange(self.n), k]
+            k = np.count_nonzero(edges <= self._clamp(tt), axis=1)
+            return jerks[np.arange(self.n), k]
         tt = np.clip(tt, 0.0, self.duration)
-        k = np.count_nonzero(self._edges[None, :, :] <= tt[:, None, None], axis=2)  # (len(t), n)
-        return np.take_along_axis(self._jerks[None, :, :], k[:, :, None], axis=2)[:, :, 0]
+        k = np.count_nonzero(edges[None, :, :] <= tt[:, None, None], axis=2)  # (len(t), n)
+        return np.take_along_axis(jerks[None, :, :], k[:, :, None], axis=2)[:, :, 0]
 
 
 def _check_limits(v: dict[str, np.ndarray]) -> None:
@@ -323,13 +369,13 @@ _MIRROR_RTOL = 1e-13
 
 
 def _check_not_mirror_arc(v: dict[str, np.ndarray]) -> None:
-    """Refuse the one input family on which ruckig 0.19.4 crashes; raise TrajectoryError naming the joint.
+    """Refuse the inputs on which ruckig 0.19.4 was found to crash; raise TrajectoryError naming the joint.
 
     A joint with qb == q0, ab == a0 != 0, vb == -v0 and a0 v0 < 0 is solved exactly by one
     constant-acceleration arc (zero jerk for 2 |v0| / |a0| s). On such inputs, equal to within a few
-    ulps, ruckig's step 1 sometimes fails and sometimes dereferences garbage: a segmentation fault
-    that would kill the process, found by the tests at a rate of about 1 in 100 of these inputs.
-    Perturbed by 1e-14 relative it plans normally.
+    ulps, ruckig's Ruckig.calculate fails in step 1 for a few in a thousand random ones and, for about
+    as many, kills the process with a segmentation fault. Perturbed by 1e-14 relative they plan
+    normally; no crash or failure was found in ~570k random inputs outside this family.
     """
     q0, qb, v0, vb, a0, ab = v["q0"], v["qb"], v["v0"], v["vb"], v["a0"], v["ab"]
     mirror = (
@@ -349,6 +395,70 @@ def _check_not_mirror_arc(v: dict[str, np.ndarray]) -> None:
 
 def _one_line(exc: BaseException) -> str:
     return " ".join(str(exc).split())
+
+
+class JerkLimitedPlanner:
+    """Plans jerk-limited segments for fixed limits, reusing one Ruckig instance (the 1 kHz path).
+
+    The limits are validated once; each `plan` checks only what can change per call. Not thread-safe.
+    """
+
+    def __init__(self, v_max: npt.ArrayLike, a_max: npt.ArrayLike, j_max: npt.ArrayLike):
+        lim = _as_joint_vectors(v_max=v_max, a_max=a_max, j_max=j_max)
+        for name, unit in (("v_max", "rad/s"), ("a_max", "rad/s^2"), ("j_max", "rad/s^3")):
+            bad = np.flatnonzero(lim[name] <= 0.0)
+            if bad.size:
+                raise TrajectoryError(f"{name}[{bad[0]}] must be > 0 {unit}, got {lim[name][bad[0]]}")
+        self.v_max, self.a_max, self.j_max = lim["v_max"], lim["a_max"], lim["j_max"]
+        self.n = self.v_max.shape[0]
+        self._otg = ruckig.Ruckig(self.n)
+        self._inp = ruckig.InputParameter(self.n)
+        self._inp.max_velocity, self._inp.max_acceleration, self._inp.max_jerk = self.v_max, self.a_max, self.j_max
+
+    def _validated(self, q0, v0, a0, qb, vb, ab) -> dict[str, np.ndarray]:
+        """One cheap test of the common case; the detailed checks (and their messages) otherwise."""
+        try:
+            x = np.array((q0, v0, a0, qb, vb, ab), dtype=float)
+        except ValueError:
+            x = None
+        fine = (x is not None and x.shape == (6, self.n) and np.isfinite(x).all()
+                and (np.abs(x[4]) <= self.v_max).all() and (np.abs(x[5]) <= self.a_max).all())
+        if fine:
+            v = dict(zip(("q0", "v0", "a0", "qb", "vb", "ab"), x, strict=True))
+        else:
+            v = _as_joint_vectors(q0=q0, v0=v0, a0=a0, qb=qb, vb=vb, ab=ab)
+            if v["q0"].shape[0] != self.n:
+                raise TrajectoryError(f"the planner has {self.n} joints, the inputs {v['q0'].shape[0]}")
+            _check_limits({**v, "v_max": self.v_max, "a_max": self.a_max, "j_max": self.j_max})
+        _check_not_mirror_arc(v)
+        return v
+
+    def plan(self, q0, v0, a0, qb, vb, ab, min_duration: float) -> JerkLimited:
+        """From (q0, v0, a0) to (qb, vb, ab), all (n,) in rad, rad/s, rad/s^2, taking >= min_duration s.
+
+        Raises TrajectoryError as plan_jerk_limited does."""
+        min_duration = _check_duration("min_duration", min_duration, allow_zero=True)
+        v = self._validated(q0, v0, a0, qb, vb, ab)
+        inp = self._inp
+        inp.current_position, inp.current_velocity, inp.current_acceleration = v["q0"], v["v0"], v["a0"]
+        inp.target_position, inp.target_velocity, inp.target_acceleration = v["qb"], v["vb"], v["ab"]
+        inp.minimum_duration = min_duration
+        traj = ruckig.Trajectory(self.n)
+        try:
+            result = self._otg.calculate(inp, traj)
+        except (ruckig.RuckigError, RuntimeError) as exc:
+            raise TrajectoryError(f"ruckig rejected the input: {_one_line(exc)}") from None
+        if result not in (ruckig.Result.Working, ruckig.Result.Finished):
+            raise TrajectoryError(
+                f"ruckig failed with {result} for q0={v['q0']}, v0={v['v0']}, a0={v['a0']}, qb={v['qb']}, "
+                f"vb={v['vb']}, ab={v['ab']}, min_duration={min_duration}"
+            )
+        return JerkLimited(
+            duration=float(traj.duration),
+            requested_duration=min_duration,
+            independent_min_durations=tuple(float(d) for d in traj.independent_min_durations),
+            _traj=traj,
+        )
 
 
 def plan_jerk_limited(
@@ -372,33 +482,8 @@ def plan_jerk_limited(
     (non-finite, non-positive limits, |vb| > v_max, |ab| > a_max) and for anything ruckig rejects
     or fails on (e.g. a target acceleration reachable only from beyond v_max), and for the
     constant-acceleration-arc inputs on which ruckig 0.19 crashes (see _check_not_mirror_arc).
+    For repeated plans with the same limits, keep a JerkLimitedPlanner instead.
     """
-    min_duration = _check_duration("min_duration", min_duration, allow_zero=True)
     v = _as_joint_vectors(q0=q0, v0=v0, a0=a0, qb=qb, vb=vb, ab=ab, v_max=v_max, a_max=a_max, j_max=j_max)
-    _check_limits(v)
-    _check_not_mirror_arc(v)
-    n = v["q0"].shape[0]
-    inp = ruckig.InputParameter(n)
-    inp.current_position, inp.current_velocity, inp.current_acceleration = v["q0"], v["v0"], v["a0"]
-    inp.target_position, inp.target_velocity, inp.target_acceleration = v["qb"], v["vb"], v["ab"]
-    inp.max_velocity, inp.max_acceleration, inp.max_jerk = v["v_max"], v["a_max"], v["j_max"]
-    inp.minimum_duration = min_duration
-    traj = ruckig.Trajectory(n)
-    try:
-        result = ruckig.Ruckig(n).calculate(inp, traj)
-    except (ruckig.RuckigError, RuntimeError) as exc:
-        raise TrajectoryError(f"ruckig rejected the input: {_one_line(exc)}") from None
-    if result not in (ruckig.Result.Working, ruckig.Result.Finished):
-        raise TrajectoryError(
-            f"ruckig failed with {result} for q0={v['q0']}, v0={v['v0']}, a0={v['a0']}, qb={v['qb']}, "
-            f"vb={v['vb']}, ab={v['ab']}, min_duration={min_duration}"
-        )
-    edges, jerks = _jerk_table(traj.profiles[0])
-    return JerkLimited(
-        duration=float(traj.duration),
-        requested_duration=min_duration,
-        independent_min_durations=tuple(float(d) for d in traj.independent_min_durations),
-        _traj=traj,
-        _edges=edges,
-        _jerks=jerks,
-    )
+    planner = JerkLimitedPlanner(v["v_max"], v["a_max"], v["j_max"])
+    return planner.plan(v["q0"], v["v0"], v["a0"], v["qb"], v["vb"], v["ab"], min_duration)

@@ -159,8 +159,8 @@ def test_quintic_shapes_broadcasting_and_scalar_path():
     arrays = traj.evaluate(t)
     for i, ti in enumerate(t):
         for whole, one in zip(arrays, traj.evaluate(ti), strict=True):
-            np.testing.assert_array_equal(whole[i], one)
-    np.testing.assert_array_equal(traj.jerk(t)[1], traj.jerk(0.1))
+            np.testing.assert_allclose(whole[i], one, rtol=1e-14, atol=1e-14)
+    np.testing.assert_allclose(traj.jerk(t)[1], traj.jerk(0.1), rtol=1e-14, atol=1e-12)
     assert traj.evaluate([0.2])[0].shape == (1, 3)
     assert Quintic.from_boundary(0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0).coeffs.shape == (6, 1)
     with pytest.raises(ValueError):
@@ -428,3 +428,21 @@ def test_ruckig_plans_the_arc_once_perturbed(arc):
     seg = plan_jerk_limited(**inp, min_duration=0.0)
     _assert_within_limits(seg, inp)
     _assert_ends_at_target(seg, inp)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    n=st.integers(1, 5),
+    tb=st.floats(0.05, 1.0),
+    data=st.data(),
+)
+def test_retarget_equals_planning_afresh(n, tb, data):
+    """Eq. 11 is linear in qb: shifting the end position of a plan equals planning with the new qb."""
+    vec = st.lists(st.floats(-3, 3), min_size=n, max_size=n).map(np.array)
+    q0, v0, a0, qb, cv, ca, shift = (data.draw(vec) for _ in range(7))
+    moved = Quintic.from_boundary(q0, v0, a0, qb, cv, ca, tb).retarget(shift)
+    fresh = Quintic.from_boundary(q0, v0, a0, qb + shift, cv, ca, tb)
+    t = np.linspace(0.0, tb, 9)
+    for a, b in zip(moved.evaluate(t), fresh.evaluate(t), strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9 * (1 + np.abs(b).max()) / tb**2)
+    np.testing.assert_allclose(moved.coeffs, fresh.coeffs, rtol=1e-9, atol=1e-9 / tb**5)

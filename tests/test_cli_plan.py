@@ -1,0 +1,34 @@
+"""`batbot plan`: one swing without physics, its margins and its plot; bad options give exit 2."""
+
+import subprocess
+import sys
+
+BATBOT = [sys.executable, "-c", "from batbot.cli.main import app; app()"]
+
+
+def run(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([*BATBOT, *args], capture_output=True, text=True, timeout=120,
+                          env={"COLUMNS": "150", "PATH": "/usr/bin:/bin", "MPLBACKEND": "Agg"})
+
+
+def test_plan_prints_margins_and_writes_the_plot(tmp_path):
+    out = tmp_path / "plan.png"
+    proc = run("plan", "--variant", "ruckig", "--move", "0,0,0.1", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    for fragment in ("ruckig plan", "peak |τ| / τ_max", "J4", "bat speed: peak", "Ruckig lateness"):
+        assert fragment in proc.stdout, fragment
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_plan_refuses_a_point_out_of_reach():
+    proc = run("plan", "--point", "1.5,0,0", "--out", "/tmp/never.png")
+    assert proc.returncode == 1 and "out of the strike zone" in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_plan_bad_options_are_one_line_exit_2(tmp_path):
+    for args, fragment in ((["--point", "1,2"], "--point"), (["--variant", "septic"], "--variant"),
+                           (["--move", "a,b,c"], "--move"), (["--config", str(tmp_path / "no.toml")], "config")):
+        proc = run("plan", *args)
+        assert proc.returncode == 2, (args, proc.stderr)
+        assert len(proc.stderr.strip().splitlines()) == 1 and fragment in proc.stderr
