@@ -1,0 +1,109 @@
+"""Estimators: the paper's RLS and the drag-aware Kalman filter, against exact data and each other."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from batbot.core.ball import BallConfig, ForceModel, fly, plane_crossing
+from batbot.core.estimation import EstimatorConfig, RecursiveLeastSquares, make_estimator
+
+BALL = BallConfig()
+VACUUM = BALL.model_copy(update={"drag": False, "magnus": False})
+
+
+@settings(max_examples=40, deadline=None)
+@given(order=st.integers(1, 2), n=st.integers(5, 60), seed=st.integers(0, 2**31))
+def test_rls_equals_the_batch_least_squares_fit(order, n, seed):
+    """RLS from theta = 0, P = prior I is exactly the batch fit with the ridge term I / prior."""
+    rng = np.random.default_rng(seed)
+    tau = np.sort(rng.uniform(0.0, 0.3, n))
+    y = rng.normal(0.0, 1.0, n)
+    rls = RecursiveLeastSquares(order, prior=1e4)
+    for ti, yi in zip(tau, y, strict=True):
+        rls.update(ti, yi)
+    design = (tau[:, None] / rls.scale) ** np.arange(order + 1)
+    batch = np.linalg.solve(design.T @ design + np.eye(order + 1) / rls.prior, design.T @ y)
+    np.testing.assert_allclose(rls.theta, batch, rtol=1e-8, atol=1e-9)
+
+
+def observe(flight, t_end, noise=0.0, seed=0, x_start=2.1):
+    """(t, position) at 1 kHz from when the ball passes x_start."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.0, t_end, 0.001)
+    p = flight.position(t)
+    seen = p[:, 0] <= x_start
+    return t[seen], p[seen] + rng.normal(0.0, noise, (int(seen.sum()), 3)) if noise else p[seen]
+
+
+def test_rls_is_exact_on_parabola_data():
+    flight = fly([2.5, -0.85, 0.35], [-7.0, 0.1, 1.3], [0, 0, 0], ForceModel.of(VACUUM))
+    t_cross, p_cross, _ = plane_crossing(flight, 0.33)
+    est = make_estimator(EstimatorConfig(kind="rls"), VACUUM)
+    times, points = observe(flight, 0.2)
+    for t, p in zip(times, points, strict=True):
+        est.update(t, p)
+    pred = est.predict_crossing(times[-1], 0.33)
+    np.testing.assert_allclose(pred.point, p_cross, atol=1e-7)
+    assert pred.time_to_hit == pytest.approx(t_cross - times[-1], abs=1e-6)
+
+
+def prediction_errors(kind, flight, truth, noise=0.002, **settings_):
+    est = make_estimator(EstimatorConfig(kind=kind, **settings_), BALL)
+    times, points = observe(flight, truth[0], noise)
+    errors = []
+    for t, p in zip(times, points, strict=True):
+        est.update(t, p)
+        pred = est.predict_crossing(t, 0.33)
+        errors.append(np.inf if pred is None else np.linalg.norm(pred.point - truth[1]))
+    return np.array(errors), est
+
+
+def test_kalman_error_falls_as_samples_arrive():
+    flight = fly([2.5, -0.85, 0.35], [-7.0, 0.0, 1.3], [0, -40, 0], ForceModel.of(BALL))
+    truth = plane_crossing(flight, 0.33)
+    errors, _ = prediction_errors("kalman", flight, truth)
+    early, middle, late = errors[20:40].mean(), errors[120:140].mean(), errors[-20:].mean()
+    assert early > middle > late and late < 0.005
+
+
+def swing_start_and_final(kind, flight, truth):
+    """The paper's protocol: hitting point at swing start (time to hit = t_b) and at impact."""
+    est = make_estimator(EstimatorConfig(kind=kind), BALL)
+    times, points = observe(flight, truth[0], noise=0.001)
+    start = None
+    for t, p in zip(times, points, strict=True):
+        est.update(t, p)
+        pred = est.predict_crossing(t, 0.33)
+        if start is None and pred is not None and pred.confident and pred.time_to_hit <= 0.23:
+            start = (t, pred)
+    return start, pred
+
+
+def test_paper_observation_rls_hitting_point_moves_kalman_moves_less():
+    """A drag-heavy breaking ball: the paper's RLS prediction at swing start moves by several cm by
+    impact (the paper saw ~15 cm) and misjudges the arrival time; the drag-aware Kalman moves less."""
+    flight = fly([2.5, -0.85, 0.35], [-7.0, 0.0, 1.3], [0, 0, 40], ForceModel.of(BALL))
+    truth = plane_crossing(flight, 0.33)
+    moved = {}
+    for kind in ("rls", "kalman"):
+        (t0, first), last = swing_start_and_final(kind, flight, truth)
+        moved[kind] = np.linalg.norm(last.point - first.point)
+        if kind == "rls":
+            assert abs(t0 + first.time_to_hit - truth[0]) > 0.02  # the linear-x fit arrives early
+    assert moved["rls"] > 0.05
+    assert moved["kalman"] < 0.5 * moved["rls"]
+
+
+@pytest.mark.parametrize("kind", ["rls", "kalman"])
+def test_outliers_are_gated(kind):
+    flight = fly([2.5, -0.85, 0.35], [-7.0, 0.0, 1.3], [0, 0, 0], ForceModel.of(BALL))
+    truth = plane_crossing(flight, 0.33)
+    est = make_estimator(EstimatorConfig(kind=kind), BALL)
+    times, points = observe(flight, truth[0] - 0.03, noise=0.001)
+    for i, (t, p) in enumerate(zip(times, points, strict=True)):
+        accepted = est.update(t, p + (np.array([0.0, 0.5, 0.0]) if i == 150 else 0.0))
+        if i == 150:
+            assert not accepted
+    assert est.rejected == 1
+    assert np.linalg.norm(est.predict_crossing(times[-1], 0.33).point - truth[1]) < 0.05
