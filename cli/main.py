@@ -10,6 +10,7 @@ import typer
 from rich.console import Console
 from typer.core import TyperGroup
 
+from batbot.cli.cmd_throws import throws as throws_command
 from batbot.core import __version__
 from batbot.core.errors import BatbotError, InputError
 
@@ -205,6 +206,9 @@ def bench(
                           f"{s['max_us']:.1f}", str(s["samples"]))
     console.print(table)
     console.print(f"wrote {write_results(results, out)}")
+
+
+app.command("throws")(throws_command)
 
 
 if __name__ == "__main__":  # pragma: no cover

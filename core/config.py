@@ -14,8 +14,12 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from batbot.core.ball import BallConfig
 from batbot.core.errors import InputError, input_error_from_validation
+from batbot.core.estimation import EstimatorConfig
 from batbot.core.robot import DATA_DIR
+from batbot.core.throws import ThrowConfig
+from batbot.core.vision import VisionConfig
 
 CONFIG_DIR = DATA_DIR / "configs"
 DEFAULT_CONFIG = CONFIG_DIR / "paper.toml"
@@ -74,12 +78,51 @@ class PlannerConfig(Frozen):
         return self.start_posture[1]
 
 
+class SimConfig(Frozen):
+    """Simulation and servo settings (SI units)."""
+
+    substeps: int = Field(1, ge=1, le=20)  # physics steps per 1 ms control tick
+    kp: list[float] = [9000.0, 6000.0, 1200.0, 900.0]  # N m/rad, PD position gains per joint
+    kd: list[float] = [200.0, 160.0, 25.0, 18.0]  # N m s/rad, PD velocity gains per joint
+    gravity_compensation: bool = False  # the paper's servo is plain PD
+    plant_armature_scale: float = Field(1.0, ge=0.0, le=10.0)  # plant rotor inertia / model's
+    ball_friction: float = Field(0.5, ge=0.0, le=5.0)
+    bat_restitution: float = Field(0.6, ge=0.0, le=1.0)
+
+    @field_validator("kp", "kd")
+    @classmethod
+    def _gains(cls, value: list[float]) -> list[float]:
+        if len(value) != 4 or min(value) < 0 or not all(math.isfinite(v) for v in value):
+            raise ValueError(f"needs 4 finite gains >= 0 (J1..J4), got {value}")
+        return value
+
+
 class ExperimentConfig(Frozen):
     """One experiment: the robot's limits profile and each stage's settings."""
 
     name: str = "paper"
     robot_profile: str = "paper"  # a shipped limits profile name or a path to a .toml
     planner: PlannerConfig = PlannerConfig()
+    ball: BallConfig = BallConfig()
+    throws: ThrowConfig = ThrowConfig()
+    vision: VisionConfig = VisionConfig()
+    estimator: EstimatorConfig = EstimatorConfig()
+    sim: SimConfig = SimConfig()
+
+    @model_validator(mode="after")
+    def _one_ball(self) -> ExperimentConfig:
+        if abs(self.vision.ball_radius - self.ball.radius) > 1e-12:
+            raise ValueError(f"vision.ball_radius {self.vision.ball_radius} m must equal ball.radius "
+                             f"{self.ball.radius} m (one ball)")
+        if abs(self.throws.hit_plane_x - self.estimator.zone_x) > 1e-12:
+            raise ValueError(f"throws.hit_plane_x {self.throws.hit_plane_x} m must equal estimator.zone_x "
+                             f"{self.estimator.zone_x} m (one hitting plane)")
+        return self
+
+    def with_overrides(self, **sections) -> ExperimentConfig:
+        """A copy with some fields of some sections replaced: with_overrides(planner={"variant": "ruckig"})."""
+        update = {name: getattr(self, name).model_copy(update=fields) for name, fields in sections.items()}
+        return self.model_validate({**self.model_dump(), **{k: v.model_dump() for k, v in update.items()}})
 
 
 def load_config(path: str | Path | None = None) -> ExperimentConfig:

@@ -1,0 +1,177 @@
+"""The PyBullet world of one trial: the WAM with its bat, the ball, and the 1 kHz PD servo.
+
+- DIRECT mode, 1 ms steps (optionally split into substeps), no default damping (PyBullet adds
+  0.04 linear/angular damping to every body unless told otherwise).
+- The arm is torque-controlled by the paper's PD law on (q_d, qd_d), saturated at the limits
+  profile's torques.
+- Drag and Magnus act on the ball as an external force every substep, from the same force law as
+  the throw generator (ball.ForceModel.accel), so the simulated flight matches the truth flight.
+- Armature (rotor inertia): PyBullet's bodies carry only the link inertias, so the simulator applies
+  each rotor's reaction torque -I_a qdd* itself, with qdd* the acceleration of the rotor-loaded arm
+  from Pinocchio's ABA at the current state and torque. PyBullet's rigid arm then accelerates exactly
+  as the armature-loaded arm would (up to the light ball's contact force during the few contact
+  steps). `plant_armature_scale` scales the plant's rotor inertia against the planner's model: 1 is
+  the same arm; anything else is a deliberate model-mismatch experiment (the paper keeps torque
+  margins for such errors), 0 removes the rotors from the plant.
+- Tunnelling guard: the ball has continuous collision detection (a swept sphere of its radius), and
+  every step the simulator measures the ball's distance to the bat's axis segment: a ball centre
+  that came closer than the bat's radius without any contact is an error (it passed through).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+import pybullet as p
+
+from batbot.core.ball import BallConfig, ForceModel
+from batbot.core.config import SimConfig
+from batbot.core.robot import URDF_PATH, Robot
+from batbot.core.robot_urdf import BAT_LINK
+
+
+@dataclass
+class ArmState:
+    """Measured joint state after a tick: q (rad), qd (rad/s), the torque applied (N m)."""
+
+    q: np.ndarray
+    qd: np.ndarray
+    tau: np.ndarray
+
+
+class BatWorld:
+    """One PyBullet client with the robot, its bat and one ball. Call `close` (or use `with`)."""
+
+    def __init__(self, robot: Robot, sim: SimConfig, ball: BallConfig, dt: float = 0.001):
+        self.robot = robot
+        self.sim = sim
+        self.ball_config = ball
+        self.forces = ForceModel.of(ball)
+        self.dt = dt
+        self.client = p.connect(p.DIRECT)
+        c = self.client
+        p.setGravity(0.0, 0.0, -9.81, physicsClientId=c)
+        p.setTimeStep(dt / sim.substeps, physicsClientId=c)
+        p.setPhysicsEngineParameter(numSubSteps=0, physicsClientId=c)
+        self.body = p.loadURDF(str(URDF_PATH), useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE,
+                               physicsClientId=c)
+        self.joints = list(range(4))
+        self.bat_link = next(j for j in range(p.getNumJoints(self.body, physicsClientId=c))
+                             if p.getJointInfo(self.body, j, physicsClientId=c)[12].decode() == BAT_LINK)
+        for link in (-1, *range(p.getNumJoints(self.body, physicsClientId=c))):
+            p.changeDynamics(self.body, link, linearDamping=0.0, angularDamping=0.0, physicsClientId=c)
+        p.changeDynamics(self.body, self.bat_link, restitution=sim.bat_restitution, physicsClientId=c)
+        # Torque control: switch off the default velocity motors.
+        p.setJointMotorControlArray(self.body, self.joints, p.VELOCITY_CONTROL, forces=[0.0] * 4,
+                                    physicsClientId=c)
+        shape = p.createCollisionShape(p.GEOM_SPHERE, radius=ball.radius, physicsClientId=c)
+        visual = p.createVisualShape(p.GEOM_SPHERE, radius=ball.radius, rgbaColor=[1, 1, 1, 1],
+                                     physicsClientId=c)
+        self.ball = p.createMultiBody(ball.mass, shape, visual, [3.0, 0.0, 0.0], physicsClientId=c)
+        p.changeDynamics(self.ball, -1, linearDamping=0.0, angularDamping=0.0, restitution=ball.restitution,
+                         lateralFriction=sim.ball_friction, ccdSweptSphereRadius=ball.radius * 0.9,
+                         physicsClientId=c)
+        self.kp = np.asarray(sim.kp, float)
+        self.kd = np.asarray(sim.kd, float)
+        self.tau_max = np.asarray(robot.limits.torque_max, float)
+        self.armature = robot.model.armature * sim.plant_armature_scale
+        self._model = robot.model.copy()  # the plant's rotor inertia, for the ABA of the reaction torque
+        self._model.armature = self.armature.copy()
+        self._data = self._model.createData()
+        self.spin = np.zeros(3)
+        self.contact_seen = False
+
+    def close(self) -> None:
+        if self.client is not None and p.isConnected(self.client):
+            p.disconnect(self.client)
+        self.client = None
+
+    def __enter__(self) -> BatWorld:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # ---- state --------------------------------------------------------------------------------
+    def reset(self, q: np.ndarray, ball_p: np.ndarray, ball_v: np.ndarray, spin: np.ndarray) -> None:
+        """Arm at rest at q; ball at ball_p (m) with velocity ball_v (m/s) and spin (rad/s)."""
+        c = self.client
+        for j in self.joints:
+            p.resetJointState(self.body, j, float(q[j]), 0.0, physicsClientId=c)
+        p.resetBasePositionAndOrientation(self.ball, list(map(float, ball_p)), [0, 0, 0, 1], physicsClientId=c)
+        p.resetBaseVelocity(self.ball, list(map(float, ball_v)), list(map(float, spin)), physicsClientId=c)
+        self.spin = np.asarray(spin, float)
+        self.contact_seen = False
+
+    def arm_state(self) -> tuple[np.ndarray, np.ndarray]:
+        states = p.getJointStates(self.body, self.joints, physicsClientId=self.client)
+        return np.array([s[0] for s in states]), np.array([s[1] for s in states])
+
+    def ball_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Ball position (m), velocity (m/s), angular velocity (rad/s)."""
+        c = self.client
+        pos, _ = p.getBasePositionAndOrientation(self.ball, physicsClientId=c)
+        v, w = p.getBaseVelocity(self.ball, physicsClientId=c)
+        return np.array(pos), np.array(v), np.array(w)
+
+    # ---- one control tick ---------------------------------------------------------------------
+    def pd_torque(self, q, qd, q_d, qd_d) -> np.ndarray:
+        """The paper's PD law, saturated at the torque limits (N m)."""
+        tau = self.kp * (q_d - q) + self.kd * (qd_d - qd)
+        if self.sim.gravity_compensation:
+            tau += pin.computeGeneralizedGravity(self._model, self._data, q)
+        return np.clip(tau, -self.tau_max, self.tau_max)
+
+    def step(self, q_d: np.ndarray, qd_d: np.ndarray) -> ArmState:
+        """Advance one 1 ms tick under PD control toward (q_d, qd_d); returns the state after it."""
+        c = self.client
+        for _ in range(self.sim.substeps):
+            q, qd = self.arm_state()
+            tau = self.pd_torque(q, qd, q_d, qd_d)
+            applied = tau - self._rotor_reaction(q, qd, tau)
+            p.setJointMotorControlArray(self.body, self.joints, p.TORQUE_CONTROL, forces=applied.tolist(),
+                                        physicsClientId=c)
+            self._apply_air_forces()
+            p.stepSimulation(physicsClientId=c)
+            if not self.contact_seen and p.getContactPoints(self.body, self.ball, self.bat_link, -1,
+                                                            physicsClientId=c):
+                self.contact_seen = True
+        q, qd = self.arm_state()
+        return ArmState(q, qd, tau)
+
+    def _rotor_reaction(self, q, qd, tau) -> np.ndarray:
+        """I_a qdd*: what the rotors would absorb of tau (N m); zero for a rotor-less plant."""
+        if not self.armature.any():
+            return np.zeros(4)
+        qdd = pin.aba(self._model, self._data, q, qd, tau)
+        return self.armature * qdd
+
+    def _apply_air_forces(self) -> None:
+        c = self.client
+        pos, _ = p.getBasePositionAndOrientation(self.ball, physicsClientId=c)
+        v, _ = p.getBaseVelocity(self.ball, physicsClientId=c)
+        ax, ay, az = self.forces.accel(*v, *self.spin)
+        m = self.ball_config.mass
+        # accel includes gravity, which PyBullet applies itself: pass only the aerodynamic part.
+        p.applyExternalForce(self.ball, -1, [m * ax, m * ay, m * (az + 9.81)], pos, p.WORLD_FRAME,
+                             physicsClientId=c)
+
+    def bat_contact(self) -> list:
+        """PyBullet's contact points between the bat link and the ball now."""
+        return p.getContactPoints(self.body, self.ball, self.bat_link, -1, physicsClientId=self.client)
+
+    def bat_segment(self) -> tuple[np.ndarray, np.ndarray]:
+        """World end points of the bat's axis (m), from PyBullet's link frame."""
+        state = p.getLinkState(self.body, self.bat_link, computeForwardKinematics=True, physicsClientId=self.client)
+        origin = np.array(state[4])
+        axis = np.array(p.getMatrixFromQuaternion(state[5])).reshape(3, 3)[:, 2]
+        return origin, origin + self.robot.bat_length * axis
+
+
+def segment_distance(point: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+    """Distance (m) from point to segment ab, and the parameter s in [0, 1] of the nearest point."""
+    ab = b - a
+    s = float(np.clip((point - a) @ ab / (ab @ ab), 0.0, 1.0))
+    return float(np.linalg.norm(point - (a + s * ab))), s

@@ -1,0 +1,227 @@
+"""One trial: one throw, one configuration, one seed -> one result row (and optionally a log).
+
+The loop closes at 1 kHz as on the real robot: physics (PyBullet) -> two cameras -> estimator ->
+hybrid planner -> PD servo -> physics. Time t is measured from the ball's release.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from batbot.core.config import ExperimentConfig
+from batbot.core.errors import BatbotError
+from batbot.core.estimation import make_estimator
+from batbot.core.planner import TICK, HitEstimate, HybridPlanner, Phase
+from batbot.core.robot import Robot
+from batbot.core.simulation import BatWorld, segment_distance
+from batbot.core.vision import StereoVision
+
+MAX_TRIAL_TIME = 1.6  # s after release: the ball is long past the robot by then
+
+
+class TrialError(BatbotError):
+    """A trial that cannot count as a hit or a miss (NaN, tunnelling, a joint through its stop)."""
+
+
+@dataclass(frozen=True)
+class Throw:
+    """Release state of one throw (world frame, SI units) and its id."""
+
+    throw_id: int
+    position: np.ndarray  # m
+    velocity: np.ndarray  # m/s
+    spin: np.ndarray  # rad/s
+
+    @classmethod
+    def from_row(cls, row) -> Throw:
+        """From a row of a throws table (core/throws.py schema)."""
+        return cls(int(row["throw_id"]),
+                   np.array([row["release_x"], row["release_y"], row["release_z"]], float),
+                   np.array([row["release_vx"], row["release_vy"], row["release_vz"]], float),
+                   np.array([row["spin_x"], row["spin_y"], row["spin_z"]], float))
+
+
+@dataclass
+class TickRecord:
+    """Everything of one tick, for the log (arrays are copies)."""
+
+    t: float
+    ball_p: np.ndarray
+    ball_v: np.ndarray
+    measurement: object | None
+    prediction: object | None
+    phase: str
+    q_d: np.ndarray
+    qd_d: np.ndarray
+    qdd_d: np.ndarray
+    q5_d: float
+    q: np.ndarray
+    qd: np.ndarray
+    tau: np.ndarray
+    bat_ball_distance: float
+
+
+@dataclass
+class TrialOutcome:
+    """The result row (`row`) and, if asked, the per-tick records and events."""
+
+    row: dict
+    ticks: list[TickRecord] = field(default_factory=list)
+    events: list = field(default_factory=list)
+
+
+def run_trial(config: ExperimentConfig, robot: Robot, throw: Throw, seed: int, keep_ticks: bool = False,
+              world: BatWorld | None = None) -> TrialOutcome:
+    """Run one trial and return its result row; errors of the physics become TrialError."""
+    rng = np.random.default_rng(seed)
+    own_world = world is None
+    world = world or BatWorld(robot, config.sim, config.ball)
+    try:
+        return _run(config, robot, throw, rng, world, keep_ticks)
+    finally:
+        if own_world:
+            world.close()
+
+
+def _run(config, robot, throw, rng, world, keep_ticks) -> TrialOutcome:
+    planner = HybridPlanner(robot, config.planner)
+    estimator = make_estimator(config.estimator, config.ball)
+    vision = StereoVision(config.vision, rng)
+    vision.reset(throw.position)
+    q_s = np.asarray(config.planner.start_posture, float)
+    world.reset(q_s, throw.position, throw.velocity, throw.spin)
+    ball_r, bat_r = config.ball.radius, robot.bat_radius
+    stats = _Stats(robot)
+    ticks: list[TickRecord] = []
+    first_seen = None
+    contact = None
+    ball_p, ball_v, _ = world.ball_state()
+    q, qd = world.arm_state()
+    for k in range(int(MAX_TRIAL_TIME / TICK)):
+        t = k * TICK
+        m = vision.tick(t, ball_p)
+        if m is not None:
+            first_seen = t if first_seen is None else first_seen
+            estimator.update(m.t_capture, m.position)
+        plane = planner.hit_plane_x if planner.hit_plane_x is not None else config.estimator.zone_x
+        pred = estimator.predict_crossing(t, plane)
+        estimate = None if pred is None else HitEstimate(pred.point, pred.time_to_hit, pred.confident)
+        cmd = planner.tick(t, estimate)
+        state = world.step(cmd.q, cmd.qd)
+        q, qd = state.q, state.qd
+        ball_p, ball_v, _ = world.ball_state()
+        _sanity(t, q, qd, ball_p, robot)
+        a, b = world.bat_segment()
+        dist, s = segment_distance(ball_p, a, b)
+        gap = dist - ball_r - bat_r
+        if world.contact_seen and contact is None:
+            contact = _contact_record(t, s, robot, q, qd, ball_p)
+        if contact is None and dist < bat_r:
+            raise TrialError(f"ball passed through the bat at t = {t:.3f} s (centre {dist * 1e3:.1f} mm from "
+                             f"its axis, no contact)")
+        stats.update(t, cmd, state, gap, planner.phase)
+        if contact is not None and contact.get("exit_v") is None and t >= contact["t"] + 0.02:
+            contact["exit_v"] = ball_v.copy()
+        if keep_ticks:
+            ticks.append(TickRecord(t, ball_p.copy(), ball_v.copy(), m, pred, str(cmd.phase), cmd.q.copy(),
+                                    cmd.qd.copy(), cmd.qdd.copy(), cmd.q5, q.copy(), qd.copy(), state.tau.copy(),
+                                    gap))
+        if _finished(planner, ball_p, contact, t):
+            break
+    if contact is not None and contact.get("exit_v") is None:
+        contact["exit_v"] = ball_v.copy()
+    row = _row(config, throw, planner, stats, contact, first_seen)
+    return TrialOutcome(row, ticks, list(planner.events))
+
+
+def _finished(planner, ball_p, contact, t) -> bool:
+    if planner.phase is Phase.NO_SWING:
+        return ball_p[0] < -0.5 or t > 1.0
+    if planner.phase is Phase.DONE:
+        return True
+    return contact is None and ball_p[0] < -1.0 and planner.phase is not Phase.SWING
+
+
+def _sanity(t, q, qd, ball_p, robot) -> None:
+    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd)) and np.all(np.isfinite(ball_p))):
+        raise TrialError(f"non-finite state at t = {t:.3f} s")
+    beyond = np.maximum(robot.q_min - q, q - robot.q_max)
+    if beyond.max() > 0.05:  # rad past a mechanical stop
+        j = int(np.argmax(beyond))
+        raise TrialError(f"J{j + 1} at {q[j]:+.3f} rad, beyond its stop, at t = {t:.3f} s")
+
+
+def _contact_record(t, s, robot, q, qd, ball_p) -> dict:
+    q5 = robot.tool_d + s * robot.bat_length
+    v_bat = robot.bat_jacobian(q, q5)[:, :4] @ qd
+    return {"t": t, "q5": q5, "bat_speed": float(np.linalg.norm(v_bat)), "ball_p": ball_p.copy(), "exit_v": None}
+
+
+class _Stats:
+    """Running figures of a trial (torques, jerk, tracking, distances)."""
+
+    def __init__(self, robot: Robot):
+        self.tau_max = np.asarray(robot.limits.torque_max, float)
+        self.peak_tau_ratio = np.zeros(4)
+        self.peak_tau_rate = 0.0  # N m/s, max over joints of |d tau / dt|
+        self.prev_tau: np.ndarray | None = None
+        self.prev_qdd: np.ndarray | None = None
+        self.jerk_sq = 0.0
+        self.track_sq = 0.0
+        self.swing_ticks = 0
+        self.min_gap = math.inf
+
+    def update(self, t, cmd, state, gap, phase) -> None:
+        self.min_gap = min(self.min_gap, gap)
+        np.maximum(self.peak_tau_ratio, np.abs(state.tau) / self.tau_max, out=self.peak_tau_ratio)
+        if self.prev_tau is not None:
+            self.peak_tau_rate = max(self.peak_tau_rate, float(np.max(np.abs(state.tau - self.prev_tau))) / TICK)
+        self.prev_tau = state.tau.copy()
+        if phase is Phase.SWING:
+            if self.prev_qdd is not None:
+                self.jerk_sq += float(np.sum(((cmd.qdd - self.prev_qdd) / TICK) ** 2))
+            self.prev_qdd = cmd.qdd.copy()
+            self.track_sq += float(np.sum((cmd.q - state.q) ** 2))
+            self.swing_ticks += 1
+
+
+def _row(config: ExperimentConfig, throw: Throw, planner: HybridPlanner, stats: _Stats, contact, first_seen) -> dict:
+    swung = planner.swing_start is not None
+    planned_impact = planner.swing_start + planner.t_b if swung else math.nan
+    exit_v = contact["exit_v"] if contact else np.full(3, math.nan)
+    moved = (float(np.linalg.norm(planner.hit_points[-1][1] - planner.hit_points[0][1]))
+             if planner.hit_points else math.nan)
+    n = max(stats.swing_ticks, 1)
+    if planner.phase is Phase.NO_SWING:
+        status = f"no swing: {planner.refusal}"
+    else:
+        status = "ok"
+    return {
+        "throw_id": throw.throw_id,
+        "variant": config.planner.variant,
+        "estimator": config.estimator.kind,
+        "status": status,
+        "hit": contact is not None,
+        "swung": swung,
+        "first_seen_t": math.nan if first_seen is None else first_seen,
+        "swing_start_t": planner.swing_start if swung else math.nan,
+        "swing_start_delay": (planner.swing_start - first_seen) if swung and first_seen is not None else math.nan,
+        "contact_t": contact["t"] if contact else math.nan,
+        "timing_error": (contact["t"] - planned_impact) if contact else math.nan,
+        "contact_q5": contact["q5"] if contact else math.nan,
+        "planned_q5": float(planner.q_b[4]) if planner.q_b is not None else math.nan,
+        "min_bat_ball_gap": stats.min_gap,
+        "bat_speed_at_contact": contact["bat_speed"] if contact else math.nan,
+        "exit_speed": float(np.linalg.norm(exit_v)),
+        "exit_vx": float(exit_v[0]), "exit_vy": float(exit_v[1]), "exit_vz": float(exit_v[2]),
+        "hit_point_moved": moved,
+        **{f"peak_tau_ratio_j{j + 1}": float(stats.peak_tau_ratio[j]) for j in range(4)},
+        "peak_tau_rate": stats.peak_tau_rate,
+        "rms_jerk_qd": math.sqrt(stats.jerk_sq / n),
+        "rms_tracking_error": math.sqrt(stats.track_sq / n),
+        "limit_violations": len(planner.violations),
+        "max_lateness": planner.max_lateness,
+    }

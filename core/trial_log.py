@@ -1,0 +1,200 @@
+"""MCAP logs of trials: everything at 1 kHz, JSON messages with JSON schemas, viewable in Foxglove.
+
+Topics (log time = trial time since release, in ns):
+- /ball/truth             ball position and velocity (world, m, m/s)
+- /vision/stereo          triangulated position, ray gap, each camera's centroid and pan/tilt
+- /estimator/hit          predicted hitting point, time to hit, 1-sigma, confidence
+- /planner/command        phase, q_d, qd_d, qdd_d (q1..q4), q5_d
+- /arm/state              measured q, qd and applied tau
+- /arm/joint_states       name/position/velocity/effort (for Foxglove's plots)
+- /tf                     foxglove.FrameTransforms: world -> each link and the bat (Pinocchio FK of q)
+- /scene                  foxglove.SceneUpdate: the ball, the predicted hitting point, the bat
+- /events                 the planner's events (swing start, impact, refusals, late plans)
+- /result                 the trial's result row (once, at the end)
+Metadata "trial": the config (JSON), seed, throw, batbot and package versions.
+
+Files are written to a temporary name and renamed when complete. Reading tolerates a truncated
+file (a power cut): it returns what was complete, with a warning.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+from mcap.reader import NonSeekingReader
+from mcap.writer import Writer
+
+from batbot.core.robot import Robot
+from batbot.core.robot_urdf import BAT_LINK, LINK_NAMES
+
+LOG_LEVELS = ("all", "summary", "none")
+
+
+def _object(properties: dict, title: str) -> dict:
+    return {"type": "object", "title": title, "properties": properties}
+
+
+NUM = {"type": "number"}
+VEC = {"type": "array", "items": NUM}
+TIME = _object({"sec": {"type": "integer"}, "nsec": {"type": "integer"}}, "foxglove.Time")
+XYZ = _object({k: NUM for k in "xyz"}, "foxglove.Vector3")
+QUAT = _object({k: NUM for k in "xyzw"}, "foxglove.Quaternion")
+POSE = _object({"position": XYZ, "orientation": QUAT}, "foxglove.Pose")
+COLOR = _object({k: NUM for k in "rgba"}, "foxglove.Color")
+SCHEMAS = {
+    "batbot.BallTruth": _object({"t": NUM, "position": VEC, "velocity": VEC}, "batbot.BallTruth"),
+    "batbot.Stereo": _object({"t_capture": NUM, "position": VEC, "ray_gap": NUM, "cameras": {"type": "array"}},
+                             "batbot.Stereo"),
+    "batbot.HitEstimate": _object({"t": NUM, "point": VEC, "time_to_hit": NUM, "sigma": VEC,
+                                   "confident": {"type": "boolean"}}, "batbot.HitEstimate"),
+    "batbot.Command": _object({"phase": {"type": "string"}, "q_d": VEC, "qd_d": VEC, "qdd_d": VEC, "q5_d": NUM},
+                              "batbot.Command"),
+    "batbot.ArmState": _object({"q": VEC, "qd": VEC, "tau": VEC, "bat_ball_gap": NUM}, "batbot.ArmState"),
+    "batbot.JointStates": _object({"name": {"type": "array"}, "position": VEC, "velocity": VEC, "effort": VEC},
+                                  "batbot.JointStates"),
+    "batbot.Event": _object({"name": {"type": "string"}, "detail": {"type": "string"}}, "batbot.Event"),
+    "batbot.Result": {"type": "object", "title": "batbot.Result"},
+    "foxglove.FrameTransforms": _object({"transforms": {"type": "array", "items": _object({
+        "timestamp": TIME, "parent_frame_id": {"type": "string"}, "child_frame_id": {"type": "string"},
+        "translation": XYZ, "rotation": QUAT}, "foxglove.FrameTransform")}}, "foxglove.FrameTransforms"),
+    "foxglove.SceneUpdate": _object({"deletions": {"type": "array"}, "entities": {"type": "array"}},
+                                    "foxglove.SceneUpdate"),
+}
+TOPICS = {
+    "/ball/truth": "batbot.BallTruth", "/vision/stereo": "batbot.Stereo", "/estimator/hit": "batbot.HitEstimate",
+    "/planner/command": "batbot.Command", "/arm/state": "batbot.ArmState", "/arm/joint_states": "batbot.JointStates",
+    "/tf": "foxglove.FrameTransforms", "/scene": "foxglove.SceneUpdate", "/events": "batbot.Event",
+    "/result": "batbot.Result",
+}
+TICK_TOPICS = ("/ball/truth", "/planner/command", "/arm/state", "/arm/joint_states", "/tf", "/scene")
+
+
+def _ns(t: float) -> int:
+    return int(round(t * 1e9))
+
+
+def _time(t: float) -> dict:
+    ns = _ns(t)
+    return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+
+
+def _vec(a) -> list[float]:
+    return [float(x) for x in a]
+
+
+def _clean(value):
+    """JSON-safe: NaN/inf become None, numpy scalars plain numbers."""
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_clean(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+class TrialLogWriter:
+    """Writes one trial's MCAP atomically: `path.tmp` while open, renamed to `path` on `close`."""
+
+    def __init__(self, path: Path):
+        self.path = Path(path)
+        self.tmp = self.path.with_name(self.path.name + ".tmp")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = open(self.tmp, "wb")  # noqa: SIM115 (closed in close())
+        self._writer = Writer(self._file)
+        self._writer.start(profile="", library="batbot")
+        self._channels: dict[str, int] = {}
+        self._sequence = 0
+
+    def _channel(self, topic: str) -> int:
+        if topic not in self._channels:
+            name = TOPICS[topic]
+            schema = self._writer.register_schema(name, "jsonschema", json.dumps(SCHEMAS[name]).encode())
+            self._channels[topic] = self._writer.register_channel(topic, "json", schema)
+        return self._channels[topic]
+
+    def write(self, topic: str, t: float, payload: dict) -> None:
+        """One message at trial time t (s)."""
+        self._sequence += 1
+        data = json.dumps(_clean(payload), separators=(",", ":"), sort_keys=True).encode()
+        self._writer.add_message(self._channel(topic), _ns(t), data, _ns(t), self._sequence)
+
+    def metadata(self, name: str, data: dict) -> None:
+        self._writer.add_metadata(name, {k: str(v) for k, v in data.items()})
+
+    def close(self) -> Path:
+        """Finish the file and move it into place."""
+        self._writer.finish()
+        self._file.close()
+        os.replace(self.tmp, self.path)
+        return self.path
+
+    def abort(self) -> None:
+        """Drop the partial file."""
+        self._file.close()
+        self.tmp.unlink(missing_ok=True)
+
+
+def frame_transforms(robot: Robot, q: np.ndarray, t: float) -> dict:
+    """foxglove.FrameTransforms of the links and the bat at posture q."""
+    pin.framesForwardKinematics(robot.model, robot.data, q)
+    out = []
+    for name in (*LINK_NAMES, BAT_LINK):
+        m = robot.data.oMf[robot.model.getFrameId(name)]
+        x, y, z, w = pin.Quaternion(m.rotation).coeffs()
+        out.append({"timestamp": _time(t), "parent_frame_id": "world", "child_frame_id": name,
+                    "translation": dict(zip("xyz", _vec(m.translation), strict=True)),
+                    "rotation": {"x": float(x), "y": float(y), "z": float(z), "w": float(w)}})
+    return {"transforms": out}
+
+
+IDENTITY = {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}
+
+
+def _sphere(pos, diameter: float, rgba) -> dict:
+    return {"pose": {"position": dict(zip("xyz", _vec(pos), strict=True)), "orientation": IDENTITY},
+            "size": {"x": diameter, "y": diameter, "z": diameter}, "color": dict(zip("rgba", rgba, strict=True))}
+
+
+def scene_update(robot: Robot, t: float, ball_p, ball_r: float, predicted) -> dict:
+    """foxglove.SceneUpdate: the ball and the predicted hitting point in the world, the bat on its link."""
+    spheres = [_sphere(ball_p, 2 * ball_r, (1.0, 1.0, 1.0, 1.0))]
+    if predicted is not None:
+        spheres.append(_sphere(predicted, 0.03, (1.0, 0.2, 0.2, 0.8)))
+    bat = {"pose": {"position": {"x": 0, "y": 0, "z": robot.bat_length / 2}, "orientation": IDENTITY},
+           "size": {"x": 2 * robot.bat_radius, "y": 2 * robot.bat_radius, "z": robot.bat_length},
+           "bottom_scale": 1.0, "top_scale": 1.0, "color": {"r": 0.85, "g": 0.55, "b": 0.2, "a": 1.0}}
+    base = {"timestamp": _time(t), "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": True, "metadata": [],
+            "arrows": [], "cubes": [], "lines": [], "triangles": [], "texts": [], "models": []}
+    return {"deletions": [], "entities": [
+        {**base, "frame_id": "world", "id": "ball", "spheres": spheres, "cylinders": []},
+        {**base, "frame_id": BAT_LINK, "id": "bat", "spheres": [], "cylinders": [bat]},
+    ]}
+
+
+def read_log(path: Path) -> dict[str, list[tuple[float, dict]]]:
+    """Every message by topic as (trial time s, payload), in file order; metadata records under the
+    key '@metadata'. A truncated file (a power cut) gives what was complete, with a warning."""
+    out: dict[str, list] = {}
+    with open(path, "rb") as f:
+        try:
+            for _schema, channel, message in NonSeekingReader(f).iter_messages():
+                out.setdefault(channel.topic, []).append((message.log_time * 1e-9, json.loads(message.data)))
+        except Exception as exc:  # noqa: BLE001 - whatever the damage, keep what was read before it
+            warnings.warn(f"{path}: truncated or corrupt MCAP; kept the {sum(map(len, out.values()))} "
+                          f"messages before the damage ({type(exc).__name__}: {exc})", stacklevel=2)
+            return out
+    with open(path, "rb") as f:
+        try:
+            out["@metadata"] = [(0.0, {"name": m.name, **m.metadata}) for m in NonSeekingReader(f).iter_metadata()]
+        except Exception:  # noqa: BLE001 - metadata of a damaged file is simply absent
+            pass
+    return out
