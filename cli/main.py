@@ -211,5 +211,74 @@ def bench(
 app.command("throws")(throws_command)
 
 
+def throw_set(cfg, throws: Path | None, n: int, seed: int):
+    """The throws of a run: a validated file, or n seeded throws from the config's distributions."""
+    from batbot.core.throws import generate_throws, read_throws, with_crossings
+
+    if throws is not None:
+        df = read_throws(throws)
+        return df if "cross_t" in df else with_crossings(df, cfg.ball, cfg.throws.hit_plane_x)
+    return generate_throws(cfg.throws, cfg.ball, n, seed)
+
+
+def progress_bar(label: str):
+    """A rich progress bar with rate and ETA on stderr."""
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    return Progress(TextColumn(label), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TextColumn("ETA"),
+                    TimeRemainingColumn(), console=err_console, transient=True)
+
+
+@app.command()
+def estimate(
+    config: Annotated[Path | None, typer.Option(help="Experiment config (TOML); default: the paper's.")] = None,
+    throws: Annotated[Path | None, typer.Option(help="Throws file (.parquet/.csv); default: --n seeded throws.")]
+    = None,
+    n: Annotated[int, typer.Option(min=1, max=100_000, help="Throws to generate when no --throws.")] = 50,
+    seed: Annotated[int, typer.Option(min=0, help="Root seed of throws and vision noise.")] = 0,
+    out: Annotated[Path, typer.Option(help="Output folder: estimator_eval.png, .parquet")] = Path("reports/estimate"),
+) -> None:
+    """Evaluate the estimators: the throws through the cameras and both estimators (RLS, Kalman), with and
+    without drag and spin; hitting-point and arrival-time error against time before impact."""
+    from rich.table import Table
+
+    from batbot.core.config import load_config
+    from batbot.core.estimator_eval import evaluate, plot_evaluation, summary_table
+
+    cfg = load_config(config)
+    df = throw_set(cfg, throws, n, seed)
+    with progress_bar("estimating") as bar:
+        task = bar.add_task("throws", total=2 * len(df))
+        result = evaluate(cfg, df, seed, progress=lambda k: bar.update(task, completed=k))
+    out.mkdir(parents=True, exist_ok=True)
+    table = summary_table(result)
+    _write_parquet(result.summary, out / "estimator_eval.parquet")
+    _write_parquet(result.ticks, out / "estimator_eval_ticks.parquet")
+    view = Table(title=f"Estimators on {len(df)} throws (medians; errors vs the true crossing)")
+    for col in ("condition", "estimator", "point error at swing start (cm)", "arrival-time error at swing start (ms)",
+                "point error at impact (cm)", "hitting point moved during swing (cm)"):
+        view.add_column(col, justify="left" if col in ("condition", "estimator") else "right")
+    for row in table.itertuples(index=False):
+        view.add_row(row.condition, row.estimator, f"{100 * row.start_point_error:.2f}",
+                     f"{1000 * row.start_time_error:+.1f}", f"{100 * row.final_point_error:.2f}",
+                     f"{100 * row.hit_point_moved:.2f}")
+    console.print(view)
+    console.print(f"wrote {plot_evaluation(result, out / 'estimator_eval.png')} and the tables beside it")
+
+
+def _write_parquet(df, path: Path) -> None:
+    """Atomically (temp name, then rename)."""
+    tmp = path.with_name(path.name + ".tmp")
+    df.to_parquet(tmp, index=False)
+    tmp.replace(path)
+
+
 if __name__ == "__main__":  # pragma: no cover
     app()

@@ -202,11 +202,12 @@ class VisionConfig(_Frozen):
     # Noise.
     pixel_noise_sd: float = Field(2.0, ge=0.0, le=100.0)  # grey levels, Gaussian, per pixel per frame
     encoder_noise_sd: float = Field(3e-5, ge=0.0, le=0.1)  # rad, per reading (~ a 16-bit encoder's quantisation)
-    # Calibration error (off by default): the host's model of each head is wrong by a constant, drawn once
-    # per StereoVision: its mount position (m, per axis) and the zero of each encoder (rad). The servo is
-    # immune (it works on image errors); the triangulation is not.
-    calibration_position_sd: float = Field(0.0, ge=0.0, le=0.1)  # m
-    calibration_angle_sd: float = Field(0.0, ge=0.0, le=0.1)  # rad
+    # Calibration error: the host's model of each head is wrong by a constant, drawn once per StereoVision
+    # (so once per trial): its mount position (m, per axis) and the zero of each encoder (rad). The servo is
+    # immune (it works on image errors); the triangulation is not. Default: a good bench calibration,
+    # 1 mm and 0.5 mrad, giving 3-8 mm position errors (pixel and encoder noise alone give < 1 mm).
+    calibration_position_sd: float = Field(0.001, ge=0.0, le=0.1)  # m
+    calibration_angle_sd: float = Field(0.0005, ge=0.0, le=0.1)  # rad
     # Faults (off by default: they are experiments).
     latency_ms: int = Field(1, ge=0, le=1000)  # ms, capture -> delivery; a whole number of frames
     frame_drop_probability: float = Field(0.0, ge=0.0, lt=1.0)  # stationary share of dropped frames

@@ -31,7 +31,9 @@ from batbot.core.vision import (
 GRAVITY = np.array([0.0, 0.0, -9.81])
 RELEASE = np.array([2.5, -0.8, 0.1])  # m, world
 HIT = np.array([0.33, -0.85, -0.30])  # m, the nominal hitting point
-CLEAN = {"pixel_noise_sd": 0.0, "encoder_noise_sd": 0.0, "latency_ms": 0}
+CLEAN = {"pixel_noise_sd": 0.0, "encoder_noise_sd": 0.0, "latency_ms": 0, "calibration_position_sd": 0.0,
+         "calibration_angle_sd": 0.0}
+CALIBRATED = {"calibration_position_sd": 0.0, "calibration_angle_sd": 0.0}  # pixel/encoder noise only
 
 angles = st.floats(-1.2, 1.2)
 
@@ -211,7 +213,7 @@ def track(cfg: VisionConfig, seed: int = 11, speed: float = 7.0):
 
 
 def test_the_servo_keeps_a_7_m_s_ball_near_the_image_centres():
-    rows, vision = track(VisionConfig())  # default noise
+    rows, vision = track(VisionConfig(**CALIBRATED))  # default pixel and encoder noise
     assert rows[0][2] is Status.PENDING  # 1 ms latency
     delivered = [(truth, m) for truth, m, _ in rows[1:]]
     assert all(m is not None for _, m in delivered)
@@ -263,7 +265,7 @@ def test_latency_delivers_what_was_captured_that_many_frames_earlier():
 
 def test_outliers_appear_at_their_rate_and_are_wrong():
     p, n = 0.1, 3000
-    out, _ = run_static(VisionConfig(outlier_probability=p, latency_ms=0), n)
+    out, _ = run_static(VisionConfig(outlier_probability=p, latency_ms=0, **CALIBRATED), n)
     flags = np.array([[c.outlier for c in m.cameras] for m in out])
     for cam in range(2):
         assert abs(flags[:, cam].mean() - p) < 4 * math.sqrt(p * (1 - p) / n)
@@ -287,7 +289,7 @@ def test_a_lost_camera_yields_nothing_during_its_interval():
 def test_calibration_error_biases_the_position():
     truth = np.array([1.5, -0.82, -0.1])
     clean, _ = run_static(VisionConfig(**CLEAN), 1, point=truth)
-    biased, _ = run_static(VisionConfig(**CLEAN, calibration_angle_sd=1e-3), 1, point=truth)
+    biased, _ = run_static(VisionConfig(**{**CLEAN, "calibration_angle_sd": 1e-3}), 1, point=truth)
     assert np.linalg.norm(clean[0].position - truth) < 1e-3 < np.linalg.norm(biased[0].position - truth)
 
 
