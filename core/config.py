@@ -47,8 +47,8 @@ class PlannerConfig(Frozen):
     hit_time: float = Field(0.23, gt=0.02, le=2.0)  # t_b, s: swing start to impact
     end_velocity: Vec4 = [1.5, 0.0, -1.0, 1.5]  # c_v, rad/s
     end_acceleration: Vec4 = [1.5, 0.0, -2.0, 2.5]  # c_a, rad/s²
-    start_posture: Vec4 = [-1.40, 1.35, -1.00, 1.60]  # q_s, rad; q2 stays here for the whole swing
-    nominal_hit_point: Vec3 = [0.33, -0.85, -0.30]  # m, world; `batbot plan`'s default r_b
+    start_posture: Vec4 = [-1.41, 1.35, -1.30, 1.34]  # q_s, rad; q2 stays here for the whole swing
+    nominal_hit_point: Vec3 = [0.33, -0.93, -0.10]  # m, world; `batbot plan`'s default r_b
     follow_through_time: float = Field(0.6, gt=0.05, le=5.0)  # s, quintic to rest after impact
     check_step: float = Field(0.005, gt=0.0, le=0.05)  # s, sampling of the swing-start dynamics check
     check_samples_per_tick: int = Field(2, ge=1, le=64)  # remaining-plan samples checked each 1 ms tick

@@ -45,6 +45,7 @@ from batbot.core.robot import Robot
 from batbot.core.trajectory import JerkLimited, JerkLimitedPlanner, Quintic, TrajectoryError
 
 TICK = 0.001  # s: the paper's cycle time for vision, estimation, planning and servo
+RUCKIG_SCALES = (1.0, 0.85, 0.7, 0.55, 0.4)  # acceleration/jerk bound scales tried at swing start
 SW, HT = slice(0, 2), slice(2, 4)
 
 
@@ -100,8 +101,14 @@ class HybridPlanner:
         self.v_max = np.asarray(lim.velocity_max, float)
         self.a_max = np.asarray(lim.acceleration_max, float)
         self.j_max = np.asarray(lim.jerk_max, float)
-        self._jerk_limited = {name: JerkLimitedPlanner(self.v_max[j], self.a_max[j], self.j_max[j])
-                              for name, j in (("sw", SW), ("ht", HT), ("all", slice(0, 4)))}
+        # Ruckig planners per acceleration/jerk scale: at swing start the jerk-limited plan is tried at
+        # full limits, then with the acceleration and jerk bounds scaled down until its torques fit
+        # (Ruckig's fixed-duration profiles use the full acceleration and reach the torque limits
+        # through the joints' coupling); the swing keeps the scale it started with.
+        self._jerk_limited = {scale: {name: JerkLimitedPlanner(self.v_max[j], scale * self.a_max[j],
+                                                               scale * self.j_max[j])
+                                      for name, j in (("sw", SW), ("ht", HT), ("all", slice(0, 4)))}
+                              for scale in RUCKIG_SCALES}
         # Branch reference for l^-1: the nominal hitting posture (where the swing is designed to end).
         self.q_ref = robot.hitting_posture(np.asarray(config.nominal_hit_point, float), config.q2,
                                            q_ref=self.q_s, check_limits=False).q
@@ -132,6 +139,7 @@ class HybridPlanner:
         self._ht_plan: Quintic | JerkLimited | None = None
         self._ht_plan_start = 0.0  # swing time at which the current Ruckig HT plan starts, s
         self._shift = np.zeros(4)  # rad, the quintic's per-tick change of q_b (SW entries stay 0)
+        self._scale = 1.0  # the Ruckig bound scale of this swing
         self._follow: Quintic | JerkLimited | None = None
         self._grid_offset = 0
         self.command.q[:] = self.q_s
@@ -193,13 +201,20 @@ class HybridPlanner:
         except DomainError as exc:
             return self._refuse(t, f"out of the strike zone: {exc}")
         q_b = posture.q5dof
-        try:
-            sw, ht = self._initial_plans(q_b)
-        except TrajectoryError as exc:
-            return self._refuse(t, f"no trajectory: {exc}")
-        found = self._check_whole_plan(sw, ht)
+        scales = RUCKIG_SCALES if self.variant == "ruckig" else (1.0,)
+        for scale in scales:
+            self._scale = scale
+            try:
+                sw, ht = self._initial_plans(q_b)
+            except TrajectoryError as exc:
+                return self._refuse(t, f"no trajectory: {exc}")
+            found = self._check_whole_plan(sw, ht)
+            if not found:
+                break
         if found:
             return self._refuse(t, "plan beyond a limit: " + "; ".join(v.describe() for v in found[:3]))
+        if scale < 1.0:
+            self._event(t, "ruckig_limits_scaled", f"acceleration and jerk bounds x {scale}")
         self.phase = Phase.SWING
         self.swing_start = t
         self.hit_plane_x = float(estimate.point[0])
@@ -225,7 +240,7 @@ class HybridPlanner:
         """A jerk-limited segment to (qb, c_v, c_a) for the SW or HT joints; its lateness is recorded."""
         sl = SW if joints == "sw" else HT
         zeros = np.zeros(2)
-        plan = self._jerk_limited[joints].plan(q0 + zeros, v0 + zeros, a0 + zeros, qb, self.c_v[sl],
+        plan = self._jerk_limited[self._scale][joints].plan(q0 + zeros, v0 + zeros, a0 + zeros, qb, self.c_v[sl],
                                                self.c_a[sl], max(duration, 0.0))
         self.lateness.append(plan.lateness)
         return plan
@@ -322,7 +337,7 @@ class HybridPlanner:
         if self.variant == "quintic":
             self._follow = Quintic.from_boundary(q0, v0, a0, q_rest, 0.0, 0.0, duration)
         else:
-            self._follow = self._jerk_limited["all"].plan(q0, v0, np.clip(a0, -self.a_max, self.a_max), q_rest,
+            self._follow = self._jerk_limited[1.0]["all"].plan(q0, v0, np.clip(a0, -self.a_max, self.a_max), q_rest,
                                                           np.zeros(4), np.zeros(4), duration)
         self.phase = Phase.FOLLOW_THROUGH
         times = np.arange(0.0, self._follow.duration + 1e-12, self.config.check_step)

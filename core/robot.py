@@ -269,6 +269,11 @@ class Robot:
         limits and nearest q_ref (default: the middle of the ranges) is returned. Raises DomainError
         when none is inside the limits (joint or q5 range). Scalar math only: it runs every 1 ms tick.
         """
+        # The rho < 0 branch always exists ((-|rho| - a)^2 >= a^2), so there is always a candidate.
+        return self._pick(self._hand_candidates(r_b, q1, q2), r_b, q_ref, check_limits)
+
+    def _hand_candidates(self, r_b, q1: float, q2: float) -> list[tuple]:
+        """Every (q1, q2, q3, q4, q5) solving eq. 13 for the shoulder at (q1, q2), limits unchecked."""
         x, y, z = float(r_b[0]), float(r_b[1]), float(r_b[2])
         c1, s1, c2, s2 = math.cos(q1), math.sin(q1), math.cos(q2), math.sin(q2)
         # v = T^T (r_b - r_SW), with T's columns x2, y2, z2 (upper_arm_rotation) and r_SW = L_u z2.
@@ -287,8 +292,7 @@ class Robot:
             q5 = math.sqrt(w_sq - a * a)
             q4 = math.remainder(math.atan2(rho - a, vz) + math.atan2(a, q5), 2 * math.pi)
             candidates.append((q1, q2, q3, q4, q5))
-        # The rho < 0 branch always exists ((-|rho| - a)^2 >= a^2), so candidates is never empty.
-        return self._pick(candidates, r_b, q_ref, check_limits)
+        return candidates
 
     def hitting_posture(self, r_b: np.ndarray, q2: float, q_ref: np.ndarray | None = None,
                         check_limits: bool = True) -> HittingPosture:
@@ -304,14 +308,9 @@ class Robot:
             raise DomainError(f"hitting point x = {r_b[0]:.4f} m is beyond the elbow's reach in x, "
                               f"|x| <= L_u |sin q2| = {abs(reach):.4f} m (q2 = {q2:.4f} rad)")
         base = math.acos(r_b[0] / reach)
-        candidates, reasons = [], []
+        candidates = []
         for q1 in (base, -base):
-            try:
-                candidates.append(tuple(self.hand_posture(r_b, q1, q2, q_ref, check_limits).q5dof))
-            except DomainError as exc:
-                reasons.append(str(exc))
-        if not candidates:
-            raise DomainError(reasons[0])
+            candidates.extend(self._hand_candidates(r_b, q1, q2))
         return self._pick(candidates, r_b, q_ref, check_limits)
 
     def _pick(self, candidates: list[tuple], r_b, q_ref, check_limits: bool) -> HittingPosture:

@@ -37,7 +37,7 @@ def test_robot_prints_joints_limits_masses_reach_and_bat():
     proc = run("robot", "--profile", "stock")
     assert proc.returncode == 0, proc.stderr
     out = proc.stdout
-    for fragment in ("J1 shoulder", "J4 elbow", "q5 virtual", "62.6", "26.8", "reach", "1.200 m",
+    for fragment in ("J1 shoulder", "J4 elbow", "q5 virtual", "62.6", "26.8", "reach", "1.300 m",
                      "Bat: cylinder r = 0.050 m", "Moving mass", "-2.60 … +2.60"):
         assert fragment in out, fragment
 

@@ -40,7 +40,8 @@ def test_state_machine_walks_waiting_swing_follow_through_done(robot, variant):
     log = run_swing(planner, lambda s: NOMINAL, start=0.05)
     phases = [row[5] for row in log]
     assert phases[0] is Phase.WAITING
-    assert [e.name for e in planner.events] == ["swing_start", "planned_impact", "done"]
+    names = [e.name for e in planner.events if e.name != "ruckig_limits_scaled"]
+    assert names == ["swing_start", "planned_impact", "done"]
     assert planner.swing_start == pytest.approx(0.05)
     assert phases[-1] is Phase.DONE
     _, q_end, qd_end, _, _, _ = log[-1]
@@ -156,18 +157,26 @@ def test_tight_limits_refuse_the_swing_naming_joint_kind_and_time(robot):
     assert "J1 torque" in planner.refusal and "at t =" in planner.refusal
 
 
-@pytest.mark.parametrize("variant", ["quintic", "ruckig"])
-def test_violations_during_the_swing_are_recorded_with_time_joint_and_size(robot, variant):
-    """A hitting point that jumps 20 cm late in the swing: the quintic's q_d jumps (a command step
-    beyond omega_max), the Ruckig re-plans need more torque than the J2/J3 motors have."""
-    planner = planner_for(robot, variant=variant)
+def test_violations_during_the_swing_are_recorded_with_time_joint_and_size(robot):
+    """A hitting point that jumps 20 cm late in the swing: the quintic's q_d, a direct function of
+    the estimate, jumps by more than omega_max allows in one tick (a recorded command step)."""
+    planner = planner_for(robot)
     jump = lambda s: NOMINAL + (np.array([0.0, 0.0, 0.2]) if s >= 0.2 else 0.0)  # noqa: E731
     run_swing(planner, jump)
     assert planner.violations, "expected recorded violations"
     v = planner.violations[0]
     assert 0.2 <= v.t <= T_B + 1e-9 and abs(v.value) > v.limit > 0
-    kinds = {v.kind for v in planner.violations}
-    assert kinds & ({"command_step"} if variant == "quintic" else {"j23_motor", "torque"})
+    assert v.kind == "command_step" and v.joint in (3, 4)
+
+
+def test_ruckig_answers_a_late_jump_with_recorded_lateness_not_a_violation(robot):
+    """Ruckig keeps its limits when the point jumps late: it needs more time than is left, and says so."""
+    planner = planner_for(robot, variant="ruckig")
+    jump = lambda s: NOMINAL + (np.array([0.0, 0.0, 0.2]) if s >= 0.2 else 0.0)  # noqa: E731
+    run_swing(planner, jump)
+    late = [e for e in planner.events if e.name == "ht_plan_late"]
+    assert late and planner.max_lateness > 0.005
+    assert all(v.kind != "command_step" for v in planner.violations)
 
 
 def test_unreachable_new_target_keeps_the_last_good_one(robot):

@@ -56,7 +56,7 @@ def test_pinocchio_bat_matches_the_dh_chain(robot, rng):
 
 def test_zero_pose_points_straight_up(robot):
     np.testing.assert_allclose(robot.bat_point(np.zeros(4), 0.35), [0, 0, 0.90], atol=1e-12)
-    assert robot.reach == pytest.approx(0.90 + 0.30)
+    assert robot.reach == pytest.approx(0.90 + 0.40)
 
 
 def test_pybullet_and_pinocchio_forward_kinematics_agree(robot, bullet, rng):

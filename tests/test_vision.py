@@ -30,7 +30,7 @@ from batbot.core.vision import (
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 RELEASE = np.array([2.5, -0.8, 0.1])  # m, world
-HIT = np.array([0.33, -0.85, -0.30])  # m, the nominal hitting point
+HIT = np.array([0.33, -0.93, -0.10])  # m, the nominal hitting point
 CLEAN = {"pixel_noise_sd": 0.0, "encoder_noise_sd": 0.0, "latency_ms": 0, "calibration_position_sd": 0.0,
          "calibration_angle_sd": 0.0}
 CALIBRATED = {"calibration_position_sd": 0.0, "calibration_angle_sd": 0.0}  # pixel/encoder noise only

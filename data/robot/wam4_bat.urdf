@@ -81,11 +81,11 @@
   </joint>
   <link name="bat_link">
     <inertial>
-      <origin xyz="0.0 0.0 0.15" rpy="0.0 0.0 0.0"/>
-      <mass value="0.15"/>
-      <inertia ixx="0.00121875" ixy="0" ixz="0" iyy="0.00121875" iyz="0" izz="0.00018750000000000003"/>
+      <origin xyz="0.0 0.0 0.2" rpy="0.0 0.0 0.0"/>
+      <mass value="0.18"/>
+      <inertia ixx="0.0025125000000000004" ixy="0" ixz="0" iyy="0.0025125000000000004" iyz="0" izz="0.00022500000000000005"/>
     </inertial>
-    <visual><origin xyz="0.0 0.0 0.15" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05" length="0.3"/></geometry><material name="bat"/></visual>
-    <collision><origin xyz="0.0 0.0 0.15" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05" length="0.3"/></geometry></collision>
+    <visual><origin xyz="0.0 0.0 0.2" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05" length="0.4"/></geometry><material name="bat"/></visual>
+    <collision><origin xyz="0.0 0.0 0.2" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05" length="0.4"/></geometry></collision>
   </link>
 </robot>
