@@ -273,6 +273,75 @@ def estimate(
     console.print(f"wrote {plot_evaluation(result, out / 'estimator_eval.png')} and the tables beside it")
 
 
+@app.command()
+def simulate(
+    config: Annotated[Path | None, typer.Option(help="Experiment config (TOML); default: the paper's.")] = None,
+    variant: Annotated[str | None, typer.Option(help="quintic (the paper's) or ruckig; default: the config's.")]
+    = None,
+    estimator: Annotated[str | None, typer.Option(help="rls (the paper's) or kalman; default: the config's.")]
+    = None,
+    throws: Annotated[Path | None, typer.Option(help="Throws file (.parquet/.csv); default: --n seeded throws.")]
+    = None,
+    n: Annotated[int, typer.Option(min=1, max=1_000_000, help="Throws to generate when no --throws.")] = 20,
+    seed: Annotated[int, typer.Option(min=0, help="Root seed of the throws and of every trial's noise.")] = 0,
+    out: Annotated[Path, typer.Option(help="Output folder: results.parquet, logs/*.mcap, strobe/*.png")]
+    = Path("runs/simulate"),
+    log: Annotated[str, typer.Option(help="MCAP per trial: all (every topic at 1 kHz), summary, none.")]
+    = "summary",
+    render: Annotated[bool, typer.Option("--render", help="Strobe pictures 30 ms apart (paper Fig. 10).")]
+    = False,
+) -> None:
+    """Run trials in PyBullet: vision, estimator, hybrid planner and PD servo closed at 1 kHz."""
+    from batbot.core.config import load_config
+    from batbot.core.runs import simulate as run_simulation
+    from batbot.core.trial_log import LOG_LEVELS
+
+    cfg = load_config(config)
+    if variant is not None and variant not in ("quintic", "ruckig"):
+        raise InputError("--variant", f"{variant!r} is not allowed; use quintic or ruckig")
+    if estimator is not None and estimator not in ("rls", "kalman"):
+        raise InputError("--estimator", f"{estimator!r} is not allowed; use rls or kalman")
+    if log not in LOG_LEVELS:
+        raise InputError("--log", f"{log!r} is not allowed; use {', '.join(LOG_LEVELS)}")
+    cfg = cfg.with_overrides(planner={"variant": variant or cfg.planner.variant},
+                             estimator={"kind": estimator or cfg.estimator.kind})
+    df = throw_set(cfg, throws, n, seed)
+    with progress_bar("trials") as bar:
+        task = bar.add_task("trials", total=len(df))
+        frame = run_simulation(cfg, df, seed, out, log=log, strobe=render,
+                               progress=lambda k: bar.update(task, completed=k))
+    print_run_summary(frame, f"{cfg.planner.variant} + {cfg.estimator.kind} on {len(df)} throws (seed {seed})")
+    console.print(f"wrote {out / 'results.parquet'}" + ("" if log == "none" else f" and {out / 'logs'}"))
+
+
+def print_run_summary(frame, title: str) -> None:
+    """Success with its Wilson 95 % interval, bat speed beside the paper's, timing, torque."""
+    from rich.table import Table
+
+    from batbot.core.runs import summarize
+
+    s = summarize(frame)
+    table = Table(title=title)
+    table.add_column("figure")
+    table.add_column("batbot", justify="right")
+    table.add_column("paper", justify="right")
+    lo, hi = s["success_ci"]
+    table.add_row("success (hits / throws)", f"{100 * s['success']:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}] "
+                  f"({s['hits']}/{s['trials']})", "over 90 %")
+    table.add_row("hits / swings", f"{100 * s['hits_of_swung']:.1f} % ({s['hits']}/{s['swung']})", "")
+    table.add_row("no swing (out of zone or beyond a limit) / errors", f"{s['no_swing']} / {s['errors']}", "")
+    table.add_row("bat speed, peak during the swing (median)", f"{s['peak_bat_speed']:.2f} m/s",
+                  "about 6 m/s near the hitting point")
+    table.add_row("bat speed at contact (median)", f"{s['bat_speed_at_contact']:.2f} m/s", "")
+    table.add_row("contact time − planned impact (median)", f"{1000 * s['timing_error']:+.1f} ms", "tolerance ±48 ms")
+    table.add_row("swing start after first detection (median)", f"{1000 * s['swing_start_delay']:.0f} ms",
+                  "about 100 ms")
+    table.add_row("peak |τ| / τ_max (median over swings)", f"{s['peak_tau_ratio']:.2f}", "below 1, with a margin")
+    console.print(table)
+    console.print("With the paper's c_v the bat is slowing down at contact: its speed peaks earlier in the swing, "
+                  "which is the figure to set beside the paper's 6 m/s.")
+
+
 def _write_parquet(df, path: Path) -> None:
     """Atomically (temp name, then rename)."""
     tmp = path.with_name(path.name + ".tmp")

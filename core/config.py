@@ -53,6 +53,8 @@ class PlannerConfig(Frozen):
     check_step: float = Field(0.005, gt=0.0, le=0.05)  # s, sampling of the swing-start dynamics check
     check_samples_per_tick: int = Field(2, ge=1, le=64)  # remaining-plan samples checked each 1 ms tick
     limit_fraction: float = Field(1.0, gt=0.0, le=1.5)  # a plan is refused beyond this share of a limit
+    max_late_start: float = Field(0.03, ge=0.0, le=0.2)  # s: swing even if the first confident estimate
+    # already has less than t_b left, by up to this much (the paper's timing tolerance is ±48 ms)
 
     @field_validator("end_velocity", "end_acceleration", "start_posture")
     @classmethod

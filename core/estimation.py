@@ -260,7 +260,7 @@ class DragKalman:
         ekf = self.ekf
         ekf.x = np.concatenate((position, (position - p0) / dt, np.zeros(3)))
         r = self.config.measurement_sigma ** 2
-        bias0 = 10.0**2  # m/s^4: a Magnus acceleration of up to ~10 m/s² is plausible a priori
+        bias0 = 3.0**2  # m/s^4: Magnus of a 25 rad/s ball at 7 m/s is ~3 m/s² (C_L ~ 0.16)
         ekf.P = np.diag([r] * 3 + [4 * r / dt**2] * 3 + [bias0] * 3)
         ekf.R = np.eye(3) * r
         self.t_last = t

@@ -193,7 +193,7 @@ class HybridPlanner:
 
     # ---- swing start --------------------------------------------------------------------------
     def _start_swing(self, t: float, estimate: HitEstimate) -> None:
-        if estimate.time_to_hit < self.t_b - 0.01:
+        if estimate.time_to_hit < self.t_b - self.config.max_late_start:
             return self._refuse(t, f"too late: the ball reaches the hitting point in "
                                    f"{estimate.time_to_hit:.3f} s, the swing needs t_b = {self.t_b:.3f} s")
         try:

@@ -24,10 +24,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-import pybullet as p
 
 from batbot.core.ball import BallConfig, ForceModel
 from batbot.core.config import SimConfig
+from batbot.core.quiet_pybullet import pybullet as p
 from batbot.core.robot import URDF_PATH, Robot
 from batbot.core.robot_urdf import BAT_LINK
 
@@ -158,6 +158,10 @@ class BatWorld:
         p.applyExternalForce(self.ball, -1, [m * ax, m * ay, m * (az + 9.81)], pos, p.WORLD_FRAME,
                              physicsClientId=c)
 
+    def render(self) -> np.ndarray:
+        """The scene now as an RGB image (TinyRenderer, no display needed)."""
+        return render_view(self.client)
+
     def bat_contact(self) -> list:
         """PyBullet's contact points between the bat link and the ball now."""
         return p.getContactPoints(self.body, self.ball, self.bat_link, -1, physicsClientId=self.client)
@@ -168,6 +172,18 @@ class BatWorld:
         origin = np.array(state[4])
         axis = np.array(p.getMatrixFromQuaternion(state[5])).reshape(3, 3)[:, 2]
         return origin, origin + self.robot.bat_length * axis
+
+
+def render_view(client: int, width: int = 320, height: int = 240) -> np.ndarray:
+    """An RGB picture (height, width, 3) of the scene from the pitcher's side and the robot's right,
+    by TinyRenderer (no display needed)."""
+    view = p.computeViewMatrix(cameraEyePosition=[1.9, -2.4, 0.7], cameraTargetPosition=[0.3, -0.7, -0.15],
+                               cameraUpVector=[0, 0, 1], physicsClientId=client)
+    proj = p.computeProjectionMatrixFOV(fov=45, aspect=width / height, nearVal=0.05, farVal=10.0,
+                                        physicsClientId=client)
+    _, _, rgba, _, _ = p.getCameraImage(width, height, view, proj, renderer=p.ER_TINY_RENDERER,
+                                        physicsClientId=client)
+    return np.asarray(rgba, np.uint8).reshape(height, width, 4)[:, :, :3].copy()
 
 
 def segment_distance(point: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[float, float]:

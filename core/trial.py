@@ -6,6 +6,8 @@ hybrid planner -> PD servo -> physics. Time t is measured from the ball's releas
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 from dataclasses import dataclass, field
 
@@ -71,22 +73,46 @@ class TrialOutcome:
     row: dict
     ticks: list[TickRecord] = field(default_factory=list)
     events: list = field(default_factory=list)
+    strobe: list = field(default_factory=list)  # (t, RGB image) frames, if asked
+
+
+def trial_rng(seed: int, throw_id: int) -> np.random.Generator:
+    """The noise of one trial: from the run's root seed and the throw alone, so every configuration
+    (both planner variants, both estimators) sees the same noise draws on the same throw."""
+    return np.random.default_rng(np.random.SeedSequence([int(seed), int(throw_id)]))
+
+
+def config_hash(config: ExperimentConfig) -> str:
+    """A short stable hash of a configuration (its canonical JSON)."""
+    text = json.dumps(config.model_dump(mode="json"), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+def trial_id(config: ExperimentConfig, throw: Throw, seed: int) -> str:
+    """Id of one trial: a hash of the config, the throw's release state and the seed."""
+    parts = [config_hash(config), *(repr(float(v)) for v in (*throw.position, *throw.velocity, *throw.spin)),
+             str(throw.throw_id), str(int(seed))]
+    return hashlib.sha256("|".join(parts).encode()).hexdigest()[:16]
 
 
 def run_trial(config: ExperimentConfig, robot: Robot, throw: Throw, seed: int, keep_ticks: bool = False,
-              world: BatWorld | None = None) -> TrialOutcome:
-    """Run one trial and return its result row; errors of the physics become TrialError."""
-    rng = np.random.default_rng(seed)
+              world: BatWorld | None = None, strobe_every: float | None = None) -> TrialOutcome:
+    """Run one trial and return its result row; errors of the physics become TrialError.
+
+    `strobe_every` (s) renders PyBullet TinyRenderer frames that far apart around the swing (Fig. 10)."""
     own_world = world is None
     world = world or BatWorld(robot, config.sim, config.ball)
     try:
-        return _run(config, robot, throw, rng, world, keep_ticks)
+        outcome = _run(config, robot, throw, trial_rng(seed, throw.throw_id), world, keep_ticks, strobe_every)
     finally:
         if own_world:
             world.close()
+    outcome.row = {"trial_id": trial_id(config, throw, seed), "seed": int(seed),
+                   "config_hash": config_hash(config), **outcome.row}
+    return outcome
 
 
-def _run(config, robot, throw, rng, world, keep_ticks) -> TrialOutcome:
+def _run(config, robot, throw, rng, world, keep_ticks, strobe_every) -> TrialOutcome:
     planner = HybridPlanner(robot, config.planner)
     estimator = make_estimator(config.estimator, config.ball)
     vision = StereoVision(config.vision, rng)
@@ -96,6 +122,7 @@ def _run(config, robot, throw, rng, world, keep_ticks) -> TrialOutcome:
     ball_r, bat_r = config.ball.radius, robot.bat_radius
     stats = _Stats(robot)
     ticks: list[TickRecord] = []
+    strobe: list = []
     first_seen = None
     contact = None
     ball_p, ball_v, _ = world.ball_state()
@@ -122,9 +149,11 @@ def _run(config, robot, throw, rng, world, keep_ticks) -> TrialOutcome:
         if contact is None and dist < bat_r:
             raise TrialError(f"ball passed through the bat at t = {t:.3f} s (centre {dist * 1e3:.1f} mm from "
                              f"its axis, no contact)")
-        stats.update(t, cmd, state, gap, planner.phase)
+        stats.update(t, cmd, state, gap, planner.phase, robot)
         if contact is not None and contact.get("exit_v") is None and t >= contact["t"] + 0.02:
             contact["exit_v"] = ball_v.copy()
+        if strobe_every and planner.swing_start is not None and _strobe_due(t, planner, strobe_every, strobe):
+            strobe.append((t, world.render()))
         if keep_ticks:
             ticks.append(TickRecord(t, ball_p.copy(), ball_v.copy(), m, pred, str(cmd.phase), cmd.q.copy(),
                                     cmd.qd.copy(), cmd.qdd.copy(), cmd.q5, q.copy(), qd.copy(), state.tau.copy(),
@@ -134,7 +163,15 @@ def _run(config, robot, throw, rng, world, keep_ticks) -> TrialOutcome:
     if contact is not None and contact.get("exit_v") is None:
         contact["exit_v"] = ball_v.copy()
     row = _row(config, throw, planner, stats, contact, first_seen)
-    return TrialOutcome(row, ticks, list(planner.events))
+    return TrialOutcome(row, ticks, list(planner.events), strobe)
+
+
+def _strobe_due(t: float, planner, every: float, frames: list) -> bool:
+    """A frame every `every` s from swing start to 90 ms after the planned impact."""
+    s = t - planner.swing_start
+    if s > planner.t_b + 0.09 + 1e-9:
+        return False
+    return abs(s / every - round(s / every)) < 1e-6 and len(frames) <= round(s / every)
 
 
 def _finished(planner, ball_p, contact, t) -> bool:
@@ -173,9 +210,13 @@ class _Stats:
         self.track_sq = 0.0
         self.swing_ticks = 0
         self.min_gap = math.inf
+        self.peak_bat_speed = 0.0  # m/s during the swing
 
-    def update(self, t, cmd, state, gap, phase) -> None:
+    def update(self, t, cmd, state, gap, phase, robot: Robot) -> None:
         self.min_gap = min(self.min_gap, gap)
+        if phase is Phase.SWING:  # speed of the planned contact point on the bat, measured state
+            v = robot.bat_jacobian(state.q, cmd.q5)[:, :4] @ state.qd
+            self.peak_bat_speed = max(self.peak_bat_speed, float(np.linalg.norm(v)))
         np.maximum(self.peak_tau_ratio, np.abs(state.tau) / self.tau_max, out=self.peak_tau_ratio)
         if self.prev_tau is not None:
             self.peak_tau_rate = max(self.peak_tau_rate, float(np.max(np.abs(state.tau - self.prev_tau))) / TICK)
@@ -215,6 +256,7 @@ def _row(config: ExperimentConfig, throw: Throw, planner: HybridPlanner, stats: 
         "planned_q5": float(planner.q_b[4]) if planner.q_b is not None else math.nan,
         "min_bat_ball_gap": stats.min_gap,
         "bat_speed_at_contact": contact["bat_speed"] if contact else math.nan,
+        "peak_bat_speed": stats.peak_bat_speed if swung else math.nan,
         "exit_speed": float(np.linalg.norm(exit_v)),
         "exit_vx": float(exit_v[0]), "exit_vy": float(exit_v[1]), "exit_vz": float(exit_v[2]),
         "hit_point_moved": moved,

@@ -198,3 +198,47 @@ def read_log(path: Path) -> dict[str, list[tuple[float, dict]]]:
         except Exception:  # noqa: BLE001 - metadata of a damaged file is simply absent
             pass
     return out
+
+
+def _stereo_payload(m) -> dict:
+    return {"t_capture": m.t_capture, "position": _vec(m.position), "ray_gap": m.ray_gap,
+            "cameras": [{"u": c.u, "v": c.v, "pan": c.pan, "tilt": c.tilt, "pixels": c.pixel_count} for c in m.cameras]}
+
+
+def write_trial_log(path: Path, outcome, config, robot: Robot, metadata: dict, level: str = "all") -> Path:
+    """The MCAP of one trial from its per-tick records. `level`: "all" (every topic every tick) or
+    "summary" (events and result, and ball, command and arm state at 100 Hz)."""
+    writer = TrialLogWriter(path)
+    try:
+        writer.metadata("trial", {**metadata, "config": json.dumps(config.model_dump(mode="json"), sort_keys=True)})
+        every = 1 if level == "all" else 10
+        ball_r = config.ball.radius
+        for k, tick in enumerate(outcome.ticks):
+            t = tick.t
+            if tick.measurement is not None and level == "all":
+                writer.write("/vision/stereo", tick.measurement.t_available, _stereo_payload(tick.measurement))
+            pred = tick.prediction
+            point = None if pred is None else pred.point
+            if pred is not None and level == "all":
+                writer.write("/estimator/hit", t, {"t": t, "point": _vec(point), "time_to_hit": pred.time_to_hit,
+                                                   "sigma": _vec(pred.sigma), "confident": bool(pred.confident)})
+            if k % every:
+                continue
+            writer.write("/ball/truth", t, {"t": t, "position": _vec(tick.ball_p), "velocity": _vec(tick.ball_v)})
+            writer.write("/planner/command", t, {"phase": tick.phase, "q_d": _vec(tick.q_d), "qd_d": _vec(tick.qd_d),
+                                                 "qdd_d": _vec(tick.qdd_d), "q5_d": tick.q5_d})
+            writer.write("/arm/state", t, {"q": _vec(tick.q), "qd": _vec(tick.qd), "tau": _vec(tick.tau),
+                                           "bat_ball_gap": tick.bat_ball_distance})
+            if level == "all":
+                writer.write("/arm/joint_states", t, {"name": list(robot.joint_names), "position": _vec(tick.q),
+                                                      "velocity": _vec(tick.qd), "effort": _vec(tick.tau)})
+                writer.write("/tf", t, frame_transforms(robot, tick.q, t))
+                writer.write("/scene", t, scene_update(robot, t, tick.ball_p, ball_r, point))
+        for event in outcome.events:
+            writer.write("/events", event.t, {"name": event.name, "detail": event.detail})
+        end = outcome.ticks[-1].t if outcome.ticks else 0.0
+        writer.write("/result", end, outcome.row)
+        return writer.close()
+    except BaseException:
+        writer.abort()
+        raise

@@ -208,6 +208,9 @@ class VisionConfig(_Frozen):
     # 1 mm and 0.5 mrad, giving 3-8 mm position errors (pixel and encoder noise alone give < 1 mm).
     calibration_position_sd: float = Field(0.001, ge=0.0, le=0.1)  # m
     calibration_angle_sd: float = Field(0.0005, ge=0.0, le=0.1)  # rad
+    # Where the ball can first be seen: the paper's system recognises it from x = 2.1 m (section 3.3,
+    # Fig. 7); nearer the hand it is not yet in the cameras' field.
+    visible_from_x: float = Field(2.1, ge=-5.0, le=50.0)  # m
     # Faults (off by default: they are experiments).
     latency_ms: int = Field(1, ge=0, le=1000)  # ms, capture -> delivery; a whole number of frames
     frame_drop_probability: float = Field(0.0, ge=0.0, lt=1.0)  # stationary share of dropped frames
@@ -624,13 +627,14 @@ class StereoVision:
         blobs: list[Blob | None] = []
         readings: list[tuple[float, float]] = []
         lost = False
+        hidden = ball[0] > cfg.visible_from_x  # not yet in the vision system's field
         for i, head in enumerate(self._heads):
             pan_m, tilt_m = head.pan + float(enc[2 * i]), head.tilt + float(enc[2 * i + 1])
             blind = loss is not None and loss.camera == i and loss.t_start <= t < loss.t_end
             lost |= blind
             if blind:
                 head.window = None
-            blob = None if blind else self._capture(head, ball)
+            blob = None if blind or hidden else self._capture(head, ball)
             self._servo(head, blob, pan_m, tilt_m)
             blobs.append(blob)
             readings.append((pan_m, tilt_m))

@@ -34,6 +34,7 @@ HIT = np.array([0.33, -0.93, -0.10])  # m, the nominal hitting point
 CLEAN = {"pixel_noise_sd": 0.0, "encoder_noise_sd": 0.0, "latency_ms": 0, "calibration_position_sd": 0.0,
          "calibration_angle_sd": 0.0}
 CALIBRATED = {"calibration_position_sd": 0.0, "calibration_angle_sd": 0.0}  # pixel/encoder noise only
+SEE_ALL = {"visible_from_x": 10.0}  # the ball in view from its release (the default starts at x = 2.1 m)
 
 angles = st.floats(-1.2, 1.2)
 
@@ -213,7 +214,7 @@ def track(cfg: VisionConfig, seed: int = 11, speed: float = 7.0):
 
 
 def test_the_servo_keeps_a_7_m_s_ball_near_the_image_centres():
-    rows, vision = track(VisionConfig(**CALIBRATED))  # default pixel and encoder noise
+    rows, vision = track(VisionConfig(**CALIBRATED, **SEE_ALL))  # default pixel and encoder noise
     assert rows[0][2] is Status.PENDING  # 1 ms latency
     delivered = [(truth, m) for truth, m, _ in rows[1:]]
     assert all(m is not None for _, m in delivered)
@@ -228,7 +229,7 @@ def test_the_servo_keeps_a_7_m_s_ball_near_the_image_centres():
 
 
 def test_too_slow_heads_lose_the_ball():
-    rows, _ = track(VisionConfig(servo=ServoConfig(max_speed=0.5)))
+    rows, _ = track(VisionConfig(servo=ServoConfig(max_speed=0.5), **SEE_ALL))
     statuses = [s for _, _, s in rows]
     assert Status.NOT_IN_VIEW in statuses  # a fact, not a crash
     first_lost = statuses.index(Status.NOT_IN_VIEW)
@@ -336,3 +337,11 @@ def test_last_images_show_the_ball_where_the_centroid_is():
         rows, cols = np.nonzero(img > cfg.threshold)
         assert rows.size == cam.pixel_count
         assert (cols.mean(), rows.mean()) == pytest.approx((cam.u, cam.v), abs=0.3)
+
+
+def test_the_ball_is_seen_only_from_x_2_1_m():
+    """The paper's vision recognises the ball from x = 2.1 m on (section 3.3)."""
+    rows, _ = track(VisionConfig())
+    first = next(truth for truth, m, _ in rows if m is not None)
+    assert 2.09 <= first[0] <= 2.1
+    assert all(status is Status.NOT_IN_VIEW or status is Status.PENDING for _, m, status in rows[:30])

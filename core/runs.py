@@ -1,0 +1,124 @@
+"""Runs of many trials (`batbot simulate`): rows to Parquet, one MCAP per trial, strobe pictures.
+
+Every output is written atomically (temporary name, then rename). The run's metadata (seed,
+config hash, batbot and package versions) goes into the Parquet file's key-value metadata.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+from scipy.stats import binomtest
+
+from batbot.core import __version__
+from batbot.core.config import ExperimentConfig
+from batbot.core.robot import Robot
+from batbot.core.simulation import BatWorld
+from batbot.core.trial import Throw, TrialError, config_hash, run_trial, trial_id
+from batbot.core.trial_log import write_trial_log
+
+PACKAGES = ("numpy", "scipy", "pin", "pybullet", "ruckig", "filterpy", "pandas", "pyarrow", "mcap", "pydantic")
+
+
+def versions() -> dict[str, str]:
+    """batbot's and its main packages' versions."""
+    out = {"batbot": __version__}
+    for name in PACKAGES:
+        try:
+            out[name] = version(name)
+        except PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def error_row(config: ExperimentConfig, throw: Throw, seed: int, message: str) -> dict:
+    """The row of a trial that failed: its identity and the error, every figure missing."""
+    return {"trial_id": trial_id(config, throw, seed), "seed": int(seed), "config_hash": config_hash(config),
+            "throw_id": throw.throw_id, "variant": config.planner.variant, "estimator": config.estimator.kind,
+            "status": f"error: {message}", "hit": False, "swung": False}
+
+
+def run_one(config: ExperimentConfig, robot: Robot, world: BatWorld, throw: Throw, seed: int, out: Path | None,
+            log: str, strobe: bool) -> dict:
+    """One trial with its log and strobe; a TrialError becomes an error row."""
+    try:
+        outcome = run_trial(config, robot, throw, seed, keep_ticks=log != "none", world=world,
+                            strobe_every=0.03 if strobe else None)
+    except TrialError as exc:
+        return error_row(config, throw, seed, str(exc))
+    if out is not None and log != "none":
+        meta = {"seed": seed, "throw_id": throw.throw_id, "trial_id": outcome.row["trial_id"],
+                "versions": json.dumps(versions(), sort_keys=True)}
+        write_trial_log(out / "logs" / f"{outcome.row['trial_id']}.mcap", outcome, config, robot, meta, log)
+    if out is not None and strobe and outcome.strobe:
+        from batbot.core.figures import strobe_sheet
+
+        strobe_sheet(outcome.strobe, outcome.row, out / "strobe" / f"{outcome.row['trial_id']}.png")
+    return outcome.row
+
+
+def simulate(config: ExperimentConfig, throws: pd.DataFrame, seed: int, out: Path | None, log: str = "summary",
+             strobe: bool = False, progress: Callable[[int], None] | None = None) -> pd.DataFrame:
+    """Every throw once with `config`; returns the result rows (and writes them to out/results.parquet)."""
+    robot = Robot(config.robot_profile)
+    rows = []
+    with BatWorld(robot, config.sim, config.ball) as world:
+        for k, row in enumerate(throws.to_dict("records"), start=1):
+            rows.append(run_one(config, robot, world, Throw.from_row(row), seed, out, log, strobe))
+            if progress:
+                progress(k)
+    frame = pd.DataFrame(rows)
+    if out is not None:
+        write_results(frame, out / "results.parquet", {"seed": seed, "config_hash": config_hash(config),
+                                                       "config": json.dumps(config.model_dump(mode="json"))})
+    return frame
+
+
+def write_results(frame: pd.DataFrame, path: Path, run_metadata: dict) -> Path:
+    """Parquet with the run's metadata and the versions, atomically."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    table = pa.Table.from_pandas(frame, preserve_index=False)
+    meta = dict(table.schema.metadata or {})
+    meta[b"batbot"] = json.dumps({**run_metadata, "versions": versions()}, sort_keys=True).encode()
+    table = table.replace_schema_metadata(meta)
+    tmp = path.with_name(path.name + ".tmp")
+    pq.write_table(table, tmp)
+    tmp.replace(path)
+    return path
+
+
+def wilson_interval(successes: int, n: int, level: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval of a proportion (scipy)."""
+    if n == 0:
+        return math.nan, math.nan
+    ci = binomtest(successes, n).proportion_ci(confidence_level=level, method="wilson")
+    return float(ci.low), float(ci.high)
+
+
+def summarize(frame: pd.DataFrame) -> dict:
+    """The figures `batbot simulate` prints: success with its 95 % interval, bat speed, timing, torque."""
+    n = len(frame)
+    hits = int(frame.hit.sum())
+    swung = int(frame.swung.sum())
+    lo, hi = wilson_interval(hits, n)
+    errors = int(frame.status.str.startswith("error").sum())
+    hit = frame[frame.hit]
+    tau_cols = [c for c in frame.columns if c.startswith("peak_tau_ratio_")]
+    return {
+        "trials": n, "hits": hits, "success": hits / n if n else math.nan, "success_ci": (lo, hi),
+        "swung": swung, "hits_of_swung": hits / swung if swung else math.nan, "errors": errors,
+        "no_swing": int(frame.status.str.startswith("no swing").sum()),
+        "bat_speed_at_contact": float(hit.bat_speed_at_contact.median()) if len(hit) else math.nan,
+        "peak_bat_speed": float(frame.peak_bat_speed.median()) if "peak_bat_speed" in frame and swung else math.nan,
+        "timing_error": float(hit.timing_error.median()) if len(hit) else math.nan,
+        "swing_start_delay": float(frame.swing_start_delay.median()) if swung else math.nan,
+        "peak_tau_ratio": float(np.nanmedian(frame[frame.swung][tau_cols].max(axis=1))) if swung else math.nan,
+    }

@@ -1,0 +1,89 @@
+"""Closed-loop trials: result rows, MCAP logs read back, determinism, and the CLI."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+from mcap.reader import make_reader
+
+from batbot.core.config import load_config
+from batbot.core.runs import simulate
+from batbot.core.throws import generate_throws
+from batbot.core.trial_log import TICK_TOPICS, read_log
+
+CONFIG = load_config()
+
+
+@pytest.fixture(scope="module")
+def throws():
+    return generate_throws(CONFIG.throws, CONFIG.ball, 2, seed=4)
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory, throws):
+    out = tmp_path_factory.mktemp("sim")
+    frame = simulate(CONFIG, throws, seed=4, out=out, log="all")
+    return out, frame
+
+
+def test_rows_have_the_promised_fields(run):
+    _, frame = run
+    for column in ("trial_id", "hit", "timing_error", "contact_q5", "planned_q5", "min_bat_ball_gap",
+                   "bat_speed_at_contact", "peak_bat_speed", "exit_speed", "hit_point_moved", "swing_start_delay",
+                   "peak_tau_ratio_j1", "peak_tau_rate", "rms_jerk_qd", "rms_tracking_error", "limit_violations",
+                   "status"):
+        assert column in frame.columns, column
+    assert frame.trial_id.is_unique
+
+
+def test_log_has_every_topic_at_1_khz_and_matches_the_row(run):
+    out, frame = run
+    for row in frame.to_dict("records"):
+        log = read_log(out / "logs" / f"{row['trial_id']}.mcap")
+        for topic in TICK_TOPICS:
+            times = np.array([t for t, _ in log[topic]])
+            np.testing.assert_allclose(np.diff(times), 1e-3, atol=1e-9)
+        assert log["/result"][0][1]["trial_id"] == row["trial_id"]
+        assert log["/result"][0][1]["hit"] == row["hit"]
+        if row["hit"]:
+            gaps = [(t, s["bat_ball_gap"]) for t, s in log["/arm/state"]]
+            first_touch = next(t for t, g in gaps if g <= 0.002)  # within PyBullet's contact margin
+            assert abs(first_touch - row["contact_t"]) <= 0.002
+            impact = [t for t, e in log["/events"] if e["name"] == "planned_impact"]
+            assert impact and abs(row["contact_t"] - impact[0] - row["timing_error"]) < 1e-9
+
+
+def test_log_is_a_valid_mcap_with_schemas(run):
+    out, frame = run
+    with open(out / "logs" / f"{frame.trial_id[0]}.mcap", "rb") as f:
+        summary = make_reader(f).get_summary()
+    names = {s.name for s in summary.schemas.values()}
+    assert {"foxglove.FrameTransforms", "foxglove.SceneUpdate"} <= names
+    assert all(s.encoding == "jsonschema" for s in summary.schemas.values())
+
+
+def test_same_seed_same_rows_and_same_messages(run, throws, tmp_path):
+    out, frame = run
+    again = simulate(CONFIG, throws, seed=4, out=tmp_path, log="all")
+    pd.testing.assert_frame_equal(frame, again)
+    assert (tmp_path / "results.parquet").read_bytes() == (out / "results.parquet").read_bytes()
+    for trial in frame.trial_id:
+        a, b = read_log(out / "logs" / f"{trial}.mcap"), read_log(tmp_path / "logs" / f"{trial}.mcap")
+        assert a == b
+
+
+def test_cli_simulate_and_its_bad_options(tmp_path):
+    base = [sys.executable, "-c", "from batbot.cli.main import app; app()", "simulate"]
+    env = {"COLUMNS": "200", "PATH": "/usr/bin:/bin", "MPLBACKEND": "Agg"}
+    proc = subprocess.run([*base, "--n", "1", "--out", str(tmp_path), "--log", "none", "--estimator", "kalman"],
+                          capture_output=True, text=True, timeout=300, env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert "success (hits / throws)" in proc.stdout and "about 6 m/s" in proc.stdout
+    assert (tmp_path / "results.parquet").exists() and not (tmp_path / "logs").exists()
+    for args, fragment in ((["--log", "verbose"], "--log"), (["--variant", "cubic"], "--variant"),
+                           (["--estimator", "oracle"], "--estimator")):
+        proc = subprocess.run([*base, *args, "--out", str(tmp_path / "x")], capture_output=True, text=True,
+                              timeout=300, env=env)
+        assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1 and fragment in proc.stderr
