@@ -200,11 +200,17 @@ def bench(
                         f"pinned core: {results['pinned_core']})")
     for col in ("what", "variant", "median (µs)", "p99 (µs)", "max (µs)", "samples"):
         table.add_column(col, justify="right" if col not in ("what", "variant") else "left")
-    for what in ("planner_tick", "swing_start"):
+    for what in ("planner_tick", "swing_start", "estimator_tick", "vision_tick"):
         for variant, s in results[what].items():
             table.add_row(what.replace("_", " "), variant, f"{s['median_us']:.1f}", f"{s['p99_us']:.1f}",
                           f"{s['max_us']:.1f}", str(s["samples"]))
     console.print(table)
+    speed = Table(title="Trial throughput on one core (simulated seconds per wall second)")
+    for col in ("run", "simulated (s)", "wall (s)", "× real time"):
+        speed.add_column(col, justify="left" if col == "run" else "right")
+    for name, r in results["trial_throughput"].items():
+        speed.add_row(name, f"{r['sim_s']:.2f}", f"{r['wall_s']:.2f}", f"{r['realtime_factor']:.2f}")
+    console.print(speed)
     console.print(f"wrote {write_results(results, out)}")
 
 

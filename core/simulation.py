@@ -158,6 +158,14 @@ class BatWorld:
         p.applyExternalForce(self.ball, -1, [m * ax, m * ay, m * (az + 9.81)], pos, p.WORLD_FRAME,
                              physicsClientId=c)
 
+    def bat_distance(self, ball_p: np.ndarray) -> tuple[float, float]:
+        """Ball centre to the bat's axis segment (m) and the position along it (0 flange, 1 tip)."""
+        return segment_distance(ball_p, *self.bat_segment())
+
+    def passed_through(self, ball_p: np.ndarray) -> bool:
+        """The ball's centre inside the bat with no contact ever registered: tunnelling, an error."""
+        return not self.contact_seen and self.bat_distance(ball_p)[0] < self.robot.bat_radius
+
     def render(self) -> np.ndarray:
         """The scene now as an RGB image (TinyRenderer, no display needed)."""
         return render_view(self.client)

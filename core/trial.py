@@ -18,7 +18,7 @@ from batbot.core.errors import BatbotError
 from batbot.core.estimation import make_estimator
 from batbot.core.planner import TICK, HitEstimate, HybridPlanner, Phase
 from batbot.core.robot import Robot
-from batbot.core.simulation import BatWorld, segment_distance
+from batbot.core.simulation import BatWorld
 from batbot.core.vision import StereoVision
 
 MAX_TRIAL_TIME = 1.6  # s after release: the ball is long past the robot by then
@@ -141,12 +141,11 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every) -> TrialOut
         q, qd = state.q, state.qd
         ball_p, ball_v, _ = world.ball_state()
         _sanity(t, q, qd, ball_p, robot)
-        a, b = world.bat_segment()
-        dist, s = segment_distance(ball_p, a, b)
+        dist, s = world.bat_distance(ball_p)
         gap = dist - ball_r - bat_r
         if world.contact_seen and contact is None:
             contact = _contact_record(t, s, robot, q, qd, ball_p)
-        if contact is None and dist < bat_r:
+        if world.passed_through(ball_p):
             raise TrialError(f"ball passed through the bat at t = {t:.3f} s (centre {dist * 1e3:.1f} mm from "
                              f"its axis, no contact)")
         stats.update(t, cmd, state, gap, planner.phase, robot)
@@ -163,6 +162,7 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every) -> TrialOut
     if contact is not None and contact.get("exit_v") is None:
         contact["exit_v"] = ball_v.copy()
     row = _row(config, throw, planner, stats, contact, first_seen)
+    row["sim_time"] = t + TICK  # s of simulated time this trial took
     return TrialOutcome(row, ticks, list(planner.events), strobe)
 
 

@@ -66,3 +66,23 @@ def test_segment_distance():
     a, b = np.zeros(3), np.array([0.0, 0.0, 1.0])
     assert segment_distance(np.array([0.3, 0.0, 0.5]), a, b) == pytest.approx((0.3, 0.5))
     assert segment_distance(np.array([0.0, 0.4, 2.0]), a, b)[0] == pytest.approx(np.hypot(0.4, 1.0))
+
+
+@pytest.mark.parametrize(("substeps", "tunnels"), [(1, True), (8, False)])
+def test_a_ball_too_fast_for_the_step_is_caught_as_tunnelling(robot, substeps, tunnels):
+    """At 50 m/s the ball moves 5 cm per 1 ms step, half the bat-ball contact distance: its centre
+    gets inside the bat before any contact registers, which the world reports (a trial makes it an
+    error); with substeps the contact is found first. Batting speeds (~15 m/s relative) stay far away."""
+    with BatWorld(robot, SimConfig(substeps=substeps), BallConfig(drag=False, magnus=False)) as w:
+        w.reset(Q_REST, [3, -3, 0], [0, 0, 0], [0, 0, 0])
+        a, b = w.bat_segment()
+        axis = (b - a) / np.linalg.norm(b - a)
+        across = np.cross(axis, [0.0, 0.0, 1.0])
+        across /= np.linalg.norm(across)
+        w.reset(Q_REST, (a + b) / 2 + 0.6 * across, -50.0 * across, [0, 0, 0])
+        flagged = False
+        for _ in range(20):
+            w.step(Q_REST, np.zeros(4))
+            flagged |= w.passed_through(w.ball_state()[0])
+        assert flagged is tunnels
+        assert w.contact_seen
