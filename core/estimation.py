@@ -46,7 +46,8 @@ class EstimatorConfig(BaseModel):
     process_accel_sigma: float = Field(2.0, ge=0.0, le=100.0)  # m/s² white acceleration (Kalman Q)
     gate_sigma: float = Field(6.0, gt=1.0, le=100.0)  # RLS: residual gate in units of the fit's sigma
     gate_chi2: float = Field(CHI2_3DOF_999, gt=1.0, le=1e6)  # Kalman: innovation gate
-    predict_step: float = Field(0.005, gt=0.0, le=0.05)  # s, RK4 step of the Kalman crossing prediction
+    predict_step: float = Field(0.01, gt=0.0, le=0.05)  # s, RK4 step of the Kalman crossing prediction
+    # (10 ms: 0.04 mm from a 0.5 ms reference, far below the vision's millimetres)
     forgetting: float = Field(1.0, gt=0.9, le=1.0)  # RLS forgetting factor per sample (1: the paper's plain RLS)
     bias_accel_sigma: float = Field(0.5, ge=0.0, le=100.0)  # m/s² per sqrt(s): random walk of the Kalman's
     # unknown-acceleration states (Magnus from unobserved spin, drag-model error)
@@ -204,32 +205,35 @@ class DragEKF(ExtendedKalmanFilter):
         return f
 
 
+def rk4_tuple(forces: ForceModel, x: tuple, dt: float) -> tuple:
+    """One RK4 step of (p, v, b) as 9 plain floats under the force law (zero spin) plus the constant
+    acceleration b: the inner loop of the crossing prediction, kept free of numpy calls."""
+    px, py, pz, vx, vy, vz, bx, by, bz = x
+    accel = forces.accel
+    a1x, a1y, a1z = accel(vx, vy, vz)
+    a1x, a1y, a1z = a1x + bx, a1y + by, a1z + bz
+    h = 0.5 * dt
+    v2x, v2y, v2z = vx + h * a1x, vy + h * a1y, vz + h * a1z
+    a2x, a2y, a2z = accel(v2x, v2y, v2z)
+    a2x, a2y, a2z = a2x + bx, a2y + by, a2z + bz
+    v3x, v3y, v3z = vx + h * a2x, vy + h * a2y, vz + h * a2z
+    a3x, a3y, a3z = accel(v3x, v3y, v3z)
+    a3x, a3y, a3z = a3x + bx, a3y + by, a3z + bz
+    v4x, v4y, v4z = vx + dt * a3x, vy + dt * a3y, vz + dt * a3z
+    a4x, a4y, a4z = accel(v4x, v4y, v4z)
+    a4x, a4y, a4z = a4x + bx, a4y + by, a4z + bz
+    s = dt / 6.0
+    return (px + s * (vx + 2 * v2x + 2 * v3x + v4x), py + s * (vy + 2 * v2y + 2 * v3y + v4y),
+            pz + s * (vz + 2 * v2z + 2 * v3z + v4z), vx + s * (a1x + 2 * a2x + 2 * a3x + a4x),
+            vy + s * (a1y + 2 * a2y + 2 * a3y + a4y), vz + s * (a1z + 2 * a2z + 2 * a3z + a4z), bx, by, bz)
+
+
 def rk4_step(forces: ForceModel, x: np.ndarray, dt: float) -> np.ndarray:
-    """One RK4 step of (p, v, b) under the force law (zero spin) plus the constant acceleration b."""
-    px, py, pz, vx, vy, vz, bx, by, bz = map(float, x)
-
-    def acc(ux: float, uy: float, uz: float) -> tuple[float, float, float]:
-        ax, ay, az = forces.accel(ux, uy, uz)
-        return ax + bx, ay + by, az + bz
-
-    a1 = acc(vx, vy, vz)
-    v2 = (vx + 0.5 * dt * a1[0], vy + 0.5 * dt * a1[1], vz + 0.5 * dt * a1[2])
-    a2 = acc(*v2)
-    v3 = (vx + 0.5 * dt * a2[0], vy + 0.5 * dt * a2[1], vz + 0.5 * dt * a2[2])
-    a3 = acc(*v3)
-    v4 = (vx + dt * a3[0], vy + dt * a3[1], vz + dt * a3[2])
-    a4 = acc(*v4)
-    return np.array((
-        px + dt * (vx + 2 * v2[0] + 2 * v3[0] + v4[0]) / 6,
-        py + dt * (vy + 2 * v2[1] + 2 * v3[1] + v4[1]) / 6,
-        pz + dt * (vz + 2 * v2[2] + 2 * v3[2] + v4[2]) / 6,
-        vx + dt * (a1[0] + 2 * a2[0] + 2 * a3[0] + a4[0]) / 6,
-        vy + dt * (a1[1] + 2 * a2[1] + 2 * a3[1] + a4[1]) / 6,
-        vz + dt * (a1[2] + 2 * a2[2] + 2 * a3[2] + a4[2]) / 6,
-        bx, by, bz,
-    ))
+    """rk4_tuple on a (9,) state array."""
+    return np.array(rk4_tuple(forces, tuple(map(float, x)), dt))
 
 
+PER_AXIS = np.kron(np.ones((2, 2)), np.eye(3))  # couples p_i with v_i only
 H_POSITION = np.hstack((np.eye(3), np.zeros((3, 6))))
 
 
@@ -276,7 +280,7 @@ class DragKalman:
         q = self.config.process_accel_sigma ** 2
         g = np.concatenate((np.full(3, 0.5 * dt * dt), np.full(3, dt)))
         ekf.Q = np.zeros((9, 9))
-        ekf.Q[:6, :6] = np.outer(g, g) * q * np.kron(np.ones((2, 2)), np.eye(3))  # white acceleration, per axis
+        ekf.Q[:6, :6] = np.outer(g, g) * q * PER_AXIS  # white acceleration, each axis on its own
         ekf.Q[6:, 6:] = np.eye(3) * self.config.bias_accel_sigma**2 * dt
         ekf.predict()
         self.t_last = t
@@ -308,16 +312,16 @@ class DragKalman:
         """Integrate the filter's state forward to x = plane_x; None if it never gets there (1 s)."""
         if not self.started:
             return None
-        x = self.ekf.x.copy()
+        x = tuple(map(float, self.ekf.x))
         if x[3] >= 0.0 or x[0] < plane_x:
             return None
         step = self.config.predict_step
         elapsed = 0.0
         while elapsed < 1.0:
-            nxt = rk4_step(self.forces, x, step)
+            nxt = rk4_tuple(self.forces, x, step)
             if nxt[0] <= plane_x:
                 frac = (x[0] - plane_x) / (x[0] - nxt[0])  # linear within one short step
-                x = x + frac * (nxt - x)
+                x = tuple(a + frac * (b - a) for a, b in zip(x, nxt, strict=True))
                 elapsed += frac * step
                 break
             x, elapsed = nxt, elapsed + step
@@ -326,8 +330,7 @@ class DragKalman:
         t_hit = self.t_last + elapsed
         sigma, sigma_t = self._crossing_sigma(elapsed)
         confident = self.count >= self.config.min_samples and max(sigma[1:]) <= self.config.max_sigma
-        return HitPrediction(x[:3] * np.array([0.0, 1.0, 1.0]) + np.array([plane_x, 0.0, 0.0]),
-                             t_hit - t_now, sigma, sigma_t, self.count, confident)
+        return HitPrediction(np.array((plane_x, x[1], x[2])), t_hit - t_now, sigma, sigma_t, self.count, confident)
 
     def _crossing_sigma(self, horizon: float) -> tuple[np.ndarray, float]:
         """Linearised (constant-velocity) spread of the crossing point over `horizon` s."""
