@@ -16,7 +16,7 @@ import numpy as np
 from batbot.core.config import ExperimentConfig
 from batbot.core.errors import BatbotError
 from batbot.core.estimation import make_estimator
-from batbot.core.planner import TICK, HitEstimate, HybridPlanner, Phase
+from batbot.core.planner import TICK, Event, HitEstimate, HybridPlanner, Phase
 from batbot.core.robot import Robot
 from batbot.core.simulation import BatWorld
 from batbot.core.vision import StereoVision
@@ -163,7 +163,19 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every) -> TrialOut
         contact["exit_v"] = ball_v.copy()
     row = _row(config, throw, planner, stats, contact, first_seen)
     row["sim_time"] = t + TICK  # s of simulated time this trial took
-    return TrialOutcome(row, ticks, list(planner.events), strobe)
+    return TrialOutcome(row, ticks, _trial_events(planner, first_seen, contact, row), strobe)
+
+
+def _trial_events(planner: HybridPlanner, first_seen, contact, row: dict) -> list[Event]:
+    """The planner's events with the trial's own: first detection, contact and the outcome."""
+    events = list(planner.events)
+    if first_seen is not None:
+        events.append(Event(first_seen, "first_detection"))
+    if contact is not None:
+        events.append(Event(contact["t"], "contact", f"q5 = {contact['q5']:.3f} m, bat {contact['bat_speed']:.2f} m/s"))
+    end = max([e.t for e in events], default=0.0)
+    events.append(Event(end, "outcome", "hit" if row["hit"] else row["status"]))
+    return sorted(events, key=lambda e: e.t)
 
 
 def _strobe_due(t: float, planner, every: float, frames: list) -> bool:

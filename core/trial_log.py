@@ -6,6 +6,7 @@ Topics (log time = trial time since release, in ns):
 - /estimator/hit          predicted hitting point, time to hit, 1-sigma, confidence
 - /planner/command        phase, q_d, qd_d, qdd_d (q1..q4), q5_d
 - /arm/state              measured q, qd and applied tau
+- /arm/limits             margins: rad to each stop, |qd| / omega_max, |tau| / tau_max
 - /arm/joint_states       name/position/velocity/effort (for Foxglove's plots)
 - /tf                     foxglove.FrameTransforms: world -> each link and the bat (Pinocchio FK of q)
 - /scene                  foxglove.SceneUpdate: the ball, the predicted hitting point, the bat
@@ -56,6 +57,8 @@ SCHEMAS = {
     "batbot.Command": _object({"phase": {"type": "string"}, "q_d": VEC, "qd_d": VEC, "qdd_d": VEC, "q5_d": NUM},
                               "batbot.Command"),
     "batbot.ArmState": _object({"q": VEC, "qd": VEC, "tau": VEC, "bat_ball_gap": NUM}, "batbot.ArmState"),
+    "batbot.LimitMargins": _object({"position_margin": VEC, "velocity_use": VEC, "torque_use": VEC},
+                                   "batbot.LimitMargins"),
     "batbot.JointStates": _object({"name": {"type": "array"}, "position": VEC, "velocity": VEC, "effort": VEC},
                                   "batbot.JointStates"),
     "batbot.Event": _object({"name": {"type": "string"}, "detail": {"type": "string"}}, "batbot.Event"),
@@ -68,11 +71,12 @@ SCHEMAS = {
 }
 TOPICS = {
     "/ball/truth": "batbot.BallTruth", "/vision/stereo": "batbot.Stereo", "/estimator/hit": "batbot.HitEstimate",
-    "/planner/command": "batbot.Command", "/arm/state": "batbot.ArmState", "/arm/joint_states": "batbot.JointStates",
+    "/planner/command": "batbot.Command", "/arm/state": "batbot.ArmState", "/arm/limits": "batbot.LimitMargins",
+    "/arm/joint_states": "batbot.JointStates",
     "/tf": "foxglove.FrameTransforms", "/scene": "foxglove.SceneUpdate", "/events": "batbot.Event",
     "/result": "batbot.Result",
 }
-TICK_TOPICS = ("/ball/truth", "/planner/command", "/arm/state", "/arm/joint_states", "/tf", "/scene")
+TICK_TOPICS = ("/ball/truth", "/planner/command", "/arm/state", "/arm/limits", "/arm/joint_states", "/tf", "/scene")
 
 
 def _ns(t: float) -> int:
@@ -213,6 +217,8 @@ def write_trial_log(path: Path, outcome, config, robot: Robot, metadata: dict, l
         writer.metadata("trial", {**metadata, "config": json.dumps(config.model_dump(mode="json"), sort_keys=True)})
         every = 1 if level == "all" else 10
         ball_r = config.ball.radius
+        v_max = np.asarray(robot.limits.velocity_max)
+        tau_max = np.asarray(robot.limits.torque_max)
         for k, tick in enumerate(outcome.ticks):
             t = tick.t
             if tick.measurement is not None and level == "all":
@@ -230,6 +236,9 @@ def write_trial_log(path: Path, outcome, config, robot: Robot, metadata: dict, l
             writer.write("/arm/state", t, {"q": _vec(tick.q), "qd": _vec(tick.qd), "tau": _vec(tick.tau),
                                            "bat_ball_gap": tick.bat_ball_distance})
             if level == "all":
+                writer.write("/arm/limits", t, {
+                    "position_margin": _vec(np.minimum(tick.q - robot.q_min, robot.q_max - tick.q)),  # rad
+                    "velocity_use": _vec(np.abs(tick.qd) / v_max), "torque_use": _vec(np.abs(tick.tau) / tau_max)})
                 writer.write("/arm/joint_states", t, {"name": list(robot.joint_names), "position": _vec(tick.q),
                                                       "velocity": _vec(tick.qd), "effort": _vec(tick.tau)})
                 writer.write("/tf", t, frame_transforms(robot, tick.q, t))
