@@ -320,6 +320,41 @@ def simulate(
     console.print(f"wrote {out / 'results.parquet'}" + ("" if log == "none" else f" and {out / 'logs'}"))
 
 
+@app.command()
+def sweep(
+    spec: Annotated[Path, typer.Argument(help="Sweep spec (TOML) or a shipped name (paper, smoke).")],
+    out: Annotated[Path, typer.Option(help="Run folder: trials/, logs/, results.parquet.")] = Path("runs/sweep"),
+    scheduler: Annotated[str | None, typer.Option(help="Dask scheduler address (tcp://host:8786); "
+                                                       "default: a local cluster on all cores.")] = None,
+    workers: Annotated[int | None, typer.Option(min=0, max=1024, help="Local worker processes (0: in this "
+                                                                      "process); default: one per core.")] = None,
+    log: Annotated[str | None, typer.Option(help="MCAP per trial: none, failures, all; default: the spec's.")] = None,
+) -> None:
+    """Run a grid of configurations x a throw set x a seed, in parallel; resumable; paired variants."""
+    from batbot.core.sweep import load_spec, run_sweep
+
+    if log is not None and log not in ("none", "failures", "all"):
+        raise InputError("--log", f"{log!r} is not allowed; use none, failures, all")
+    sweep_spec = load_spec(spec)
+    from batbot.core.sweep import base_config
+
+    base = base_config(sweep_spec)
+    source = sweep_spec.throws
+    df = throw_set(base, Path(source.file) if source.file else None, source.n or 0, sweep_spec.seed)
+    out.mkdir(parents=True, exist_ok=True)
+    from batbot.core.throws import write_throws
+
+    write_throws(df, out / "throws.parquet")
+    with progress_bar("trials") as bar:
+        task = bar.add_task("trials", total=None)
+        frame = run_sweep(sweep_spec, df, out, scheduler=scheduler, workers=workers, log=log,
+                          progress=lambda done, total: bar.update(task, completed=done, total=total))
+    for label, part in frame.groupby(["cond.planner.variant", "condition"] if "cond.planner.variant" in frame
+                                     else ["condition"], sort=False):
+        print_run_summary(part, f"{sweep_spec.name}: {label}")
+    console.print(f"wrote {out / 'results.parquet'} ({len(frame)} trials)")
+
+
 def print_run_summary(frame, title: str) -> None:
     """Success with its Wilson 95 % interval, bat speed beside the paper's, timing, torque."""
     from rich.table import Table

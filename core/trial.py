@@ -157,7 +157,7 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every) -> TrialOut
             ticks.append(TickRecord(t, ball_p.copy(), ball_v.copy(), m, pred, str(cmd.phase), cmd.q.copy(),
                                     cmd.qd.copy(), cmd.qdd.copy(), cmd.q5, q.copy(), qd.copy(), state.tau.copy(),
                                     gap))
-        if _finished(planner, ball_p, contact, t):
+        if _finished(planner, ball_p, contact, t, config.sim.follow_through or keep_ticks):
             break
     if contact is not None and contact.get("exit_v") is None:
         contact["exit_v"] = ball_v.copy()
@@ -186,12 +186,19 @@ def _strobe_due(t: float, planner, every: float, frames: list) -> bool:
     return abs(s / every - round(s / every)) < 1e-6 and len(frames) <= round(s / every)
 
 
-def _finished(planner, ball_p, contact, t) -> bool:
+def _finished(planner, ball_p, contact, t, follow_through: bool) -> bool:
+    """The trial has decided: the ball is past the robot (or hit and its exit velocity taken), and,
+    if `follow_through`, the arm is at rest again."""
     if planner.phase is Phase.NO_SWING:
-        return ball_p[0] < -0.5 or t > 1.0
+        return ball_p[0] < -0.3 or t > 1.0
     if planner.phase is Phase.DONE:
         return True
-    return contact is None and ball_p[0] < -1.0 and planner.phase is not Phase.SWING
+    if follow_through or planner.phase is not Phase.FOLLOW_THROUGH:
+        return False
+    past_impact = t >= planner.swing_start + planner.t_b + 0.05
+    if contact is not None:
+        return past_impact and contact.get("exit_v") is not None
+    return past_impact and ball_p[0] < -0.3
 
 
 def _sanity(t, q, qd, ball_p, robot) -> None:

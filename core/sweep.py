@@ -1,0 +1,285 @@
+"""Sweeps (`batbot sweep`): a grid of configurations x a throw set x one root seed, run in parallel.
+
+Spec (TOML, validated; one InputError line per bad field):
+
+    name = "paper-reproduction"
+    config = "paper"                 # base experiment config: a shipped name or a path
+    seed = 1                         # root seed: the throws and every trial's noise
+    log = "failures"                 # MCAP per trial: none | failures | all
+    [throws]
+    n = 1000                         # or: file = "throws.parquet"
+    [grid]                           # "section.field" = [values]; the product of all lists
+    "planner.variant" = ["quintic", "ruckig"]
+    "estimator.kind" = ["rls", "kalman"]
+
+Paired design: every grid point sees the same throws, and a trial's noise comes from (seed,
+throw_id) alone, so the variants meet the same balls and the same camera noise.
+
+Crash safety: each finished trial is written atomically as trials/<trial_id>.json, the id a hash of
+config + throw + seed; a rerun skips the ids already there, so an interrupted sweep resumes losing
+nothing and duplicating nothing. A trial that raises becomes a row with its error (status "error:
+..."), and the sweep goes on. At the end every trial file of the sweep's grid is gathered into
+results.parquet, in a fixed order.
+
+Execution: dask.distributed, the same code path everywhere: a LocalCluster of one process per core
+by default, or an existing cluster with `scheduler="tcp://host:8786"` (dask-jobqueue on SLURM gives
+such an address). Without dask installed, and for `workers=0`, trials run in this process.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import os
+import tomllib
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, Literal
+
+import pandas as pd
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from batbot.core.config import ExperimentConfig, load_config
+from batbot.core.errors import InputError, input_error_from_validation
+from batbot.core.robot import DATA_DIR
+
+SWEEP_DIR = DATA_DIR / "sweeps"
+
+
+class ThrowSource(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    n: int | None = Field(None, ge=1, le=1_000_000)
+    file: str | None = None
+
+    @model_validator(mode="after")
+    def _one(self) -> ThrowSource:
+        if (self.n is None) == (self.file is None):
+            raise ValueError("give exactly one of throws.n or throws.file")
+        return self
+
+
+class SweepSpec(BaseModel):
+    """A sweep: base config, throws, seed and the grid of overrides."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    name: str = Field(min_length=1)
+    config: str = "paper"
+    seed: int = Field(0, ge=0, lt=2**63)
+    log: Literal["none", "failures", "all"] = "failures"
+    throws: ThrowSource
+    grid: dict[str, list[Any]] = Field(min_length=1)
+
+    @field_validator("grid")
+    @classmethod
+    def _lists(cls, grid: dict[str, list[Any]]) -> dict[str, list[Any]]:
+        for key, values in grid.items():
+            if not values:
+                raise ValueError(f"grid.{key} is empty; give at least one value")
+            if key.count(".") < 1:
+                raise ValueError(f"grid key {key!r} must name a config field as section.field")
+        return grid
+
+
+def load_spec(path: str | Path) -> SweepSpec:
+    """Read and validate a sweep spec; a shipped name (data/sweeps/NAME.toml) or a path."""
+    path = Path(path)
+    if path.suffix != ".toml":
+        path = SWEEP_DIR / f"{path}.toml"
+    try:
+        raw = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise InputError("spec", f"file {str(path)!r} does not exist") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(str(path), f"not valid TOML ({exc})") from None
+    try:
+        spec = SweepSpec(**raw)
+    except ValidationError as exc:
+        raise input_error_from_validation(str(path), exc) from None
+    except TypeError as exc:
+        raise InputError(str(path), f"not a sweep spec ({exc})") from None
+    conditions(spec, source=str(path))  # every grid point must be a valid config
+    return spec
+
+
+def base_config(spec: SweepSpec) -> ExperimentConfig:
+    name = spec.config
+    path = Path(name) if name.endswith(".toml") else DATA_DIR / "configs" / f"{name}.toml"
+    return load_config(path)
+
+
+def apply(config: ExperimentConfig, overrides: dict[str, Any], source: str = "grid") -> ExperimentConfig:
+    """The config with dotted overrides ("planner.variant": "ruckig"); InputError naming a bad key."""
+    data = config.model_dump()
+    for key, value in overrides.items():
+        node = data
+        parts = key.split(".")
+        for part in parts[:-1]:
+            if not isinstance(node, dict) or part not in node:
+                raise InputError(f"{source}: grid.{key}", f"{part!r} is not a config section or field")
+            node = node[part]
+        if not isinstance(node, dict) or parts[-1] not in node:
+            raise InputError(f"{source}: grid.{key}", f"{parts[-1]!r} is not a field of {'.'.join(parts[:-1])}")
+        node[parts[-1]] = value
+    try:
+        return ExperimentConfig.model_validate(data)
+    except ValidationError as exc:
+        raise input_error_from_validation(f"{source}: grid", exc) from None
+
+
+def conditions(spec: SweepSpec, source: str = "grid") -> list[tuple[dict[str, Any], ExperimentConfig]]:
+    """Every grid point: its overrides and its validated config, in a fixed order."""
+    base = base_config(spec)
+    keys = list(spec.grid)
+    out = []
+    for values in itertools.product(*(spec.grid[k] for k in keys)):
+        overrides = dict(zip(keys, values, strict=True))
+        out.append((overrides, apply(base, overrides, source)))
+    return out
+
+
+def condition_label(overrides: dict[str, Any]) -> str:
+    """The grid point without the planner variant (the pairing key of the two variants)."""
+    parts = [f"{k}={v}" for k, v in overrides.items() if k != "planner.variant"]
+    return ", ".join(parts) or "all"
+
+
+# ---- workers ----------------------------------------------------------------------------------------
+_WORKER_CACHE: dict = {}
+
+
+def _world(config: ExperimentConfig):
+    """One Robot and one PyBullet world per worker process and physical setup."""
+    from batbot.core.robot import Robot
+    from batbot.core.simulation import BatWorld
+
+    key = (config.robot_profile, config.sim.model_dump_json(), config.ball.model_dump_json())
+    if key not in _WORKER_CACHE:
+        robot = Robot(config.robot_profile)
+        _WORKER_CACHE[key] = (robot, BatWorld(robot, config.sim, config.ball))
+    return _WORKER_CACHE[key]
+
+
+def run_task(config_json: str, overrides: dict, throw_row: dict, seed: int, out: str, log: str) -> dict:
+    """One trial on a worker: run it, write its row (and its log if asked), return the row."""
+    from batbot.core.runs import error_row, versions
+    from batbot.core.trial import Throw, run_trial
+    from batbot.core.trial_log import write_trial_log
+
+    config = ExperimentConfig.model_validate_json(config_json)
+    throw = Throw.from_row(throw_row)
+    robot, world = _world(config)
+    try:
+        outcome = run_trial(config, robot, throw, seed, keep_ticks=log != "none", world=world)
+        row = outcome.row
+        if log == "all" or (log == "failures" and not row["hit"]):
+            meta = {"seed": seed, "throw_id": throw.throw_id, "trial_id": row["trial_id"],
+                    "versions": json.dumps(versions(), sort_keys=True)}
+            write_trial_log(Path(out) / "logs" / f"{row['trial_id']}.mcap", outcome, config, robot, meta, "all")
+    except Exception as exc:  # noqa: BLE001 - any failure of one trial becomes its row; the sweep goes on
+        row = error_row(config, throw, seed, f"{type(exc).__name__}: {exc}")
+    row = {**row, **{f"cond.{k}": v for k, v in overrides.items()}, "condition": condition_label(overrides),
+           "speed": float(throw_row.get("speed", float("nan"))),
+           "spin": float((throw_row["spin_x"] ** 2 + throw_row["spin_y"] ** 2 + throw_row["spin_z"] ** 2) ** 0.5)}
+    write_row(Path(out) / "trials" / f"{row['trial_id']}.json", row)
+    return row
+
+
+def write_row(path: Path, row: dict) -> None:
+    """Atomically: a temporary file in the same folder, then rename (so a file is whole or absent)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(row, sort_keys=True, default=_json_default))
+    os.replace(tmp, path)
+
+
+def _json_default(value):
+    if hasattr(value, "item"):
+        return value.item()
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+
+
+# ---- the sweep --------------------------------------------------------------------------------------
+def plan_tasks(spec: SweepSpec, throws: pd.DataFrame) -> list[tuple[str, dict, ExperimentConfig, dict]]:
+    """(trial id, overrides, config, throw row) for every trial of the sweep, in a fixed order."""
+    from batbot.core.trial import Throw, trial_id
+
+    tasks = []
+    rows = throws.to_dict("records")
+    for overrides, config in conditions(spec):
+        for row in rows:
+            tasks.append((trial_id(config, Throw.from_row(row), spec.seed), overrides, config, row))
+    return tasks
+
+
+def run_sweep(spec: SweepSpec, throws: pd.DataFrame, out: Path, scheduler: str | None = None,
+              workers: int | None = None, log: str | None = None,
+              progress: Callable[[int, int], None] | None = None) -> pd.DataFrame:
+    """Run every trial not done yet; gather all into out/results.parquet; return the frame."""
+    log = log or spec.log
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "spec.json").write_text(spec.model_dump_json(indent=2))
+    tasks = plan_tasks(spec, throws)
+    done = {p.stem for p in (out / "trials").glob("*.json")} if (out / "trials").exists() else set()
+    todo = [t for t in tasks if t[0] not in done]
+    total, finished = len(tasks), len(tasks) - len(todo)
+    if progress:
+        progress(finished, total)
+    args = [(t[2].model_dump_json(), t[1], t[3], spec.seed, str(out), log) for t in todo]
+    for _ in _execute(args, scheduler, workers):
+        finished += 1
+        if progress:
+            progress(finished, total)
+    return gather(out, [t[0] for t in tasks], spec)
+
+
+def _execute(args: list[tuple], scheduler: str | None, workers: int | None):
+    """Yield as trials finish: in-process, on a local Dask cluster, or on the cluster at `scheduler`."""
+    if not args:
+        return
+    if workers == 0 and scheduler is None:
+        for a in args:
+            yield run_task(*a)
+        return
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    cluster = None
+    if scheduler is None:
+        n = workers or os.cpu_count() or 1
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
+    client = Client(scheduler or cluster)
+    try:
+        futures = [client.submit(run_task, *a, pure=False) for a in args]
+        for future, _result in as_completed(futures, with_results=True, raise_errors=False):
+            if future.status == "error":  # the worker died or the task could not run: its row records it
+                a = args[futures.index(future)]
+                _record_lost(a, future.exception())
+            yield future
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _record_lost(task_args: tuple, exc: BaseException) -> None:
+    """A trial whose worker died: an error row, so the sweep goes on and the rerun does not repeat it."""
+    from batbot.core.runs import error_row
+    from batbot.core.trial import Throw
+
+    config_json, overrides, throw_row, seed, out, _log = task_args
+    config = ExperimentConfig.model_validate_json(config_json)
+    row = error_row(config, Throw.from_row(throw_row), seed, f"worker lost: {type(exc).__name__}: {exc}")
+    row |= {**{f"cond.{k}": v for k, v in overrides.items()}, "condition": condition_label(overrides)}
+    write_row(Path(out) / "trials" / f"{row['trial_id']}.json", row)
+
+
+def gather(out: Path, trial_ids: list[str], spec: SweepSpec) -> pd.DataFrame:
+    """The sweep's rows in task order, written to out/results.parquet (atomically)."""
+    from batbot.core.runs import write_results
+
+    rows = [json.loads((out / "trials" / f"{tid}.json").read_text()) for tid in trial_ids]
+    frame = pd.DataFrame(rows)
+    write_results(frame, out / "results.parquet", {"sweep": spec.name, "seed": spec.seed,
+                                                   "spec": spec.model_dump_json()})
+    return frame

@@ -1,0 +1,106 @@
+"""Sweeps: paired grid, resume after a kill with no loss and no duplicates, Dask = in-process, bad specs."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pandas as pd
+import pytest
+
+from batbot.core.errors import InputError
+from batbot.core.sweep import load_spec, run_sweep
+from batbot.core.throws import generate_throws
+
+SPEC = """name = "tiny"
+config = "paper"
+seed = 3
+log = "none"
+[throws]
+n = {n}
+[grid]
+"planner.variant" = ["quintic", "ruckig"]
+"""
+BATBOT = [sys.executable, "-c", "from batbot.cli.main import app; app()"]
+ENV = {"COLUMNS": "200", "PATH": "/usr/bin:/bin", "MPLBACKEND": "Agg"}
+
+
+def write_spec(tmp_path, n=3, text=None):
+    path = tmp_path / "spec.toml"
+    path.write_text(text if text is not None else SPEC.format(n=n))
+    return path
+
+
+def throws_for(spec):
+    from batbot.core.sweep import base_config
+
+    cfg = base_config(spec)
+    return generate_throws(cfg.throws, cfg.ball, spec.throws.n, spec.seed)
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """An uninterrupted in-process run of 6 throws x 2 variants."""
+    tmp = tmp_path_factory.mktemp("ref")
+    spec = load_spec(write_spec(tmp, n=6))
+    return spec, run_sweep(spec, throws_for(spec), tmp / "run", workers=0)
+
+
+def test_variants_are_paired_on_the_same_throws_and_seed(reference):
+    _, frame = reference
+    assert len(frame) == 12 and frame.trial_id.is_unique
+    q, r = (frame[frame["cond.planner.variant"] == v].set_index("throw_id") for v in ("quintic", "ruckig"))
+    assert list(q.index) == list(r.index) and (q.seed == r.seed).all() and (q.condition == r.condition).all()
+    assert (q.variant == "quintic").all() and (r.variant == "ruckig").all()
+
+
+def test_killed_sweep_resumes_to_exactly_the_uninterrupted_rows(reference, tmp_path):
+    spec, expected = reference
+    spec_path = write_spec(tmp_path, n=6)
+    out = tmp_path / "run"
+    proc = subprocess.Popen([*BATBOT, "sweep", str(spec_path), "--out", str(out), "--workers", "0"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=ENV)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list((out / "trials").glob("*.json"))) < 4 if (out / "trials").exists() \
+            else time.time() < deadline:
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    done_before = len(list((out / "trials").glob("*.json")))
+    assert 0 < done_before < 12
+    assert not (out / "results.parquet").exists()
+    rerun = subprocess.run([*BATBOT, "sweep", str(spec_path), "--out", str(out), "--workers", "0"],
+                           capture_output=True, text=True, timeout=300, env=ENV)
+    assert rerun.returncode == 0, rerun.stderr
+    got = pd.read_parquet(out / "results.parquet")
+    pd.testing.assert_frame_equal(got, expected)
+    assert not list(out.rglob("*.tmp"))
+
+
+def test_local_dask_cluster_gives_the_same_rows(reference, tmp_path):
+    spec, expected = reference
+    frame = run_sweep(spec, throws_for(spec), tmp_path / "dask", workers=2)
+    pd.testing.assert_frame_equal(frame, expected)
+
+
+@pytest.mark.parametrize(("text", "fragments"), [
+    ("colour = 'red'\n" + SPEC.format(n=3), ["colour", "Extra inputs"]),
+    (SPEC.format(n=3).replace('"planner.variant" = ["quintic", "ruckig"]', '"planner.variant" = []'),
+     ["grid", "empty"]),
+    (SPEC.format(n=3).replace("seed = 3", "seed = 'three'"), ["seed", "three"]),
+    (SPEC.format(n=3).replace('"planner.variant"', '"planner.wobble"'), ["grid.planner.wobble", "wobble"]),
+    (SPEC.format(n=3).replace('["quintic", "ruckig"]', '["quintic", "septic"]'), ["planner.variant", "septic"]),
+    (SPEC.format(n=3).replace("n = 3", "n = 0"), ["throws.n"]),
+])
+def test_malformed_spec_is_one_line_exit_2(tmp_path, text, fragments):
+    path = write_spec(tmp_path, text=text)
+    with pytest.raises(InputError):
+        load_spec(path)
+    proc = subprocess.run([*BATBOT, "sweep", str(path), "--out", str(tmp_path / "x")], capture_output=True,
+                          text=True, timeout=120, env=ENV)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in proc.stderr
+    for fragment in fragments:
+        assert fragment in lines[0], lines[0]
