@@ -264,7 +264,8 @@ def _shift_detectable(n: float, sd: float, alpha: float, power: float) -> float:
 
     def shortfall(effect: float) -> float:  # effect = shift / sd
         nc = effect * math.sqrt(n)
-        return stats.nct.sf(t_crit, df, nc) + stats.nct.cdf(-t_crit, df, nc) - power
+        lower = stats.nct.cdf(-t_crit, df, nc)  # the wrong-sign tail: negligible, and NaN far out in scipy
+        return stats.nct.sf(t_crit, df, nc) + (0.0 if np.isnan(lower) else lower) - power
 
     hi = 1.0
     while shortfall(hi) < 0:
@@ -354,7 +355,8 @@ def _compare_one(df: pd.DataFrame, metric: str, a: str, b: str, pair_on: Sequenc
     if swung_only and "swung" in df.columns:
         # A trial that did not swing holds still (jerk 0): comparing it with a swing says nothing of smoothness.
         swung = paired(df, "swung", a, b, pair_on)
-        pairs = pairs[(swung["a"] > 0).to_numpy() & (swung["b"] > 0).to_numpy()]
+        both = swung.loc[(swung["a"] > 0) & (swung["b"] > 0), swung.attrs["pair_on"]]
+        pairs = pairs.merge(both, on=swung.attrs["pair_on"], how="inner")
     r = wilcoxon_paired(pairs["a"], pairs["b"], seed=seed)
     return {"metric": metric, "test": "Wilcoxon signed-rank", "n_pairs": r["n"], "value_a": r["median_a"],
             "value_b": r["median_b"], "diff": r["median_diff"], "ci_lo": r["ci_lo"], "ci_hi": r["ci_hi"],

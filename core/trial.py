@@ -74,6 +74,7 @@ class TrialOutcome:
     ticks: list[TickRecord] = field(default_factory=list)
     events: list = field(default_factory=list)
     strobe: list = field(default_factory=list)  # (t, RGB image) frames, if asked
+    first_plan: dict | None = None  # the swing as planned at its start from r_b(0) alone (paper Fig. 9)
 
 
 def trial_rng(seed: int, throw_id: int) -> np.random.Generator:
@@ -163,7 +164,21 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every) -> TrialOut
         contact["exit_v"] = ball_v.copy()
     row = _row(config, throw, planner, stats, contact, first_seen)
     row["sim_time"] = t + TICK  # s of simulated time this trial took
-    return TrialOutcome(row, ticks, _trial_events(planner, first_seen, contact, row), strobe)
+    return TrialOutcome(row, ticks, _trial_events(planner, first_seen, contact, row), strobe, _first_plan(planner))
+
+
+def _first_plan(planner: HybridPlanner) -> dict | None:
+    """The first plan at 1 ms over the swing (trial times), with r_b(0) and q_b(0)."""
+    if planner.first_plans is None:
+        return None
+    sw, ht = planner.first_plans
+    s = np.arange(0.0, planner.t_b + TICK / 2, TICK)
+    if sw is None:
+        q = ht.evaluate(s)[0]
+    else:
+        q = np.hstack([sw.evaluate(s)[0], ht.evaluate(s)[0]])
+    return {"t": (planner.swing_start + s).tolist(), "q": q.tolist(), "r_b0": planner.hit_points[0][1].tolist(),
+            "q_b0": planner.q_b_initial.tolist(), "t_b": planner.t_b}
 
 
 def _trial_events(planner: HybridPlanner, first_seen, contact, row: dict) -> list[Event]:

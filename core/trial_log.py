@@ -12,6 +12,7 @@ Topics (log time = trial time since release, in ns):
 - /scene                  foxglove.SceneUpdate: the ball, the predicted hitting point, the bat
 - /events                 the planner's events (swing start, impact, refusals, late plans)
 - /result                 the trial's result row (once, at the end)
+- /planner/first_plan     the swing as planned at its start from r_b(0) alone (once)
 Metadata "trial": the config (JSON), seed, throw, batbot and package versions.
 
 Files are written to a temporary name and renamed when complete. Reading tolerates a truncated
@@ -62,6 +63,8 @@ SCHEMAS = {
     "batbot.JointStates": _object({"name": {"type": "array"}, "position": VEC, "velocity": VEC, "effort": VEC},
                                   "batbot.JointStates"),
     "batbot.Event": _object({"name": {"type": "string"}, "detail": {"type": "string"}}, "batbot.Event"),
+    "batbot.FirstPlan": _object({"t": VEC, "q": {"type": "array"}, "r_b0": VEC, "q_b0": VEC, "t_b": NUM},
+                                "batbot.FirstPlan"),
     "batbot.Result": {"type": "object", "title": "batbot.Result"},
     "foxglove.FrameTransforms": _object({"transforms": {"type": "array", "items": _object({
         "timestamp": TIME, "parent_frame_id": {"type": "string"}, "child_frame_id": {"type": "string"},
@@ -74,7 +77,7 @@ TOPICS = {
     "/planner/command": "batbot.Command", "/arm/state": "batbot.ArmState", "/arm/limits": "batbot.LimitMargins",
     "/arm/joint_states": "batbot.JointStates",
     "/tf": "foxglove.FrameTransforms", "/scene": "foxglove.SceneUpdate", "/events": "batbot.Event",
-    "/result": "batbot.Result",
+    "/result": "batbot.Result", "/planner/first_plan": "batbot.FirstPlan",
 }
 TICK_TOPICS = ("/ball/truth", "/planner/command", "/arm/state", "/arm/limits", "/arm/joint_states", "/tf", "/scene")
 
@@ -243,6 +246,8 @@ def write_trial_log(path: Path, outcome, config, robot: Robot, metadata: dict, l
                                                       "velocity": _vec(tick.qd), "effort": _vec(tick.tau)})
                 writer.write("/tf", t, frame_transforms(robot, tick.q, t))
                 writer.write("/scene", t, scene_update(robot, t, tick.ball_p, ball_r, point))
+        if outcome.first_plan is not None:
+            writer.write("/planner/first_plan", outcome.first_plan["t"][0], outcome.first_plan)
         for event in outcome.events:
             writer.write("/events", event.t, {"name": event.name, "detail": event.detail})
         end = outcome.ticks[-1].t if outcome.ticks else 0.0

@@ -1,0 +1,534 @@
+"""The statistical report of a sweep: Markdown and a self-contained HTML page, written atomically.
+
+The report is built once as a list of blocks (headings, paragraphs, tables, images, lists) and
+rendered twice, so the Markdown and the HTML always say the same thing. The HTML embeds every PNG
+as base64 and carries its own small stylesheet: one file to mail or archive. Nothing in it depends
+on the clock, so the same results give the same bytes.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import math
+import os
+import tempfile
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from batbot.core import stats
+
+SUCCESS_CHART = "success_rate.png"
+
+
+# ---------------------------------------------------------------------------------------------- number formats
+
+
+@dataclass(frozen=True)
+class Unit:
+    """How a metric is shown: label, unit shown, factor from SI, decimals."""
+
+    label: str
+    unit: str
+    scale: float = 1.0
+    digits: int = 2
+
+
+UNITS = {
+    "hit": Unit("hit rate", "%", 100.0, 1),
+    "swung": Unit("swing rate", "%", 100.0, 1),
+    "peak_tau_ratio": Unit("peak |τ|/τ_max (max over joints)", "", 1.0, 3),
+    "peak_tau_rate": Unit("peak torque rate", "N m/s", 1.0, 0),
+    "rms_jerk_qd": Unit("RMS joint jerk", "rad/s³", 1.0, 0),
+    "rms_tracking_error": Unit("RMS tracking error", "mrad", 1e3, 2),
+    "timing_error": Unit("timing error (contact − planned)", "ms", 1e3, 1),
+    "swing_start_delay": Unit("swing start after first detection", "ms", 1e3, 1),
+    "bat_speed_at_contact": Unit("bat speed at contact", "m/s", 1.0, 2),
+    "peak_bat_speed": Unit("peak bat speed", "m/s", 1.0, 2),
+    "hit_point_moved": Unit("hitting point moved", "mm", 1e3, 1),
+    "min_bat_ball_gap": Unit("min bat–ball gap", "mm", 1e3, 1),
+    "max_lateness": Unit("max lateness", "ms", 1e3, 2),
+}
+
+STRATUM_TITLES = {"estimator": "By estimator", "speed_bin": "By throw speed", "spin_class": "By spin (spin > 0)"}
+
+
+def unit_of(metric: str) -> Unit:
+    """The display unit of a metric; unknown metrics keep their SI values with 4 significant digits."""
+    if metric.startswith("peak_tau_ratio_"):
+        return Unit(f"peak |τ|/τ_max {metric.removeprefix('peak_tau_ratio_').upper()}", "", 1.0, 3)
+    return UNITS.get(metric, Unit(metric, "", 1.0, -1))
+
+
+def _finite(value) -> bool:
+    try:
+        return value is not None and math.isfinite(float(value))
+    except (TypeError, ValueError):
+        return False
+
+
+def fmt_value(value, unit: Unit) -> str:
+    """A metric value in its display unit (no unit suffix); "—" when missing."""
+    if not _finite(value):
+        return "—"
+    v = float(value) * unit.scale
+    if unit.digits < 0:
+        return f"{v:.4g}"
+    return f"{v:,.{unit.digits}f}" if abs(v) >= 10_000 else f"{v:.{unit.digits}f}"
+
+
+def fmt_pct(fraction, digits: int = 1) -> str:
+    """0.955 -> "95.5 %"."""
+    return "—" if not _finite(fraction) else f"{100 * float(fraction):.{digits}f} %"
+
+
+def fmt_ci_pct(lo, hi) -> str:
+    """Wilson interval as percent: "[91.7, 97.6]"."""
+    if not (_finite(lo) and _finite(hi)):
+        return "—"
+    return f"[{100 * lo:.1f}, {100 * hi:.1f}]"
+
+
+def fmt_p(p) -> str:
+    """p-value: three decimals, "<0.001" below."""
+    if not _finite(p):
+        return "—"
+    return "<0.001" if p < 0.001 else f"{p:.3f}"
+
+
+def fmt_effect(value, name: str) -> str:
+    """Odds ratio or rank-biserial r."""
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "—"
+    if math.isinf(value):
+        return f"{name} ∞"
+    return f"{name} {value:.2f}"
+
+
+# ---------------------------------------------------------------------------------------------- blocks
+
+
+@dataclass
+class Table:
+    header: list[str]
+    rows: list[list[str]]
+
+
+@dataclass
+class Image:
+    path: Path
+    caption: str
+
+
+@dataclass
+class Report:
+    """An ordered list of blocks: ("h1"|"h2"|"h3"|"p"|"warn", text), Table, Image, list[str] (bullets)."""
+
+    blocks: list = field(default_factory=list)
+
+    def h(self, level: int, text: str) -> None:
+        self.blocks.append((f"h{level}", text))
+
+    def p(self, text: str) -> None:
+        self.blocks.append(("p", text))
+
+    def warn(self, text: str) -> None:
+        self.blocks.append(("warn", text))
+
+    def table(self, header: Sequence[str], rows: Sequence[Sequence[str]]) -> None:
+        self.blocks.append(Table(list(header), [[str(c) for c in r] for r in rows]))
+
+    def image(self, path: Path, caption: str) -> None:
+        self.blocks.append(Image(Path(path), caption))
+
+    def bullets(self, items: Sequence[str]) -> None:
+        self.blocks.append([str(i) for i in items])
+
+
+def _md_cell(text: str) -> str:
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def render_markdown(report: Report, out_dir: Path) -> str:
+    """Markdown (GitHub flavour); images by path relative to the report."""
+    parts = []
+    for block in report.blocks:
+        if isinstance(block, Table):
+            lines = ["| " + " | ".join(_md_cell(h) for h in block.header) + " |",
+                     "|" + "|".join("---" for _ in block.header) + "|"]
+            lines += ["| " + " | ".join(_md_cell(c) for c in row) + " |" for row in block.rows]
+            parts.append("\n".join(lines))
+        elif isinstance(block, Image):
+            if block.path.is_file():
+                parts.append(f"![{block.caption}]({_relative(block.path, out_dir)})\n\n*{block.caption}*")
+            else:
+                parts.append(f"*{block.caption}: figure file missing ({block.path})*")
+        elif isinstance(block, list):
+            parts.append("\n".join(f"- {item}" for item in block))
+        else:
+            kind, text = block
+            if kind.startswith("h"):
+                parts.append("#" * int(kind[1]) + " " + text)
+            elif kind == "warn":
+                parts.append(f"> **Warning:** {text}")
+            else:
+                parts.append(text)
+    return "\n\n".join(parts) + "\n"
+
+
+def _relative(path: Path, out_dir: Path) -> str:
+    try:
+        return Path(os.path.relpath(path.resolve(), out_dir.resolve())).as_posix()
+    except ValueError:  # another drive on Windows
+        return path.resolve().as_posix()
+
+
+CSS = """
+body{font-family:system-ui,-apple-system,"Segoe UI",sans-serif;max-width:72em;margin:2em auto;padding:0 1em;
+color:#222;line-height:1.45}
+h1{border-bottom:2px solid #ccc;padding-bottom:.2em}h2{margin-top:1.8em;border-bottom:1px solid #ddd}
+table{border-collapse:collapse;margin:.8em 0;font-size:.92em}
+th,td{border:1px solid #ccc;padding:.25em .6em;text-align:right}th{background:#f2f2f2}
+td:first-child,th:first-child{text-align:left}tr:nth-child(even) td{background:#fafafa}
+figure{margin:1em 0}figure img{max-width:100%;border:1px solid #eee}figcaption{font-style:italic;color:#555}
+.warn{background:#fff4e5;border-left:4px solid #f0a020;padding:.5em .8em}
+"""
+
+
+def render_html(report: Report, title: str) -> str:
+    """One self-contained page: inline CSS, PNGs as base64 data URIs."""
+    esc = html.escape
+    body = []
+    for block in report.blocks:
+        if isinstance(block, Table):
+            head = "".join(f"<th>{esc(h)}</th>" for h in block.header)
+            rows = "".join("<tr>" + "".join(f"<td>{esc(c)}</td>" for c in r) + "</tr>" for r in block.rows)
+            body.append(f"<table><thead><tr>{head}</tr></thead><tbody>{rows}</tbody></table>")
+        elif isinstance(block, Image):
+            if block.path.is_file():
+                data = base64.b64encode(block.path.read_bytes()).decode("ascii")
+                body.append(f'<figure><img src="data:image/png;base64,{data}" alt="{esc(block.caption)}">'
+                            f"<figcaption>{esc(block.caption)}</figcaption></figure>")
+            else:
+                body.append(f"<p><em>{esc(block.caption)}: figure file missing ({esc(str(block.path))})</em></p>")
+        elif isinstance(block, list):
+            body.append("<ul>" + "".join(f"<li>{esc(i)}</li>" for i in block) + "</ul>")
+        else:
+            kind, text = block
+            if kind.startswith("h"):
+                body.append(f"<{kind}>{esc(text)}</{kind}>")
+            elif kind == "warn":
+                body.append(f'<p class="warn"><strong>Warning:</strong> {esc(text)}</p>')
+            else:
+                body.append(f"<p>{esc(text)}</p>")
+    return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+            f"<title>{esc(title)}</title><style>{CSS}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n")
+
+
+# ---------------------------------------------------------------------------------------------- atomic writes
+
+
+def _write_atomic(path: Path, write: Callable[[str], None]) -> Path:
+    """Call write(temp_path) for a temporary file beside `path`, then rename it over `path`."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def write_text_atomic(path: Path, text: str) -> Path:
+    """UTF-8 text, atomically."""
+    return _write_atomic(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
+
+
+# ---------------------------------------------------------------------------------------------- sections
+
+
+def _listing(values: Sequence, limit: int = 8) -> str:
+    values = [str(v) for v in values]
+    shown = ", ".join(values[:limit])
+    return shown + (f", … ({len(values) - limit} more)" if len(values) > limit else "")
+
+
+def _version_sets(obj) -> list[dict | str]:
+    """Every version record in obj: dicts of package versions, or bare version strings (lenient)."""
+    if obj is None or (isinstance(obj, float) and math.isnan(obj)):
+        return []
+    if isinstance(obj, bytes):
+        obj = obj.decode("utf-8", "replace")
+    if isinstance(obj, str):
+        try:
+            parsed = json.loads(obj)
+        except ValueError:
+            return [obj.strip()] if obj.strip() else []
+        return _version_sets(parsed) if not isinstance(parsed, str | int | float) else [str(parsed)]
+    if isinstance(obj, dict):
+        if "batbot" in obj or not any(isinstance(v, dict | list | str) and not _is_version(v) for v in obj.values()):
+            return [obj]
+        return [s for v in obj.values() for s in _version_sets(v)]
+    if isinstance(obj, list | tuple | set | np.ndarray | pd.Series):
+        return [s for v in obj for s in _version_sets(v)]
+    return [str(obj)]
+
+
+def _is_version(value) -> bool:
+    return isinstance(value, str) and len(value) < 40 and value[:1].isdigit()
+
+
+def batbot_versions(results: pd.DataFrame) -> tuple[list[str], dict[str, set[str]]]:
+    """The distinct batbot versions recorded (a `versions` column or results.attrs["versions"]) and
+    every package's distinct versions."""
+    records = []
+    if "versions" in results.columns:
+        for value in results["versions"].dropna().unique() if results["versions"].map(_hashable).all() \
+                else results["versions"].dropna():
+            records += _version_sets(value)
+    if "versions" in results.attrs:
+        records += _version_sets(results.attrs["versions"])
+    batbot, packages = set(), {}
+    for rec in records:
+        if isinstance(rec, dict):
+            for name, ver in rec.items():
+                packages.setdefault(str(name), set()).add(str(ver))
+            if "batbot" in rec:
+                batbot.add(str(rec["batbot"]))
+        else:
+            batbot.add(rec)
+    return sorted(batbot), packages
+
+
+def _hashable(value) -> bool:
+    try:
+        hash(value)
+    except TypeError:
+        return False
+    return True
+
+
+def _conditions(results: pd.DataFrame) -> list[str]:
+    if "condition" in results.columns:
+        return [str(c) for c in pd.unique(results["condition"].astype(str))]
+    cond = [c for c in results.columns if c.startswith("cond.")]
+    if cond:
+        labels = results[cond].astype(str).agg(lambda r: ", ".join(f"{k}={v}" for k, v in r.items()), axis=1)
+        return list(pd.unique(labels))
+    return []
+
+
+def section_summary(rep: Report, results: pd.DataFrame) -> None:
+    """1. Run summary: trials, outcomes, conditions, variants, seeds, config hashes, versions."""
+    rep.h(2, "Run summary")
+    n = len(results)
+    status = results["status"].astype(str) if "status" in results else pd.Series([], dtype=str)
+    ok = int((status == "ok").sum())
+    no_swing = int(status.str.startswith("no swing").sum())
+    errors = int(status.str.startswith("error").sum())
+    items = [f"trials: {n} (ok {ok}, no swing {no_swing}, errors {errors})"]
+    conditions = _conditions(results)
+    items.append(f"conditions: {len(conditions)} ({_listing(conditions, 6)})" if conditions else "conditions: 1")
+    for col, name in (("variant", "variants"), ("estimator", "estimators")):
+        if col in results:
+            items.append(f"{name}: {_listing(pd.unique(results[col].astype(str)))}")
+    if "throw_id" in results:
+        items.append(f"throws: {results['throw_id'].nunique()}")
+    if "seed" in results:
+        seeds = sorted(pd.unique(results["seed"].dropna()))
+        items.append(f"seeds: {len(seeds)} ({_listing(seeds)})")
+    if "config_hash" in results:
+        hashes = list(pd.unique(results["config_hash"].dropna().astype(str)))
+        items.append(f"config hashes: {len(hashes)} ({_listing(hashes)})")
+    batbot, packages = batbot_versions(results)
+    items.append(f"batbot version: {', '.join(batbot)}" if batbot else "batbot version: not recorded")
+    others = [f"{k} {'/'.join(sorted(v))}" for k, v in sorted(packages.items()) if k != "batbot"]
+    if others:
+        items.append("packages: " + ", ".join(others))
+    rep.bullets(items)
+    if len(batbot) > 1:
+        rep.warn(f"these results mix batbot versions ({', '.join(batbot)}): differences between conditions may "
+                 "come from the code, not the experiment.")
+    if errors:
+        rep.warn(f"{errors} trial(s) ended in an error; they count as misses below.")
+
+
+def _group_columns(results: pd.DataFrame) -> list[str]:
+    return [c for c in ("condition", "variant", "estimator") if c in results.columns]
+
+
+def success_chart(table: pd.DataFrame, by: list[str], path: Path) -> Path:
+    """Horizontal bars of the success rate per group with Wilson 95 % error bars (matplotlib Agg), atomically."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    labels = [" / ".join(str(row[c]) for c in by) or "all trials" for _, row in table.iterrows()]
+    rate = table["rate"].to_numpy(float) * 100
+    err = np.vstack([rate - table["ci_lo"].to_numpy(float) * 100, table["ci_hi"].to_numpy(float) * 100 - rate])
+    colours = None
+    if "variant" in table:
+        palette = {v: f"C{i}" for i, v in enumerate(pd.unique(table["variant"]))}
+        colours = [palette[v] for v in table["variant"]]
+    fig, ax = plt.subplots(figsize=(8, 1.2 + 0.38 * len(table)))
+    y = np.arange(len(table))[::-1]
+    ax.barh(y, rate, xerr=np.nan_to_num(err), color=colours, capsize=3, height=0.7)
+    ax.set_yticks(y, labels, fontsize=8)
+    ax.set_xlim(0, 100)
+    ax.set_xlabel("success rate (hits / trials), % — bars: Wilson 95 % interval")
+    for yi, r in zip(y, rate, strict=True):
+        if np.isfinite(r):
+            ax.text(1, yi, f"{r:.1f} %", va="center", fontsize=7, color="white")
+    ax.grid(axis="x", alpha=0.3)
+    fig.tight_layout()
+    try:
+        return _write_atomic(path, lambda tmp: fig.savefig(tmp, format="png", dpi=110, metadata={"Software": None}))
+    finally:
+        plt.close(fig)
+
+
+def section_success(rep: Report, results: pd.DataFrame, out_dir: Path) -> pd.DataFrame:
+    """2. Success rate per condition, variant and estimator, with Wilson 95 % intervals, and its chart."""
+    rep.h(2, "Success rate")
+    by = _group_columns(results)
+    table = stats.success_table(results, by)
+    rep.p("Success = hits / trials (a throw not swung at counts as a miss); interval: Wilson score, 95 %.")
+    rows = [[*(str(r[c]) for c in by), r["n"], r["hits"], fmt_pct(r["rate"]), fmt_ci_pct(r["ci_lo"], r["ci_hi"]),
+             r["swung"], fmt_pct(r["rate_swung"])] for _, r in table.iterrows()]
+    rep.table([c.capitalize() for c in by] + ["Trials", "Hits", "Success", "95 % CI (%)", "Swung", "Hits / swung"],
+              rows)
+    chart = success_chart(table, by, out_dir / SUCCESS_CHART)
+    rep.image(chart, "Success rate per group, with Wilson 95 % intervals")
+    return table
+
+
+def _comparison_rows(table: pd.DataFrame, with_stratum: bool) -> list[list[str]]:
+    rows = []
+    for _, r in table.iterrows():
+        unit = unit_of(r["metric"])
+        binary = r["test"].startswith("McNemar")
+        diff_unit = " pp" if binary else (f" {unit.unit}" if unit.unit else "")
+        diff = fmt_value(r["diff"], unit)
+        ci = f"[{fmt_value(r['ci_lo'], unit)}, {fmt_value(r['ci_hi'], unit)}]" if _finite(r["ci_lo"]) else ""
+        if binary:
+            detect = (f"{fmt_value(r['detectable'], unit)} pp" if _finite(r["detectable"])
+                      else f"none ({int(r['b01'] + r['b10'])} discordant pairs)" if _finite(r["b01"]) else "—")
+            effect = fmt_effect(r["effect"], "OR")
+            extra = f" ({int(r['b01'])}↑ {int(r['b10'])}↓)" if _finite(r["b01"]) else ""
+        else:
+            detect = f"{fmt_value(r['detectable'], unit)}{diff_unit}" if _finite(r["detectable"]) else "—"
+            effect = fmt_effect(r["effect"], "r")
+            extra = ""
+        label = unit.label + (f" ({unit.unit})" if unit.unit and not binary else "")
+        rows.append([*( [str(r["stratum"])] if with_stratum else []), label, int(r["n_pairs"]),
+                     fmt_value(r["value_a"], unit) + (" %" if binary else ""),
+                     fmt_value(r["value_b"], unit) + (" %" if binary else ""),
+                     f"{diff}{diff_unit} {ci}".strip() + extra, fmt_p(r["p_value"]), fmt_p(r["p_holm"]), effect, detect])
+    return rows
+
+
+def _strata_columns(results: pd.DataFrame) -> list[str]:
+    cols = []
+    if "estimator" in results and results["estimator"].nunique() > 1:
+        cols.append("estimator")
+    if "speed" in results and pd.to_numeric(results["speed"], errors="coerce").notna().any():
+        cols.append("speed_bin")
+    if "spin" in results and pd.to_numeric(results["spin"], errors="coerce").notna().any():
+        cols.append("spin_class")
+    cols += [c for c in results.columns if c.startswith("cond.") and results[c].astype(str).nunique() > 1]
+    return cols
+
+
+def section_comparison(rep: Report, results: pd.DataFrame, a: str, b: str) -> None:
+    """3. Paired comparison of the two variants, overall and per stratum, each p-value with its power."""
+    rep.h(2, f"Paired comparison: {b} vs {a}")
+    present = set(results["variant"].astype(str)) if "variant" in results else set()
+    if not {a, b} <= present:
+        rep.p(f"Not available: the results hold the variants {sorted(present)}, the comparison needs {a} and {b}.")
+        return
+    rep.p(f"Both variants saw the same throws, seeds and noise, so each throw is a pair. Hits: exact McNemar test "
+          f"on the discordant pairs (↑ = {b} hit where {a} missed, ↓ = the reverse), difference in hit rates with "
+          f"Newcombe's paired score interval, effect = odds ratio ↑/↓. Other figures: Wilcoxon signed-rank test on "
+          f"pairs where both variants swung, median paired difference ({b} − {a}) with a paired bootstrap 95 % "
+          "interval, effect = matched-pairs rank-biserial r (±1: every pair moves the same way). "
+          "Holm's p-value adjusts for the metrics of one table.")
+    rep.p("A p-value above 0.05 does not show that the variants are the same: the last column gives the "
+          "difference this sample would detect with 80 % power at α = 0.05 (McNemar: normal approximation from the "
+          "number of pairs and the discordance rate; Wilcoxon: paired t power on n·3/π pairs, the Wilcoxon's "
+          "efficiency for normal differences), so a true difference smaller than that could easily go unseen.")
+    stratum_cols = _strata_columns(results)
+    frame = stats.with_strata(results)
+    try:
+        overall = stats.compare_variants(frame, a=a, b=b)
+    except ValueError as exc:
+        rep.warn(f"the variants could not be paired: {exc}")
+        return
+    header = ["Metric", "Pairs", a, b, f"{b} − {a} [95 % CI]", "p", "p (Holm)", "Effect", "Detectable (80 %)"]
+    rep.table(header, _comparison_rows(overall, with_stratum=False))
+    for col in stratum_cols:
+        table = stats.compare_variants(frame, a=a, b=b, strata=col)
+        if table.empty:
+            continue
+        rep.h(3, STRATUM_TITLES.get(col, f"By {col.removeprefix('cond.')}"))
+        rep.table(["Stratum", *header], _comparison_rows(table, with_stratum=True))
+
+
+def section_paper(rep: Report, paper_rows: list[dict]) -> None:
+    """4. Paper vs batbot."""
+    rep.h(2, "Paper vs batbot")
+    rows = [[_cell(r.get("quantity")), _cell(r.get("paper")), _cell(r.get("batbot")), _cell(r.get("note"))]
+            for r in paper_rows]
+    rep.table(["Quantity", "Paper", "batbot", "Note"], rows)
+
+
+def _cell(value) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return ""
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    return str(value)
+
+
+# ---------------------------------------------------------------------------------------------- entry point
+
+
+def write_report(results: pd.DataFrame, out_dir: Path, title: str, figures: dict[str, Path] | None = None,
+                 paper_rows: list[dict] | None = None, notes: list[str] | None = None, *,
+                 variants: tuple[str, str] = (stats.VARIANT_A, stats.VARIANT_B)) -> tuple[Path, Path]:
+    """Write out_dir/report.md and a self-contained out_dir/report.html (plus out_dir/success_rate.png).
+
+    Sections: run summary; success rate per condition/variant/estimator with Wilson intervals and a
+    chart; the paired comparison of `variants` (a, b) overall and by stratum (throw speed, spin,
+    estimator, every cond.* column that varies) when both are present; "Paper vs batbot" from
+    `paper_rows` (dicts with quantity, paper, batbot, note); the `figures` (caption -> PNG path);
+    the `notes`. Every file is written atomically. Returns (markdown path, html path).
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rep = Report()
+    rep.h(1, title)
+    section_summary(rep, results)
+    section_success(rep, results, out_dir)
+    section_comparison(rep, results, *variants)
+    if paper_rows:
+        section_paper(rep, paper_rows)
+    if figures:
+        rep.h(2, "Figures")
+        for name, path in figures.items():
+            rep.image(Path(path), name)
+    if notes:
+        rep.h(2, "Notes")
+        rep.bullets(notes)
+    md = write_text_atomic(out_dir / "report.md", render_markdown(rep, out_dir))
+    page = write_text_atomic(out_dir / "report.html", render_html(rep, title))
+    return md, page
