@@ -355,6 +355,20 @@ def sweep(
     console.print(f"wrote {out / 'results.parquet'} ({len(frame)} trials)")
 
 
+@app.command()
+def export(
+    run_dir: Annotated[Path, typer.Argument(help="A run folder with logs/*.mcap (simulate or sweep).")],
+    out: Annotated[Path, typer.Option(help="The per-tick table (.parquet).")] = Path("dataset.parquet"),
+) -> None:
+    """Turn a run's MCAP logs into one tidy per-tick table (schema: batbot.core.export)."""
+    from batbot.core.export import export_run
+
+    if out.suffix != ".parquet":
+        raise InputError("--out", f"{str(out)!r} must end in .parquet")
+    path, trials = export_run(run_dir, out)
+    console.print(f"wrote {path} ({trials} trials)")
+
+
 def print_run_summary(frame, title: str) -> None:
     """Success with its Wilson 95 % interval, bat speed beside the paper's, timing, torque."""
     from rich.table import Table

@@ -13,7 +13,7 @@ import html
 import json
 import math
 import os
-import tempfile
+import secrets
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -236,8 +236,8 @@ def render_html(report: Report, title: str) -> str:
 def _write_atomic(path: Path, write: Callable[[str], None]) -> Path:
     """Call write(temp_path) for a temporary file beside `path`, then rename it over `path`."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
+    # A fresh name (not mkstemp, whose files are private 0600): the result gets the usual permissions.
+    tmp = str(path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"))
     try:
         write(tmp)
         os.replace(tmp, path)
@@ -256,9 +256,9 @@ def write_text_atomic(path: Path, text: str) -> Path:
 # ---------------------------------------------------------------------------------------------- sections
 
 
-def _listing(values: Sequence, limit: int = 8) -> str:
+def _listing(values: Sequence, limit: int = 8, sep: str = ", ") -> str:
     values = [str(v) for v in values]
-    shown = ", ".join(values[:limit])
+    shown = sep.join(values[:limit])
     return shown + (f", … ({len(values) - limit} more)" if len(values) > limit else "")
 
 
@@ -275,26 +275,23 @@ def _version_sets(obj) -> list[dict | str]:
             return [obj.strip()] if obj.strip() else []
         return _version_sets(parsed) if not isinstance(parsed, str | int | float) else [str(parsed)]
     if isinstance(obj, dict):
-        if "batbot" in obj or not any(isinstance(v, dict | list | str) and not _is_version(v) for v in obj.values()):
-            return [obj]
-        return [s for v in obj.values() for s in _version_sets(v)]
+        nested = [v for v in obj.values() if isinstance(v, dict | list | tuple)]
+        return [s for v in nested for s in _version_sets(v)] if nested and "batbot" not in obj else [obj]
     if isinstance(obj, list | tuple | set | np.ndarray | pd.Series):
         return [s for v in obj for s in _version_sets(v)]
     return [str(obj)]
 
 
-def _is_version(value) -> bool:
-    return isinstance(value, str) and len(value) < 40 and value[:1].isdigit()
-
-
 def batbot_versions(results: pd.DataFrame) -> tuple[list[str], dict[str, set[str]]]:
     """The distinct batbot versions recorded (a `versions` column or results.attrs["versions"]) and
     every package's distinct versions."""
-    records = []
+    records, seen = [], set()
     if "versions" in results.columns:
-        for value in results["versions"].dropna().unique() if results["versions"].map(_hashable).all() \
-                else results["versions"].dropna():
-            records += _version_sets(value)
+        for value in results["versions"].dropna():
+            key = value if _hashable(value) else repr(value)
+            if key not in seen:
+                seen.add(key)
+                records += _version_sets(value)
     if "versions" in results.attrs:
         records += _version_sets(results.attrs["versions"])
     batbot, packages = set(), {}
@@ -337,7 +334,7 @@ def section_summary(rep: Report, results: pd.DataFrame) -> None:
     errors = int(status.str.startswith("error").sum())
     items = [f"trials: {n} (ok {ok}, no swing {no_swing}, errors {errors})"]
     conditions = _conditions(results)
-    items.append(f"conditions: {len(conditions)} ({_listing(conditions, 6)})" if conditions else "conditions: 1")
+    items.append(f"conditions: {len(conditions)} ({_listing(conditions, 6, '; ')})" if conditions else "conditions: 1")
     for col, name in (("variant", "variants"), ("estimator", "estimators")):
         if col in results:
             items.append(f"{name}: {_listing(pd.unique(results[col].astype(str)))}")
@@ -376,7 +373,7 @@ def success_chart(table: pd.DataFrame, by: list[str], path: Path) -> Path:
     labels = [" / ".join(str(row[c]) for c in by) or "all trials" for _, row in table.iterrows()]
     rate = table["rate"].to_numpy(float) * 100
     err = np.vstack([rate - table["ci_lo"].to_numpy(float) * 100, table["ci_hi"].to_numpy(float) * 100 - rate])
-    colours = None
+    colours, palette = None, {}
     if "variant" in table:
         palette = {v: f"C{i}" for i, v in enumerate(pd.unique(table["variant"]))}
         colours = [palette[v] for v in table["variant"]]
@@ -390,6 +387,10 @@ def success_chart(table: pd.DataFrame, by: list[str], path: Path) -> Path:
         if np.isfinite(r):
             ax.text(1, yi, f"{r:.1f} %", va="center", fontsize=7, color="white")
     ax.grid(axis="x", alpha=0.3)
+    if len(palette) > 1:
+        from matplotlib.patches import Patch
+
+        ax.legend(handles=[Patch(color=c, label=v) for v, c in palette.items()], loc="lower left", fontsize=8)
     fig.tight_layout()
     try:
         return _write_atomic(path, lambda tmp: fig.savefig(tmp, format="png", dpi=110, metadata={"Software": None}))
@@ -402,6 +403,11 @@ def section_success(rep: Report, results: pd.DataFrame, out_dir: Path) -> pd.Dat
     rep.h(2, "Success rate")
     by = _group_columns(results)
     table = stats.success_table(results, by)
+    # Variants side by side within a condition; each key in its order of first appearance (the sweep's order).
+    order = [c for c in ("condition", "estimator", "variant") if c in by]
+    if order:
+        ranks = pd.DataFrame({c: table[c].map({v: i for i, v in enumerate(pd.unique(table[c]))}) for c in order})
+        table = table.loc[ranks.sort_values(order, kind="stable").index].reset_index(drop=True)
     rep.p("Success = hits / trials (a throw not swung at counts as a miss); interval: Wilson score, 95 %.")
     rows = [[*(str(r[c]) for c in by), r["n"], r["hits"], fmt_pct(r["rate"]), fmt_ci_pct(r["ci_lo"], r["ci_hi"]),
              r["swung"], fmt_pct(r["rate_swung"])] for _, r in table.iterrows()]
@@ -412,29 +418,39 @@ def section_success(rep: Report, results: pd.DataFrame, out_dir: Path) -> pd.Dat
     return table
 
 
+def _detectable_cell(r: pd.Series, unit: Unit, binary: bool) -> str:
+    """The detectable difference, or why there is none."""
+    if binary:
+        if _finite(r["detectable"]):
+            return f"{fmt_value(r['detectable'], unit)} pp"
+        return f"none ({int(r['b01'] + r['b10'])} discordant)" if _finite(r["b01"]) else "—"
+    if _finite(r["sd_diff"]) and r["sd_diff"] == 0:
+        return "— (all pairs equal)"
+    suffix = f" {unit.unit}" if unit.unit else ""
+    return f"{fmt_value(r['detectable'], unit)}{suffix}" if _finite(r["detectable"]) else "—"
+
+
+def _comparison_row(r: pd.Series) -> list[str]:
+    """One formatted row of a compare_variants table (without the stratum)."""
+    unit = unit_of(r["metric"])
+    binary = r["test"].startswith("McNemar")
+    if binary:
+        diff_unit, value_unit, label = " pp", " %", unit.label
+        extra = f" ({int(r['b01'])}↑ {int(r['b10'])}↓)" if _finite(r["b01"]) else ""
+        effect = fmt_effect(r["effect"], "OR")
+    else:
+        diff_unit, value_unit, extra = (f" {unit.unit}" if unit.unit else ""), "", ""
+        label = unit.label + (f" ({unit.unit})" if unit.unit else "")
+        effect = fmt_effect(r["effect"], "r")
+    ci = f" [{fmt_value(r['ci_lo'], unit)}, {fmt_value(r['ci_hi'], unit)}]" if _finite(r["ci_lo"]) else ""
+    diff = f"{fmt_value(r['diff'], unit)}{diff_unit}{ci}{extra}"
+    return [label, str(int(r["n_pairs"])), fmt_value(r["value_a"], unit) + value_unit,
+            fmt_value(r["value_b"], unit) + value_unit, diff, fmt_p(r["p_value"]), fmt_p(r["p_holm"]), effect,
+            _detectable_cell(r, unit, binary)]
+
+
 def _comparison_rows(table: pd.DataFrame, with_stratum: bool) -> list[list[str]]:
-    rows = []
-    for _, r in table.iterrows():
-        unit = unit_of(r["metric"])
-        binary = r["test"].startswith("McNemar")
-        diff_unit = " pp" if binary else (f" {unit.unit}" if unit.unit else "")
-        diff = fmt_value(r["diff"], unit)
-        ci = f"[{fmt_value(r['ci_lo'], unit)}, {fmt_value(r['ci_hi'], unit)}]" if _finite(r["ci_lo"]) else ""
-        if binary:
-            detect = (f"{fmt_value(r['detectable'], unit)} pp" if _finite(r["detectable"])
-                      else f"none ({int(r['b01'] + r['b10'])} discordant pairs)" if _finite(r["b01"]) else "—")
-            effect = fmt_effect(r["effect"], "OR")
-            extra = f" ({int(r['b01'])}↑ {int(r['b10'])}↓)" if _finite(r["b01"]) else ""
-        else:
-            detect = f"{fmt_value(r['detectable'], unit)}{diff_unit}" if _finite(r["detectable"]) else "—"
-            effect = fmt_effect(r["effect"], "r")
-            extra = ""
-        label = unit.label + (f" ({unit.unit})" if unit.unit and not binary else "")
-        rows.append([*( [str(r["stratum"])] if with_stratum else []), label, int(r["n_pairs"]),
-                     fmt_value(r["value_a"], unit) + (" %" if binary else ""),
-                     fmt_value(r["value_b"], unit) + (" %" if binary else ""),
-                     f"{diff}{diff_unit} {ci}".strip() + extra, fmt_p(r["p_value"]), fmt_p(r["p_holm"]), effect, detect])
-    return rows
+    return [([str(r["stratum"])] if with_stratum else []) + _comparison_row(r) for _, r in table.iterrows()]
 
 
 def _strata_columns(results: pd.DataFrame) -> list[str]:

@@ -319,7 +319,7 @@ def holm(p_values) -> np.ndarray:
 
 def speed_bin(speed: float, edges: Sequence[float] = SPEED_EDGES) -> str | None:
     """Label of a throw speed (m/s) bin, e.g. "<6.5 m/s", "6.5-7.5 m/s", ">7.5 m/s"."""
-    if speed is None or not np.isfinite(speed):
+    if speed is None or np.isnan(speed):
         return None
     if speed < edges[0]:
         return f"<{edges[0]:g} m/s"
@@ -333,10 +333,13 @@ def with_strata(df: pd.DataFrame, speed_edges: Sequence[float] = SPEED_EDGES) ->
     """A copy with `speed_bin` (from `speed`, m/s) and `spin_class` ("spin" if spin > 0 rad/s, else "no spin")."""
     out = df.copy()
     if "speed" in out.columns:
-        out["speed_bin"] = [speed_bin(float(s), speed_edges) for s in pd.to_numeric(out["speed"], errors="coerce")]
+        labels = [speed_bin(lo, speed_edges) for lo in (-math.inf, *speed_edges)]
+        values = [speed_bin(float(s), speed_edges) for s in pd.to_numeric(out["speed"], errors="coerce")]
+        out["speed_bin"] = pd.Categorical(values, categories=labels, ordered=True)
     if "spin" in out.columns:
         spin = pd.to_numeric(out["spin"], errors="coerce")
-        out["spin_class"] = np.where(spin.isna(), None, np.where(spin > 0, "spin", "no spin"))
+        values = np.where(spin.isna(), None, np.where(spin > 0, "spin", "no spin"))
+        out["spin_class"] = pd.Categorical(values, categories=["no spin", "spin"], ordered=True)
     return out
 
 
@@ -386,7 +389,7 @@ def compare_variants(df: pd.DataFrame, metrics: Sequence[str] = DEFAULT_METRICS,
         if strata not in df.columns:
             raise KeyError(f"compare_variants: no stratum column {strata!r} in the results")
     metrics = [m for m in metrics if _has_metric(df, m)]
-    groups = [(None, df)] if strata is None else list(df.groupby(strata, sort=True, dropna=True))
+    groups = [(None, df)] if strata is None else list(df.groupby(strata, sort=True, dropna=True, observed=True))
     rows = []
     for value, group in groups:
         block = [_compare_one(group, m, a, b, pair_on, swung_only, alpha, power, seed) for m in metrics]

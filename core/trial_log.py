@@ -36,6 +36,7 @@ from batbot.core.robot import Robot
 from batbot.core.robot_urdf import BAT_LINK, LINK_NAMES
 
 LOG_LEVELS = ("all", "summary", "none")
+CHUNK_BYTES = 64 * 1024  # small chunks: a file cut short (a power cut) keeps all but its last chunk
 
 
 def _object(properties: dict, title: str) -> dict:
@@ -116,7 +117,7 @@ class TrialLogWriter:
         self.tmp = self.path.with_name(self.path.name + ".tmp")
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file = open(self.tmp, "wb")  # noqa: SIM115 (closed in close())
-        self._writer = Writer(self._file)
+        self._writer = Writer(self._file, chunk_size=CHUNK_BYTES)
         self._writer.start(profile="", library="batbot")
         self._channels: dict[str, int] = {}
         self._sequence = 0
@@ -193,7 +194,7 @@ def read_log(path: Path) -> dict[str, list[tuple[float, dict]]]:
     out: dict[str, list] = {}
     with open(path, "rb") as f:
         try:
-            for _schema, channel, message in NonSeekingReader(f).iter_messages():
+            for _schema, channel, message in NonSeekingReader(f).iter_messages(log_time_order=False):
                 out.setdefault(channel.topic, []).append((message.log_time * 1e-9, json.loads(message.data)))
         except Exception as exc:  # noqa: BLE001 - whatever the damage, keep what was read before it
             warnings.warn(f"{path}: truncated or corrupt MCAP; kept the {sum(map(len, out.values()))} "

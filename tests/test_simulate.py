@@ -87,3 +87,29 @@ def test_cli_simulate_and_its_bad_options(tmp_path):
         proc = subprocess.run([*base, *args, "--out", str(tmp_path / "x")], capture_output=True, text=True,
                               timeout=300, env=env)
         assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1 and fragment in proc.stderr
+
+
+def test_export_is_one_tidy_row_per_tick(run, tmp_path):
+    from batbot.core.export import export_run
+
+    out, frame = run
+    path, trials = export_run(out, tmp_path / "ds.parquet")
+    table = pd.read_parquet(path)
+    assert trials == len(frame)
+    for trial in frame.trial_id:
+        part = table[table.trial_id == trial]
+        np.testing.assert_allclose(np.diff(part.t), 1e-3, atol=1e-9)
+        assert {"ball_x", "stereo_x", "est_x", "q_d1", "q1", "tau4", "event"} <= set(table.columns)
+        assert "swing_start" in set(part.event) or not frame.set_index("trial_id").loc[trial, "swung"]
+
+
+def test_truncated_log_is_read_up_to_the_damage_with_a_warning(run, tmp_path):
+    out, frame = run
+    whole = (out / "logs" / f"{frame.trial_id[0]}.mcap").read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(whole[: len(whole) // 2])
+    with pytest.warns(UserWarning, match="truncated or corrupt"):
+        partial = read_log(cut)
+    complete = read_log(out / "logs" / f"{frame.trial_id[0]}.mcap")
+    assert 0 < len(partial.get("/ball/truth", [])) < len(complete["/ball/truth"])
+    assert partial["/ball/truth"] == complete["/ball/truth"][: len(partial["/ball/truth"])]
