@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-dev
 
-.PHONY: test lint bench install clean
+.PHONY: test lint bench reproduce install clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -21,6 +21,19 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/batbot bench --out reports/bench.json
+
+# The whole reproduction on one machine (about 15 min on 2 cores): the paired sweep (both variants x both
+# estimators on 1000 throws), a few fully logged trials for the paper's figures, the estimator
+# evaluation, the section-4 analyses, and the report in reports/paper-reproduction/.
+REPRO_RUN := runs/paper-reproduction
+REPRO_OUT := reports/paper-reproduction
+reproduce: $(STAMP)
+	$(BIN)/batbot sweep paper --out $(REPRO_RUN)
+	$(BIN)/batbot simulate --n 6 --seed 2006 --log all --render --out $(REPRO_RUN)/figures
+	$(BIN)/batbot estimate --n 100 --seed 2006 --out $(REPRO_RUN)/estimate
+	$(BIN)/batbot analyze --out $(REPRO_RUN)/analyses
+	$(BIN)/batbot report $(REPRO_RUN) --figures-from $(REPRO_RUN)/figures --include $(REPRO_RUN)/estimate \
+		--include $(REPRO_RUN)/analyses --out $(REPRO_OUT)
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

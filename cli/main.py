@@ -369,6 +369,24 @@ def export(
     console.print(f"wrote {path} ({trials} trials)")
 
 
+@app.command()
+def report(
+    run_dir: Annotated[Path, typer.Argument(help="A run folder with results.parquet (sweep or simulate).")],
+    out: Annotated[Path, typer.Option(help="Report folder: report.md, report.html, figures.")]
+    = Path("reports/report"),
+    figures_from: Annotated[Path | None, typer.Option(help="A run with --log all for the paper's figures; "
+                                                             "default: RUN_DIR itself.")] = None,
+    include: Annotated[list[Path] | None, typer.Option(help="Folders of batbot estimate / analyze outputs "
+                                                            "to include (repeatable).")] = None,
+) -> None:
+    """Statistical report of a run: success with Wilson intervals, paired variant comparison, the paper's
+    figures and numbers beside batbot's. Markdown and a self-contained HTML page."""
+    from batbot.core.reproduction import build_report
+
+    md, html = build_report(run_dir, out, figures_from, tuple(include or ()))
+    console.print(f"wrote {md} and {html}")
+
+
 def print_run_summary(frame, title: str) -> None:
     """Success with its Wilson 95 % interval, bat speed beside the paper's, timing, torque."""
     from rich.table import Table

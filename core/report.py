@@ -332,7 +332,7 @@ def section_summary(rep: Report, results: pd.DataFrame) -> None:
     ok = int((status == "ok").sum())
     no_swing = int(status.str.startswith("no swing").sum())
     errors = int(status.str.startswith("error").sum())
-    items = [f"trials: {n} (ok {ok}, no swing {no_swing}, errors {errors})"]
+    items = [f"trials: {n} (ok {ok}, no swing {no_swing}, errors {errors})" if "status" in results else f"trials: {n}"]
     conditions = _conditions(results)
     items.append(f"conditions: {len(conditions)} ({_listing(conditions, 6, '; ')})" if conditions else "conditions: 1")
     for col, name in (("variant", "variants"), ("estimator", "estimators")):
@@ -403,6 +403,9 @@ def section_success(rep: Report, results: pd.DataFrame, out_dir: Path) -> pd.Dat
     rep.h(2, "Success rate")
     by = _group_columns(results)
     table = stats.success_table(results, by)
+    if table.empty:
+        rep.p("No trials.")
+        return table
     # Variants side by side within a condition; each key in its order of first appearance (the sweep's order).
     order = [c for c in ("condition", "estimator", "variant") if c in by]
     if order:
@@ -420,12 +423,14 @@ def section_success(rep: Report, results: pd.DataFrame, out_dir: Path) -> pd.Dat
 
 def _detectable_cell(r: pd.Series, unit: Unit, binary: bool) -> str:
     """The detectable difference, or why there is none."""
+    if not r["n_pairs"]:
+        return "—"
     if binary:
         if _finite(r["detectable"]):
             return f"{fmt_value(r['detectable'], unit)} pp"
         return f"none ({int(r['b01'] + r['b10'])} discordant)" if _finite(r["b01"]) else "—"
     if _finite(r["sd_diff"]) and r["sd_diff"] == 0:
-        return "— (all pairs equal)"
+        return "— (every difference equal)"
     suffix = f" {unit.unit}" if unit.unit else ""
     return f"{fmt_value(r['detectable'], unit)}{suffix}" if _finite(r["detectable"]) else "—"
 
@@ -443,9 +448,9 @@ def _comparison_row(r: pd.Series) -> list[str]:
         label = unit.label + (f" ({unit.unit})" if unit.unit else "")
         effect = fmt_effect(r["effect"], "r")
     ci = f" [{fmt_value(r['ci_lo'], unit)}, {fmt_value(r['ci_hi'], unit)}]" if _finite(r["ci_lo"]) else ""
-    diff = f"{fmt_value(r['diff'], unit)}{diff_unit}{ci}{extra}"
-    return [label, str(int(r["n_pairs"])), fmt_value(r["value_a"], unit) + value_unit,
-            fmt_value(r["value_b"], unit) + value_unit, diff, fmt_p(r["p_value"]), fmt_p(r["p_holm"]), effect,
+    diff = f"{fmt_value(r['diff'], unit)}{diff_unit if _finite(r['diff']) else ''}{ci}{extra}"
+    value_a, value_b = (fmt_value(r[k], unit) + (value_unit if _finite(r[k]) else "") for k in ("value_a", "value_b"))
+    return [label, str(int(r["n_pairs"])), value_a, value_b, diff, fmt_p(r["p_value"]), fmt_p(r["p_holm"]), effect,
             _detectable_cell(r, unit, binary)]
 
 

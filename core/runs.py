@@ -16,12 +16,12 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
-from scipy.stats import binomtest
 
 from batbot.core import __version__
 from batbot.core.config import ExperimentConfig
 from batbot.core.robot import Robot
 from batbot.core.simulation import BatWorld
+from batbot.core.stats import wilson_ci
 from batbot.core.trial import Throw, TrialError, config_hash, run_trial, trial_id
 from batbot.core.trial_log import write_trial_log
 
@@ -95,20 +95,12 @@ def write_results(frame: pd.DataFrame, path: Path, run_metadata: dict) -> Path:
     return path
 
 
-def wilson_interval(successes: int, n: int, level: float = 0.95) -> tuple[float, float]:
-    """Wilson score interval of a proportion (scipy)."""
-    if n == 0:
-        return math.nan, math.nan
-    ci = binomtest(successes, n).proportion_ci(confidence_level=level, method="wilson")
-    return float(ci.low), float(ci.high)
-
-
 def summarize(frame: pd.DataFrame) -> dict:
     """The figures `batbot simulate` prints: success with its 95 % interval, bat speed, timing, torque."""
     n = len(frame)
     hits = int(frame.hit.sum())
     swung = int(frame.swung.sum())
-    lo, hi = wilson_interval(hits, n)
+    lo, hi = wilson_ci(hits, n)
     errors = int(frame.status.str.startswith("error").sum())
     hit = frame[frame.hit]
     tau_cols = [c for c in frame.columns if c.startswith("peak_tau_ratio_")]

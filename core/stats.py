@@ -70,7 +70,7 @@ def success_table(df: pd.DataFrame, by: Sequence[str]) -> pd.DataFrame:
         rows.append({**dict(zip(by, key, strict=True)), "n": n, "hits": hits, "rate": hits / n if n else math.nan,
                      "ci_lo": lo, "ci_hi": hi, "swung": swung, "hits_swung": hits_swung,
                      "rate_swung": hits_swung / swung if swung else math.nan})
-    return pd.DataFrame(rows)
+    return pd.DataFrame(rows, columns=[*by, "n", "hits", "rate", "ci_lo", "ci_hi", "swung", "hits_swung", "rate_swung"])
 
 
 # ---------------------------------------------------------------------------------------------- pairing
@@ -88,31 +88,45 @@ def metric_values(df: pd.DataFrame, metric: str) -> pd.Series:
     raise KeyError(f"metric {metric!r}: no such column in the results")
 
 
-def paired(df: pd.DataFrame, metric: str, a: str = VARIANT_A, b: str = VARIANT_B,
-           pair_on: Sequence[str] = PAIR_ON) -> pd.DataFrame:
-    """Rows of variant `a` and `b` matched on the same `pair_on` keys (throw, seed, condition).
+def paired_wide(df: pd.DataFrame, metrics: Sequence[str], a: str = VARIANT_A, b: str = VARIANT_B,
+                pair_on: Sequence[str] = PAIR_ON) -> pd.DataFrame:
+    """Rows of variant `a` and `b` matched on the same `pair_on` keys, for several metrics at once.
 
     Keys missing from `df` are skipped (a single-condition table has no `condition` column). Returns
-    one row per pair: the keys, `a` and `b` (the metric's values) and `diff` = b - a; rows without a
-    partner are dropped. NaN values are kept (the tests drop them). Raises ValueError when a key
-    matches more than one row of a variant, since the pairing would then be ambiguous.
+    one row per pair: the keys, then "<metric>:a" and "<metric>:b" for every metric; rows without a
+    partner are dropped, NaN values kept. Raises ValueError when a key matches more than one row of a
+    variant, since the pairing would then be ambiguous.
     """
     keys = [k for k in pair_on if k in df.columns]
     if not keys:
         raise ValueError(f"paired: none of the pairing columns {list(pair_on)} is in the results")
     sides = []
-    for name in (a, b):
-        side = df.loc[df["variant"] == name, keys].copy()
-        side[name] = metric_values(df.loc[side.index], metric)
+    for name, tag in ((a, "a"), (b, "b")):
+        rows = df[df["variant"] == name]
+        side = rows[keys].copy()
+        for metric in metrics:
+            side[f"{metric}:{tag}"] = metric_values(rows, metric)
         dup = side.duplicated(keys, keep=False)
         if dup.any():
             example = side.loc[dup, keys].iloc[0].to_dict()
             raise ValueError(f"paired: {int(dup.sum())} rows of variant {name!r} share their keys {keys} "
                              f"(e.g. {example}); add the column that tells them apart to pair_on")
-        sides.append(side.rename(columns={name: "a" if name == a else "b"}))
+        sides.append(side)
     out = sides[0].merge(sides[1], on=keys, how="inner")
+    out.attrs.update({"a": a, "b": b, "pair_on": keys})
+    return out
+
+
+def paired(df: pd.DataFrame, metric: str, a: str = VARIANT_A, b: str = VARIANT_B,
+           pair_on: Sequence[str] = PAIR_ON) -> pd.DataFrame:
+    """Rows of variant `a` and `b` matched on the same `pair_on` keys (throw, seed, condition), one metric.
+
+    Returns one row per pair: the keys, `a` and `b` (the metric's values) and `diff` = b - a; see
+    paired_wide for missing keys, unpaired rows and ambiguous keys.
+    """
+    out = paired_wide(df, [metric], a, b, pair_on).rename(columns={f"{metric}:a": "a", f"{metric}:b": "b"})
     out["diff"] = out["b"] - out["a"]
-    out.attrs.update({"metric": metric, "a": a, "b": b, "pair_on": keys})
+    out.attrs["metric"] = metric
     return out
 
 
@@ -343,24 +357,21 @@ def with_strata(df: pd.DataFrame, speed_edges: Sequence[float] = SPEED_EDGES) ->
     return out
 
 
-def _compare_one(df: pd.DataFrame, metric: str, a: str, b: str, pair_on: Sequence[str], swung_only: bool,
-                 alpha: float, power: float, seed: int) -> dict:
-    """One row of compare_variants."""
+def _compare_one(pairs: pd.DataFrame, metric: str, swung_only: bool, alpha: float, power: float, seed: int) -> dict:
+    """One row of compare_variants, from the wide paired frame of one stratum."""
+    x, y = pairs[f"{metric}:a"].to_numpy(float), pairs[f"{metric}:b"].to_numpy(float)
     if metric in BINARY_METRICS:
-        pairs = paired(df, metric, a, b, pair_on)
-        r = mcnemar_exact(pairs["a"], pairs["b"])
+        r = mcnemar_exact(x, y)
         return {"metric": metric, "test": "McNemar exact", "n_pairs": r["n"], "value_a": r["rate_a"],
                 "value_b": r["rate_b"], "diff": r["diff"], "ci_lo": r["ci_lo"], "ci_hi": r["ci_hi"],
                 "p_value": r["p_value"], "effect": r["odds_ratio"], "effect_name": "odds ratio b01/b10",
                 "detectable": detectable_difference(r["n"], discordance=r["discordance"], alpha=alpha, power=power),
                 "b01": r["b01"], "b10": r["b10"], "sd_diff": math.nan}
-    pairs = paired(df, metric, a, b, pair_on)
-    if swung_only and "swung" in df.columns:
+    if swung_only and "swung:a" in pairs:
         # A trial that did not swing holds still (jerk 0): comparing it with a swing says nothing of smoothness.
-        swung = paired(df, "swung", a, b, pair_on)
-        both = swung.loc[(swung["a"] > 0) & (swung["b"] > 0), swung.attrs["pair_on"]]
-        pairs = pairs.merge(both, on=swung.attrs["pair_on"], how="inner")
-    r = wilcoxon_paired(pairs["a"], pairs["b"], seed=seed)
+        both = (pairs["swung:a"].to_numpy(float) > 0) & (pairs["swung:b"].to_numpy(float) > 0)
+        x, y = x[both], y[both]
+    r = wilcoxon_paired(x, y, seed=seed)
     return {"metric": metric, "test": "Wilcoxon signed-rank", "n_pairs": r["n"], "value_a": r["median_a"],
             "value_b": r["median_b"], "diff": r["median_diff"], "ci_lo": r["ci_lo"], "ci_hi": r["ci_hi"],
             "p_value": r["p_value"], "effect": r["rank_biserial"], "effect_name": "rank-biserial r",
@@ -391,8 +402,10 @@ def compare_variants(df: pd.DataFrame, metrics: Sequence[str] = DEFAULT_METRICS,
     metrics = [m for m in metrics if _has_metric(df, m)]
     groups = [(None, df)] if strata is None else list(df.groupby(strata, sort=True, dropna=True, observed=True))
     rows = []
+    needed = [*metrics, "swung"] if swung_only and "swung" in df.columns and "swung" not in metrics else metrics
     for value, group in groups:
-        block = [_compare_one(group, m, a, b, pair_on, swung_only, alpha, power, seed) for m in metrics]
+        pairs = paired_wide(group, needed, a, b, pair_on)
+        block = [_compare_one(pairs, m, swung_only, alpha, power, seed) for m in metrics]
         for row, p_adj in zip(block, holm([r["p_value"] for r in block]), strict=True):
             row["p_holm"] = p_adj
             rows.append(row if strata is None else {"stratum": value, **row})

@@ -1,0 +1,125 @@
+"""`batbot report`: the statistical report of a run, with the paper's numbers beside batbot's.
+
+Inputs: a run folder (`batbot sweep` or `batbot simulate`: results.parquet), optionally a run with
+full logs for the paper's figures (Figs. 7, 8, 9, 11, and Fig. 10's strobe), the estimator evaluation
+(`batbot estimate`) and the section-4 analyses (`batbot analyze`: paper_comparison.json).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pandas as pd
+
+from batbot.core.errors import InputError
+
+
+def load_results(run_dir: Path) -> pd.DataFrame:
+    """results.parquet of a run; InputError if missing or unreadable."""
+    path = Path(run_dir) / "results.parquet"
+    if not path.is_file():
+        raise InputError("RUN_DIR", f"{str(run_dir)!r} has no results.parquet (run batbot sweep or simulate)")
+    try:
+        frame = pd.read_parquet(path)
+    except Exception as exc:  # noqa: BLE001 - a damaged file is bad input, whatever pyarrow raised
+        raise InputError(str(path), f"not a readable Parquet file ({type(exc).__name__}: {exc})") from None
+    import pyarrow.parquet as pq
+
+    meta = pq.read_schema(path).metadata or {}
+    if b"batbot" in meta:
+        frame.attrs["versions"] = json.loads(meta[b"batbot"]).get("versions", {})
+    return frame
+
+
+def _label(frame: pd.DataFrame) -> pd.Series:
+    return frame["variant"] + " + " + frame["estimator"]
+
+
+def _median(series: pd.Series, scale: float = 1.0, digits: int = 2) -> str:
+    value = float(series.median()) if len(series.dropna()) else math.nan
+    return "—" if not math.isfinite(value) else f"{value * scale:.{digits}f}"
+
+
+def paper_rows_from_results(results: pd.DataFrame) -> list[dict]:
+    """The paper's trial-level numbers (sections 3.3, 4.4) beside each variant + estimator's."""
+    rows = []
+    for label, part in results.groupby(_label(results), sort=True):
+        swung, hit = part[part.swung], part[part.hit]
+        rows += [
+            {"quantity": f"success rate ({label})", "paper": "over 90 %",
+             "batbot": f"{100 * part.hit.mean():.1f} % of {len(part)} throws "
+                       f"({100 * len(hit) / max(len(swung), 1):.1f} % of swings)",
+             "note": "balls outside the strike zone are not swung at, as in the paper"},
+            {"quantity": f"bat speed near the hitting point ({label})", "paper": "about 6 m/s",
+             "batbot": f"peak {_median(swung.peak_bat_speed)} m/s, at contact {_median(hit.bat_speed_at_contact)} m/s",
+             "note": "medians; with the paper's c_v the bat slows before contact"},
+            {"quantity": f"swing start after first detection ({label})", "paper": "about 0.1 s",
+             "batbot": f"{_median(swung.swing_start_delay, 1000, 0)} ms", "note": "median"},
+            {"quantity": f"time from throw to hit ({label})", "paper": "0.3–0.4 s",
+             "batbot": f"{_median(hit.contact_t, 1, 3)} s (median; 5–95 %: "
+                       f"{hit.contact_t.quantile(0.05):.3f}–{hit.contact_t.quantile(0.95):.3f} s)" if len(hit) else "—",
+             "note": ""},
+            {"quantity": f"hitting point movement during one swing ({label})", "paper": "about 15 cm (one throw)",
+             "batbot": f"median {_median(swung.hit_point_moved, 100, 1)} cm, max "
+                       f"{100 * swung.hit_point_moved.max():.1f} cm" if len(swung) else "—",
+             "note": "the drag-heavy ball leaves the fitted parabola"},
+        ]
+    return rows
+
+
+def pick_figure_trial(run_dir: Path) -> Path | None:
+    """The logged hit with the largest hitting-point movement (the paper's Fig. 8 situation)."""
+    logs = Path(run_dir) / "logs"
+    if not logs.is_dir():
+        return None
+    frame = load_results(run_dir)
+    hits = frame[frame.hit & frame.trial_id.map(lambda t: (logs / f"{t}.mcap").is_file())]
+    if hits.empty:
+        return None
+    best = hits.sort_values(["hit_point_moved", "trial_id"], ascending=[False, True]).trial_id.iloc[0]
+    return logs / f"{best}.mcap"
+
+
+def build_report(run_dir: Path, out: Path, figures_run: Path | None = None,
+                 extra_dirs: tuple[Path, ...] = ()) -> tuple[Path, Path]:
+    """Write out/report.md and out/report.html for a run."""
+    from batbot.core.config import load_config
+    from batbot.core.figures import paper_figures
+    from batbot.core.report import write_report
+    from batbot.core.robot import Robot
+
+    results = load_results(run_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    figures: dict[str, Path] = {}
+    notes: list[str] = []
+    source = figures_run or run_dir
+    log = pick_figure_trial(source)
+    if log is not None:
+        figures |= paper_figures(log, out / "figures", Robot(load_config().robot_profile))
+        strobe = Path(source) / "strobe" / f"{log.stem}.png"
+        if strobe.is_file():
+            figures["Fig. 10 — the swing, 30 ms apart (TinyRenderer)"] = _copy(strobe, out / "figures" / "fig10.png")
+        notes.append(f"Figures 7–11 are drawn from trial {log.stem} ({log}).")
+    else:
+        notes.append("No logged hit was found for the paper's figures (run with --log all).")
+    paper_rows = paper_rows_from_results(results)
+    for extra in extra_dirs:
+        comparison = Path(extra) / "paper_comparison.json"
+        if comparison.is_file():
+            paper_rows += json.loads(comparison.read_text())
+        for png in sorted(Path(extra).glob("*.png")):
+            figures[png.stem.replace("_", " ")] = _copy(png, out / "figures" / png.name)
+    return write_report(results, out, "batbot: reproduction of Senoo, Namiki, Ishikawa (2006)", figures=figures,
+                        paper_rows=paper_rows, notes=notes)
+
+
+
+def _copy(source: Path, target: Path) -> Path:
+    """Into the report's folder (atomically), so the report stands on its own."""
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tmp = target.with_name(target.name + ".tmp")
+    tmp.write_bytes(Path(source).read_bytes())
+    tmp.replace(target)
+    return target
