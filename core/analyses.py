@@ -297,15 +297,17 @@ def swing_torques(robot: Robot, planner_config: PlannerConfig, variant: str | No
     usage = planner.checker.usage
     lim = robot.limits
     for j in range(4):
-        rows.append(dict(source="planner", quantity="velocity", joint=j + 1, peak=usage.velocity[j] * lim.velocity_max[j],
-                         limit=lim.velocity_max[j], use=usage.velocity[j]))
+        rows.append(dict(source="planner", quantity="velocity", joint=j + 1,
+                         peak=usage.velocity[j] * lim.velocity_max[j], limit=lim.velocity_max[j],
+                         use=usage.velocity[j]))
         rows.append(dict(source="planner", quantity="torque", joint=j + 1, peak=usage.peak_torque[j],
                          limit=lim.torque_max[j], use=usage.torque[j]))
         rows.append(dict(source="planner", quantity="position_margin", joint=j + 1, peak=usage.position_margin[j],
                          limit=np.nan, use=np.nan))
     if lim.j23_motor_torque_max is not None:
-        rows.append(dict(source="planner", quantity="j23_motor", joint=0, peak=usage.j23_motor * lim.j23_motor_torque_max,
-                         limit=lim.j23_motor_torque_max, use=usage.j23_motor))
+        rows.append(dict(source="planner", quantity="j23_motor", joint=0,
+                         peak=usage.j23_motor * lim.j23_motor_torque_max, limit=lim.j23_motor_torque_max,
+                         use=usage.j23_motor))
     peaks = pd.DataFrame(rows)
     peaks.insert(0, "variant", planner.variant)
     series.insert(0, "variant", planner.variant)
@@ -970,8 +972,8 @@ def _save(fig, path: Path) -> Path:
 
 COLORS = ["tab:blue", "tab:orange", "tab:green", "tab:red"]
 BOUND_COLORS = {"time": "tab:green", "q5 range": "tab:blue", "joint range": "tab:purple", "velocity": "tab:orange",
-                "torque": "tab:red", "torque (J2/J3 motors)": "darkred", "tracking": "tab:gray", "time (late plan)": "gold",
-                "trajectory": "black", "reach": "tab:brown", "other": "k"}
+                "torque": "tab:red", "torque (J2/J3 motors)": "darkred", "tracking": "tab:gray",
+                "time (late plan)": "gold", "trajectory": "black", "reach": "tab:brown", "other": "k"}
 
 
 def plot_swing_torques(swings: dict[str, SwingTorques], path: Path) -> Path:
@@ -988,7 +990,8 @@ def plot_swing_torques(swings: dict[str, SwingTorques], path: Path) -> Path:
                     ax.plot(d.t, d[f"{name}{j + 1}"], style, color=COLORS[j], linewidth=1.2 if style == "-" else 0.9,
                             label=plan)
                 quantity = "velocity" if name == "qd" else "torque"
-                limit = float(lim[(lim.source == "planner") & (lim.quantity == quantity) & (lim.joint == j + 1)].limit.iloc[0])
+                pick = (lim.source == "planner") & (lim.quantity == quantity) & (lim.joint == j + 1)
+                limit = float(lim[pick].limit.iloc[0])
                 for sign in (1, -1):
                     ax.axhline(sign * limit, color="k", linestyle=":", linewidth=0.8)
                 t_b = float(s.series[s.series.phase == "swing"].t.max())
@@ -1103,23 +1106,36 @@ def plot_trackable_region(tracks: dict[str, TrackableRegion], robot: Robot, path
 
 
 def plot_timing_tolerance(timings: dict[str, TimingTolerance], path: Path) -> Path:
-    """Fig. 14: the dt window of contact against the incidence angle, per variant."""
+    """Fig. 14: the dt window of contact against the incidence angle, per variant; left: contact any time in
+    swing + follow-through, right: contact by the planned impact t_b. Open markers: an edge set by the
+    analysed time window or the scan bound rather than by the swing."""
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(8, 5))
+    fig, axes = plt.subplots(1, 2, figsize=(13, 5), squeeze=False)
     styles = {"quintic": "-", "ruckig": "--"}
     for v, t in timings.items():
         d = t.table
-        ax.plot(d.alpha_deg, 1e3 * d.tolerance, styles.get(v, "-"), color="k", label=f"{v}: min(|Δt−|, Δt+)")
-        ax.plot(d.alpha_deg, 1e3 * d.dt_plus, styles.get(v, "-"), color="tab:red", linewidth=0.9, label=f"{v}: Δt+ (late)")
-        ax.plot(d.alpha_deg, -1e3 * d.dt_minus, styles.get(v, "-"), color="tab:blue", linewidth=0.9,
-                label=f"{v}: |Δt−| (early)")
-    ax.axhline(48, color="gray", linestyle=":", label="paper: 48 ms")
-    ax.axvline(23, color="gray", linestyle="-.", linewidth=0.8, label="paper: saturates at 23°")
-    ax.set_xlabel("incidence angle α (deg, ball coming down)")
-    ax.set_ylabel("tolerated timing error (ms)")
-    ax.set_title("Timing tolerance (paper Fig. 14): contact when bat axis to ball ≤ Δ1 + Δ2")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+        ls = styles.get(v, "-")
+        ax = axes[0, 0]
+        ax.plot(d.alpha_deg, 1e3 * d.tolerance, ls, color="k", label=f"{v}: min(|Δt−|, Δt+)")
+        for side, color, sign in (("plus", "tab:red", 1), ("minus", "tab:blue", -1)):
+            ax.plot(d.alpha_deg, sign * 1e3 * d[f"dt_{side}"], ls, color=color, linewidth=0.9,
+                    label=f"{v}: {'Δt+ (ball late)' if side == 'plus' else '|Δt−| (ball early)'}")
+            odd = d[d[f"limit_{side}"] != "swing"]
+            ax.plot(odd.alpha_deg, sign * 1e3 * odd[f"dt_{side}"], "o", mfc="none", color=color, markersize=5)
+        ax2 = axes[0, 1]
+        ax2.plot(d.alpha_deg, 1e3 * d.dt_plus_swing, ls, color="tab:red", label=f"{v}: Δt+")
+        ax2.plot(d.alpha_deg, -1e3 * d.dt_minus_swing, ls, color="tab:blue", label=f"{v}: |Δt−|")
+    for ax, title in ((axes[0, 0], "contact any time in swing + follow-through"),
+                      (axes[0, 1], "contact by the planned impact t_b")):
+        ax.axhline(48, color="gray", linestyle=":", label="paper: 48 ms")
+        ax.axvline(23, color="gray", linestyle="-.", linewidth=0.8, label="paper: saturates at 23°")
+        ax.set_xlabel("incidence angle α (deg, ball coming down)")
+        ax.set_ylabel("tolerated timing error (ms)")
+        ax.set_title(title, fontsize=10)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle("Timing tolerance (paper Fig. 14): contact when bat axis to ball centre ≤ Δ1 + Δ2 (eq. 20); "
+                 "open markers: edge set by the time window, not the swing")
     fig.tight_layout()
     return _save(fig, path)
 
@@ -1141,7 +1157,8 @@ def summary(results: AnalysisResults) -> dict:
                                            "dt_plus_at_0": float(a0.dt_plus), "plateau_end_deg": t.plateau_end(),
                                            "point": t.point.tolist()}
     for v, s in results.swing.items():
-        out.setdefault("swing", {})[v] = {"peak_torque_use": s.peak_torque_use, "peak_velocity_use": s.peak_velocity_use,
+        out.setdefault("swing", {})[v] = {"peak_torque_use": s.peak_torque_use,
+                                          "peak_velocity_use": s.peak_velocity_use,
                                           "planner_torque_use": s.planner_usage.torque.tolist(),
                                           "planner_j23_use": s.planner_usage.j23_motor, "violations": s.violations,
                                           "bat_speed_peak": s.bat_speed_peak}
