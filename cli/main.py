@@ -10,6 +10,7 @@ import typer
 from rich.console import Console
 from typer.core import TyperGroup
 
+from batbot.cli.cmd_analyze import analyze as analyze_command
 from batbot.cli.cmd_throws import throws as throws_command
 from batbot.core import __version__
 from batbot.core.errors import BatbotError, InputError
@@ -215,6 +216,7 @@ def bench(
 
 
 app.command("throws")(throws_command)
+app.command("analyze")(analyze_command)
 
 
 def throw_set(cfg, throws: Path | None, n: int, seed: int):

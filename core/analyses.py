@@ -14,13 +14,19 @@ it measures is what the simulated arm is commanded to do:
   range instead, and Barrett's elbow offset a = 45 mm makes it L = |r_HT| = sqrt(q5^2 + 2 a rho), not q5
   (core/robot.py), so the grid runs over L a little beyond [q5_min - a, q5_max + a] and lets l^-1 decide.
   The zone is therefore a region of each plane x; the one the estimator uses is the hitting plane
-  x = 0.33 m, which is what the pitcher's view (height, width, area) is measured on.
+  x = 0.33 m, which is what the pitcher's view (height, width, area) is measured on. A point is in the zone
+  when the planner accepts the swing AND its first plan ends on time AND stays within the limits on the
+  1 ms servo grid: for Ruckig the planner also accepts plans that end late (up to ~0.4 s) and misses narrow
+  torque peaks between its 5 ms swing-start samples; both are kept apart (`accepted`, `why`), not hidden.
 - 4.3 `trackable_region` (Fig. 13): from a high and a low start point in the zone the hitting point moves
   at 2 m/s along a ray in plane (9) and stops after a distance d; the largest d the arm still follows
   (no limit violation, bat point at t_b within 1 mm of the moved point) per direction, and what bounds it.
 - 4.4 `timing_tolerance` (Fig. 14): the swing is planned for a ball at r_b at t_b; the ball comes at t_b + dt
   on a straight line at 6 m/s from incidence angle alpha; contact when the bat's axis segment comes within
-  Delta_1 + Delta_2 = 10 cm of the ball's centre (eq. 20). The range of dt with contact, per alpha.
+  Delta_1 + Delta_2 = 10 cm of the ball's centre (eq. 20). The range of dt with contact, per alpha, at any
+  time of the swing and follow-through, and (`*_swing`) by the planned impact t_b. Each edge says whether
+  the swing ends it or the analysed time window does (a ball so early that it passes the resting bat
+  before the swing starts, or so late that it meets the bat at rest after the follow-through).
 
 `paper_comparison` sets the paper's figures beside batbot's; `write_results` writes Parquet tables,
 PNG figures (Agg) and a JSON summary, every file atomically (temp file + os.replace).
@@ -461,11 +467,13 @@ class TrackableRegion:
 
     variant: str
     elbow: np.ndarray  # r^SW(t_b): the elbow point on the plane (9)
+    q_sw: np.ndarray  # (q1, q2) at t_b, rad
     starts: dict[str, np.ndarray]
     speed: float
     cap: float  # m, speed * t_b
     rays: pd.DataFrame
     elapsed: float = 0.0
+    robot: Robot | None = field(default=None, repr=False)
 
     def along_circle(self) -> dict[str, float]:
         """Per start point, the mean distance of its two tangential rays (orthogonal to r_b(0) - r^SW)."""
@@ -576,6 +584,7 @@ def trackable_region(robot: Robot, planner_config: PlannerConfig, variant: str |
             raise DomainError(f"track start {name} {start.round(3).tolist()} is outside the strike zone: "
                               f"{v['why']}: {v['bound']} ({v['detail']})")
         q_b = planner.q_b_initial
+        q_sw = q_b[:2].copy()
         elbow = robot.elbow_point(q_b[0], q_b[1])
         radial = (start - elbow)[1:] / np.linalg.norm((start - elbow)[1:])
         tangent = math.atan2(radial[0], -radial[1])  # radial turned by +90 deg in the (y, z) plane
@@ -594,7 +603,8 @@ def trackable_region(robot: Robot, planner_config: PlannerConfig, variant: str |
                              detail=detail))
     rays = pd.DataFrame(rows)
     rays.insert(0, "variant", planner.variant)
-    return TrackableRegion(planner.variant, elbow, starts, speed, cap, rays, time.perf_counter() - clock)
+    return TrackableRegion(planner.variant, elbow, q_sw, starts, speed, cap, rays, time.perf_counter() - clock,
+                           robot)
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -794,6 +804,7 @@ class AnalysisResults:
     zone: dict[str, StrikeZone] = field(default_factory=dict)
     track: dict[str, TrackableRegion] = field(default_factory=dict)
     timing: dict[str, TimingTolerance] = field(default_factory=dict)
+    robot: Robot | None = field(default=None, repr=False)
 
     def runtimes(self) -> dict[str, dict[str, float]]:
         return {name: {v: r.elapsed for v, r in getattr(self, name).items()} for name in ANALYSES}
@@ -821,7 +832,7 @@ def run_analyses(config: ExperimentConfig, which: str = "all", variant: str = "b
     res = Resolution.quick() if quick else Resolution()
     robot = Robot(config.robot_profile)
     pc = config.planner
-    out = AnalysisResults(config.name, robot.limits.name, quick)
+    out = AnalysisResults(config.name, robot.limits.name, quick, robot=robot)
 
     def tell(label: str) -> Callable[[float], None] | None:
         if progress is None:
@@ -924,7 +935,7 @@ def paper_comparison(results: AnalysisResults) -> list[dict]:
                 f"{100 * max(s.planner_usage.torque.max(), s.planner_usage.j23_motor):.0f} %)"
              for v, s in swing.items()},
             "max |τ|/τ_max over joints and the J2/J3 motor coupling, commanded swing + follow-through; the "
-            "checker's peaks include plans it refused at swing start (Ruckig's bound scales)")
+            "checker's peaks also cover the look-ahead samples of each re-plan")
         row("peak velocity use in the 10 cm swing", "—",
             {v: f"{100 * s.peak_velocity_use:.0f} %" for v, s in swing.items()}, "max |q̇|/ω_max")
     return rows
@@ -997,7 +1008,7 @@ def plot_swing_torques(swings: dict[str, SwingTorques], path: Path) -> Path:
                 t_b = float(s.series[s.series.phase == "swing"].t.max())
                 ax.axvline(t_b, color="k", linewidth=0.6)
                 use = s.peak_use("corrected", quantity)[j]
-                ax.set_title(f"{v}: J{j + 1} {'q̇' if name == 'qd' else 'τ'} (peak {100 * use:.0f} % of limit)",
+                ax.set_title(f"{v}: J{j + 1} {'q̇' if name == 'qd' else 'τ'} (swing peak {100 * use:.0f} % of limit)",
                              fontsize=9)
                 ax.set_ylabel(unit)
                 ax.grid(alpha=0.3)
@@ -1029,8 +1040,11 @@ def plot_strike_zone(zones: dict[str, StrikeZone], path: Path) -> Path:
         fig.colorbar(sc, ax=ax, shrink=0.6, label="x (m)")
         ax2 = fig.add_subplot(len(zones), 2, 2 * r + 2)
         plane = p[p.on_plane]
-        for bound, g in plane[~plane.in_zone].groupby("bound"):
-            ax2.scatter(g.y, g.z, s=4, color=BOUND_COLORS.get(bound, "k"), alpha=0.35, label=f"refused: {bound}")
+        for (why, bound), g in plane[~plane.in_zone].groupby(["why", "bound"]):
+            label = {"refused": f"refused: {bound}", "late": "accepted, first plan late",
+                     "missed by planner": f"accepted, {bound} between the 5 ms checks"}.get(why, bound)
+            ax2.scatter(g.y, g.z, s=4, color=BOUND_COLORS.get(bound, "k"), alpha=0.35 if why == "refused" else 0.6,
+                        marker="o" if why == "refused" else "x", label=label)
         zp = plane[plane.in_zone]
         ax2.scatter(zp.y, zp.z, s=6, color="tab:cyan", label="strike zone")
         ax2.plot(*z.elbow[1:], "k+", markersize=10, label="elbow r^SW")
@@ -1066,17 +1080,16 @@ def _ik_domain(robot: Robot, elbow: np.ndarray, q_b: np.ndarray, step: float = 0
     return ys, zs, ok
 
 
-def plot_trackable_region(tracks: dict[str, TrackableRegion], robot: Robot, path: Path) -> Path:
+def plot_trackable_region(tracks: dict[str, TrackableRegion], robot: Robot | None, path: Path) -> Path:
     """Fig. 13: rays of trackable movement from each start point, coloured by what bounds them, with the
     annulus W of eq. 19 (q5_min <= |r - r^SW| <= q5_max) and the true domain of l_HT^-1 (shaded)."""
     plt = _pyplot()
     fig, axes = plt.subplots(1, len(tracks), figsize=(7.5 * len(tracks), 7), squeeze=False)
-    lim = robot.limits
     for ax, (v, tr) in zip(axes[0], tracks.items(), strict=True):
+        robot = tr.robot or robot
+        lim = robot.limits
         e = tr.elbow
-        q1 = math.atan2(e[1], e[0])
-        q_b = np.array([q1, math.acos(np.clip(e[2] / robot.upper_arm_length, -1, 1)), 0.0, 0.0])
-        ys, zs, ok = _ik_domain(robot, e, q_b)
+        ys, zs, ok = _ik_domain(robot, e, np.array([*tr.q_sw, 0.0, 0.0]))
         ax.contourf(ys, zs, ok, levels=[0.5, 1.5], colors=["#e8e8e8"])
         phi = np.linspace(0, 2 * math.pi, 300)
         for radius in (lim.q5_min, lim.q5_max):
@@ -1179,8 +1192,7 @@ def write_results(results: AnalysisResults, out: Path, robot: Robot | None = Non
         paths.append(plot_strike_zone(results.zone, out / "strike_zone.png"))
     if results.track:
         paths.append(_parquet(pd.concat([t.rays for t in results.track.values()]), out / "trackable_region.parquet"))
-        paths.append(plot_trackable_region(results.track, robot or Robot(results.robot_profile or "paper"),
-                                           out / "trackable_region.png"))
+        paths.append(plot_trackable_region(results.track, robot or results.robot, out / "trackable_region.png"))
     if results.timing:
         paths.append(_parquet(pd.concat([t.table for t in results.timing.values()]), out / "timing_tolerance.parquet"))
         paths.append(plot_timing_tolerance(results.timing, out / "timing_tolerance.png"))

@@ -101,7 +101,7 @@ class DynamicsChecker:
     def check_many(self, times: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
                    record: bool = True, q_prev: np.ndarray | None = None, dt: float = 0.0) -> list[Violation]:
         """Check samples (one per row, times in s); return the violations found, the first per joint
-        and kind, in time order (recorded too if `record`).
+        and kind, in time order (recorded, and counted in the peaks, only if `record`).
 
         With `q_prev` (the previous tick's command), the first row's jump from it, (q - q_prev) / dt,
         is checked against omega_max as kind "command_step": the paper's HT quintic is a direct
@@ -117,8 +117,9 @@ class DynamicsChecker:
         np.multiply(np.abs(both), self._scale, out=rows[:, :8])
         rows[:, 8] = rows[:, :8] @ self._j23_weights
         margin = np.minimum(q - self.q_min, self.q_max - q)  # rad, < 0 beyond a stop
-        self._rows.append(rows)
-        self._margins.append(margin)
+        if record:  # a plan only looked at (and maybe refused) leaves no trace in the peaks
+            self._rows.append(rows)
+            self._margins.append(margin)
         f = self.limit_fraction
         step = None if q_prev is None else (q[0] - q_prev) / dt
         fine = rows.max() <= f and margin.min() >= 0.0

@@ -208,6 +208,10 @@ class HybridPlanner:
                 sw, ht = self._initial_plans(q_b)
             except TrajectoryError as exc:
                 return self._refuse(t, f"no trajectory: {exc}")
+            late = 0.0 if sw is None else max(sw.lateness, ht.lateness)
+            if late > TICK:  # slower bounds only make it later: this point is out of reach in t_b
+                return self._refuse(t, f"out of the strike zone: the jerk-limited swing needs {late * 1e3:.0f} ms "
+                                       f"more than t_b = {self.t_b:.3f} s")
             found = self._check_whole_plan(sw, ht)
             if not found:
                 break
@@ -246,7 +250,13 @@ class HybridPlanner:
         return plan
 
     def _check_whole_plan(self, sw, ht) -> list[Violation]:
+        """Limits along the whole first plan: every `check_step` s, plus, for Ruckig, every switching
+        time of its jerk profile (its torque peaks are narrow and sit at those switches)."""
         times = np.append(np.arange(0.0, self.t_b, self.config.check_step), self.t_b)
+        if sw is not None:
+            switches = np.concatenate((sw.switch_times(), ht.switch_times()))
+            switches = switches[(switches > 0.0) & (switches < self.t_b)]
+            times = np.unique(np.concatenate((times, switches, np.maximum(switches - 1e-4, 0.0))))
         self._sw_plan, self._ht_plan, self._ht_plan_start = sw, ht, 0.0
         return self.checker.check_many(times, *self._evaluate_swing(times), record=False)
 

@@ -69,6 +69,16 @@ def paper_rows_from_results(results: pd.DataFrame) -> list[dict]:
     return rows
 
 
+def analysis_rows(table: pd.DataFrame) -> list[dict]:
+    """The section-4 comparison (one column per variant) as report rows."""
+    rows = []
+    for r in table.to_dict("records"):
+        values = [f"{c.removeprefix('batbot_')}: {r[c]}" for c in table.columns if c.startswith("batbot_") and r[c]]
+        rows.append({"quantity": r["quantity"], "paper": r["paper"], "batbot": "; ".join(values),
+                     "note": r.get("note", "")})
+    return rows
+
+
 def pick_figure_trial(run_dir: Path) -> Path | None:
     """The logged hit with the largest hitting-point movement (the paper's Fig. 8 situation)."""
     logs = Path(run_dir) / "logs"
@@ -106,9 +116,9 @@ def build_report(run_dir: Path, out: Path, figures_run: Path | None = None,
         notes.append("No logged hit was found for the paper's figures (run with --log all).")
     paper_rows = paper_rows_from_results(results)
     for extra in extra_dirs:
-        comparison = Path(extra) / "paper_comparison.json"
+        comparison = Path(extra) / "comparison.csv"  # batbot analyze
         if comparison.is_file():
-            paper_rows += json.loads(comparison.read_text())
+            paper_rows += analysis_rows(pd.read_csv(comparison, keep_default_na=False))
         for png in sorted(Path(extra).glob("*.png")):
             figures[png.stem.replace("_", " ")] = _copy(png, out / "figures" / png.name)
     return write_report(results, out, "batbot: reproduction of Senoo, Namiki, Ishikawa (2006)", figures=figures,

@@ -315,6 +315,10 @@ class JerkLimited:
         """duration - requested_duration in s; >= 0 (rounding below zero is reported as 0)."""
         return max(self.duration - self.requested_duration, 0.0)
 
+    def switch_times(self) -> np.ndarray:
+        """Every joint's jerk switching times (s, sorted, unique): where acceleration has its corners."""
+        return np.unique(self._jerk_profile[0])
+
     def _clamp(self, t: float) -> float:
         return min(max(t, 0.0), self.duration)
 

@@ -1,0 +1,238 @@
+"""The section-4 analyses (core/analyses.py) on quick grids, and `batbot analyze`."""
+
+import math
+from collections import Counter
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from batbot.cli.cmd_analyze import analyze
+from batbot.core import analyses as A
+from batbot.core.config import load_config
+from batbot.core.errors import DomainError, InputError
+from batbot.core.planner import HybridPlanner
+from batbot.core.robot import Robot
+
+CONFIG = load_config()
+PAPER = CONFIG.planner
+NOMINAL = np.array(PAPER.nominal_hit_point)
+QUICK = A.Resolution.quick()
+
+
+def planner_for(robot, variant="quintic") -> HybridPlanner:
+    return HybridPlanner(robot, PAPER.model_copy(update={"variant": variant}))
+
+
+# ---- 4.2 strike zone ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("variant", A.VARIANTS)
+def test_nominal_point_is_in_the_zone_and_a_point_beyond_reach_is_not(robot, variant):
+    planner = planner_for(robot, variant)
+    assert A.in_strike_zone(planner, NOMINAL)["in_zone"]
+    far = A.in_strike_zone(planner, [0.33, -2.0, -0.1])  # 1.6 m from the elbow: beyond the bat
+    assert not far["accepted"] and not far["in_zone"]
+    assert far["bound"] == "q5 range"
+    beyond_x = A.in_strike_zone(planner, [0.9, -0.5, 0.0])  # the elbow cannot reach x = 0.9 m
+    assert not beyond_x["in_zone"] and beyond_x["bound"] == "reach"
+
+
+def test_strike_zone_grid_contains_the_nominal_point_and_names_its_edges(robot):
+    zone = A.strike_zone(robot, PAPER, "quintic", QUICK, slices=[])
+    plane = zone.points[zone.points.on_plane]
+    np.testing.assert_allclose(plane.x, NOMINAL[0], atol=1e-12)
+    nearest = plane.iloc[int(np.argmin(np.linalg.norm(plane[["x", "y", "z"]].to_numpy() - NOMINAL, axis=1)))]
+    assert nearest.in_zone
+    e = zone.extent()
+    assert e["z_min"] <= NOMINAL[2] <= e["z_max"] and e["y_min"] <= NOMINAL[1] <= e["y_max"]
+    assert 0.3 < e["height"] < 2.0 and 0.2 < e["width"] < 2.0 and e["area"] > 0.1
+    # beyond the bat's reach from the elbow: q5^2 = |r_HT|^2 - 2 a rho >= L^2 - 2 a L (core/robot.py), so
+    # L > a + sqrt(a^2 + q5_max^2) is out of the q5 range (unless the other q1 branch, the elbow on the far
+    # side, reaches it: then the swing is refused for torque or velocity)
+    a = robot.elbow_offset
+    outer = plane[plane.L > a + math.hypot(a, robot.limits.q5_max) + 1e-9]
+    assert len(outer) and not outer.accepted.any()
+    assert Counter(outer.bound).most_common(1)[0][0] == "q5 range"
+    assert "outer" in zone.edge_bounds() and zone.edge_bounds()["outer"]
+    # the quintic's accepted points are all on time and within the limits on the 1 ms grid
+    assert (plane.accepted == plane.in_zone).all()
+
+
+def test_classify_refusal_names_the_limit():
+    assert A.classify_refusal("out of the strike zone: hitting point [0.3, -2.0, 0.0] needs q5 = 1.2000, "
+                              "outside its range [0.3750, 0.7250]") == ("q5 range", "q5")
+    assert A.classify_refusal("out of the strike zone: hitting point [0.3, 0.0, 0.0] needs q3 = 3.0000, "
+                              "outside its range [-2.8000, 2.8000]") == ("joint range", "q3")
+    assert A.classify_refusal("plan beyond a limit: J1 torque +130.000 N m beyond its limit 127.300 at t = 0.1 s; "
+                              "J3 velocity +12.0 rad/s beyond its limit 11.2 at t = 0.1 s") == ("torque", "J1 torque")
+    assert A.classify_refusal("plan beyond a limit: J2/J3 motors j23_motor +3.5 N m (motor) beyond its limit 3.03 "
+                              "at t = 0.1 s")[0] == "torque (J2/J3 motors)"
+
+
+# ---- 4.4 timing tolerance -----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("u", [0.0, 1.5, 6.0])
+def test_timing_window_of_a_translating_straight_bat_matches_the_closed_form(u):
+    """A straight bat of length l along y translates at u along +x and its middle passes r_b at t_b; the
+    ball comes along -x at 6 m/s at alpha = 0, aimed at the bat's middle, and crosses r_b at t_b + dt.
+
+    The ball's offset from the bat along x is s(t) = 6 dt - (6 + u)(t - t_b), its distance |s(t)| (it stays
+    on the bat's perpendicular through the middle). Over the window [0, T] contact (|s| <= D) happens iff
+    s(T) <= D and s(0) >= -D: dt+ = ((6 + u)(T - t_b) + D) / 6 and dt- = -((6 + u) t_b + D) / 6."""
+    t_b, window, length, contact, speed = 0.2, 0.3, 0.4, 0.1, 6.0
+    r_b = np.array([0.33, -0.9, -0.1])
+    t = np.arange(0.0, window + 1e-9, 0.001)
+    middle = r_b + np.outer(t - t_b, [u, 0.0, 0.0])
+    half = np.array([0.0, length / 2, 0.0])
+    w = A.contact_window(t, middle - half, middle + half, r_b, t_b, A.ball_velocity(0.0, speed), contact,
+                         dt_step=0.001, dt_tol=1e-5, dt_max=1.0, upsample=10)
+    plus = ((speed + u) * (window - t_b) + contact) / speed
+    minus = -((speed + u) * t_b + contact) / speed
+    assert w.contact_at_zero
+    assert w.dt_plus == pytest.approx(plus, abs=2e-5)
+    assert w.dt_minus == pytest.approx(minus, abs=2e-5)
+    assert (w.limit_minus, w.limit_plus) == ("window start", "window end")
+    assert w.tolerance == pytest.approx(min(-minus, plus), abs=2e-5)
+    assert w.speed_plus == pytest.approx(u, abs=1e-6)
+
+
+@pytest.mark.parametrize("u", [1.0, 3.0, 6.0])
+def test_timing_window_of_a_bat_that_sweeps_across_the_ball_path(u):
+    """A bat along y moving at u along +z crosses a horizontal ball path (along -x) at r_b at t_b. With
+    tau = t - t_b the ball's position relative to the bat's middle is (-6 (tau - dt), 0, -u tau), whose
+    closest approach is |dt| 6 u / sqrt(36 + u^2): contact iff |dt| <= D sqrt(36 + u^2) / (6 u)."""
+    t_b, contact = 0.2, 0.1
+    r_b = np.array([0.33, -0.9, -0.1])
+    t = np.arange(0.0, 0.4 + 1e-9, 0.001)
+    middle = r_b + np.outer(t - t_b, [0.0, 0.0, u])
+    half = np.array([0.0, 0.2, 0.0])
+    w = A.contact_window(t, middle - half, middle + half, r_b, t_b, A.ball_velocity(0.0), contact,
+                         dt_step=0.001, dt_tol=1e-5, upsample=20)
+    edge = contact * math.sqrt(36.0 + u * u) / (6.0 * u)
+    assert w.dt_plus == pytest.approx(edge, abs=2e-5)
+    assert w.dt_minus == pytest.approx(-edge, abs=2e-5)
+    assert (w.limit_minus, w.limit_plus) == ("swing", "swing")
+    assert w.speed_minus == pytest.approx(u, rel=1e-6)
+
+
+def test_timing_tolerance_of_the_paper_swing(robot):
+    timing = A.timing_tolerance(robot, PAPER, "quintic", QUICK)
+    table = timing.table
+    assert table.contact_at_zero.all()
+    assert (table.dt_minus < 0).all() and (table.dt_plus > 0).all()
+    assert (table.tolerance == np.minimum(-table.dt_minus, table.dt_plus)).all()
+    # a steeper ball leaves the bat's swept path sooner: the early side shrinks with alpha
+    assert table.dt_minus.is_monotonic_increasing
+    assert table.dt_plus_swing.max() < 0.05  # contact by t_b: a late ball is barely reached
+
+
+# ---- 4.3 trackable region -----------------------------------------------------------------------
+
+
+def test_trackable_distance_shrinks_with_the_q5_range(robot):
+    narrow = Robot(robot.limits.model_copy(update={"name": "narrow", "q5_min": 0.45, "q5_max": 0.62}))
+    res = A.Resolution.quick()
+    starts = {"nominal": NOMINAL}
+    wide_rays = A.trackable_region(robot, PAPER, "quintic", res, starts=starts).rays
+    narrow_rays = A.trackable_region(narrow, PAPER, "quintic", res, starts=starts).rays
+    assert len(wide_rays) == len(narrow_rays) == res.track_directions
+    assert narrow_rays.distance.sum() < wide_rays.distance.sum()
+    # outward along the radius and both ways along the circle the q5 range bounds the narrow arm
+    for pick in (lambda r: r.cos_radial > 0.99, lambda r: r.tangential):
+        narrow_pick, wide_pick = narrow_rays[pick(narrow_rays)], wide_rays[pick(wide_rays)]
+        assert len(narrow_pick) == len(wide_pick) > 0
+        assert (narrow_pick.distance.to_numpy() < wide_pick.distance.to_numpy()).all()
+        assert set(narrow_pick.bound) == {"q5 range"}
+    assert (narrow_rays.distance <= 2.0 * PAPER.hit_time + 1e-12).all()
+
+
+def test_trackable_region_rejects_a_start_outside_the_zone(robot):
+    with pytest.raises(DomainError, match="outside the strike zone"):
+        A.trackable_region(robot, PAPER, "quintic", QUICK, starts={"far": [0.33, -2.0, 0.0]})
+
+
+# ---- 4.1 swing torques --------------------------------------------------------------------------
+
+
+def test_swing_torques_reproduce_the_planners_peak_usage(robot):
+    s = A.swing_torques(robot, PAPER, "quintic")
+    assert not s.violations
+    ours = s.peaks[s.peaks.source.isin(["first", "corrected", "follow_through"])]
+    planner = s.peaks[s.peaks.source == "planner"]
+    for quantity in ("velocity", "torque"):
+        mine = ours[ours.quantity == quantity].groupby("joint").use.max().to_numpy()
+        theirs = planner[planner.quantity == quantity].sort_values("joint").use.to_numpy()
+        # the planner samples the follow-through every 5 ms, the series every 1 ms
+        np.testing.assert_allclose(mine, theirs, atol=0.01)
+    np.testing.assert_allclose(s.planner_usage.torque, planner[planner.quantity == "torque"].use, rtol=1e-12)
+    assert s.peak_torque_use == pytest.approx(max(s.planner_usage.torque.max(), s.planner_usage.j23_motor), abs=0.01)
+    # the corrected plan ends on the moved point, the first plan on r_b(0)
+    corrected = s.series[s.series.plan == "corrected"]
+    last = corrected.iloc[int(np.argmin(np.abs(corrected.t - PAPER.hit_time)))]
+    q_tb = last[["q1", "q2", "q3", "q4"]].to_numpy(float)
+    np.testing.assert_allclose(robot.bat_point(q_tb, s.q_b_final[4]), NOMINAL + np.array(A.PAPER_MOVE), atol=1e-6)
+    assert not np.allclose(s.q_b_initial, s.q_b_final)
+    # torques in the series are eq. 17 of the series' own states
+    row = s.series[s.series.plan == "first"].iloc[57]
+    q, qd, qdd = (row[[f"{n}{j}" for j in range(1, 5)]].to_numpy(float) for n in ("q", "qd", "qdd"))
+    np.testing.assert_allclose(row[[f"tau{j}" for j in range(1, 5)]].to_numpy(float),
+                               robot.inverse_dynamics(q, qd, qdd), atol=1e-9)
+
+
+def test_ruckig_swing_peaks_are_within_the_planners(robot):
+    s = A.swing_torques(robot, PAPER, "ruckig")
+    ours = s.peaks[s.peaks.source.isin(["corrected", "follow_through"])]
+    planner = s.peaks[s.peaks.source == "planner"]
+    for quantity in ("velocity", "torque"):
+        mine = ours[ours.quantity == quantity].groupby("joint").use.max().to_numpy()
+        theirs = planner[planner.quantity == quantity].sort_values("joint").use.to_numpy()
+        # the checker also holds the plans it refused at swing start (higher Ruckig bound scales)
+        assert (mine <= theirs + 0.01).all()
+
+
+# ---- comparison, outputs, CLI -------------------------------------------------------------------
+
+
+def test_paper_comparison_and_outputs(tmp_path, robot):
+    results = A.AnalysisResults("paper", "paper", True)
+    results.swing["quintic"] = A.swing_torques(robot, PAPER, "quintic")
+    results.timing["quintic"] = A.timing_tolerance(robot, PAPER, "quintic", QUICK, alphas_deg=[0.0, 23.0, 45.0])
+    rows = A.paper_comparison(results)
+    assert all(set(r) == {"quantity", "paper", "batbot_quintic", "batbot_ruckig", "note"} for r in rows)
+    names = {r["quantity"] for r in rows}
+    assert {"timing tolerance at α = 0", "tolerance flat up to (saturation angle)",
+            "peak torque use in the 10 cm swing"} <= names
+    assert all(r["batbot_ruckig"] == "—" for r in rows)
+    paths = A.write_results(results, tmp_path, robot)
+    names = {p.name for p in paths}
+    assert {"swing_series.parquet", "swing_peaks.parquet", "swing_torques.png", "timing_tolerance.parquet",
+            "timing_tolerance.png", "comparison.csv", "summary.json"} <= names
+    assert (tmp_path / "swing_torques.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert len(pd.read_parquet(tmp_path / "timing_tolerance.parquet")) == 3
+    assert not [p for p in tmp_path.iterdir() if "tmp" in p.name]
+
+
+def test_cli_analyze_writes_tables_and_figures(tmp_path, capsys):
+    analyze(which="swing,timing", variant="quintic", out=tmp_path, config=None, quick=True)
+    text = capsys.readouterr().out
+    assert "paper" in text and "48 ms" in text
+    for name in ("swing_series.parquet", "swing_torques.png", "timing_tolerance.parquet", "timing_tolerance.png",
+                 "comparison.csv", "summary.json"):
+        assert (tmp_path / name).is_file(), name
+
+
+@pytest.mark.parametrize(("which", "variant", "field"), [("zones", "both", "--which"), ("", "both", "--which"),
+                                                         ("all", "septic", "--variant")])
+def test_cli_analyze_bad_input_is_an_input_error(tmp_path, which, variant, field):
+    with pytest.raises(InputError) as info:
+        analyze(which=which, variant=variant, out=tmp_path, config=None, quick=True)
+    assert info.value.field == field
+    assert not list(tmp_path.iterdir())
+
+
+def test_ball_velocity_comes_down_for_positive_alpha():
+    v = A.ball_velocity(math.radians(30.0))
+    assert np.linalg.norm(v) == pytest.approx(6.0)
+    assert v[0] < 0 and v[2] < 0 and v[1] == 0
