@@ -8,14 +8,13 @@ field, the value and what is allowed. Sections are added by the modules that nee
 from __future__ import annotations
 
 import math
-import tomllib
 from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from batbot.core.ball import BallConfig
-from batbot.core.errors import InputError, input_error_from_validation
+from batbot.core.errors import load_toml_model
 from batbot.core.estimation import EstimatorConfig
 from batbot.core.robot import DATA_DIR
 from batbot.core.throws import ThrowConfig
@@ -131,14 +130,4 @@ class ExperimentConfig(Frozen):
 
 def load_config(path: str | Path | None = None) -> ExperimentConfig:
     """Read and validate an experiment config (TOML). None means the paper configuration."""
-    path = DEFAULT_CONFIG if path is None else Path(path)
-    try:
-        raw = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise InputError("config", f"file {str(path)!r} does not exist") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(str(path), f"not valid TOML ({exc})") from None
-    try:
-        return ExperimentConfig(**raw)
-    except ValidationError as exc:
-        raise input_error_from_validation(str(path), exc) from None
+    return load_toml_model(DEFAULT_CONFIG if path is None else path, ExperimentConfig, "config")

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+import tomllib
+from pathlib import Path
+from typing import TypeVar
 
-if TYPE_CHECKING:
-    from pydantic import ValidationError
+from pydantic import BaseModel, ValidationError
+
+Model = TypeVar("Model", bound=BaseModel)
 
 
 class BatbotError(Exception):
@@ -37,3 +40,19 @@ def input_error_from_validation(source: str, exc: ValidationError) -> InputError
     if "got" not in msg and not isinstance(value, dict):
         msg = f"{msg} (got {value!r})"
     return InputError(f"{source}: {loc}" if loc else source, msg)
+
+
+def load_toml_model(path: str | Path, model: type[Model], field: str) -> Model:
+    """A TOML file validated into `model`: every problem (missing file, bad TOML, a bad field) is one
+    InputError line; `field` names the input when the file itself is missing (e.g. "config")."""
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise InputError(field, f"file {str(path)!r} does not exist") from None
+    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(str(path), f"not valid TOML ({exc})") from None
+    try:
+        return model(**raw)
+    except ValidationError as exc:
+        raise input_error_from_validation(str(path), exc) from None

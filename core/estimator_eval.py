@@ -107,10 +107,9 @@ def summary_table(result: EvalResult) -> pd.DataFrame:
 
 def plot_evaluation(result: EvalResult, path: Path) -> Path:
     """Hitting-point and arrival-time error against time before impact (median and quartiles)."""
-    import matplotlib
+    from batbot.core.figures import pyplot, save
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     df = result.ticks.copy()
     df["bin"] = (df.time_before_impact / 0.01).round() * 0.01
@@ -137,9 +136,4 @@ def plot_evaluation(result: EvalResult, path: Path) -> Path:
     axes[0].set_title("prediction of the hitting point (black: t_b = 0.23 s)")
     axes[1].set_title("prediction of the arrival time")
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(path)
-    return path
+    return save(fig, path)

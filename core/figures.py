@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 
-def _pyplot():
+def pyplot():
     import matplotlib
 
     matplotlib.use("Agg")
@@ -18,7 +18,7 @@ def _pyplot():
 
 def save(fig, path: Path) -> Path:
     """Atomically: a temporary PNG beside the target, then rename."""
-    plt = _pyplot()
+    plt = pyplot()
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp.png")
     fig.savefig(tmp, dpi=110)
@@ -29,7 +29,7 @@ def save(fig, path: Path) -> Path:
 
 def strobe_sheet(frames: list[tuple[float, np.ndarray]], row: dict, path: Path) -> Path:
     """The paper's Fig. 10: the swing as a sequence of pictures 30 ms apart (PyBullet TinyRenderer)."""
-    plt = _pyplot()
+    plt = pyplot()
     cols = min(len(frames), 5)
     rows = int(np.ceil(len(frames) / cols))
     fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 2.6 * rows), squeeze=False)
@@ -58,7 +58,7 @@ def _events(log: dict) -> dict[str, float]:
 
 def fig7_ball_and_arm(log: dict, path: Path) -> Path:
     """Fig. 7: the ball's path and the bat in 3-D, every 20 ms around the swing."""
-    plt = _pyplot()
+    plt = pyplot()
     fig = plt.figure(figsize=(7, 6))
     ax = fig.add_subplot(projection="3d")
     ev = _events(log)
@@ -97,7 +97,7 @@ def fig7_ball_and_arm(log: dict, path: Path) -> Path:
 
 def fig8_hitting_point(log: dict, path: Path) -> Path:
     """Fig. 8: the estimated hitting point r_b(t) over the swing."""
-    plt = _pyplot()
+    plt = pyplot()
     ev = _events(log)
     t, pred = _series(log, "/estimator/hit", "point")
     start = ev.get("swing_start", t[0] if len(t) else 0.0)
@@ -117,7 +117,7 @@ def fig8_hitting_point(log: dict, path: Path) -> Path:
 
 def fig9_joint_angles(log: dict, path: Path) -> Path:
     """Fig. 9: q1 (SW), q3 and q4 (HT): the first plan, the corrected plan, and the measured angle."""
-    plt = _pyplot()
+    plt = pyplot()
     first = log["/planner/first_plan"][0][1]
     t_first, q_first = np.array(first["t"]), np.array(first["q"])
     t_cmd, q_cmd = _series(log, "/planner/command", "q_d")
@@ -142,7 +142,7 @@ def fig9_joint_angles(log: dict, path: Path) -> Path:
 
 def fig11_velocity_torque(log: dict, path: Path, velocity_max, torque_max) -> Path:
     """Fig. 11: joint velocities and torques over the trial against the limits."""
-    plt = _pyplot()
+    plt = pyplot()
     t, qd = _series(log, "/arm/state", "qd")
     _, tau = _series(log, "/arm/state", "tau")
     ev = _events(log)

@@ -73,10 +73,9 @@ def _first_plan(planner: HybridPlanner, t: np.ndarray) -> np.ndarray:
 
 def plot_plan(record: PlanRecord, planner: HybridPlanner, path: Path, title: str) -> Path:
     """q, qd, qdd and tau per joint against the limits (PNG, Agg backend)."""
-    import matplotlib
+    from batbot.core.figures import pyplot, save
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     lim = planner.robot.limits
     fig, axes = plt.subplots(4, 1, figsize=(9, 11), sharex=True)
@@ -99,9 +98,4 @@ def plot_plan(record: PlanRecord, planner: HybridPlanner, path: Path, title: str
     axes[0].set_title(title + "\n(dashed: first plan from r_b(0); dotted: limits; black: impact)")
     axes[-1].set_xlabel("time from swing start (s)")
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(path)
-    return path
+    return save(fig, path)

@@ -30,9 +30,9 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
-from pydantic import BaseModel, ConfigDict, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, field_validator, model_validator
 
-from batbot.core.errors import DomainError, InputError, input_error_from_validation
+from batbot.core.errors import DomainError, InputError, load_toml_model
 from batbot.core.robot_urdf import BAT_LINK, JOINT_NAMES, LINK_NAMES
 
 N_JOINTS = 4
@@ -114,18 +114,7 @@ def load_limits(name_or_path: str | Path) -> LimitsProfile:
 
 
 def _parse_limits(path: Path) -> LimitsProfile:
-    try:
-        raw = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise InputError("profile", f"file {str(path)!r} does not exist") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(str(path), f"not valid TOML ({exc})") from None
-    try:
-        return LimitsProfile(**raw)
-    except ValidationError as exc:
-        raise input_error_from_validation(str(path), exc) from None
-    except TypeError as exc:
-        raise InputError(str(path), f"not a limits table ({exc})") from None
+    return load_toml_model(path, LimitsProfile, "profile")
 
 
 def load_params(path: Path = PARAMS_PATH) -> dict:

@@ -31,7 +31,6 @@ from __future__ import annotations
 import itertools
 import json
 import os
-import tomllib
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, Literal
@@ -40,7 +39,7 @@ import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from batbot.core.config import ExperimentConfig, load_config
-from batbot.core.errors import InputError, input_error_from_validation
+from batbot.core.errors import InputError, input_error_from_validation, load_toml_model
 from batbot.core.robot import DATA_DIR
 
 SWEEP_DIR = DATA_DIR / "sweeps"
@@ -87,18 +86,7 @@ def load_spec(path: str | Path) -> SweepSpec:
     path = Path(path)
     if path.suffix != ".toml":
         path = SWEEP_DIR / f"{path}.toml"
-    try:
-        raw = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise InputError("spec", f"file {str(path)!r} does not exist") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(str(path), f"not valid TOML ({exc})") from None
-    try:
-        spec = SweepSpec(**raw)
-    except ValidationError as exc:
-        raise input_error_from_validation(str(path), exc) from None
-    except TypeError as exc:
-        raise InputError(str(path), f"not a sweep spec ({exc})") from None
+    spec = load_toml_model(path, SweepSpec, "spec")
     conditions(spec, source=str(path))  # every grid point must be a valid config
     return spec
 
