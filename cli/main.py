@@ -312,7 +312,8 @@ def simulate(
     if log not in LOG_LEVELS:
         raise InputError("--log", f"{log!r} is not allowed; use {', '.join(LOG_LEVELS)}")
     cfg = cfg.with_overrides(planner={"variant": variant or cfg.planner.variant},
-                             estimator={"kind": estimator or cfg.estimator.kind})
+                             estimator={"kind": estimator or cfg.estimator.kind},
+                             sim={"follow_through": cfg.sim.follow_through or log == "all"})
     df = throw_set(cfg, throws, n, seed)
     with progress_bar("trials") as bar:
         task = bar.add_task("trials", total=len(df))

@@ -86,7 +86,7 @@ class SimConfig(Frozen):
     kp: list[float] = [9000.0, 6000.0, 1200.0, 900.0]  # N m/rad, PD position gains per joint
     kd: list[float] = [200.0, 160.0, 25.0, 18.0]  # N m s/rad, PD velocity gains per joint
     gravity_compensation: bool = False  # the paper's servo is plain PD
-    follow_through: bool = False  # simulate the 0.6 s follow-through to rest (always when logging ticks);
+    follow_through: bool = False  # simulate the 0.6 s follow-through to rest (`simulate --log all` does);
     # otherwise a trial ends once decided (exit velocity taken, or the ball past the robot)
     plant_armature_scale: float = Field(1.0, ge=0.0, le=10.0)  # plant rotor inertia / model's
     ball_friction: float = Field(0.5, ge=0.0, le=5.0)

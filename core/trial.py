@@ -158,7 +158,7 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every) -> TrialOut
             ticks.append(TickRecord(t, ball_p.copy(), ball_v.copy(), m, pred, str(cmd.phase), cmd.q.copy(),
                                     cmd.qd.copy(), cmd.qdd.copy(), cmd.q5, q.copy(), qd.copy(), state.tau.copy(),
                                     gap))
-        if _finished(planner, ball_p, contact, t, config.sim.follow_through or keep_ticks):
+        if _finished(planner, ball_p, contact, t, config.sim.follow_through):
             break
     if contact is not None and contact.get("exit_v") is None:
         contact["exit_v"] = ball_v.copy()
