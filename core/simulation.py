@@ -162,9 +162,12 @@ class BatWorld:
         """Ball centre to the bat's axis segment (m) and the position along it (0 flange, 1 tip)."""
         return segment_distance(ball_p, *self.bat_segment())
 
-    def passed_through(self, ball_p: np.ndarray) -> bool:
-        """The ball's centre inside the bat with no contact ever registered: tunnelling, an error."""
-        return not self.contact_seen and self.bat_distance(ball_p)[0] < self.robot.bat_radius
+    def passed_through(self, ball_p: np.ndarray, distance: float | None = None) -> bool:
+        """The ball's centre inside the bat with no contact ever registered: tunnelling, an error.
+        `distance` (m, ball centre to the bat axis) saves recomputing it when the caller has it."""
+        if distance is None:
+            distance = self.bat_distance(ball_p)[0]
+        return not self.contact_seen and distance < self.robot.bat_radius
 
     def render(self) -> np.ndarray:
         """The scene now as an RGB image (TinyRenderer, no display needed)."""

@@ -146,7 +146,7 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every) -> TrialOut
         gap = dist - ball_r - bat_r
         if world.contact_seen and contact is None:
             contact = _contact_record(t, s, robot, q, qd, ball_p)
-        if world.passed_through(ball_p):
+        if world.passed_through(ball_p, dist):
             raise TrialError(f"ball passed through the bat at t = {t:.3f} s (centre {dist * 1e3:.1f} mm from "
                              f"its axis, no contact)")
         stats.update(t, cmd, state, gap, planner.phase, robot)
