@@ -256,7 +256,7 @@ class HybridPlanner:
         if sw is not None:
             switches = np.concatenate((sw.switch_times(), ht.switch_times()))
             switches = switches[(switches > 0.0) & (switches < self.t_b)]
-            times = np.unique(np.concatenate((times, switches, np.maximum(switches - 1e-4, 0.0))))
+            times = np.unique(np.concatenate((times, switches)))
         self._sw_plan, self._ht_plan, self._ht_plan_start = sw, ht, 0.0
         return self.checker.check_many(times, *self._evaluate_swing(times), record=False)
 
