@@ -420,9 +420,9 @@ def print_run_summary(frame, title: str) -> None:
 
 def _write_parquet(df, path: Path) -> None:
     """Atomically (temp name, then rename)."""
-    tmp = path.with_name(path.name + ".tmp")
-    df.to_parquet(tmp, index=False)
-    tmp.replace(path)
+    from batbot.core.atomic import write_atomic
+
+    write_atomic(path, lambda tmp: df.to_parquet(tmp, index=False))
 
 
 if __name__ == "__main__":  # pragma: no cover

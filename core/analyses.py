@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
 import time
 from collections import Counter
@@ -48,9 +47,11 @@ import numpy as np
 import pandas as pd
 
 from batbot.core import __version__
+from batbot.core.atomic import write_atomic
 from batbot.core.config import ExperimentConfig, PlannerConfig
 from batbot.core.dynamics_check import J2_MOTOR_RATIO, J3_MOTOR_RATIO, DynamicsChecker, Usage
 from batbot.core.errors import DomainError, InputError
+from batbot.core.figures import pyplot, save
 from batbot.core.plan_preview import moving_point, preview
 from batbot.core.planner import TICK, HitEstimate, HybridPlanner, Phase, swing_duration_ticks
 from batbot.core.robot import Robot
@@ -944,41 +945,8 @@ def paper_comparison(results: AnalysisResults) -> list[dict]:
 # ---- outputs -------------------------------------------------------------------------------------
 
 
-def _atomic(path: Path, write: Callable[[Path], None]) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp{path.suffix}")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    return path
-
-
 def _parquet(df: pd.DataFrame, path: Path) -> Path:
-    return _atomic(path, lambda p: df.to_parquet(p, index=False))
-
-
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _save(fig, path: Path) -> Path:
-    plt = _pyplot()
-
-    def write(p: Path) -> None:
-        fig.savefig(p, dpi=110, format="png")
-
-    try:
-        return _atomic(path, write)
-    finally:
-        plt.close(fig)
+    return write_atomic(path, lambda p: df.to_parquet(p, index=False))
 
 
 COLORS = ["tab:blue", "tab:orange", "tab:green", "tab:red"]
@@ -989,7 +957,7 @@ BOUND_COLORS = {"time": "tab:green", "q5 range": "tab:blue", "joint range": "tab
 
 def plot_swing_torques(swings: dict[str, SwingTorques], path: Path) -> Path:
     """Fig. 11: per variant, joint velocity and torque over time (solid: corrected, dashed: first plan)."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(2 * len(swings), 4, figsize=(15, 3.2 * 2 * len(swings)), sharex=True, squeeze=False)
     for r, (v, s) in enumerate(swings.items()):
         lim = s.peaks
@@ -1019,13 +987,13 @@ def plot_swing_torques(swings: dict[str, SwingTorques], path: Path) -> Path:
     fig.suptitle(f"Swing with the hitting point moving {np.round(move * 100, 1).tolist()} cm (paper Fig. 11); "
                  "dotted: limits, vertical: impact")
     fig.tight_layout()
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def plot_strike_zone(zones: dict[str, StrikeZone], path: Path) -> Path:
     """Fig. 12: per variant the zone in 3-D (every plane x) and seen from the pitcher (the hitting plane),
     refused points coloured by the limit that refuses them."""
-    plt = _pyplot()
+    plt = pyplot()
     fig = plt.figure(figsize=(13, 6 * len(zones)))
     for r, (v, z) in enumerate(zones.items()):
         p = z.points
@@ -1061,7 +1029,7 @@ def plot_strike_zone(zones: dict[str, StrikeZone], path: Path) -> Path:
         ax2.grid(alpha=0.3)
     fig.suptitle("Strike zone (paper Fig. 12): points where the planner starts an on-time swing within the limits")
     fig.tight_layout()
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def _ik_domain(robot: Robot, elbow: np.ndarray, q_b: np.ndarray, step: float = 0.015):
@@ -1083,7 +1051,7 @@ def _ik_domain(robot: Robot, elbow: np.ndarray, q_b: np.ndarray, step: float = 0
 def plot_trackable_region(tracks: dict[str, TrackableRegion], robot: Robot | None, path: Path) -> Path:
     """Fig. 13: rays of trackable movement from each start point, coloured by what bounds them, with the
     annulus W of eq. 19 (q5_min <= |r - r^SW| <= q5_max) and the true domain of l_HT^-1 (shaded)."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(1, len(tracks), figsize=(7.5 * len(tracks), 7), squeeze=False)
     for ax, (v, tr) in zip(axes[0], tracks.items(), strict=True):
         robot = tr.robot or robot
@@ -1115,14 +1083,14 @@ def plot_trackable_region(tracks: dict[str, TrackableRegion], robot: Robot | Non
         ax.grid(alpha=0.3)
     fig.suptitle(f"Trackable region (paper Fig. 13), seen from the pitcher, plane x = {tr.elbow[0]:.2f} m")
     fig.tight_layout()
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def plot_timing_tolerance(timings: dict[str, TimingTolerance], path: Path) -> Path:
     """Fig. 14: the dt window of contact against the incidence angle, per variant; left: contact any time in
     swing + follow-through, right: contact by the planned impact t_b. Open markers: an edge set by the
     analysed time window or the scan bound rather than by the swing."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(13, 5), squeeze=False)
     styles = {"quintic": "-", "ruckig": "--"}
     for v, t in timings.items():
@@ -1150,7 +1118,7 @@ def plot_timing_tolerance(timings: dict[str, TimingTolerance], path: Path) -> Pa
     fig.suptitle("Timing tolerance (paper Fig. 14): contact when bat axis to ball centre ≤ Δ1 + Δ2 (eq. 20); "
                  "open markers: edge set by the time window, not the swing")
     fig.tight_layout()
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def summary(results: AnalysisResults) -> dict:
@@ -1197,7 +1165,7 @@ def write_results(results: AnalysisResults, out: Path, robot: Robot | None = Non
         paths.append(_parquet(pd.concat([t.table for t in results.timing.values()]), out / "timing_tolerance.parquet"))
         paths.append(plot_timing_tolerance(results.timing, out / "timing_tolerance.png"))
     comparison = pd.DataFrame(paper_comparison(results))
-    paths.append(_atomic(out / "comparison.csv", lambda p: comparison.to_csv(p, index=False)))
+    paths.append(write_atomic(out / "comparison.csv", lambda p: comparison.to_csv(p, index=False)))
     text = json.dumps(summary(results), indent=2, default=float)
-    paths.append(_atomic(out / "summary.json", lambda p: p.write_text(text)))
+    paths.append(write_atomic(out / "summary.json", lambda p: p.write_text(text)))
     return paths

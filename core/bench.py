@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from batbot.core import __version__
+from batbot.core.atomic import write_text
 from batbot.core.config import ExperimentConfig
 from batbot.core.planner import TICK, HitEstimate, HybridPlanner
 from batbot.core.robot import Robot
@@ -174,8 +175,4 @@ def run_benchmarks(config: ExperimentConfig, swings: int = 30, trials: int = 6, 
 
 def write_results(results: dict, path: Path) -> Path:
     """JSON, written atomically."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(results, indent=2) + "\n")
-    tmp.replace(path)
-    return path
+    return write_text(path, json.dumps(results, indent=2) + "\n")

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from batbot.core.atomic import write_atomic
 from batbot.core.errors import InputError
 from batbot.core.trial_log import read_log
 
@@ -87,8 +88,4 @@ def export_run(run_dir: Path, out: Path) -> tuple[Path, int]:
     for column in frame.columns:
         if frame[column].dtype == object and column not in ("trial_id", "phase", "event"):
             frame[column] = pd.to_numeric(frame[column], errors="coerce").astype(np.float64)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.name + ".tmp")
-    frame.to_parquet(tmp, index=False)
-    tmp.replace(out)
-    return out, len(logs)
+    return write_atomic(out, lambda tmp: frame.to_parquet(tmp, index=False)), len(logs)

@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+from batbot.core.atomic import write_atomic
+
 
 def pyplot():
     import matplotlib
@@ -19,12 +21,10 @@ def pyplot():
 def save(fig, path: Path) -> Path:
     """Atomically: a temporary PNG beside the target, then rename."""
     plt = pyplot()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(path)
-    return path
+    try:
+        return write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
+    finally:
+        plt.close(fig)
 
 
 def strobe_sheet(frames: list[tuple[float, np.ndarray]], row: dict, path: Path) -> Path:

@@ -13,8 +13,7 @@ import html
 import json
 import math
 import os
-import secrets
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -22,6 +21,7 @@ import numpy as np
 import pandas as pd
 
 from batbot.core import stats
+from batbot.core.atomic import write_atomic, write_text
 
 SUCCESS_CHART = "success_rate.png"
 
@@ -233,24 +233,9 @@ def render_html(report: Report, title: str) -> str:
 # ---------------------------------------------------------------------------------------------- atomic writes
 
 
-def _write_atomic(path: Path, write: Callable[[str], None]) -> Path:
-    """Call write(temp_path) for a temporary file beside `path`, then rename it over `path`."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    # A fresh name (not mkstemp, whose files are private 0600): the result gets the usual permissions.
-    tmp = str(path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"))
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
-
-
 def write_text_atomic(path: Path, text: str) -> Path:
     """UTF-8 text, atomically."""
-    return _write_atomic(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
+    return write_text(path, text)
 
 
 # ---------------------------------------------------------------------------------------------- sections
@@ -393,7 +378,7 @@ def success_chart(table: pd.DataFrame, by: list[str], path: Path) -> Path:
         ax.legend(handles=[Patch(color=c, label=v) for v, c in palette.items()], loc="lower left", fontsize=8)
     fig.tight_layout()
     try:
-        return _write_atomic(path, lambda tmp: fig.savefig(tmp, format="png", dpi=110, metadata={"Software": None}))
+        return write_atomic(path, lambda tmp: fig.savefig(tmp, format="png", dpi=110, metadata={"Software": None}))
     finally:
         plt.close(fig)
 

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from batbot.core.atomic import write_atomic
 from batbot.core.errors import InputError
 
 
@@ -128,8 +129,5 @@ def build_report(run_dir: Path, out: Path, figures_run: Path | None = None,
 
 def _copy(source: Path, target: Path) -> Path:
     """Into the report's folder (atomically), so the report stands on its own."""
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = target.with_name(target.name + ".tmp")
-    tmp.write_bytes(Path(source).read_bytes())
-    tmp.replace(target)
-    return target
+    data = Path(source).read_bytes()
+    return write_atomic(target, lambda tmp: tmp.write_bytes(data))

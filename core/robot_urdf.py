@@ -184,6 +184,6 @@ def build_urdf(params: dict, limits: dict) -> str:
 
 def write_urdf(text: str, path: Path) -> None:
     """Write atomically: a temp file beside the target, then rename."""
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
+    from batbot.core.atomic import write_text
+
+    write_text(path, text)

@@ -18,6 +18,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from batbot.core import __version__
+from batbot.core.atomic import write_atomic
 from batbot.core.config import ExperimentConfig
 from batbot.core.robot import Robot
 from batbot.core.simulation import BatWorld
@@ -89,10 +90,7 @@ def write_results(frame: pd.DataFrame, path: Path, run_metadata: dict) -> Path:
     meta = dict(table.schema.metadata or {})
     meta[b"batbot"] = json.dumps({**run_metadata, "versions": versions()}, sort_keys=True).encode()
     table = table.replace_schema_metadata(meta)
-    tmp = path.with_name(path.name + ".tmp")
-    pq.write_table(table, tmp)
-    tmp.replace(path)
-    return path
+    return write_atomic(path, lambda tmp: pq.write_table(table, tmp))
 
 
 def summarize(frame: pd.DataFrame) -> dict:

@@ -38,6 +38,7 @@ from typing import Any, Literal
 import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from batbot.core.atomic import write_text
 from batbot.core.config import ExperimentConfig, load_config
 from batbot.core.errors import InputError, input_error_from_validation, load_toml_model
 from batbot.core.robot import DATA_DIR
@@ -176,10 +177,7 @@ def run_task(config_json: str, overrides: dict, throw_row: dict, seed: int, out:
 
 def write_row(path: Path, row: dict) -> None:
     """Atomically: a temporary file in the same folder, then rename (so a file is whole or absent)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(row, sort_keys=True, default=_json_default))
-    os.replace(tmp, path)
+    write_text(path, json.dumps(row, sort_keys=True, default=_json_default))
 
 
 def _json_default(value):

@@ -33,7 +33,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -44,6 +43,7 @@ import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 from scipy.special import ndtr, ndtri
 
+from batbot.core.atomic import write_atomic
 from batbot.core.ball import GRAVITY, BallConfig, ForceModel, fly, plane_crossing
 from batbot.core.errors import DomainError, InputError
 
@@ -518,24 +518,20 @@ def write_throws(df: pd.DataFrame, path: str | Path) -> Path:
     if unknown:
         raise InputError("columns", f"{unknown} are not throws columns; allowed: {', '.join(SCHEMA)}")
     df = df[[c for c in SCHEMA if c in df.columns]]
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    except OSError as exc:
-        raise InputError(str(path), f"cannot write there ({exc.strerror})") from None
-    try:
-        with os.fdopen(fd, "wb") as handle:
+
+    def write(tmp: Path) -> None:
+        with open(tmp, "wb") as handle:
             if suffix == ".parquet":
                 _parquet_bytes_to(df, handle)
             else:
                 handle.write(df.to_csv(index=False, lineterminator="\n").encode())
             handle.flush()
             os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+
+    try:
+        return write_atomic(path, write)
+    except OSError as exc:
+        raise InputError(str(path), f"cannot write there ({exc.strerror})") from None
 
 
 def _load(path: Path, suffix: str) -> tuple[pd.DataFrame, dict]:
