@@ -46,6 +46,9 @@ class EstimatorConfig(BaseModel):
     process_accel_sigma: float = Field(2.0, ge=0.0, le=100.0)  # m/s² white acceleration (Kalman Q)
     gate_sigma: float = Field(6.0, gt=1.0, le=100.0)  # RLS: residual gate in units of the fit's sigma
     gate_chi2: float = Field(CHI2_3DOF_999, gt=1.0, le=1e6)  # Kalman: innovation gate
+    reacquire_after: int = Field(5, ge=2, le=1000)  # this many gated out in a row: start again from them
+    gate_after: int = Field(5, ge=3, le=1000)  # measurements before the outlier gate is armed (an
+    # outlier let in early would inflate the fit's noise estimate and the estimator's doubt for long)
     predict_step: float = Field(0.01, gt=0.0, le=0.05)  # s, RK4 step of the Kalman crossing prediction
     # (10 ms: 0.04 mm from a 0.5 ms reference, far below the vision's millimetres)
     forgetting: float = Field(1.0, gt=0.9, le=1.0)  # RLS forgetting factor per sample (1: the paper's plain RLS)
@@ -117,7 +120,34 @@ class RecursiveLeastSquares:
         return float(phi @ self.P @ phi) * max(self.noise_variance, 0.0)
 
 
-class PaperRLS:
+class GatedEstimator:
+    """Outlier gating that cannot lock itself out: when `reacquire_after` measurements in a row fail
+    the gate, it is the estimate that is wrong (an outlier slipped in before the gate was armed, or
+    the ball changed course), so the estimator starts again from those measurements."""
+
+    config: EstimatorConfig
+
+    def _init_gate(self) -> None:
+        self._streak: list[tuple[float, np.ndarray]] = []
+        self.reacquired = 0
+
+    def update(self, t: float, position: np.ndarray) -> bool:
+        """Add the position (m) captured at time t (s); False if the gate rejected it."""
+        position = np.asarray(position, float)
+        if self._update(t, position):
+            self._streak.clear()
+            return True
+        self._streak.append((t, position))
+        if len(self._streak) >= self.config.reacquire_after:
+            streak, rejected, reacquired = self._streak, self.rejected, self.reacquired + 1
+            self.reset()
+            self.rejected, self.reacquired = rejected, reacquired
+            for ts, ps in streak:
+                self._update(ts, ps)
+        return False
+
+
+class PaperRLS(GatedEstimator):
     """The paper's estimator: x, y linear and z quadratic in time (section 3.2)."""
 
     def __init__(self, config: EstimatorConfig):
@@ -132,17 +162,18 @@ class PaperRLS:
             axis.reset()
         self.t0: float | None = None
         self.rejected = 0
+        self._init_gate()
 
     @property
     def samples(self) -> int:
         return self.axes[0].count
 
-    def update(self, t: float, position: np.ndarray) -> bool:
-        """Add the position (m) captured at time t (s); False if the residual gate rejected it."""
+    def _update(self, t: float, position: np.ndarray) -> bool:
+        """One measurement through the residual gate (armed after min_samples)."""
         if self.t0 is None:
             self.t0 = t
         tau = t - self.t0
-        if self.samples > self.config.min_samples and self._outlier(tau, position):
+        if self.samples >= self.config.gate_after and self._outlier(tau, position):
             self.rejected += 1
             return False
         for axis, y in zip(self.axes, position, strict=True):
@@ -152,7 +183,8 @@ class PaperRLS:
     def _outlier(self, tau: float, position: np.ndarray) -> bool:
         floor = self.config.measurement_sigma
         for axis, y in zip(self.axes, position, strict=True):
-            sigma = math.sqrt(max(axis.noise_variance, 0.0) + floor * floor)
+            noise = axis.noise_variance
+            sigma = math.sqrt((noise if math.isfinite(noise) else 0.0) + floor * floor)
             if abs(axis.residual(tau, float(y))) > self.config.gate_sigma * sigma:
                 return True
         return False
@@ -237,7 +269,7 @@ PER_AXIS = np.kron(np.ones((2, 2)), np.eye(3))  # couples p_i with v_i only
 H_POSITION = np.hstack((np.eye(3), np.zeros((3, 6))))
 
 
-class DragKalman:
+class DragKalman(GatedEstimator):
     """Drag-aware EKF estimator (filterpy), same interface as PaperRLS."""
 
     def __init__(self, config: EstimatorConfig, ball: BallConfig):
@@ -252,6 +284,7 @@ class DragKalman:
         self.count = 0
         self.rejected = 0
         self.started = False
+        self._init_gate()
 
     @property
     def samples(self) -> int:
@@ -285,9 +318,8 @@ class DragKalman:
         ekf.predict()
         self.t_last = t
 
-    def update(self, t: float, position: np.ndarray) -> bool:
-        """Add the position (m) captured at time t (s); False if the innovation gate rejected it."""
-        position = np.asarray(position, float)
+    def _update(self, t: float, position: np.ndarray) -> bool:
+        """One measurement through the innovation gate (armed after min_samples)."""
         if self.first is None:
             self.first = (t, position)
             self.count = 1
@@ -301,7 +333,7 @@ class DragKalman:
         innovation = position - ekf.x[:3]
         s = ekf.P[:3, :3] + ekf.R
         d2 = float(innovation @ np.linalg.solve(s, innovation))
-        if self.count > self.config.min_samples and d2 > self.config.gate_chi2:
+        if self.count >= self.config.gate_after and d2 > self.config.gate_chi2:
             self.rejected += 1
             return False
         ekf.update(position, HJacobian=lambda _x: H_POSITION, Hx=lambda x: x[:3])
