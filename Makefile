@@ -34,6 +34,8 @@ reproduce: $(STAMP)
 	$(BIN)/batbot analyze --out $(REPRO_RUN)/analyses
 	$(BIN)/batbot report $(REPRO_RUN) --figures-from $(REPRO_RUN)/figures --include $(REPRO_RUN)/estimate \
 		--include $(REPRO_RUN)/analyses --out $(REPRO_OUT)
+	$(BIN)/batbot sweep faults --out $(REPRO_RUN)-faults
+	$(BIN)/batbot report $(REPRO_RUN)-faults --out $(REPRO_OUT)/faults
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

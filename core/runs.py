@@ -29,14 +29,35 @@ from batbot.core.trial_log import write_trial_log
 PACKAGES = ("numpy", "scipy", "pin", "pybullet", "ruckig", "filterpy", "pandas", "pyarrow", "mcap", "pydantic")
 
 
+def git_commit() -> str:
+    """The source tree's git commit (with "+dirty" for uncommitted changes), or "unknown"."""
+    import subprocess
+
+    root = Path(__file__).resolve().parent.parent
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True,
+                                timeout=5, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
+                               capture_output=True, text=True, timeout=5).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return commit + ("+dirty" if dirty else "")
+
+
+_VERSIONS: dict[str, str] = {}
+
+
 def versions() -> dict[str, str]:
-    """batbot's and its main packages' versions."""
-    out = {"batbot": __version__}
+    """batbot's version and git commit, and its main packages' versions (computed once per process)."""
+    if _VERSIONS:
+        return dict(_VERSIONS)
+    out = {"batbot": __version__, "git_commit": git_commit()}
     for name in PACKAGES:
         try:
             out[name] = version(name)
         except PackageNotFoundError:
             out[name] = "not installed"
+    _VERSIONS.update(out)
     return out
 
 
