@@ -48,8 +48,7 @@ def test_unknown_profile_is_one_line_exit_2():
 
 def test_malformed_limits_file_is_one_line_exit_2(tmp_path):
     bad = tmp_path / "bad.toml"
-    bad.write_text(load_limits("stock").model_dump_json().replace("[", "[[").replace("]", "]]")[:0]
-                   + 'name = "bad"\nposition_min = [1.0, 2.0]\n')
+    bad.write_text('name = "bad"\nposition_min = [1.0, 2.0]\n')
     assert_one_line_error(run("robot", "--profile", str(bad)), "position_min", "4 values")
     garbage = tmp_path / "garbage.toml"
     garbage.write_text("this is = = not toml")

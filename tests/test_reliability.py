@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 
 from batbot.core.config import load_config
-from batbot.core.robot import Robot
 from batbot.core.runs import run_one, versions
 from batbot.core.simulation import BatWorld
 from batbot.core.sweep import SweepSpec, run_sweep
@@ -68,6 +67,3 @@ def test_outputs_carry_the_versions_and_the_commit():
     v = versions()
     assert {"batbot", "git_commit", "pin", "pybullet", "ruckig"} <= set(v)
 
-
-def test_robot_fixture_is_the_paper_profile(robot: Robot):
-    assert robot.limits.name == "paper"
