@@ -16,7 +16,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 from batbot.core.ball import BallConfig
 from batbot.core.errors import load_toml_model
 from batbot.core.estimation import EstimatorConfig
-from batbot.core.robot import DATA_DIR
+from batbot.core.robot import DATA_DIR, finite_vector
 from batbot.core.throws import ThrowConfig
 from batbot.core.vision import VisionConfig
 
@@ -29,14 +29,6 @@ Vec3 = list[float]
 
 class Frozen(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
-
-
-def _finite_len(value: list[float], n: int) -> list[float]:
-    if len(value) != n:
-        raise ValueError(f"needs {n} values, got {len(value)}")
-    if not all(math.isfinite(v) for v in value):
-        raise ValueError(f"every value must be finite, got {value}")
-    return value
 
 
 class PlannerConfig(Frozen):
@@ -58,12 +50,12 @@ class PlannerConfig(Frozen):
     @field_validator("end_velocity", "end_acceleration", "start_posture")
     @classmethod
     def _vec4(cls, value: list[float]) -> list[float]:
-        return _finite_len(value, 4)
+        return finite_vector(value, 4)
 
     @field_validator("nominal_hit_point")
     @classmethod
     def _vec3(cls, value: list[float]) -> list[float]:
-        return _finite_len(value, 3)
+        return finite_vector(value, 3)
 
     @model_validator(mode="after")
     def _shoulder_pitch_still(self) -> PlannerConfig:

@@ -44,9 +44,10 @@ LIMITS_DIR = ROBOT_DIR / "limits"
 EX = np.array([1.0, 0.0, 0.0])
 
 
-def _four(name: str, value: list[float]) -> list[float]:
-    if len(value) != N_JOINTS:
-        raise ValueError(f"needs {N_JOINTS} values (J1..J4), got {len(value)}")
+def finite_vector(value: list[float], n: int = N_JOINTS) -> list[float]:
+    """A validator for config lists: exactly n finite numbers (n = 4: J1..J4)."""
+    if len(value) != n:
+        raise ValueError(f"needs {n} values{' (J1..J4)' if n == N_JOINTS else ''}, got {len(value)}")
     if not all(math.isfinite(v) for v in value):
         raise ValueError(f"every value must be finite, got {value}")
     return value
@@ -75,7 +76,7 @@ class LimitsProfile(BaseModel):
                      "jerk_max")
     @classmethod
     def _four_finite(cls, value: list[float], info) -> list[float]:
-        return _four(info.field_name, value)
+        return finite_vector(value)
 
     @field_validator("velocity_max", "torque_max", "acceleration_max", "jerk_max")
     @classmethod
