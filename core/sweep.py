@@ -158,6 +158,7 @@ def run_task(config_json: str, overrides: dict, throw_row: dict, seed: int, out:
 
     config = ExperimentConfig.model_validate_json(config_json)
     throw = Throw.from_row(throw_row)
+    _injected_crash(throw.throw_id)
     robot, world = _world(config)
     try:
         outcome = run_trial(config, robot, throw, seed, keep_ticks=log != "none", world=world)
@@ -173,6 +174,15 @@ def run_task(config_json: str, overrides: dict, throw_row: dict, seed: int, out:
            "spin": float((throw_row["spin_x"] ** 2 + throw_row["spin_y"] ** 2 + throw_row["spin_z"] ** 2) ** 0.5)}
     write_row(Path(out) / "trials" / f"{row['trial_id']}.json", row)
     return row
+
+
+CRASH_ENV = "BATBOT_CRASH_THROW"  # fault injection for the crash-safety tests: a throw id whose worker dies
+
+
+def _injected_crash(throw_id: int) -> None:
+    """Kill this worker process outright (no cleanup, as a segfault would) on the throw named in $BATBOT_CRASH_THROW."""
+    if os.environ.get(CRASH_ENV) == str(throw_id):
+        os._exit(70)
 
 
 def write_row(path: Path, row: dict) -> None:

@@ -216,6 +216,10 @@ class VisionConfig(_Frozen):
     frame_drop_probability: float = Field(0.0, ge=0.0, lt=1.0)  # stationary share of dropped frames
     frame_drop_mean_burst: float = Field(1.0, ge=1.0, le=1e4)  # frames, mean length of a run of drops
     outlier_probability: float = Field(0.0, ge=0.0, le=1.0)  # per camera per frame: a random wrong centroid
+    # Latency spikes (a host hiccup): with this probability per frame the delivery stalls for
+    # latency_spike_ms; the frames captured meanwhile are lost but the newest, delivered when it ends.
+    latency_spike_probability: float = Field(0.0, ge=0.0, le=1.0)
+    latency_spike_ms: int = Field(20, ge=1, le=1000)  # ms
     camera_loss: CameraLoss | None = None
 
     @model_validator(mode="after")
@@ -575,7 +579,8 @@ class StereoVision:
         if not isinstance(rng, np.random.Generator):
             raise InputError("vision.rng", f"needs a numpy.random.Generator, got {type(rng).__name__}")
         self.config = config
-        self._rng_pixels, self._rng_encoder, self._rng_drop, self._rng_outlier, rng_calib = rng.spawn(5)
+        (self._rng_pixels, self._rng_encoder, self._rng_drop, self._rng_outlier, rng_calib,
+         self._rng_spike) = rng.spawn(6)  # the first five as before: adding a stream changes no draw
         self._heads = [_Head(tuple(map(float, cam.position))) for cam in config.cameras]
         pos_err = config.calibration_position_sd * rng_calib.standard_normal((2, 3))
         ang_err = config.calibration_angle_sd * rng_calib.standard_normal((2, 2))
@@ -608,6 +613,7 @@ class StereoVision:
             head.frames_since_target = 0
             head.window = None
         self._pipe.clear()
+        self._stall_ticks = 0  # frames left in the current latency spike
         self._dropping = False
         self.last_status = Status.PENDING
 
@@ -703,7 +709,20 @@ class StereoVision:
     def _deliver(self, t: float, captured: StereoMeasurement | None, status: Status) -> StereoMeasurement | None:
         """Push the captured result into the latency pipe; pop what arrives now."""
         self._pipe.append((t, captured, status))
-        if len(self._pipe) <= self.config.latency_ticks:
+        cfg = self.config
+        spike = self._rng_spike.random() < cfg.latency_spike_probability  # one draw every tick
+        if self._stall_ticks > 0:
+            self._stall_ticks -= 1
+            self.last_status = Status.PENDING
+            if self._stall_ticks > 0:
+                return None
+            while len(self._pipe) > cfg.latency_ticks + 1:  # the stall ends: frames captured during it are lost
+                self._pipe.popleft()
+        elif spike:
+            self._stall_ticks = round(cfg.latency_spike_ms * cfg.frame_rate_hz / 1000.0)
+            self.last_status = Status.PENDING
+            return None
+        if len(self._pipe) <= cfg.latency_ticks:
             self.last_status = Status.PENDING
             return None
         _, m, self.last_status = self._pipe.popleft()

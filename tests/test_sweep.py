@@ -104,3 +104,19 @@ def test_malformed_spec_is_one_line_exit_2(tmp_path, text, fragments):
     assert len(lines) == 1 and "Traceback" not in proc.stderr
     for fragment in fragments:
         assert fragment in lines[0], lines[0]
+
+
+def test_a_dying_worker_takes_only_its_trial_with_it(reference, tmp_path, monkeypatch):
+    """A worker killed outright (as by a segfault) on one throw: that trial becomes an error row, every
+    other trial is as in the uninterrupted run."""
+    from batbot.core.sweep import CRASH_ENV
+
+    spec, expected = reference
+    monkeypatch.setenv(CRASH_ENV, "2")
+    frame = run_sweep(spec, throws_for(spec), tmp_path / "crash", workers=2)
+    dead = frame[frame.throw_id == 2]
+    assert len(dead) == 2 and dead.status.str.startswith("error: worker lost").all()
+    assert not dead.hit.any()
+    alive = frame[frame.throw_id != 2].reset_index(drop=True)
+    want = expected[expected.throw_id != 2].reset_index(drop=True)
+    pd.testing.assert_frame_equal(alive[want.columns], want, check_dtype=False)  # NaN rows widen ints

@@ -345,3 +345,16 @@ def test_the_ball_is_seen_only_from_x_2_1_m():
     first = next(truth for truth, m, _ in rows if m is not None)
     assert 2.09 <= first[0] <= 2.1
     assert all(status is Status.NOT_IN_VIEW or status is Status.PENDING for _, m, status in rows[:30])
+
+
+def test_latency_spikes_stall_delivery_then_resume_with_the_newest_frame():
+    cfg = VisionConfig(latency_ms=0, latency_spike_probability=0.02, latency_spike_ms=15, **CALIBRATED)
+    out, status = run_static(cfg, 2000)
+    missing = np.array([m is None for m in out])
+    assert 0.1 < missing.mean() < 0.4  # ~ p * 15 ms of stall per spike
+    runs = np.diff(np.flatnonzero(np.diff(np.r_[0, missing.astype(int), 0])))[::2]
+    assert runs.max() == 15
+    delivered = [m for m in out if m is not None]
+    assert all(b.t_capture > a.t_capture for a, b in zip(delivered, delivered[1:], strict=False))
+    same = run_static(cfg, 2000)[0]
+    assert [None if m is None else m.t_capture for m in same] == [None if m is None else m.t_capture for m in out]
