@@ -20,7 +20,7 @@ test: $(STAMP)
 	$(BIN)/python -m pytest
 
 bench: $(STAMP)
-	$(BIN)/batbot bench --out reports/bench.json
+	$(BIN)/batbot bench --out benchmarks/results.json
 
 # The whole reproduction on one machine (about 15 min on 2 cores): the paired sweep (both variants x both
 # estimators on 1000 throws), a few fully logged trials for the paper's figures, the estimator

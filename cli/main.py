@@ -188,7 +188,7 @@ def bench(
     = None,
     swings: Annotated[int, typer.Option(min=1, max=10000, help="Swings per variant.")] = 30,
     out: Annotated[Path, typer.Option(help="Where the figures are written (JSON).")]
-    = Path("reports/bench.json"),
+    = Path("benchmarks/results.json"),
 ) -> None:
     """Measure speed: the planner's 1 kHz tick (median, p99) for both variants, and the swing-start tick."""
     from rich.table import Table
@@ -201,7 +201,7 @@ def bench(
                         f"pinned core: {results['pinned_core']})")
     for col in ("what", "variant", "median (µs)", "p99 (µs)", "max (µs)", "samples"):
         table.add_column(col, justify="right" if col not in ("what", "variant") else "left")
-    for what in ("planner_tick", "swing_start", "estimator_tick", "vision_tick"):
+    for what in ("planner_tick", "swing_start", "estimator_tick", "vision_tick", "floors"):
         for variant, s in results[what].items():
             table.add_row(what.replace("_", " "), variant, f"{s['median_us']:.1f}", f"{s['p99_us']:.1f}",
                           f"{s['max_us']:.1f}", str(s["samples"]))
@@ -212,6 +212,14 @@ def bench(
     for name, r in results["trial_throughput"].items():
         speed.add_row(name, f"{r['sim_s']:.2f}", f"{r['wall_s']:.2f}", f"{r['realtime_factor']:.2f}")
     console.print(speed)
+    scaling = results["sweep_scaling"]
+    console.print("Sweep scaling (16 throws x 2 variants): " + ", ".join(
+        f"{k} {v['trials_per_s']:.2f} trials/s" for k, v in scaling.items() if isinstance(v, dict))
+        + f"; speed-up 2 vs 1 worker {scaling['speed-up 2 vs 1 (dask)']:.2f}x")
+    share = next(iter(results["loop_share_of_1ms"].values()))
+    console.print(f"1 kHz loop, sum of the slowest stages' medians: {100 * share:.0f} % of 1 ms; peak RSS "
+                  f"{results['peak_rss_mb']:.0f} MB; MCAP {results['mcap_bytes_per_sim_s'] / 1e6:.2f} MB per "
+                  "simulated second with --log all")
     console.print(f"wrote {write_results(results, out)}")
 
 

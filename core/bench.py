@@ -121,6 +121,7 @@ def trial_throughput(config: ExperimentConfig, trials: int, log: str, tmp: Path)
 
     throws = generate_throws(config.throws, config.ball, trials, seed=123)
     t0 = time.perf_counter()
+    config = config.with_overrides(sim={"follow_through": log == "all"})  # as `batbot simulate` does
     frame = simulate(config, throws, seed=123, out=tmp / log, log=log)
     wall = time.perf_counter() - t0
     simulated = float(np.nansum(frame.get("sim_time", np.full(len(frame), np.nan))))
@@ -150,15 +151,86 @@ def summary(seconds: np.ndarray) -> dict:
             "max_us": float(us.max()), "samples": int(us.size)}
 
 
+def floors(config: ExperimentConfig, n: int = 3000) -> dict[str, np.ndarray]:
+    """Seconds per call of the libraries under the loop: one Ruckig calculate (2 joints), one Pinocchio
+    RNEA, one PyBullet step of the batting world, and one PD + physics tick of batbot's world."""
+    import pinocchio as pin
+    import ruckig
+
+    from batbot.core.quiet_pybullet import pybullet as p
+    from batbot.core.simulation import BatWorld
+
+    robot = Robot(config.robot_profile)
+    q = np.asarray(config.planner.start_posture, float)
+    out: dict[str, list] = {"ruckig calculate": [], "pinocchio rnea": [], "pybullet step": [], "pd + physics tick": []}
+    otg, inp = ruckig.Ruckig(2), ruckig.InputParameter(2)
+    inp.current_position, inp.target_position = [0.0, 0.0], [0.5, -0.4]
+    inp.target_velocity, inp.target_acceleration = [1.5, 1.0], [1.5, 2.0]
+    inp.max_velocity, inp.max_acceleration, inp.max_jerk = [10.0, 10.0], [400.0, 300.0], [2e4, 1.6e4]
+    inp.minimum_duration = 0.2
+    with BatWorld(robot, config.sim, config.ball) as world:
+        world.reset(q, [2.5, -0.93, 0.5], [-7.0, 0.0, 1.0], [0, 0, 0])
+        gc.disable()
+        try:
+            for _ in range(n):
+                t0 = time.perf_counter_ns()
+                otg.calculate(inp, ruckig.Trajectory(2))
+                t1 = time.perf_counter_ns()
+                pin.rnea(robot.model, robot.data, q, q, q)
+                t2 = time.perf_counter_ns()
+                p.stepSimulation(physicsClientId=world.client)
+                t3 = time.perf_counter_ns()
+                world.step(q, np.zeros(4))
+                t4 = time.perf_counter_ns()
+                for key, dt in zip(out, (t1 - t0, t2 - t1, t3 - t2, t4 - t3), strict=True):
+                    out[key].append(dt)
+        finally:
+            gc.enable()
+    return {k: np.array(v) * 1e-9 for k, v in out.items()}
+
+
+def sweep_scaling(config_name: str, throws: int, tmp: Path) -> dict:
+    """Trials per second of the same small sweep in-process (1 worker), on a local Dask cluster with 1 and
+    with 2 worker processes; the 2-vs-1 speed-up."""
+    from batbot.core.sweep import SweepSpec, base_config, run_sweep
+    from batbot.core.throws import generate_throws
+
+    spec = SweepSpec(name="bench", config=config_name, seed=11, log="none", throws={"n": throws},
+                     grid={"planner.variant": ["quintic", "ruckig"]})
+    cfg = base_config(spec)
+    frame = generate_throws(cfg.throws, cfg.ball, throws, spec.seed)
+    out = {}
+    for label, workers in (("1 process", 0), ("dask, 1 worker", 1), ("dask, 2 workers", 2)):
+        t0 = time.perf_counter()
+        rows = run_sweep(spec, frame, tmp / label.replace(" ", "_").replace(",", ""), workers=workers)
+        out[label] = {"trials": len(rows), "wall_s": time.perf_counter() - t0,
+                      "trials_per_s": len(rows) / (time.perf_counter() - t0)}
+    out["speed-up 2 vs 1 (dask)"] = out["dask, 2 workers"]["trials_per_s"] / out["dask, 1 worker"]["trials_per_s"]
+    return out
+
+
+def peak_rss_mb() -> float:
+    """Peak resident memory of this process (MB)."""
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
 def run_benchmarks(config: ExperimentConfig, swings: int = 30, trials: int = 6, tmp: Path | None = None) -> dict:
     """All benchmarks as one JSON-able record."""
     import tempfile
 
-    core = pin_to_one_core()
-    robot = Robot(config.robot_profile)
+    from batbot.core.runs import versions
+
+    all_cores = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
     results = {"batbot": __version__, "python": platform.python_version(), "machine": platform.machine(),
-               "cpu_count": os.cpu_count(), "pinned_core": core, "planner_tick": {}, "swing_start": {},
-               "estimator_tick": {}, "vision_tick": {}, "trial_throughput": {}}
+               "cpu_count": os.cpu_count(), "versions": versions(), "planner_tick": {}, "swing_start": {},
+               "estimator_tick": {}, "vision_tick": {}, "floors": {}, "trial_throughput": {}}
+    with tempfile.TemporaryDirectory(dir=tmp) as scratch:
+        results["sweep_scaling"] = sweep_scaling(config.name, 16, Path(scratch))  # before pinning: 2 cores
+    core = pin_to_one_core()
+    results["pinned_core"] = core
+    robot = Robot(config.robot_profile)
     for variant in ("quintic", "ruckig"):
         results["planner_tick"][variant] = summary(planner_tick_times(robot, config, variant, swings))
         results["swing_start"][variant] = summary(swing_start_times(robot, config, variant))
@@ -166,10 +238,21 @@ def run_benchmarks(config: ExperimentConfig, swings: int = 30, trials: int = 6, 
     results["vision_tick"]["stereo"] = summary(per_tick["vision"])
     for kind in ("rls", "kalman"):
         results["estimator_tick"][kind] = summary(per_tick[kind])
+    for name, seconds in floors(config).items():
+        results["floors"][name] = summary(seconds)
+    loop = sum(results[k][v]["median_us"] for k, v in (("vision_tick", "stereo"), ("estimator_tick", "kalman"),
+                                                       ("planner_tick", "ruckig"), ("floors", "pd + physics tick")))
+    results["loop_share_of_1ms"] = {"slowest stages, medians (vision + kalman + ruckig + PD/physics)": loop / 1000.0}
     with tempfile.TemporaryDirectory(dir=tmp) as scratch:
-        for log in ("none", "all"):
+        for log in ("none", "summary", "all"):
             results["trial_throughput"][f"log {log}"] = trial_throughput(config, trials, log, Path(scratch))
+        logs = list((Path(scratch) / "all" / "logs").glob("*.mcap"))
+        sim_s = results["trial_throughput"]["log all"]["sim_s"]
+        results["mcap_bytes_per_sim_s"] = sum(f.stat().st_size for f in logs) / sim_s if sim_s else float("nan")
     results["trial_throughput"]["pybullet alone"] = pybullet_ceiling(config)
+    results["peak_rss_mb"] = peak_rss_mb()
+    if all_cores:
+        os.sched_setaffinity(0, all_cores)
     return results
 
 
