@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from batbot.core.ball import BallConfig
-from batbot.core.errors import load_toml_model
+from batbot.core.errors import InputError, input_error_from_validation, load_toml_model
 from batbot.core.estimation import EstimatorConfig
 from batbot.core.robot import DATA_DIR, finite_vector
 from batbot.core.throws import ThrowConfig
@@ -114,10 +114,27 @@ class ExperimentConfig(Frozen):
                              f"{self.estimator.zone_x} m (one hitting plane)")
         return self
 
-    def with_overrides(self, **sections) -> ExperimentConfig:
-        """A copy with some fields of some sections replaced: with_overrides(planner={"variant": "ruckig"})."""
-        update = {name: getattr(self, name).model_copy(update=fields) for name, fields in sections.items()}
-        return self.model_validate({**self.model_dump(), **{k: v.model_dump() for k, v in update.items()}})
+    def with_fields(self, overrides: dict[str, Any], source: str = "overrides") -> ExperimentConfig:
+        """A validated copy with dotted fields replaced ({"planner.variant": "ruckig"}); one InputError
+        line naming a key that is no field, or a value that is not allowed."""
+        data = self.model_dump()
+        for key, value in overrides.items():
+            node, parts = data, key.split(".")
+            for part in parts[:-1]:
+                if not isinstance(node, dict) or part not in node:
+                    raise InputError(f"{source}.{key}", f"{part!r} is not a config section or field")
+                node = node[part]
+            if not isinstance(node, dict) or parts[-1] not in node:
+                raise InputError(f"{source}.{key}", f"{parts[-1]!r} is not a field of {'.'.join(parts[:-1])}")
+            node[parts[-1]] = value
+        try:
+            return ExperimentConfig.model_validate(data)
+        except ValidationError as exc:
+            raise input_error_from_validation(source, exc) from None
+
+    def with_overrides(self, **sections: dict[str, Any]) -> ExperimentConfig:
+        """with_fields by section: with_overrides(planner={"variant": "ruckig"})."""
+        return self.with_fields({f"{name}.{k}": v for name, fields in sections.items() for k, v in fields.items()})
 
 
 def load_config(path: str | Path | None = None) -> ExperimentConfig:

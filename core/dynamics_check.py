@@ -93,11 +93,6 @@ class DynamicsChecker:
         margin = np.concatenate(self._margins).min(axis=0)
         return Usage(rows[:4], rows[4:8], rows[4:8] * self.tau_max, margin, float(rows[8]))
 
-    def check(self, t: float, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
-              record: bool = True) -> list[Violation]:
-        """Check one sample (q, qd, qdd at time t, s); return its violations."""
-        return self.check_many(np.array([t]), q[None, :], qd[None, :], qdd[None, :], record)
-
     def check_many(self, times: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
                    record: bool = True, q_prev: np.ndarray | None = None, dt: float = 0.0) -> list[Violation]:
         """Check samples (one per row, times in s); return the violations found, the first per joint

@@ -105,10 +105,7 @@ class HybridPlanner:
         # full limits, then with the acceleration and jerk bounds scaled down until its torques fit
         # (Ruckig's fixed-duration profiles use the full acceleration and reach the torque limits
         # through the joints' coupling); the swing keeps the scale it started with.
-        self._jerk_limited = {scale: {name: JerkLimitedPlanner(self.v_max[j], scale * self.a_max[j],
-                                                               scale * self.j_max[j])
-                                      for name, j in (("sw", SW), ("ht", HT), ("all", slice(0, 4)))}
-                              for scale in RUCKIG_SCALES}
+        self._jerk_limited: dict[float, dict[str, JerkLimitedPlanner]] = {}  # built on first use
         # Branch reference for l^-1: the nominal hitting posture (where the swing is designed to end).
         self.q_ref = robot.hitting_posture(np.asarray(config.nominal_hit_point, float), config.q2,
                                            q_ref=self.q_s, check_limits=False).q
@@ -240,11 +237,19 @@ class HybridPlanner:
         ht = self._ruckig("ht", self.q_s[HT], 0.0, 0.0, q_b[2:4], self.t_b)
         return sw, ht
 
+    def _ruckig_planners(self, scale: float) -> dict[str, JerkLimitedPlanner]:
+        """The SW, HT and all-joint Ruckig planners at `scale` x the acceleration and jerk bounds."""
+        if scale not in self._jerk_limited:
+            self._jerk_limited[scale] = {
+                name: JerkLimitedPlanner(self.v_max[j], scale * self.a_max[j], scale * self.j_max[j])
+                for name, j in (("sw", SW), ("ht", HT), ("all", slice(0, 4)))}
+        return self._jerk_limited[scale]
+
     def _ruckig(self, joints: str, q0, v0, a0, qb, duration: float) -> JerkLimited:
         """A jerk-limited segment to (qb, c_v, c_a) for the SW or HT joints; its lateness is recorded."""
         sl = SW if joints == "sw" else HT
         zeros = np.zeros(2)
-        plan = self._jerk_limited[self._scale][joints].plan(q0 + zeros, v0 + zeros, a0 + zeros, qb, self.c_v[sl],
+        plan = self._ruckig_planners(self._scale)[joints].plan(q0 + zeros, v0 + zeros, a0 + zeros, qb, self.c_v[sl],
                                                self.c_a[sl], max(duration, 0.0))
         self.lateness.append(plan.lateness)
         return plan
@@ -347,7 +352,7 @@ class HybridPlanner:
         if self.variant == "quintic":
             self._follow = Quintic.from_boundary(q0, v0, a0, q_rest, 0.0, 0.0, duration)
         else:
-            self._follow = self._jerk_limited[1.0]["all"].plan(q0, v0, np.clip(a0, -self.a_max, self.a_max), q_rest,
+            self._follow = self._ruckig_planners(1.0)["all"].plan(q0, v0, np.clip(a0, -self.a_max, self.a_max), q_rest,
                                                           np.zeros(4), np.zeros(4), duration)
         self.phase = Phase.FOLLOW_THROUGH
         times = np.arange(0.0, self._follow.duration + 1e-12, self.config.check_step)

@@ -36,11 +36,11 @@ from pathlib import Path
 from typing import Any, Literal
 
 import pandas as pd
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from batbot.core.atomic import write_text
 from batbot.core.config import ExperimentConfig, load_config
-from batbot.core.errors import InputError, input_error_from_validation, load_toml_model
+from batbot.core.errors import load_toml_model
 from batbot.core.robot import DATA_DIR
 
 SWEEP_DIR = DATA_DIR / "sweeps"
@@ -98,25 +98,6 @@ def base_config(spec: SweepSpec) -> ExperimentConfig:
     return load_config(path)
 
 
-def apply(config: ExperimentConfig, overrides: dict[str, Any], source: str = "grid") -> ExperimentConfig:
-    """The config with dotted overrides ("planner.variant": "ruckig"); InputError naming a bad key."""
-    data = config.model_dump()
-    for key, value in overrides.items():
-        node = data
-        parts = key.split(".")
-        for part in parts[:-1]:
-            if not isinstance(node, dict) or part not in node:
-                raise InputError(f"{source}: grid.{key}", f"{part!r} is not a config section or field")
-            node = node[part]
-        if not isinstance(node, dict) or parts[-1] not in node:
-            raise InputError(f"{source}: grid.{key}", f"{parts[-1]!r} is not a field of {'.'.join(parts[:-1])}")
-        node[parts[-1]] = value
-    try:
-        return ExperimentConfig.model_validate(data)
-    except ValidationError as exc:
-        raise input_error_from_validation(f"{source}: grid", exc) from None
-
-
 def conditions(spec: SweepSpec, source: str = "grid") -> list[tuple[dict[str, Any], ExperimentConfig]]:
     """Every grid point: its overrides and its validated config, in a fixed order."""
     base = base_config(spec)
@@ -124,7 +105,7 @@ def conditions(spec: SweepSpec, source: str = "grid") -> list[tuple[dict[str, An
     out = []
     for values in itertools.product(*(spec.grid[k] for k in keys)):
         overrides = dict(zip(keys, values, strict=True))
-        out.append((overrides, apply(base, overrides, source)))
+        out.append((overrides, base.with_fields(overrides, f"{source}: grid")))
     return out
 
 
