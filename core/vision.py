@@ -53,12 +53,25 @@ the mid-exposure position), lighting gradients, occlusion by the arm or bat, the
 the pan/tilt axes.
 
 Randomness: the generator handed in is split (`Generator.spawn`) into independent streams for pixel
-noise, encoder noise, drops, outliers and calibration, each drawn a fixed number of times per tick, so
-switching one fault on or off does not change the others' draws. Same seed, same measurements.
+noise, encoder noise, drops, outliers, calibration and latency spikes, each drawn a fixed number of times
+per tick, so switching one fault on or off does not change the others' draws. Same seed, same
+measurements. The per-tick draws of the encoder, outlier, drop and spike streams are taken 512 ticks
+ahead in blocks (the same values as tick by tick: a Generator's draws are sequential); the pixel noise is
+one draw per tick for both cameras' windows.
 
-Cost (2 cameras, default config, 7 m/s throw from x = 2.5 m to the hitting plane): `bench_tick_us`,
-~135-145 us per tick in CPython 3.11 (render ~2x30 us, of which Gaussian pixel noise ~2x10 us; moments
-~2x15 us; servo, rays, triangulation, delivery ~25 us).
+A tick is two steps (`StereoVision.tick` = `expose` then `process`): `expose` is the camera hardware, image
+synthesis (simulation cost only); `process` is what is computed from the images (threshold, moments, the
+servo step, rays, stereo, faults, delivery), the part that counts in the controller's 1 kHz budget. Both run on
+the two cameras at once: the windows are rendered as one stack padded to a common size (`render_stack`) and
+their moments taken in one pass (`stack_moments`); `render_window` and `blob_moments` are the one-camera
+reference of the same model.
+
+Cost (2 cameras, paper config, the benchmark's 7 m/s throw, CPython 3.11, numpy 2, a 2-core VM, GC off,
+median / 99th percentile over 10 throws of 330 ticks, each call timed with perf_counter_ns):
+`expose` ~52 / ~110-130 us (window geometry ~8 us, Gaussian pixel noise ~15 us: ~11 ns per sample, the
+rest of the pixel math ~25 us); `process` ~34 / ~75-80 us (moments of both windows ~19 us; servo, rays,
+triangulation, delivery ~15 us); a tick ~88 / ~165-190 us, against ~137 / ~235-330 us for the former
+one-camera-at-a-time tick (of which ~66 us rendering). `bench_tick_us` gives the mean of a whole tick.
 """
 
 from __future__ import annotations
@@ -67,7 +80,7 @@ import functools
 import math
 import time
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import StrEnum
 from typing import Any, Literal
 
@@ -80,6 +93,8 @@ Vec3 = list[float]
 TWO_PI = 2.0 * math.pi
 _INDEX = np.arange(1024.0)  # pixel indices 0, 1, 2, ... (for the moments; image_size <= 1024)
 _INDEX.setflags(write=False)
+_ONE_INDEX = np.stack([np.ones(1024), _INDEX], axis=1)  # (1024, 2): rows (1, i), for the moments as matrix products
+_ONE_INDEX.setflags(write=False)
 
 
 class _Frozen(BaseModel):
@@ -375,6 +390,20 @@ def _normalised_coords(n: int, f: float) -> np.ndarray:
     return out
 
 
+@functools.lru_cache(maxsize=2)
+def _unit_rays(n: int, f: float) -> np.ndarray:
+    """(n, n, 3): the unit direction, camera frame, of every pixel's ray [v, u] (read-only, cached per optics:
+    0.4 MB at 128 px), so that a window's cos(gamma) to the ball direction e is one matrix product rays[window] @ e."""
+    coords = _normalised_coords(n, f)
+    norms = np.sqrt((coords * coords)[None, :] + (coords * coords + 1.0)[:, None])  # |(un, vn, 1)|
+    out = np.empty((n, n, 3))
+    out[..., 0] = coords[None, :] / norms
+    out[..., 1] = coords[:, None] / norms
+    out[..., 2] = 1.0 / norms
+    out.setflags(write=False)
+    return out
+
+
 def _silhouette_box(f: float, c: float, n: int, x: float, y: float, z: float, rho: float,
                     ) -> tuple[int, int, int, int] | None:
     """Pixel bounds (u0, u1, v0, v1), inclusive, of the sphere's image (an ellipse) plus a 1.5 px rim for the
@@ -400,30 +429,46 @@ def _silhouette_box(f: float, c: float, n: int, x: float, y: float, z: float, rh
     return u0, u1, v0, v1
 
 
-def render_window(config: VisionConfig, camera_p_ball: tuple[float, float, float],
-                  rng: np.random.Generator | None = None, quantise: bool = True,
-                  ) -> tuple[np.ndarray, int, int] | None:
-    """Render the ball into the window of the image that can contain it.
-
-    camera_p_ball: ball centre in the camera frame (m). Returns (window, u0, v0): window[v - v0, u - u0] is
-    the grey level (float64; integral after quantisation) of pixel (u, v); None when no pixel of the image
-    can see the ball (behind the camera or outside the image). Noise is added when `rng` is given.
-    """
+def _window_geometry(config: VisionConfig, camera_p_ball: tuple[float, float, float], f: float, c: float,
+                     ) -> tuple[tuple[int, int, int, int], tuple[float, float, float], float, float] | None:
+    """What the renderers need of one camera's view of the ball (centre `camera_p_ball`, m, camera frame):
+    the window box (u0, u1, v0, v1) px, the unit direction e to the ball centre, and the affine map of a
+    pixel's angle gamma (rad) to its noise-free grey level before clipping, grey = scale * gamma + offset;
+    None when no pixel of the image can see the ball (behind the camera or outside the image). f, c: the
+    config's focal length and principal point (px), passed in because the config's properties recompute them."""
     x, y, z = camera_p_ball
     dist = math.sqrt(x * x + y * y + z * z)
     radius = config.ball_radius
     if z <= radius or dist <= radius * 1.0001:
         return None
-    f, c, n = config.focal_px, config.principal_point, config.image_size
     rho = math.asin(radius / dist)  # angular radius, rad
     xn, yn = x / z, y / z
     stretch = 1.0 + xn * xn + yn * yn  # radial image scale of an off-axis direction, relative to f
-    box = _silhouette_box(f, c, n, x, y, z, rho)
+    box = _silhouette_box(f, c, config.image_size, x, y, z, rho)
     if box is None:
         return None
-    u0, u1, v0, v1 = box
-    ex, ey, ez = x / dist, y / dist, z / dist  # unit direction to the ball centre
-    coords = _normalised_coords(n, f)
+    # grey = background + contrast * clip(0.5 + k (rho - gamma), 0, 1), k = px per rad near the blob (geometric
+    # mean of the radial and tangential image scales); the clip is applied by the renderer.
+    bg, contrast = config.background_level, config.ball_level - config.background_level
+    k = f * stretch**0.75
+    return box, (x / dist, y / dist, z / dist), -contrast * k, bg + contrast * (0.5 + k * rho)
+
+
+def render_window(config: VisionConfig, camera_p_ball: tuple[float, float, float],
+                  rng: np.random.Generator | None = None, quantise: bool = True,
+                  ) -> tuple[np.ndarray, int, int] | None:
+    """Render the ball into the window of the image that can contain it (one camera: the simple reference
+    of `render_stack`).
+
+    camera_p_ball: ball centre in the camera frame (m). Returns (window, u0, v0): window[v - v0, u - u0] is
+    the grey level (float64; integral after quantisation) of pixel (u, v); None when no pixel of the image
+    can see the ball (behind the camera or outside the image). Noise is added when `rng` is given.
+    """
+    geometry = _window_geometry(config, camera_p_ball, config.focal_px, config.principal_point)
+    if geometry is None:
+        return None
+    (u0, u1, v0, v1), (ex, ey, ez), scale, offset = geometry
+    coords = _normalised_coords(config.image_size, config.focal_px)
     un, vn = coords[u0:u1 + 1], coords[v0:v1 + 1]  # normalised image coordinates of the columns and rows
     img = (ex * un)[None, :] + (ey * vn + ez)[:, None]  # ray . e for the rays (un, vn, 1), not normalised
     norm = (un * un)[None, :] + (vn * vn + 1.0)[:, None]
@@ -431,13 +476,9 @@ def render_window(config: VisionConfig, camera_p_ball: tuple[float, float, float
     img /= norm
     np.minimum(img, 1.0, out=img)
     np.arccos(img, out=img)  # gamma: angle of each pixel's ray from the ball centre, rad
-    # grey = background + contrast * clip(0.5 + k (rho - gamma), 0, 1), k = px per rad near the blob (geometric
-    # mean of the radial and tangential image scales), in place.
-    bg, contrast = config.background_level, config.ball_level - config.background_level
-    k = f * stretch**0.75
-    img *= -contrast * k
-    img += bg + contrast * (0.5 + k * rho)
-    np.maximum(img, bg, out=img)
+    img *= scale
+    img += offset
+    np.maximum(img, config.background_level, out=img)
     np.minimum(img, config.ball_level, out=img)
     if rng is not None and config.pixel_noise_sd > 0:
         noise = rng.standard_normal(img.shape)
@@ -450,19 +491,76 @@ def render_window(config: VisionConfig, camera_p_ball: tuple[float, float, float
     return img, u0, v0
 
 
+def render_stack(config: VisionConfig, camera_p_balls: list[tuple[float, float, float] | None],
+                 rng: np.random.Generator | None = None, quantise: bool = True,
+                 ) -> tuple[np.ndarray | None, list[tuple[int, int] | None]]:
+    """Render several cameras' windows at once, as one stack of a common size (the 1 kHz path).
+
+    camera_p_balls: per camera, the ball centre in its camera frame (m), or None for a camera that sees
+    nothing. Returns (stack, origins): origins[i] is (u0, v0) of camera i's window, or None when it sees
+    nothing (as `render_window`), and stack (k, H, W) holds the windows of the k cameras with an origin, in
+    order (None when k = 0): stack[j, v - v0, u - u0] is the grey level of pixel (u, v). Every window has the
+    largest camera's size (H, W), moved inward where it would cross the image border; the extra pixels are
+    background plus noise, as the image is there. The model is `render_window`'s (without noise the pixels
+    agree to ~1e-9 grey levels, float64 rounding of cos(gamma) near 1, and are the same integers once
+    quantised); the numpy work is ~15 calls for all cameras: cos(gamma) is one matrix product per camera
+    with a cached table of unit pixel rays, the rest runs on the whole stack.
+    """
+    f, c, n = config.focal_px, config.principal_point, config.image_size
+    views = [None if p is None else _window_geometry(config, p, f, c) for p in camera_p_balls]
+    live = [g for g in views if g is not None]
+    if not live:
+        return None, [None] * len(views)
+    h = max([box[3] - box[2] for box, *_ in live]) + 1
+    w = max([box[1] - box[0] for box, *_ in live]) + 1
+    rays = _unit_rays(n, f)
+    img = np.empty((len(live), h, w))
+    origins: list[tuple[int, int]] = []
+    for j, ((u0, _, v0, _), e, _, _) in enumerate(live):
+        u0, v0 = min(u0, n - w), min(v0, n - h)  # the common size stays inside the image
+        origins.append((u0, v0))
+        np.matmul(rays[v0:v0 + h, u0:u0 + w], e, out=img[j])  # cos(gamma) of each pixel's ray to the ball centre
+    np.minimum(img, 1.0, out=img)
+    np.arccos(img, out=img)  # gamma, rad
+    for j, (_, _, scale, offset) in enumerate(live):  # grey before the clip: per camera (its own k and rho)
+        layer = img[j]
+        layer *= scale
+        layer += offset
+    np.maximum(img, config.background_level, out=img)
+    np.minimum(img, config.ball_level, out=img)
+    if rng is not None and config.pixel_noise_sd > 0:
+        noise = rng.standard_normal(img.shape)  # one call for all cameras
+        noise *= config.pixel_noise_sd
+        img += noise
+    if quantise:
+        np.rint(img, out=img)
+        np.maximum(img, 0.0, out=img)
+        np.minimum(img, 2**config.bit_depth - 1, out=img)
+    it = iter(origins)
+    return img, [None if g is None else next(it) for g in views]
+
+
 def _dilate(mask: np.ndarray) -> np.ndarray:
-    """The mask grown by one pixel (3x3 neighbourhood), within its array."""
+    """The mask grown by one pixel (3x3 neighbourhood) within its last two axes (an image or a stack)."""
     rows = mask.copy()
-    rows[1:] |= mask[:-1]
-    rows[:-1] |= mask[1:]
+    rows[..., 1:, :] |= mask[..., :-1, :]
+    rows[..., :-1, :] |= mask[..., 1:, :]
     out = rows.copy()
-    out[:, 1:] |= rows[:, :-1]
-    out[:, :-1] |= rows[:, 1:]
+    out[..., 1:] |= rows[..., :-1]
+    out[..., :-1] |= rows[..., 1:]
     return out
 
 
+def _partial(mask: np.ndarray, u0: int, v0: int, n: int) -> bool:
+    """Whether the thresholded blob `mask` of a window at (u0, v0) px touches the border of an n px image."""
+    h, w = mask.shape
+    return bool((u0 == 0 and mask[:, 0].any()) or (v0 == 0 and mask[0, :].any())
+                or (u0 + w == n and mask[:, -1].any()) or (v0 + h == n and mask[-1, :].any()))
+
+
 def blob_moments(config: VisionConfig, window: np.ndarray, u0: int, v0: int) -> Blob | None:
-    """Threshold the window and take its first moments. None when fewer than `min_pixels` are above."""
+    """Threshold the window and take its first moments (one camera: the simple reference of `stack_moments`).
+    None when fewer than `min_pixels` are above."""
     mask = window > config.threshold
     count = int(np.count_nonzero(mask))
     if count < config.min_pixels:
@@ -478,11 +576,71 @@ def blob_moments(config: VisionConfig, window: np.ndarray, u0: int, v0: int) -> 
         return None
     u = u0 + float(cols @ _INDEX[:cols.size]) / m00
     v = v0 + float(rows @ _INDEX[:rows.size]) / m00
-    n1 = config.image_size - 1
-    h, wd = window.shape
-    partial = bool((u0 == 0 and mask[:, 0].any()) or (v0 == 0 and mask[0, :].any())
-                   or (u0 + wd - 1 == n1 and mask[:, -1].any()) or (v0 + h - 1 == n1 and mask[-1, :].any()))
-    return Blob(count, u, v, partial)
+    return Blob(count, u, v, _partial(mask, u0, v0, config.image_size))
+
+
+@functools.lru_cache(maxsize=256)
+def _window_frames(k: int, h: int, w: int) -> np.ndarray:
+    """Flat (k h w,) mask of the border pixels (first and last row and column) of k windows of h x w (read-only,
+    cached per stack shape)."""
+    frame = np.zeros((k, h, w), bool)
+    frame[:, [0, -1], :] = True
+    frame[:, :, [0, -1]] = True
+    frame = frame.reshape(-1)
+    frame.setflags(write=False)
+    return frame
+
+
+def _dilate_stack(mask: np.ndarray) -> np.ndarray:
+    """`_dilate` of a stack (k, H, W) of masks in a few contiguous numpy calls. When no mask touches its
+    window's border (one test: a dot product with the border pixels), the growth runs on the flat array: a
+    shift by one pixel or one row then never carries a pixel into another row or window."""
+    k, h, w = mask.shape
+    flat = mask.reshape(-1)
+    if h < 3 or w < 3 or np.dot(flat, _window_frames(k, h, w)):
+        return _dilate(mask)
+    rows = flat.copy()
+    rows[1:] |= flat[:-1]
+    rows[:-1] |= flat[1:]
+    out = rows.copy()
+    out[w:] |= rows[:-w]
+    out[:-w] |= rows[w:]
+    return out.reshape(k, h, w)
+
+
+def stack_moments(config: VisionConfig, stack: np.ndarray, origins: list[tuple[int, int] | None],
+                  ) -> list[tuple[int, float, float, bool] | None]:
+    """`blob_moments` of every window of a `render_stack` stack (k, H, W) at once, with the same definition
+    (threshold; grey: weights grey - background on the mask grown by one pixel; binary: the mask) in a fixed
+    number of numpy calls for all windows. origins: `render_stack`'s, per camera (u0, v0) px or None (no
+    window: no layer). Per camera (pixel_count, u px, v px, partial) as plain values, or None."""
+    k, h, w = stack.shape
+    mask = stack > config.threshold
+    if config.moments == "grey":
+        weights = stack - config.background_level
+        weights *= _dilate_stack(mask)
+    else:
+        weights = mask
+    # Two matrix products give every window's (m00, m10, m01): per row (sum, sum of u) = weights @ [1, u],
+    # then [1, v] @ those over the rows.
+    moments = (_ONE_INDEX[:h].T @ (weights @ _ONE_INDEX[:w])).tolist()  # (k, 2, 2): [[m00, m10], [m01, .]]
+    n, layer = config.image_size, 0
+    out: list[tuple[int, float, float, bool] | None] = []
+    for origin in origins:
+        if origin is None:
+            out.append(None)
+            continue
+        u0, v0 = origin
+        (m00, m10), (m01, _) = moments[layer]
+        m = mask[layer]
+        layer += 1
+        count = int(np.count_nonzero(m))
+        if count < config.min_pixels or m00 <= 0.0:  # m00 <= 0: only with a pathological noise draw
+            out.append(None)
+            continue
+        partial = (u0 == 0 or v0 == 0 or u0 + w == n or v0 + h == n) and _partial(m, u0, v0, n)  # cheap test first
+        out.append((count, u0 + m10 / m00, v0 + m01 / m00, partial))
+    return out
 
 
 # --- measurements ---------------------------------------------------------------------------------------------
@@ -530,7 +688,7 @@ class StereoMeasurement:
 
 # --- state ----------------------------------------------------------------------------------------------------
 
-@dataclass
+@dataclass(slots=True)
 class _Head:
     """Mutable state of one camera head."""
 
@@ -544,7 +702,54 @@ class _Head:
     target_rate_pan: float = 0.0  # rad/s, omega_hat
     target_rate_tilt: float = 0.0
     frames_since_target: int = 0
-    window: tuple[np.ndarray, int, int] | None = field(default=None, repr=False)  # last rendered window
+
+
+@dataclass(slots=True)
+class _Exposure:
+    """What `expose` hands to `process`: the frame pair of one instant."""
+
+    t: float  # s, exposure time
+    blind: tuple[bool, bool]  # per camera: no image at all (camera loss)
+    stack: np.ndarray | None  # (k, H, W) grey levels of the k windows that see the ball (see render_stack)
+    origins: list[tuple[int, int] | None]  # per camera: its window's (u0, v0) px in the stack, or None
+
+
+class _Draws:
+    """The per-tick random numbers of the encoder, outlier, drop and spike streams, drawn `ticks` frames ahead.
+
+    A Generator's draws are sequential, so a block of B rows is exactly the next B per-tick draws of each
+    stream (same values as drawing them tick by tick): every stream is still drawn a fixed number of times
+    per tick, the streams stay independent and aligned, and the 1 kHz loop reads plain floats instead of
+    making four small Generator calls (~0.5 us each) per tick.
+    """
+
+    def __init__(self, encoder: np.random.Generator, outlier: np.random.Generator, drop: np.random.Generator,
+                 spike: np.random.Generator, encoder_sd: float, encoder_offsets: np.ndarray, ticks: int = 512):
+        self._streams = encoder, outlier, drop, spike
+        self._encoder_sd, self._encoder_offsets = encoder_sd, encoder_offsets.ravel()  # rad
+        self._ticks = ticks
+        self._rows: list[tuple[list[float], list[float], float, float]] = []
+        self._next = 0
+
+    def refill(self) -> None:
+        """Draw the next block (when the current one is used up; a no-op otherwise)."""
+        if self._next < len(self._rows):
+            return
+        encoder, outlier, drop, spike = self._streams
+        b = self._ticks
+        readings = self._encoder_sd * encoder.standard_normal((b, 4)) + self._encoder_offsets
+        self._rows = list(zip(readings.tolist(), outlier.random((b, 6)).tolist(), drop.random(b).tolist(),
+                              spike.random(b).tolist(), strict=True))
+        self._next = 0
+
+    def take(self) -> tuple[list[float], list[float], float, float]:
+        """This tick's (encoder offset + noise rad [pan0, tilt0, pan1, tilt1], outlier uniforms [is, u, v] x 2,
+        drop uniform, spike uniform)."""
+        if self._next >= len(self._rows):
+            self.refill()
+        row = self._rows[self._next]
+        self._next += 1
+        return row
 
 
 def _wrap(a: float) -> float:
@@ -552,12 +757,13 @@ def _wrap(a: float) -> float:
     return (a + math.pi) % TWO_PI - math.pi
 
 
-def _motor_step(angle: float, rate: float, rate_cmd: float, servo: ServoConfig, lo: float, hi: float,
+def _motor_step(angle: float, rate: float, rate_cmd: float, dv: float, max_speed: float, lo: float, hi: float,
                 dt: float) -> tuple[float, float]:
-    """One frame of a DD motor that follows a rate command within its acceleration/speed/travel limits."""
-    dv = servo.max_acceleration * dt
-    new_rate = rate + min(max(rate_cmd - rate, -dv), dv)
-    new_rate = min(max(new_rate, -servo.max_speed), servo.max_speed)
+    """One frame of a DD motor that follows a rate command within its acceleration (dv = rad/s per frame),
+    speed (rad/s) and travel (lo, hi rad) limits. (Conditional expressions, not min/max: this runs 4x a frame.)"""
+    change = rate_cmd - rate
+    new_rate = rate + (dv if change > dv else -dv if change < -dv else change)
+    new_rate = max_speed if new_rate > max_speed else -max_speed if new_rate < -max_speed else new_rate
     new_angle = angle + 0.5 * (rate + new_rate) * dt
     if new_angle <= lo:
         return lo, 0.0
@@ -571,6 +777,9 @@ class StereoVision:
 
     Config (immutable) stays apart from this state. Call `reset` at the start of each trial (the
     constructor does it with the config's initial angles) and then `tick` once per frame, in time order.
+    A tick is two steps that can be timed apart: `expose` (image synthesis: the camera hardware) and
+    `process` (what the host computes from the images: not part of the simulation's cost but of the
+    controller's 1 kHz budget).
     """
 
     def __init__(self, config: VisionConfig, rng: np.random.Generator):
@@ -579,18 +788,30 @@ class StereoVision:
         if not isinstance(rng, np.random.Generator):
             raise InputError("vision.rng", f"needs a numpy.random.Generator, got {type(rng).__name__}")
         self.config = config
-        (self._rng_pixels, self._rng_encoder, self._rng_drop, self._rng_outlier, rng_calib,
-         self._rng_spike) = rng.spawn(6)  # the first five as before: adding a stream changes no draw
+        (self._rng_pixels, rng_encoder, rng_drop, rng_outlier, rng_calib,
+         rng_spike) = rng.spawn(6)  # the first five as before: adding a stream changes no draw
         self._heads = [_Head(tuple(map(float, cam.position))) for cam in config.cameras]
         pos_err = config.calibration_position_sd * rng_calib.standard_normal((2, 3))
         ang_err = config.calibration_angle_sd * rng_calib.standard_normal((2, 2))
         self._believed_mounts = [tuple(float(a + e) for a, e in zip(h.mount, pos_err[i], strict=True))
                                  for i, h in enumerate(self._heads)]  # m, the host's calibration
-        self._encoder_offsets = ang_err  # rad, (camera, pan/tilt): reading = true + offset + noise
+        # reading = true + offset + noise, rad, per (camera, pan/tilt)
+        self._draws = _Draws(rng_encoder, rng_outlier, rng_drop, rng_spike, config.encoder_noise_sd, ang_err)
         p, burst = config.frame_drop_probability, config.frame_drop_mean_burst
         self._p_enter_drop = p / ((1.0 - p) * burst) if p > 0 else 0.0  # good -> bad
         self._p_stay_drop = 1.0 - 1.0 / burst  # bad -> bad
-        self._pipe: deque[tuple[float, StereoMeasurement | None, Status]] = deque()
+        # Constants of the 1 kHz loop, read once (the config's properties recompute them).
+        servo = config.servo
+        self._f, self._c, self._dt = config.focal_px, config.principal_point, config.dt
+        self._rate_gain = self._dt / (servo.rate_filter_tau + self._dt)  # low-pass of the target rate, per frame
+        self._dv = servo.max_acceleration * self._dt  # rad/s per frame
+        self._kp, self._kff, self._max_speed = servo.kp, servo.kff, servo.max_speed
+        self._pan_range, self._tilt_range = servo.pan_range, servo.tilt_range
+        self._latency_ticks = config.latency_ticks
+        self._spike_ticks = round(config.latency_spike_ms * config.frame_rate_hz / 1000.0)
+        self._pipe: deque[tuple[float, tuple | None, Status]] = deque()
+        self._frame: _Exposure | None = None  # the last exposure (kept for last_images)
+        self._unprocessed = False  # whether `_frame` still waits for `process`
         self.last_status: Status = Status.PENDING
         self.reset()
 
@@ -611,8 +832,8 @@ class StereoVision:
             head.target_pan, head.target_tilt = None, 0.0
             head.target_rate_pan = head.target_rate_tilt = 0.0
             head.frames_since_target = 0
-            head.window = None
         self._pipe.clear()
+        self._frame, self._unprocessed = None, False
         self._stall_ticks = 0  # frames left in the current latency spike
         self._dropping = False
         self.last_status = Status.PENDING
@@ -625,124 +846,162 @@ class StereoVision:
 
     def tick(self, t: float, world_p_ball: np.ndarray) -> StereoMeasurement | None:
         """Capture a frame pair at time t (s) of the ball centre `world_p_ball` (m), servo the heads, and
-        return the measurement delivered at t (captured `latency_ms` earlier), or None (see `last_status`)."""
+        return the measurement delivered at t (captured `latency_ms` earlier), or None (see `last_status`).
+        Exactly `expose(t, world_p_ball)` then `process(t)`."""
+        self.expose(t, world_p_ball)
+        return self.process(t)
+
+    def expose(self, t: float, world_p_ball: np.ndarray) -> None:
+        """Image synthesis, the camera hardware: expose both heads at time t (s) on the ball centre
+        `world_p_ball` (m, world), each at its current true pan/tilt, and keep the images for `process`.
+
+        A head under camera loss (which depends on t) delivers no image; before the ball reaches
+        `visible_from_x` it is not in the field and the images are background. Each image is the window
+        around the ball (`render_stack`: anti-aliased silhouette, pixel noise, quantisation), both heads in
+        one stack. Touches neither servo state nor the delivery pipe; this is the simulation's cost, not the
+        host's. It also tops up the pre-drawn per-tick random numbers (`_Draws`) when they are used up.
+        """
         ball = (float(world_p_ball[0]), float(world_p_ball[1]), float(world_p_ball[2]))
         cfg = self.config
-        enc = cfg.encoder_noise_sd * self._rng_encoder.standard_normal(4) + self._encoder_offsets.ravel()
         loss = cfg.camera_loss
-        blobs: list[Blob | None] = []
-        readings: list[tuple[float, float]] = []
-        lost = False
+        blind = (False, False) if loss is None else (
+            loss.camera == 0 and loss.t_start <= t < loss.t_end, loss.camera == 1 and loss.t_start <= t < loss.t_end)
         hidden = ball[0] > cfg.visible_from_x  # not yet in the vision system's field
+        p_cams = [None if hidden or blind[i] else _world_to_camera(head.mount, head.pan, head.tilt, ball)
+                  for i, head in enumerate(self._heads)]
+        stack, origins = render_stack(cfg, p_cams, self._rng_pixels)
+        self._draws.refill()  # here, so that the host's step never pays for a refill
+        self._frame, self._unprocessed = _Exposure(t, blind, stack, origins), True
+
+    def process(self, t: float) -> StereoMeasurement | None:
+        """What the host computes from the frame pair exposed at t (s) by `expose`, and returns.
+
+        Threshold and first moments (`stack_moments`: the centroid) of each image, the encoder readings,
+        the servo step of each head (it runs on the vision system itself: faults of the delivery do not
+        affect it), outliers, the rays and their triangulation, the drop chain, the latency pipe. Returns
+        the measurement delivered at t (captured `latency_ms` earlier), or None (see `last_status`). This is
+        the part of the tick that counts in the controller's 1 kHz budget.
+        """
+        exposure = self._frame
+        if not self._unprocessed or exposure.t != t:
+            raise InputError("vision.process", f"needs the frame exposed at t = {t} s: call expose(t, ...) first")
+        self._unprocessed = False
+        blobs = [None, None] if exposure.stack is None else stack_moments(self.config, exposure.stack, exposure.origins)
+        enc, outliers, drop_draw, spike_draw = self._draws.take()
+        f, c = self._f, self._c
+        views = []
         for i, head in enumerate(self._heads):
-            pan_m, tilt_m = head.pan + float(enc[2 * i]), head.tilt + float(enc[2 * i + 1])
-            blind = loss is not None and loss.camera == i and loss.t_start <= t < loss.t_end
-            lost |= blind
-            if blind:
-                head.window = None
-            blob = None if blind or hidden else self._capture(head, ball)
-            self._servo(head, blob, pan_m, tilt_m)
-            blobs.append(blob)
-            readings.append((pan_m, tilt_m))
-        captured, status = self._measure(t, blobs, readings, lost)
-        if self._drop_frame() and captured is not None:
+            pan_m, tilt_m = head.pan + enc[2 * i], head.tilt + enc[2 * i + 1]  # encoders at capture, before the servo
+            blob = blobs[i]
+            direction = None if blob is None else _camera_to_world_dir(
+                pan_m, tilt_m, ((blob[1] - c) / f, (blob[2] - c) / f, 1.0))  # world direction of the centroid
+            self._servo(head, direction, pan_m, tilt_m)
+            views.append((blob, pan_m, tilt_m, direction))
+        captured, status = self._measure(t, views, exposure.blind[0] or exposure.blind[1], outliers)
+        if self._drop_frame(drop_draw) and captured is not None:
             captured, status = None, Status.DROPPED
-        return self._deliver(t, captured, status)
+        return self._deliver(t, captured, status, spike_draw)
 
-    def _capture(self, head: _Head, ball: tuple[float, float, float]) -> Blob | None:
-        """Render the window around the ball in this head's image, keep it, return its blob."""
-        p_cam = _world_to_camera(head.mount, head.pan, head.tilt, ball)
-        head.window = render_window(self.config, p_cam, self._rng_pixels)
-        return None if head.window is None else blob_moments(self.config, *head.window)
+    def _direction(self, pan_m: float, tilt_m: float, u: float, v: float) -> tuple[float, float, float]:
+        """World direction (not unit) of image point (u, v) px, by the encoder readings pan_m, tilt_m (rad)."""
+        f, c = self._f, self._c
+        return _camera_to_world_dir(pan_m, tilt_m, ((u - c) / f, (v - c) / f, 1.0))
 
-    def _servo(self, head: _Head, blob: Blob | None, pan_m: float, tilt_m: float) -> None:
-        """Advance one head by one frame toward centring its blob (or coasting without one)."""
-        cfg, servo, dt = self.config, self.config.servo, self.config.dt
+    def _servo(self, head: _Head, direction: tuple[float, float, float] | None, pan_m: float, tilt_m: float,
+               ) -> None:
+        """Advance one head by one frame toward centring its blob, seen in world `direction` (or coasting
+        without one)."""
+        dt = self._dt
         head.frames_since_target += 1
         err_pan = err_tilt = 0.0
-        if blob is not None:
-            f, c = cfg.focal_px, cfg.principal_point
-            dx, dy, dz = _camera_to_world_dir(pan_m, tilt_m, ((blob.u - c) / f, (blob.v - c) / f, 1.0))
+        if direction is not None:
+            dx, dy, dz = direction
             tp, tt = math.atan2(dy, dx), math.atan2(dz, math.hypot(dx, dy))
             if head.target_pan is not None:
-                a = dt / (servo.rate_filter_tau + dt)
+                a = self._rate_gain
                 span = head.frames_since_target * dt
                 head.target_rate_pan += a * (_wrap(tp - head.target_pan) / span - head.target_rate_pan)
                 head.target_rate_tilt += a * ((tt - head.target_tilt) / span - head.target_rate_tilt)
             head.target_pan, head.target_tilt, head.frames_since_target = tp, tt, 0
             err_pan, err_tilt = _wrap(tp - pan_m), tt - tilt_m
-        cmd_pan = servo.kff * head.target_rate_pan + servo.kp * err_pan
-        cmd_tilt = servo.kff * head.target_rate_tilt + servo.kp * err_tilt
-        head.pan, head.pan_rate = _motor_step(head.pan, head.pan_rate, cmd_pan, servo, *servo.pan_range, dt)
-        head.tilt, head.tilt_rate = _motor_step(head.tilt, head.tilt_rate, cmd_tilt, servo, *servo.tilt_range, dt)
+        kp, kff, dv, vmax = self._kp, self._kff, self._dv, self._max_speed
+        (pan_lo, pan_hi), (tilt_lo, tilt_hi) = self._pan_range, self._tilt_range
+        head.pan, head.pan_rate = _motor_step(head.pan, head.pan_rate, kff * head.target_rate_pan + kp * err_pan,
+                                              dv, vmax, pan_lo, pan_hi, dt)
+        head.tilt, head.tilt_rate = _motor_step(head.tilt, head.tilt_rate,
+                                                kff * head.target_rate_tilt + kp * err_tilt, dv, vmax, tilt_lo,
+                                                tilt_hi, dt)
 
-    def _measure(self, t: float, blobs: list[Blob | None], readings: list[tuple[float, float]], lost: bool,
-                 ) -> tuple[StereoMeasurement | None, Status]:
-        """Outliers, rays and triangulation of the captured pair (t_available is filled on delivery)."""
-        cfg = self.config
-        draws = self._rng_outlier.random((2, 3))  # always drawn: the stream stays aligned
+    def _measure(self, t: float, views: list[tuple], lost: bool, draws: list[float]) -> tuple[tuple | None, Status]:
+        """Outliers, rays and triangulation of the captured pair. views: per camera (blob or None, encoder pan
+        and tilt rad, world direction of the blob or None); draws: this tick's outlier uniforms. Returns the
+        capture (t_capture, position, ray gap, the two cameras' CameraMeasurement fields) or None, and the
+        status."""
         if lost:
             return None, Status.CAMERA_LOST
-        if blobs[0] is None or blobs[1] is None:
+        if views[0][0] is None or views[1][0] is None:
             return None, Status.NOT_IN_VIEW
+        p_outlier, top = self.config.outlier_probability, self.config.image_size - 1
         cams, rays = [], []
-        top, f, c = cfg.image_size - 1, cfg.focal_px, cfg.principal_point
-        for i, (blob, (pan_m, tilt_m)) in enumerate(zip(blobs, readings, strict=True)):
-            outlier = bool(draws[i, 0] < cfg.outlier_probability)
-            u, v = (float(draws[i, 1]) * top, float(draws[i, 2]) * top) if outlier else (blob.u, blob.v)
-            cams.append(CameraMeasurement(u, v, pan_m, tilt_m, blob.pixel_count, blob.partial, outlier))
-            direction = _camera_to_world_dir(pan_m, tilt_m, ((u - c) / f, (v - c) / f, 1.0))
+        for i, ((count, u, v, partial), pan_m, tilt_m, direction) in enumerate(views):
+            outlier = draws[3 * i] < p_outlier
+            if outlier:
+                u, v = draws[3 * i + 1] * top, draws[3 * i + 2] * top
+                direction = self._direction(pan_m, tilt_m, u, v)
+            cams.append((u, v, pan_m, tilt_m, count, partial, outlier))
             rays.append((self._believed_mounts[i], direction))
         p, gap = _midpoint(*rays[0], *rays[1])
-        position = np.array(p)
-        position.setflags(write=False)
-        m = StereoMeasurement(t, t, position, gap, (cams[0], cams[1]), cams[0].partial or cams[1].partial,
-                              cams[0].outlier or cams[1].outlier)
-        return m, Status.OK
+        return (t, p, gap, cams[0], cams[1]), Status.OK
 
-    def _drop_frame(self) -> bool:
-        """Advance the Gilbert-Elliott drop chain by one frame; True when this frame is dropped."""
-        u = float(self._rng_drop.random())
-        self._dropping = u < (self._p_stay_drop if self._dropping else self._p_enter_drop)
+    def _drop_frame(self, draw: float) -> bool:
+        """Advance the Gilbert-Elliott drop chain by one frame with this tick's uniform `draw`; True when this
+        frame is dropped."""
+        self._dropping = draw < (self._p_stay_drop if self._dropping else self._p_enter_drop)
         return self._dropping
 
-    def _deliver(self, t: float, captured: StereoMeasurement | None, status: Status) -> StereoMeasurement | None:
-        """Push the captured result into the latency pipe; pop what arrives now."""
+    def _deliver(self, t: float, captured: tuple | None, status: Status, spike_draw: float,
+                 ) -> StereoMeasurement | None:
+        """Push the captured result into the latency pipe; pop what arrives now (built into a
+        StereoMeasurement only then: frames lost in the pipe cost nothing)."""
         self._pipe.append((t, captured, status))
-        cfg = self.config
-        spike = self._rng_spike.random() < cfg.latency_spike_probability  # one draw every tick
+        spike = spike_draw < self.config.latency_spike_probability  # one draw every tick
         if self._stall_ticks > 0:
             self._stall_ticks -= 1
             self.last_status = Status.PENDING
             if self._stall_ticks > 0:
                 return None
-            while len(self._pipe) > cfg.latency_ticks + 1:  # the stall ends: frames captured during it are lost
+            while len(self._pipe) > self._latency_ticks + 1:  # the stall ends: frames captured during it are lost
                 self._pipe.popleft()
         elif spike:
-            self._stall_ticks = round(cfg.latency_spike_ms * cfg.frame_rate_hz / 1000.0)
+            self._stall_ticks = self._spike_ticks
             self.last_status = Status.PENDING
             return None
-        if len(self._pipe) <= cfg.latency_ticks:
+        if len(self._pipe) <= self._latency_ticks:
             self.last_status = Status.PENDING
             return None
         _, m, self.last_status = self._pipe.popleft()
         if m is None:
             return None
-        return StereoMeasurement(m.t_capture, t, m.position, m.ray_gap, m.cameras, m.partial, m.outlier)
+        t_capture, p, gap, cam0, cam1 = m
+        position = np.array(p)
+        position.setflags(write=False)
+        cams = (CameraMeasurement(*cam0), CameraMeasurement(*cam1))
+        return StereoMeasurement(t_capture, t, position, gap, cams, cam0[5] or cam1[5], cam0[6] or cam1[6])
 
     # -- debug --
 
     def last_images(self) -> tuple[np.ndarray, np.ndarray]:
-        """The two full images (uint8, [v, u]) of the last tick: the rendered windows pasted on a noise-free
+        """The two full images (uint8, [v, u]) of the last exposure: the rendered windows pasted on a noise-free
         background (pixels outside the window are background by construction). Built on request only."""
         cfg = self.config
-        out = []
-        for head in self._heads:
-            img = np.full((cfg.image_size, cfg.image_size), round(cfg.background_level), dtype=np.uint8)
-            if head.window is not None:
-                win, u0, v0 = head.window
-                img[v0:v0 + win.shape[0], u0:u0 + win.shape[1]] = win.astype(np.uint8)
-            out.append(img)
+        out = [np.full((cfg.image_size, cfg.image_size), round(cfg.background_level), dtype=np.uint8)
+               for _ in self._heads]
+        if self._frame is not None and self._frame.stack is not None:
+            windows = iter(self._frame.stack)
+            for img, origin in zip(out, self._frame.origins, strict=True):
+                if origin is not None:
+                    win, (u0, v0) = next(windows), origin
+                    img[v0:v0 + win.shape[0], u0:u0 + win.shape[1]] = win.astype(np.uint8)
         return out[0], out[1]
 
 

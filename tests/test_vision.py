@@ -24,7 +24,9 @@ from batbot.core.vision import (
     blob_moments,
     camera_rotation,
     project,
+    render_stack,
     render_window,
+    stack_moments,
     triangulate,
 )
 
@@ -34,9 +36,14 @@ HIT = np.array([0.33, -0.93, -0.10])  # m, the nominal hitting point
 CLEAN = {"pixel_noise_sd": 0.0, "encoder_noise_sd": 0.0, "latency_ms": 0, "calibration_position_sd": 0.0,
          "calibration_angle_sd": 0.0}
 CALIBRATED = {"calibration_position_sd": 0.0, "calibration_angle_sd": 0.0}  # pixel/encoder noise only
+FAULTS = {"frame_drop_probability": 0.15, "frame_drop_mean_burst": 3.0, "outlier_probability": 0.05, "latency_ms": 3,
+          "latency_spike_probability": 0.01, "latency_spike_ms": 7,
+          "camera_loss": {"camera": 1, "t_start": 0.10, "t_end": 0.13}}  # every fault at once
 SEE_ALL = {"visible_from_x": 10.0}  # the ball in view from its release (the default starts at x = 2.1 m)
 
 angles = st.floats(-1.2, 1.2)
+pixels = st.floats(-5.0, 132.0)  # px: image positions from beyond one border to beyond the other
+distances = st.floats(0.6, 3.5)  # m, camera to ball
 
 
 def optical_axis(pan: float, tilt: float) -> np.ndarray:
@@ -183,6 +190,74 @@ def test_a_blob_cut_by_the_border_is_partial_and_one_outside_is_nothing():
     assert render_window(cfg, (0.0, 0.0, -2.0), None) is None  # behind
 
 
+def camera_point(cfg: VisionConfig, u: float, v: float, dist: float) -> tuple[float, float, float]:
+    """Camera-frame point at `dist` m whose projection is (u, v) px."""
+    f, c = cfg.focal_px, cfg.principal_point
+    ray = np.array([(u - c) / f, (v - c) / f, 1.0])
+    return tuple(dist * ray / np.linalg.norm(ray))
+
+
+@settings(max_examples=120, deadline=None)
+@given(u=st.tuples(pixels, pixels), v=st.tuples(pixels, pixels), dist=st.tuples(distances, distances),
+       quantise=st.booleans(), moments=st.sampled_from(["grey", "binary"]))
+def test_the_stacked_path_renders_and_centroids_like_the_single_camera_reference(u, v, dist, quantise, moments):
+    """render_stack + stack_moments (both cameras at once, padded to a common window) against render_window +
+    blob_moments per camera, noise-free: the same pixels where the windows overlap, background elsewhere,
+    and the same blob. Centres from well inside to off the image border (partial blobs, other window sizes)."""
+    cfg = VisionConfig(pixel_noise_sd=0.0, moments=moments)
+    points = [camera_point(cfg, u[i], v[i], dist[i]) for i in range(2)]
+    stack, origins = render_stack(cfg, points, None, quantise=quantise)
+    refs = [render_window(cfg, p, None, quantise=quantise) for p in points]
+    assert [o is None for o in origins] == [r is None for r in refs]
+    if stack is None:
+        return
+    blobs = stack_moments(cfg, stack, origins)
+    layers = iter(stack)
+    for origin, ref, blob in zip(origins, refs, blobs, strict=True):
+        if ref is None:
+            assert origin is None and blob is None
+            continue
+        window, (u0, v0) = next(layers), origin
+        ref_window, ru0, rv0 = ref
+        h, w = ref_window.shape
+        assert u0 <= ru0 and v0 <= rv0 and ru0 + w <= u0 + window.shape[1] and rv0 + h <= v0 + window.shape[0]
+        inner = window[rv0 - v0:rv0 - v0 + h, ru0 - u0:ru0 - u0 + w]
+        # float64 rounding only: arccos near 1 turns one ulp of cos(gamma) into ~1e-9 grey levels on the rim
+        assert np.allclose(inner, ref_window, rtol=0.0, atol=1e-7)
+        outside = np.ones(window.shape, bool)
+        outside[rv0 - v0:rv0 - v0 + h, ru0 - u0:ru0 - u0 + w] = False
+        assert np.all(window[outside] == cfg.background_level)  # the padding is background
+        ref_blob = blob_moments(cfg, ref_window, ru0, rv0)
+        if ref_blob is None:
+            assert blob is None
+            continue
+        count, bu, bv, partial = blob
+        assert (count, partial) == (ref_blob.pixel_count, ref_blob.partial)
+        assert (bu, bv) == pytest.approx((ref_blob.u, ref_blob.v), abs=1e-9)
+
+
+@settings(max_examples=150, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), h=st.integers(1, 12), w=st.integers(1, 12), density=st.floats(0.0, 0.6),
+       clear_border=st.booleans())
+def test_stack_moments_match_blob_moments_on_arbitrary_images(seed, h, w, density, clear_border):
+    """Speckled images (blobs touching window borders or not, tiny windows): the stacked moments, whose mask
+    growth has a fast path for blobs clear of the window border, equal the reference per window."""
+    cfg = VisionConfig(min_pixels=1)
+    rng = np.random.default_rng(seed)
+    stack = np.where(rng.random((2, h, w)) < density, rng.uniform(116.0, 255.0, (2, h, w)),
+                     rng.uniform(0.0, 115.0, (2, h, w)))
+    if clear_border:
+        stack[:, [0, -1], :] = stack[:, :, [0, -1]] = 30.0
+    origins = [(int(rng.integers(0, 128 - w + 1)), int(rng.integers(0, 128 - h + 1))) for _ in range(2)]
+    for (u0, v0), layer, blob in zip(origins, stack, stack_moments(cfg, stack, origins), strict=True):
+        ref = blob_moments(cfg, layer, u0, v0)
+        if ref is None:
+            assert blob is None
+        else:
+            assert blob[0] == ref.pixel_count and blob[3] == ref.partial
+            assert blob[1:3] == pytest.approx((ref.u, ref.v), abs=1e-9)
+
+
 # --- stereo ---------------------------------------------------------------------------------------------------
 
 @settings(max_examples=80, deadline=None)
@@ -306,6 +381,71 @@ def test_same_seed_same_measurements():
         return [None if m is None else (m.t_capture, m.position.tobytes(), m.cameras) for _, m, _ in rows]
 
     assert key(a) == key(b) != key(c)
+
+
+def throw_records(vision: StereoVision, split: bool = False) -> list:
+    """One throw through `vision` (tick, or expose then process); per tick everything observable."""
+    path, duration = ballistic_path()
+    vision.reset(RELEASE)
+    rows = []
+    for k in range(int(duration / 1e-3) + 1):
+        t = k * 1e-3
+        if split:
+            vision.expose(t, path(t))
+            m = vision.process(t)
+        else:
+            m = vision.tick(t, path(t))
+        rows.append((vision.last_status, vision.pan_tilt().tobytes(),
+                     None if m is None else (m.t_capture, m.t_available, m.position.tobytes(), m.ray_gap, m.cameras,
+                                             m.partial, m.outlier)))
+    return rows
+
+
+def test_tick_is_expose_then_process():
+    cfg = VisionConfig(**FAULTS, **SEE_ALL)
+    ticked = throw_records(StereoVision(cfg, np.random.default_rng(4)))
+    split = throw_records(StereoVision(cfg, np.random.default_rng(4)), split=True)
+    assert ticked == split
+    assert {status for status, *_ in ticked} >= {Status.OK, Status.PENDING, Status.DROPPED, Status.CAMERA_LOST}
+
+
+def test_process_needs_the_exposure_of_its_instant():
+    vision = StereoVision(VisionConfig(), np.random.default_rng(0))
+    with pytest.raises(InputError, match="expose"):
+        vision.process(0.0)
+    vision.expose(0.0, RELEASE)
+    with pytest.raises(InputError, match="expose"):
+        vision.process(0.001)  # another instant
+    vision.process(0.0)
+    with pytest.raises(InputError, match="expose"):
+        vision.process(0.0)  # once per exposure
+
+
+def test_same_seed_same_measurements_bit_for_bit_with_every_fault():
+    cfg = VisionConfig(**FAULTS, **SEE_ALL)
+    a = StereoVision(cfg, np.random.default_rng(9))
+    b = StereoVision(cfg, np.random.default_rng(9))
+    assert throw_records(a) == throw_records(b)
+    assert all(np.array_equal(x, y) for x, y in zip(a.last_images(), b.last_images(), strict=True))
+    assert throw_records(StereoVision(cfg, np.random.default_rng(10))) != throw_records(a)
+
+
+def test_a_fault_switched_on_leaves_the_other_streams_draws_alone():
+    """Outliers on: the encoder readings, the servo and the pixel noise (the other streams) stay as they were,
+    and so does every measurement where neither centroid was replaced."""
+    base = throw_records(StereoVision(VisionConfig(**SEE_ALL), np.random.default_rng(3)))
+    faulty = throw_records(StereoVision(VisionConfig(outlier_probability=0.2, **SEE_ALL), np.random.default_rng(3)))
+    replaced = 0
+    for (status, pan_tilt, m), (status_f, pan_tilt_f, m_f) in zip(base, faulty, strict=True):
+        assert (status, pan_tilt) == (status_f, pan_tilt_f)
+        if m is None:
+            continue
+        if m_f[6]:  # an outlier: the centroid is random, the encoders are not
+            replaced += 1
+            assert [(c.pan, c.tilt) for c in m[4]] == [(c.pan, c.tilt) for c in m_f[4]]
+        else:
+            assert m == m_f
+    assert replaced > 50
 
 
 def test_bad_config_is_one_input_error_naming_the_field():
