@@ -107,3 +107,55 @@ def test_outliers_are_gated(kind):
             assert not accepted
     assert est.rejected == 1
     assert np.linalg.norm(est.predict_crossing(times[-1], 0.33).point - truth[1]) < 0.05
+
+
+@settings(max_examples=60, deadline=None)
+@given(x=st.floats(0.5, 2.4), y=st.floats(-1.2, -0.6), z=st.floats(-0.4, 0.7), vx=st.floats(-9.0, -4.0),
+       vy=st.floats(-0.6, 0.6), vz=st.floats(-1.5, 2.5), b=st.tuples(*[st.floats(-4.0, 4.0)] * 3),
+       guess_error=st.one_of(st.none(), st.floats(-0.05, 0.05)))
+def test_flight_to_plane_matches_a_fine_reference(x, y, z, vx, vy, vz, b, guess_error):
+    """The Kalman's crossing (a few long RK4 steps, Newton on the arrival time, warm or cold) against
+    0.1 ms RK4 steps to the plane: within 0.05 mm and 10 us."""
+    from batbot.core.estimation import flight_to_plane, rk4_tuple
+
+    forces = ForceModel.of(BALL.model_copy(update={"magnus": False}))
+    state = (x, y, z, vx, vy, vz, *b)
+    h, t, ref = 1e-4, 0.0, state
+    while t < 1.0:  # the prediction's horizon: a ball slowed to a stop never arrives
+        nxt = rk4_tuple(forces, ref, h)
+        if nxt[0] <= 0.33:
+            frac = (ref[0] - 0.33) / (ref[0] - nxt[0])
+            t_ref, ref = t + frac * h, tuple(a + frac * (c - a) for a, c in zip(ref, nxt, strict=True))
+            break
+        ref, t = nxt, t + h
+    else:
+        assert flight_to_plane(forces, state, 0.33, EstimatorConfig().predict_step) is None
+        return
+    guess = None if guess_error is None else max(t_ref + guess_error, 1e-3)
+    t_hit, end = flight_to_plane(forces, state, 0.33, EstimatorConfig().predict_step, guess)
+    assert abs(t_hit - t_ref) < 1e-5
+    assert np.hypot(end[1] - ref[1], end[2] - ref[2]) < 5e-5
+
+
+def test_kalman_update_equals_filterpys_general_update():
+    """The position-only update (K from P's first columns) is filterpy's EKF update with H = [I 0 0]."""
+    from filterpy.kalman import ExtendedKalmanFilter
+
+    from batbot.core.estimation import DragKalman
+
+    rng = np.random.default_rng(3)
+    est = DragKalman(EstimatorConfig(gate_chi2=1e6), BALL)
+    est.update(0.0, np.array([2.0, -0.9, 0.3]))
+    est.update(0.001, np.array([1.993, -0.9, 0.301]))
+    a = rng.normal(size=(9, 9))
+    est.ekf.P = a @ a.T * 1e-4 + np.eye(9) * 1e-6
+    reference = ExtendedKalmanFilter(dim_x=9, dim_z=3)
+    est._propagate(0.002)
+    reference.x, reference.P, reference.R = est.ekf.x.copy(), est.ekf.P.copy(), est.ekf.R.copy()
+    est.t_last = 0.002  # already propagated: the update below only corrects
+    z = est.ekf.x[:3] + rng.normal(0.0, 0.003, 3)
+    assert est._update(0.002, z)
+    h = np.hstack((np.eye(3), np.zeros((3, 6))))
+    reference.update(z, HJacobian=lambda _x: h, Hx=lambda x: x[:3])
+    np.testing.assert_allclose(est.ekf.x, reference.x, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(est.ekf.P, reference.P, rtol=1e-7, atol=1e-12)
