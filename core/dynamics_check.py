@@ -67,6 +67,7 @@ class DynamicsChecker:
         self.q_min = np.asarray(lim.position_min, float)
         self.q_max = np.asarray(lim.position_max, float)
         self.v_max = np.asarray(lim.velocity_max, float)
+        self._v_max_list = self.v_max.tolist()
         self.tau_max = np.asarray(lim.torque_max, float)
         self.j23_max = lim.j23_motor_torque_max
         # One row of usage per sample: |qd| / omega_max (4), |tau| / tau_max (4), J2/J3 motor share (1).
@@ -104,23 +105,26 @@ class DynamicsChecker:
         """
         model, data = self.robot.model, self.robot.data
         k = q.shape[0]
-        both = np.empty((k, 8))  # qd, then tau
-        both[:, :4] = qd
+        rows = np.empty((k, 9))  # usage per sample: |qd| / omega_max, |tau| / tau_max, J2/J3 motor share
+        rows[:, :4] = qd
         for i in range(k):
-            both[i, 4:] = pin.rnea(model, data, q[i], qd[i], qdd[i])  # eq. 17 with rotor inertia
-        rows = np.empty((k, 9))
-        np.multiply(np.abs(both), self._scale, out=rows[:, :8])
+            rows[i, 4:8] = pin.rnea(model, data, q[i], qd[i], qdd[i])  # eq. 17 with rotor inertia
+        np.abs(rows[:, :8], out=rows[:, :8])
+        rows[:, :8] *= self._scale
         rows[:, 8] = rows[:, :8] @ self._j23_weights
         margin = np.minimum(q - self.q_min, self.q_max - q)  # rad, < 0 beyond a stop
         if record:  # a plan only looked at (and maybe refused) leaves no trace in the peaks
             self._rows.append(rows)
             self._margins.append(margin)
         f = self.limit_fraction
-        step = None if q_prev is None else (q[0] - q_prev) / dt
-        fine = rows.max() <= f and margin.min() >= 0.0
-        if fine and (step is None or (np.abs(step) <= f * self.v_max).all()):
+        step_fine = q_prev is None or all(abs(a - b) <= f * v * dt for a, b, v in
+                                          zip(q[0].tolist(), q_prev.tolist(), self._v_max_list, strict=True))
+        if step_fine and rows.max() <= f and margin.min() >= 0.0:
             return []  # the common case: nothing to report
-        found = self._violations(times, q, qd, both[:, 4:], margin, rows, step)
+        # the rare case: the signed torques again (the rows hold magnitudes), for the report
+        tau = np.array([pin.rnea(model, data, q[i], qd[i], qdd[i]).copy() for i in range(k)])
+        step = None if q_prev is None else (q[0] - q_prev) / dt
+        found = self._violations(times, q, qd, tau, margin, rows, step)
         if record:
             self.violations.extend(found)
         return found

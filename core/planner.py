@@ -170,8 +170,7 @@ class HybridPlanner:
             if s >= self.t_b - 1e-9:
                 self._impact(t)
             else:
-                self._command_swing(s)
-                self._check_tick(s)
+                self._command_and_check(s)
         if self.phase is Phase.FOLLOW_THROUGH:
             s = t - self.swing_start - self.t_b
             if s >= self._follow.duration - 1e-9:
@@ -313,10 +312,10 @@ class HybridPlanner:
         c = self.command
         c.q[:], c.qd[:], c.qdd[:] = self._evaluate_swing(s)
 
-    def _check_tick(self, s: float) -> None:
-        """The commanded state now plus `check_samples_per_tick` samples of the remaining plan, on a
-        grid of stride (time left) / n that rotates by one tick per tick, checked in one batch: over
-        `stride` ticks every remaining millisecond is checked once."""
+    def _command_and_check(self, s: float) -> None:
+        """The command at swing time s, checked with `check_samples_per_tick` samples of the remaining
+        plan on a grid of stride (time left) / n that rotates by one tick per tick (over `stride` ticks
+        every remaining millisecond is checked once); one evaluation and one check for all of them."""
         n = self.config.check_samples_per_tick
         ticks_left = int(round((self.t_b - s) / TICK))
         stride = max(ticks_left // n, 1)
@@ -327,6 +326,8 @@ class HybridPlanner:
         times[1:] = s + TICK * (1 + offset + stride * self._grid)
         m = 1 + int(np.count_nonzero(times[1:] <= self.t_b + 1e-12))
         q, qd, qdd = self._evaluate_swing(times[:m])
+        c = self.command
+        c.q[:], c.qd[:], c.qdd[:] = q[0], qd[0], qdd[0]
         self.checker.check_many(times[:m] + self.swing_start, q, qd, qdd, q_prev=self._q_prev, dt=TICK)
 
     def _evaluate_swing(self, times):

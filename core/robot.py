@@ -304,20 +304,30 @@ class Robot:
         return self._pick(candidates, r_b, q_ref, check_limits)
 
     def _pick(self, candidates: list[tuple], r_b, q_ref, check_limits: bool) -> HittingPosture:
+        """The candidate inside the limits nearest q_ref (plain loops: this runs every 1 ms tick)."""
         lo, hi = self._lo5, self._hi5
         ref = self._mid4 if q_ref is None else [float(v) for v in q_ref[:4]]
-
-        def excess(c) -> tuple[float, int]:  # the largest excursion beyond a limit, and its joint
-            return max((max(lo[j] - c[j], c[j] - hi[j]), j) for j in range(5))
-
-        inside = [c for c in candidates if excess(c)[0] <= 1e-12]
-        if check_limits and not inside:
-            best = min(candidates, key=lambda c: excess(c)[0])
-            j = excess(best)[1]
+        best, best_distance = None, math.inf
+        worst_case = (math.inf, 0, None)  # (smallest excess over the candidates, its joint, the candidate)
+        for c in candidates:
+            excess, joint = -math.inf, 0  # the largest excursion beyond a limit, and its joint
+            for j in range(5):
+                e = max(lo[j] - c[j], c[j] - hi[j])
+                if e > excess:
+                    excess, joint = e, j
+            if excess < worst_case[0]:
+                worst_case = (excess, joint, c)
+            if excess > 1e-12 and check_limits:
+                continue
+            distance = (c[0] - ref[0]) ** 2 + (c[1] - ref[1]) ** 2 + (c[2] - ref[2]) ** 2 + (c[3] - ref[3]) ** 2
+            if distance < best_distance:
+                best, best_distance = c, distance
+        if best is None and worst_case[2] is None:
+            raise DomainError(f"hitting point {np.round(np.asarray(r_b, float), 4).tolist()} has no posture")
+        if best is None:
+            _, j, c = worst_case
             raise DomainError(f"hitting point {np.round(np.asarray(r_b, float), 4).tolist()} needs "
-                              f"q{j + 1} = {best[j]:.4f}, outside its range [{lo[j]:.4f}, {hi[j]:.4f}]")
-        pool = inside if check_limits else candidates
-        best = min(pool, key=lambda c: sum((c[j] - ref[j]) ** 2 for j in range(4)))
+                              f"q{j + 1} = {c[j]:.4f}, outside its range [{lo[j]:.4f}, {hi[j]:.4f}]")
         return HittingPosture(np.array(best[:4]), float(best[4]))
 
     # ---- description ----------------------------------------------------------------------------

@@ -35,6 +35,7 @@ edition, offline: no control cycle). Its duration can be longer than the one ask
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -170,6 +171,8 @@ def _stacked(coeffs: np.ndarray) -> np.ndarray:
     return out
 
 
+_POWERS = np.arange(6.0)  # t^0 .. t^5
+
 # Coefficients of the end-position basis of eq. 11: d k / d qb = [0, 0, 0, 10/tb^3, -15/tb^4, 6/tb^5].
 _END_BASIS = np.array([0.0, 0.0, 0.0, 10.0, -15.0, 6.0])
 
@@ -226,7 +229,7 @@ class Quintic:
         per-tick HT re-plan, without re-validating the unchanged inputs.
         """
         shift = np.asarray(shift, dtype=float)
-        if shift.shape != (self.n,) or not np.all(np.isfinite(shift)):
+        if shift.shape != (self.n,) or not math.isfinite(float(shift.sum())):  # (a sum is finite only if all are)
             raise TrajectoryError(f"shift must be {self.n} finite values, got {shift!r}")
         new = object.__new__(Quintic)
         stack = self._stack + (self._end_stack[:, :, None] * shift).reshape(6, 4 * self.n)
@@ -249,7 +252,7 @@ class Quintic:
             t2 = tt * tt
             powers = np.array((1.0, tt, t2, t2 * tt, t2 * t2, t2 * t2 * tt))
         else:
-            powers = np.vander(tt, 6, increasing=True)
+            powers = tt[:, None] ** _POWERS
         return scalar, powers @ self._stack
 
     def evaluate(self, t: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -328,10 +331,9 @@ class JerkLimited:
         if scalar:
             q, qd, qdd = self._traj.at_time(self._clamp(tt))
             return np.array(q), np.array(qd), np.array(qdd)
-        out = np.empty((3, tt.shape[0], self.n))
-        for i, ti in enumerate(np.clip(tt, 0.0, self.duration)):
-            out[:, i, :] = self._traj.at_time(float(ti))
-        return out[0], out[1], out[2]
+        at_time, end = self._traj.at_time, self.duration
+        out = np.array([at_time(min(max(ti, 0.0), end)) for ti in tt.tolist()]).reshape(tt.shape[0], 3, self.n)
+        return out[:, 0], out[:, 1], out[:, 2]
 
     def jerk(self, t: npt.ArrayLike) -> np.ndarray:
         """Exact jerk (rad/s^3) at time(s) t in s, clamped to [0, duration]; 0 after the profile ends.
@@ -381,20 +383,14 @@ def _check_not_mirror_arc(v: dict[str, np.ndarray]) -> None:
     as many, kills the process with a segmentation fault. Perturbed by 1e-14 relative they plan
     normally; no crash or failure was found in ~570k random inputs outside this family.
     """
-    q0, qb, v0, vb, a0, ab = v["q0"], v["qb"], v["v0"], v["vb"], v["a0"], v["ab"]
-    mirror = (
-        (np.abs(qb - q0) <= _MIRROR_RTOL * np.maximum(np.abs(q0), 1.0))
-        & (np.abs(ab - a0) <= _MIRROR_RTOL * np.abs(a0))
-        & (np.abs(vb + v0) <= _MIRROR_RTOL * np.abs(v0))
-        & (a0 * v0 < 0.0)
-    )
-    bad = np.flatnonzero(mirror)
-    if bad.size:
-        i = bad[0]
-        raise TrajectoryError(
-            f"joint {i}: qb = q0 = {q0[i]}, ab = a0 = {a0[i]}, vb = -v0 = {vb[i]} is a constant-acceleration "
-            "arc, on which ruckig 0.19 crashes or fails; perturb the target (1e-12 relative is enough)"
-        )
+    columns = zip(*(v[k].tolist() for k in ("q0", "qb", "v0", "vb", "a0", "ab")), strict=True)
+    for i, (q0, qb, v0, vb, a0, ab) in enumerate(columns):  # plain floats: this runs every 1 ms tick
+        if (abs(qb - q0) <= _MIRROR_RTOL * max(abs(q0), 1.0) and abs(ab - a0) <= _MIRROR_RTOL * abs(a0)
+                and abs(vb + v0) <= _MIRROR_RTOL * abs(v0) and a0 * v0 < 0.0):
+            raise TrajectoryError(
+                f"joint {i}: qb = q0 = {q0}, ab = a0 = {a0}, vb = -v0 = {vb} is a constant-acceleration "
+                "arc, on which ruckig 0.19 crashes or fails; perturb the target (1e-12 relative is enough)"
+            )
 
 
 def _one_line(exc: BaseException) -> str:
@@ -414,6 +410,7 @@ class JerkLimitedPlanner:
             if bad.size:
                 raise TrajectoryError(f"{name}[{bad[0]}] must be > 0 {unit}, got {lim[name][bad[0]]}")
         self.v_max, self.a_max, self.j_max = lim["v_max"], lim["a_max"], lim["j_max"]
+        self._v_max_list, self._a_max_list = self.v_max.tolist(), self.a_max.tolist()
         self.n = self.v_max.shape[0]
         self._otg = ruckig.Ruckig(self.n)
         self._inp = ruckig.InputParameter(self.n)
@@ -425,8 +422,11 @@ class JerkLimitedPlanner:
             x = np.array((q0, v0, a0, qb, vb, ab), dtype=float)
         except ValueError:
             x = None
-        fine = (x is not None and x.shape == (6, self.n) and np.isfinite(x).all()
-                and (np.abs(x[4]) <= self.v_max).all() and (np.abs(x[5]) <= self.a_max).all())
+        fine = x is not None and x.shape == (6, self.n) and math.isfinite(float(x.sum()))
+        if fine:  # plain floats for the n-joint comparisons (a numpy call costs more on 2 joints)
+            rows = x[4:].tolist()
+            fine = all(abs(vb) <= vm and abs(ab) <= am for vb, ab, vm, am in
+                       zip(rows[0], rows[1], self._v_max_list, self._a_max_list, strict=True))
         if fine:
             v = dict(zip(("q0", "v0", "a0", "qb", "vb", "ab"), x, strict=True))
         else:
