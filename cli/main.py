@@ -186,40 +186,58 @@ def describe_plan(planner, record) -> None:
 def bench(
     config: Annotated[Path | None, typer.Option(help="Experiment config (TOML); default: the paper's.")]
     = None,
-    swings: Annotated[int, typer.Option(min=1, max=10000, help="Swings per variant.")] = 30,
+    swings: Annotated[int, typer.Option(min=1, max=10000, help="Swings per variant (planner tick).")] = 30,
+    trials: Annotated[int, typer.Option(min=1, max=10000, help="Closed-loop trials per measurement.")] = 10,
     out: Annotated[Path, typer.Option(help="Where the figures are written (JSON).")]
     = Path("benchmarks/results.json"),
 ) -> None:
-    """Measure speed: the planner's 1 kHz tick (median, p99) for both variants, and the swing-start tick."""
+    """Measure speed: the controller's 1 kHz loop per stage, the planner tick, library floors, trial
+    throughput against PyBullet alone, sweep scaling, memory; against issue 8's targets."""
     from rich.table import Table
 
     from batbot.core.bench import run_benchmarks, write_results
     from batbot.core.config import load_config
 
-    results = run_benchmarks(load_config(config), swings)
-    table = Table(title=f"batbot {results['batbot']} benchmarks (1 kHz budget: 1000 µs per tick; "
-                        f"pinned core: {results['pinned_core']})")
-    for col in ("what", "variant", "median (µs)", "p99 (µs)", "max (µs)", "samples"):
+    results = run_benchmarks(load_config(config), swings, trials,
+                             progress=lambda name: console.print(f"[dim]measuring {name} ...[/dim]"))
+    loop = Table(title="The 1 kHz loop in closed-loop trials, µs per tick (median / p99 / max); the controller "
+                       "= vision + estimator + planner + pd")
+    stages = list(next(iter(results["controller_loop"].values()))["stages"])
+    for col in ("variant+estimator", *stages, "controller", "p99 / 1 ms"):
+        loop.add_column(col, justify="left" if col == "variant+estimator" else "right")
+    for name, r in results["controller_loop"].items():
+        cells = [f"{r['stages'][s]['median_us']:.0f} / {r['stages'][s]['p99_us']:.0f}" for s in stages]
+        c = r["controller loop"]
+        loop.add_row(name, *cells, f"{c['median_us']:.0f} / {c['p99_us']:.0f} / {c['max_us']:.0f}",
+                     f"{100 * r['p99 share of 1 ms']:.1f} %")
+    console.print(loop)
+    table = Table(title=f"Isolated ticks and floors, µs (pinned core: {results['pinned_core']})")
+    for col in ("what", "variant", "median", "p99", "max", "samples"):
         table.add_column(col, justify="right" if col not in ("what", "variant") else "left")
-    for what in ("planner_tick", "swing_start", "estimator_tick", "vision_tick", "floors"):
+    for what in ("planner_tick", "swing_start", "floors"):
         for variant, s in results[what].items():
             table.add_row(what.replace("_", " "), variant, f"{s['median_us']:.1f}", f"{s['p99_us']:.1f}",
                           f"{s['max_us']:.1f}", str(s["samples"]))
     console.print(table)
     speed = Table(title="Trial throughput on one core (simulated seconds per wall second)")
-    for col in ("run", "simulated (s)", "wall (s)", "× real time"):
+    for col in ("run", "simulated (s)", "× real time (median)", "range"):
         speed.add_column(col, justify="left" if col == "run" else "right")
     for name, r in results["trial_throughput"].items():
-        speed.add_row(name, f"{r['sim_s']:.2f}", f"{r['wall_s']:.2f}", f"{r['realtime_factor']:.2f}")
+        lo, hi = r["realtime_factor_range"]
+        speed.add_row(name, f"{r['sim_s']:.2f}", f"{r['realtime_factor']:.1f}", f"{lo:.1f}–{hi:.1f}")
     console.print(speed)
     scaling = results["sweep_scaling"]
-    console.print("Sweep scaling (16 throws x 2 variants): " + ", ".join(
+    console.print("Sweep scaling, steady state: " + ", ".join(
         f"{k} {v['trials_per_s']:.2f} trials/s" for k, v in scaling.items() if isinstance(v, dict))
-        + f"; speed-up 2 vs 1 worker {scaling['speed-up 2 vs 1 (dask)']:.2f}x")
-    share = next(iter(results["loop_share_of_1ms"].values()))
-    console.print(f"1 kHz loop, sum of the slowest stages' medians: {100 * share:.0f} % of 1 ms; peak RSS "
-                  f"{results['peak_rss_mb']:.0f} MB; MCAP {results['mcap_bytes_per_sim_s'] / 1e6:.2f} MB per "
-                  "simulated second with --log all")
+        + f"; speed-up 2 vs 1 worker {scaling['speed-up 2 vs 1 (dask)']:.2f}×")
+    console.print(f"Peak RSS {results['peak_rss_mb']:.0f} MB; MCAP {results['mcap_bytes_per_sim_s'] / 1e6:.2f} MB "
+                  "per simulated second with --log all")
+    targets = Table(title="Targets (issue 8)")
+    for col in ("what", "target", "measured", "met"):
+        targets.add_column(col, justify="left" if col == "what" else "right")
+    for row in results["targets"]:
+        targets.add_row(row["what"], f"{row['target']:g}", f"{row['measured']:.2f}", "yes" if row["met"] else "NO")
+    console.print(targets)
     console.print(f"wrote {write_results(results, out)}")
 
 

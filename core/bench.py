@@ -1,11 +1,17 @@
 """Benchmarks (`batbot bench`, `make bench`): speed is measured here, never in timed tests.
 
-- planner tick: one 1 ms cycle of the hybrid planner during a swing whose hitting point moves 10 cm
-  (the paper's Fig. 11 case): l_HT^-1, the HT re-plan, the command, and the dynamics check;
-- estimator tick: one measurement update plus the hitting-point prediction, per estimator;
-- vision tick: both cameras rendered, thresholded, centroided, servoed and triangulated;
-- trial throughput: simulated seconds per wall second of whole closed-loop trials, with no log and
-  with the full MCAP log, beside PyBullet stepping the same world with no controller (the ceiling).
+- controller loop: whole closed-loop trials with a clock at every stage boundary of every tick
+  (trial.STAGES). The robot's own computer would run "vision" (centroid, servo, stereo, delivery),
+  "estimator" (update + hitting-point prediction), "planner" (incl. its dynamics check) and "pd": their sum
+  per tick is the controller's 1 kHz loop. Image synthesis, physics and bookkeeping are the simulator's.
+- planner tick in isolation: one 1 ms cycle during a swing whose hitting point moves 10 cm (the paper's
+  Fig. 11 case), and the swing-start tick (l^-1, both plans, the whole-plan check);
+- floors: one Ruckig calculate, one Pinocchio RNEA, one PyBullet step of the same world;
+- trial throughput: simulated seconds per wall second of whole trials with log none / summary / all,
+  beside PyBullet stepping the same world with no controller (the ceiling), repeated;
+- sweep scaling: trials per second in-process and on a local Dask cluster of 1 and 2 workers, timed
+  after the cluster is up and every worker has its world (steady state), repeated;
+- memory and size: peak RSS of one process running trials, MCAP bytes per simulated second.
 Per-tick figures are taken with the garbage collector paused (a real-time loop would not collect
 mid-swing) on one pinned core where the OS allows it.
 """
@@ -17,6 +23,7 @@ import json
 import os
 import platform
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -76,72 +83,98 @@ def swing_start_times(robot: Robot, config: ExperimentConfig, variant: str, repe
     return out * 1e-9
 
 
-def _throw_path(config: ExperimentConfig):
-    from batbot.core.ball import ForceModel, fly
+class StageClock:
+    """The clock handed to run_trial: a perf_counter_ns mark at every stage boundary of every tick."""
 
-    flight = fly([2.5, -0.93, 0.5], [-7.0, 0.0, 1.0], [0.0, 0.0, 0.0], ForceModel.of(config.ball))
-    return flight
+    def __init__(self):
+        self._marks: list[int] = []
 
+    def __call__(self, _stage: int) -> None:
+        self._marks.append(time.perf_counter_ns())
 
-def vision_and_estimator_times(config: ExperimentConfig, throws: int = 5) -> dict[str, np.ndarray]:
-    """Seconds per vision tick and per estimator tick (update + prediction) along real flights."""
-    from batbot.core.estimation import make_estimator
-    from batbot.core.vision import StereoVision
+    def stage_seconds(self) -> np.ndarray:
+        """(ticks, len(STAGES)) seconds per stage per complete tick."""
+        from batbot.core.trial import STAGES
 
-    flight = _throw_path(config)
-    out = {"vision": [], "rls": [], "kalman": []}
-    gc.disable()
-    try:
-        for rep in range(throws):
-            vision = StereoVision(config.vision, np.random.default_rng(rep))
-            vision.reset(flight.position(0.0))
-            estimators = {k: make_estimator(config.estimator.model_copy(update={"kind": k}), config.ball)
-                          for k in ("rls", "kalman")}
-            for k in range(330):
-                t = k * TICK
-                t0 = time.perf_counter_ns()
-                m = vision.tick(t, flight.position(t))
-                out["vision"].append(time.perf_counter_ns() - t0)
-                if m is None:
-                    continue
-                for kind, est in estimators.items():
-                    t0 = time.perf_counter_ns()
-                    est.update(m.t_capture, m.position)
-                    est.predict_crossing(t, config.estimator.zone_x)
-                    out[kind].append(time.perf_counter_ns() - t0)
-    finally:
-        gc.enable()
-    return {k: np.array(v) * 1e-9 for k, v in out.items()}
+        width = len(STAGES) + 1
+        marks = np.array(self._marks[: len(self._marks) // width * width], dtype=np.int64).reshape(-1, width)
+        return np.diff(marks, axis=1) * 1e-9
 
 
-def trial_throughput(config: ExperimentConfig, trials: int, log: str, tmp: Path) -> dict:
-    """Simulated seconds per wall second for whole trials (one core), with `log` ("none" or "all")."""
+def controller_loop(config: ExperimentConfig, trials: int, seed: int = 7) -> dict:
+    """Per-stage and whole-controller-loop cost per tick over `trials` closed-loop trials, for every
+    planner variant x estimator: {"quintic+rls": {"stages": {...}, "controller loop": {...}}, ...}."""
+    from batbot.core.simulation import BatWorld
+    from batbot.core.throws import generate_throws
+    from batbot.core.trial import CONTROLLER_STAGES, STAGES, Throw, run_trial
+
+    robot = Robot(config.robot_profile)
+    throws = [Throw.from_row(r) for r in generate_throws(config.throws, config.ball, trials, seed).to_dict("records")]
+    columns = [STAGES.index(s) for s in CONTROLLER_STAGES]
+    out = {}
+    with BatWorld(robot, config.sim, config.ball) as world:
+        for variant in ("quintic", "ruckig"):
+            for kind in ("rls", "kalman"):
+                cfg = config.with_fields({"planner.variant": variant, "estimator.kind": kind})
+                run_trial(cfg, robot, throws[0], seed, world=world)  # warm caches (Ruckig planners, imports)
+                per_tick = []
+                gc.collect()
+                gc.disable()
+                try:
+                    for throw in throws:
+                        clock = StageClock()
+                        run_trial(cfg, robot, throw, seed, world=world, clock=clock)
+                        per_tick.append(clock.stage_seconds())
+                finally:
+                    gc.enable()
+                ticks = np.concatenate(per_tick)
+                loop = ticks[:, columns].sum(axis=1)
+                out[f"{variant}+{kind}"] = {
+                    "stages": {name: summary(ticks[:, i]) for i, name in enumerate(STAGES)},
+                    "controller loop": summary(loop),
+                    "p99 share of 1 ms": float(np.percentile(loop, 99) / TICK),
+                    "ticks": int(loop.size)}
+    return out
+
+
+def trial_throughput(config: ExperimentConfig, trials: int, log: str, tmp: Path, repeats: int = 3) -> dict:
+    """Simulated seconds per wall second for whole trials (one core), with `log` none / summary / all,
+    through `simulate` as the CLI runs it; median and range over `repeats` runs."""
     from batbot.core.runs import simulate
     from batbot.core.throws import generate_throws
 
     throws = generate_throws(config.throws, config.ball, trials, seed=123)
-    t0 = time.perf_counter()
     config = config.with_overrides(sim={"follow_through": log == "all"})  # as `batbot simulate` does
-    frame = simulate(config, throws, seed=123, out=tmp / log, log=log)
-    wall = time.perf_counter() - t0
-    simulated = float(np.nansum(frame.get("sim_time", np.full(len(frame), np.nan))))
-    return {"trials": trials, "wall_s": wall, "sim_s": simulated, "realtime_factor": simulated / wall}
+    factors, simulated, walls = [], 0.0, []
+    for rep in range(repeats):
+        t0 = time.perf_counter()
+        frame = simulate(config, throws, seed=123, out=tmp / f"{log}-{rep}", log=log)
+        walls.append(time.perf_counter() - t0)
+        simulated = float(np.nansum(frame.get("sim_time", np.full(len(frame), np.nan))))
+        factors.append(simulated / walls[-1])
+    return {"trials": trials, "sim_s": simulated, "wall_s": float(np.median(walls)),
+            "realtime_factor": float(np.median(factors)), "realtime_factor_range": [min(factors), max(factors)],
+            "repeats": repeats}
 
 
-def pybullet_ceiling(config: ExperimentConfig, seconds: float = 2.0) -> dict:
+def pybullet_ceiling(config: ExperimentConfig, seconds: float = 2.0, repeats: int = 3) -> dict:
     """PyBullet stepping the same world (arm, bat, ball) with no controller, vision or planner."""
     from batbot.core.quiet_pybullet import pybullet as p
     from batbot.core.simulation import BatWorld
 
     robot = Robot(config.robot_profile)
+    factors = []
     with BatWorld(robot, config.sim, config.ball) as world:
-        world.reset(np.asarray(config.planner.start_posture), [2.5, -0.93, 0.5], [-7.0, 0.0, 1.0], [0, 0, 0])
-        steps = int(seconds / TICK)
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            p.stepSimulation(physicsClientId=world.client)
-        wall = time.perf_counter() - t0
-    return {"sim_s": seconds, "wall_s": wall, "realtime_factor": seconds / wall}
+        for _ in range(repeats):
+            world.reset(np.asarray(config.planner.start_posture), [2.5, -0.93, 0.5], [-7.0, 0.0, 1.0], [0, 0, 0])
+            steps = int(seconds / TICK)
+            t0 = time.perf_counter()
+            for _ in range(steps):
+                p.stepSimulation(physicsClientId=world.client)
+            factors.append(seconds / (time.perf_counter() - t0))
+    median = float(np.median(factors))
+    return {"sim_s": seconds, "wall_s": seconds / median, "realtime_factor": median,
+            "realtime_factor_range": [min(factors), max(factors)], "repeats": repeats}
 
 
 def summary(seconds: np.ndarray) -> dict:
@@ -189,22 +222,44 @@ def floors(config: ExperimentConfig, n: int = 3000) -> dict[str, np.ndarray]:
     return {k: np.array(v) * 1e-9 for k, v in out.items()}
 
 
-def sweep_scaling(config_name: str, throws: int, tmp: Path) -> dict:
-    """Trials per second of the same small sweep in-process (1 worker), on a local Dask cluster with 1 and
-    with 2 worker processes; the 2-vs-1 speed-up."""
+def sweep_scaling(config_name: str, throws: int, tmp: Path, repeats: int = 2) -> dict:
+    """Trials per second of the same sweep (both variants on `throws` throws) in-process and on a local
+    Dask cluster of 1 and of 2 worker processes. Each cluster is started and warmed up (every worker has
+    built its robot and world) before the clock starts: steady-state throughput, as in a long sweep.
+    Median over `repeats` runs; the 2-vs-1-worker speed-up is the ratio of the medians."""
+    from dask.distributed import LocalCluster
+
     from batbot.core.sweep import SweepSpec, base_config, run_sweep
     from batbot.core.throws import generate_throws
 
-    spec = SweepSpec(name="bench", config=config_name, seed=11, log="none", throws={"n": throws},
-                     grid={"planner.variant": ["quintic", "ruckig"]})
-    cfg = base_config(spec)
-    frame = generate_throws(cfg.throws, cfg.ball, throws, spec.seed)
+    def spec(seed: int, n: int) -> SweepSpec:
+        return SweepSpec(name="bench", config=config_name, seed=seed, log="none", throws={"n": n},
+                         grid={"planner.variant": ["quintic", "ruckig"]})
+
+    timed = spec(11, throws)
+    cfg = base_config(timed)
+    frame = generate_throws(cfg.throws, cfg.ball, throws, timed.seed)
+    warm = generate_throws(cfg.throws, cfg.ball, 4, 99)
     out = {}
     for label, workers in (("1 process", 0), ("dask, 1 worker", 1), ("dask, 2 workers", 2)):
-        t0 = time.perf_counter()
-        rows = run_sweep(spec, frame, tmp / label.replace(" ", "_").replace(",", ""), workers=workers)
-        out[label] = {"trials": len(rows), "wall_s": time.perf_counter() - t0,
-                      "trials_per_s": len(rows) / (time.perf_counter() - t0)}
+        cluster = None
+        if workers:
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+        scheduler = None if cluster is None else cluster.scheduler_address
+        try:
+            run_sweep(spec(99, 4), warm, tmp / f"warm-{workers}", scheduler=scheduler,
+                      workers=0 if not workers else None)
+            rates = []
+            for rep in range(repeats):
+                t0 = time.perf_counter()
+                rows = run_sweep(timed, frame, tmp / f"{workers}-{rep}", scheduler=scheduler,
+                                 workers=0 if not workers else None)
+                rates.append(len(rows) / (time.perf_counter() - t0))
+        finally:
+            if cluster is not None:
+                cluster.close()
+        out[label] = {"trials": len(rows), "trials_per_s": float(np.median(rates)),
+                      "trials_per_s_range": [min(rates), max(rates)], "repeats": repeats}
     out["speed-up 2 vs 1 (dask)"] = out["dask, 2 workers"]["trials_per_s"] / out["dask, 1 worker"]["trials_per_s"]
     return out
 
@@ -216,41 +271,73 @@ def peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def run_benchmarks(config: ExperimentConfig, swings: int = 30, trials: int = 6, tmp: Path | None = None) -> dict:
-    """All benchmarks as one JSON-able record."""
+TARGETS = {  # issue 8, on one core of a 2-core machine like CI's
+    "controller loop p99 (us), quintic+rls": 100.0,
+    "controller loop p99 (us), worst variant+estimator": 100.0,
+    "trial throughput, log summary (x real time)": 20.0,
+    "trial throughput, log summary / PyBullet alone": 0.5,
+    "sweep speed-up, 2 vs 1 worker": 1.8,
+}
+
+
+def target_rows(results: dict) -> list[dict]:
+    """Each target with the measured figure and whether it is met."""
+    loops = results["controller_loop"]
+    throughput = results["trial_throughput"]
+    measured = {
+        "controller loop p99 (us), quintic+rls": loops["quintic+rls"]["controller loop"]["p99_us"],
+        "controller loop p99 (us), worst variant+estimator": max(v["controller loop"]["p99_us"]
+                                                                 for v in loops.values()),
+        "trial throughput, log summary (x real time)": throughput["log summary"]["realtime_factor"],
+        "trial throughput, log summary / PyBullet alone": throughput["log summary"]["realtime_factor"]
+        / throughput["pybullet alone"]["realtime_factor"],
+        "sweep speed-up, 2 vs 1 worker": results["sweep_scaling"]["speed-up 2 vs 1 (dask)"],
+    }
+    rows = []
+    for name, target in TARGETS.items():
+        value = measured[name]
+        met = value < target if "(us)" in name else value >= target
+        rows.append({"what": name, "target": target, "measured": value, "met": bool(met)})
+    return rows
+
+
+def run_benchmarks(config: ExperimentConfig, swings: int = 30, trials: int = 10, tmp: Path | None = None,
+                   sweep_throws: int = 24, progress: Callable[[str], None] | None = None) -> dict:
+    """All benchmarks as one JSON-able record; `progress` is told the name of each part as it starts."""
     import tempfile
 
     from batbot.core.runs import versions
 
+    say = progress or (lambda _name: None)
     all_cores = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
     results = {"batbot": __version__, "python": platform.python_version(), "machine": platform.machine(),
                "cpu_count": os.cpu_count(), "versions": versions(), "planner_tick": {}, "swing_start": {},
-               "estimator_tick": {}, "vision_tick": {}, "floors": {}, "trial_throughput": {}}
+               "floors": {}, "trial_throughput": {}}
+    say("sweep scaling (both cores)")
     with tempfile.TemporaryDirectory(dir=tmp) as scratch:
-        results["sweep_scaling"] = sweep_scaling(config.name, 16, Path(scratch))  # before pinning: 2 cores
+        results["sweep_scaling"] = sweep_scaling(config.name, sweep_throws, Path(scratch))
     core = pin_to_one_core()
     results["pinned_core"] = core
+    say("controller loop (closed-loop trials)")
+    results["controller_loop"] = controller_loop(config, trials)
     robot = Robot(config.robot_profile)
+    say("planner ticks")
     for variant in ("quintic", "ruckig"):
         results["planner_tick"][variant] = summary(planner_tick_times(robot, config, variant, swings))
         results["swing_start"][variant] = summary(swing_start_times(robot, config, variant))
-    per_tick = vision_and_estimator_times(config)
-    results["vision_tick"]["stereo"] = summary(per_tick["vision"])
-    for kind in ("rls", "kalman"):
-        results["estimator_tick"][kind] = summary(per_tick[kind])
+    say("floors")
     for name, seconds in floors(config).items():
         results["floors"][name] = summary(seconds)
-    loop = sum(results[k][v]["median_us"] for k, v in (("vision_tick", "stereo"), ("estimator_tick", "kalman"),
-                                                       ("planner_tick", "ruckig"), ("floors", "pd + physics tick")))
-    results["loop_share_of_1ms"] = {"slowest stages, medians (vision + kalman + ruckig + PD/physics)": loop / 1000.0}
+    say("trial throughput")
     with tempfile.TemporaryDirectory(dir=tmp) as scratch:
         for log in ("none", "summary", "all"):
             results["trial_throughput"][f"log {log}"] = trial_throughput(config, trials, log, Path(scratch))
-        logs = list((Path(scratch) / "all" / "logs").glob("*.mcap"))
+        logs = list((Path(scratch) / "all-0" / "logs").glob("*.mcap"))
         sim_s = results["trial_throughput"]["log all"]["sim_s"]
         results["mcap_bytes_per_sim_s"] = sum(f.stat().st_size for f in logs) / sim_s if sim_s else float("nan")
     results["trial_throughput"]["pybullet alone"] = pybullet_ceiling(config)
     results["peak_rss_mb"] = peak_rss_mb()
+    results["targets"] = target_rows(results)
     if all_cores:
         os.sched_setaffinity(0, all_cores)
     return results

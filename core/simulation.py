@@ -20,6 +20,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -76,12 +77,14 @@ class BatWorld:
         self.kp = np.asarray(sim.kp, float)
         self.kd = np.asarray(sim.kd, float)
         self.tau_max = np.asarray(robot.limits.torque_max, float)
+        self._tau_min = -self.tau_max
         self.armature = robot.model.armature * sim.plant_armature_scale
         self._model = robot.model.copy()  # the plant's rotor inertia, for the ABA of the reaction torque
         self._model.armature = self.armature.copy()
         self._data = self._model.createData()
-        self.spin = np.zeros(3)
-        self.contact_seen = False
+        self._has_armature = bool(self.armature.any())
+        self._near_sq = (robot.reach + ball.radius + robot.bat_radius + 0.2) ** 2  # m², see ball_near_arm
+        self.reset(np.zeros(4), [3.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
 
     def close(self) -> None:
         if self.client is not None and p.isConnected(self.client):
@@ -94,7 +97,7 @@ class BatWorld:
     def __exit__(self, *exc) -> None:
         self.close()
 
-    # ---- state --------------------------------------------------------------------------------
+    # ---- state ----------------------------------------------------------------------------------
     def reset(self, q: np.ndarray, ball_p: np.ndarray, ball_v: np.ndarray, spin: np.ndarray) -> None:
         """Arm at rest at q; ball at ball_p (m) with velocity ball_v (m/s) and spin (rad/s)."""
         c = self.client
@@ -103,64 +106,107 @@ class BatWorld:
         p.resetBasePositionAndOrientation(self.ball, list(map(float, ball_p)), [0, 0, 0, 1], physicsClientId=c)
         p.resetBaseVelocity(self.ball, list(map(float, ball_v)), list(map(float, spin)), physicsClientId=c)
         self.spin = np.asarray(spin, float)
+        self._spin = tuple(map(float, spin))
         self.contact_seen = False
+        self.tau = np.zeros(4)
+        self._read_state()
+
+    def _read_state(self) -> None:
+        """Read the arm's and the ball's state from PyBullet once per (sub)step; the accessors return it."""
+        c = self.client
+        states = p.getJointStates(self.body, self.joints, physicsClientId=c)
+        self.q = np.array([s[0] for s in states])
+        self.qd = np.array([s[1] for s in states])
+        self._ball_pos, _ = p.getBasePositionAndOrientation(self.ball, physicsClientId=c)
+        self._ball_vel, w = p.getBaseVelocity(self.ball, physicsClientId=c)
+        self._ball = (np.array(self._ball_pos), np.array(self._ball_vel), np.array(w))
 
     def arm_state(self) -> tuple[np.ndarray, np.ndarray]:
-        states = p.getJointStates(self.body, self.joints, physicsClientId=self.client)
-        return np.array([s[0] for s in states]), np.array([s[1] for s in states])
+        """Joint positions (rad) and velocities (rad/s) now (copies)."""
+        return self.q.copy(), self.qd.copy()
 
     def ball_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Ball position (m), velocity (m/s), angular velocity (rad/s)."""
-        c = self.client
-        pos, _ = p.getBasePositionAndOrientation(self.ball, physicsClientId=c)
-        v, w = p.getBaseVelocity(self.ball, physicsClientId=c)
-        return np.array(pos), np.array(v), np.array(w)
+        """Ball position (m), velocity (m/s), angular velocity (rad/s) now (not to be modified)."""
+        return self._ball
+
+    def ball_near_arm(self) -> bool:
+        """The ball is within the arm's reach (plus a margin far above one step's travel): only then can it
+        touch the bat, so contacts and bat distances are looked for only then."""
+        x, y, z = self._ball_pos
+        return x * x + y * y + z * z < self._near_sq
 
     # ---- one control tick ---------------------------------------------------------------------
     def pd_torque(self, q, qd, q_d, qd_d) -> np.ndarray:
         """The paper's PD law, saturated at the torque limits (N m)."""
-        tau = self.kp * (q_d - q) + self.kd * (qd_d - qd)
+        tau = q_d - q
+        tau *= self.kp
+        damping = qd_d - qd
+        damping *= self.kd
+        tau += damping
         if self.sim.gravity_compensation:
             tau += pin.computeGeneralizedGravity(self._model, self._data, q)
-        return np.clip(tau, -self.tau_max, self.tau_max)
+        np.maximum(tau, self._tau_min, out=tau)  # (np.clip's wrapper costs more than these two)
+        return np.minimum(tau, self.tau_max, out=tau)
 
-    def step(self, q_d: np.ndarray, qd_d: np.ndarray) -> ArmState:
-        """Advance one 1 ms tick under PD control toward (q_d, qd_d); returns the state after it."""
+    def servo(self, q_d: np.ndarray, qd_d: np.ndarray) -> np.ndarray:
+        """The controller's part of a tick: the PD torque (N m) toward (q_d, qd_d) from the state measured
+        at the end of the last tick. `advance` then applies it."""
+        self._q_d, self._qd_d = q_d, qd_d
+        self.tau = self.pd_torque(self.q, self.qd, q_d, qd_d)
+        return self.tau
+
+    def advance(self) -> ArmState:
+        """The physics of one 1 ms tick under the torque `servo` set (with substeps, the PD law runs again
+        at every substep); returns the state after it."""
         c = self.client
-        for _ in range(self.sim.substeps):
-            q, qd = self.arm_state()
-            tau = self.pd_torque(q, qd, q_d, qd_d)
-            applied = tau - self._rotor_reaction(q, qd, tau)
+        for sub in range(self.sim.substeps):
+            if sub:
+                self.tau = self.pd_torque(self.q, self.qd, self._q_d, self._qd_d)
+            applied = self.tau - self._rotor_reaction(self.q, self.qd, self.tau)
             p.setJointMotorControlArray(self.body, self.joints, p.TORQUE_CONTROL, forces=applied.tolist(),
                                         physicsClientId=c)
             self._apply_air_forces()
             p.stepSimulation(physicsClientId=c)
-            if not self.contact_seen and p.getContactPoints(self.body, self.ball, self.bat_link, -1,
-                                                            physicsClientId=c):
+            self._read_state()
+            if not self.contact_seen and self.ball_near_arm() and p.getContactPoints(
+                    self.body, self.ball, self.bat_link, -1, physicsClientId=c):
                 self.contact_seen = True
-        q, qd = self.arm_state()
-        return ArmState(q, qd, tau)
+        return ArmState(self.q, self.qd, self.tau)
+
+    def step(self, q_d: np.ndarray, qd_d: np.ndarray) -> ArmState:
+        """Advance one 1 ms tick under PD control toward (q_d, qd_d): `servo`, then `advance`."""
+        self.servo(q_d, qd_d)
+        return self.advance()
 
     def _rotor_reaction(self, q, qd, tau) -> np.ndarray:
         """I_a qdd*: what the rotors would absorb of tau (N m); zero for a rotor-less plant."""
-        if not self.armature.any():
+        if not self._has_armature:
             return np.zeros(4)
         qdd = pin.aba(self._model, self._data, q, qd, tau)
         return self.armature * qdd
 
     def _apply_air_forces(self) -> None:
-        c = self.client
-        pos, _ = p.getBasePositionAndOrientation(self.ball, physicsClientId=c)
-        v, _ = p.getBaseVelocity(self.ball, physicsClientId=c)
-        ax, ay, az = self.forces.accel(*v, *self.spin)
+        """Drag and Magnus on the ball (its state as read at the end of the last substep)."""
+        vx, vy, vz = self._ball_vel
+        ax, ay, az = self.forces.accel(vx, vy, vz, *self._spin)
         m = self.ball_config.mass
         # accel includes gravity, which PyBullet applies itself: pass only the aerodynamic part.
-        p.applyExternalForce(self.ball, -1, [m * ax, m * ay, m * (az + 9.81)], pos, p.WORLD_FRAME,
-                             physicsClientId=c)
+        p.applyExternalForce(self.ball, -1, [m * ax, m * ay, m * (az + 9.81)], self._ball_pos, p.WORLD_FRAME,
+                             physicsClientId=self.client)
 
     def bat_distance(self, ball_p: np.ndarray) -> tuple[float, float]:
-        """Ball centre to the bat's axis segment (m) and the position along it (0 flange, 1 tip)."""
-        return segment_distance(ball_p, *self.bat_segment())
+        """Ball centre to the bat's axis segment (m) and the position along it (0 flange, 1 tip); plain
+        float math from PyBullet's link frame (this runs every tick the ball is near)."""
+        state = p.getLinkState(self.body, self.bat_link, computeForwardKinematics=True, physicsClientId=self.client)
+        (ox, oy, oz), (x, y, z, w) = state[4], state[5]
+        length = self.robot.bat_length
+        # the link's z axis (third column of the quaternion's rotation) times the bat length
+        ax, ay, az = (2.0 * (x * z + w * y) * length, 2.0 * (y * z - w * x) * length,
+                      (1.0 - 2.0 * (x * x + y * y)) * length)
+        px, py, pz = float(ball_p[0]) - ox, float(ball_p[1]) - oy, float(ball_p[2]) - oz
+        s = min(max((px * ax + py * ay + pz * az) / (ax * ax + ay * ay + az * az), 0.0), 1.0)
+        dx, dy, dz = px - s * ax, py - s * ay, pz - s * az
+        return math.sqrt(dx * dx + dy * dy + dz * dz), s
 
     def passed_through(self, ball_p: np.ndarray, distance: float | None = None) -> bool:
         """The ball's centre inside the bat with no contact ever registered: tunnelling, an error.

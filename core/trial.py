@@ -9,6 +9,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -97,14 +98,17 @@ def trial_id(config: ExperimentConfig, throw: Throw, seed: int) -> str:
 
 
 def run_trial(config: ExperimentConfig, robot: Robot, throw: Throw, seed: int, keep_ticks: bool = False,
-              world: BatWorld | None = None, strobe_every: float | None = None) -> TrialOutcome:
+              world: BatWorld | None = None, strobe_every: float | None = None,
+              clock: Callable[[int], None] | None = None) -> TrialOutcome:
     """Run one trial and return its result row; errors of the physics become TrialError.
 
-    `strobe_every` (s) renders PyBullet TinyRenderer frames that far apart around the swing (Fig. 10)."""
+    `strobe_every` (s) renders PyBullet TinyRenderer frames that far apart around the swing (Fig. 10).
+    `clock` (the benchmark's) is called with the stage number as each tick passes the marks in STAGES."""
     own_world = world is None
     world = world or BatWorld(robot, config.sim, config.ball)
     try:
-        outcome = _run(config, robot, throw, trial_rng(seed, throw.throw_id), world, keep_ticks, strobe_every)
+        outcome = _run(config, robot, throw, trial_rng(seed, throw.throw_id), world, keep_ticks, strobe_every,
+                       clock)
     finally:
         if own_world:
             world.close()
@@ -113,13 +117,24 @@ def run_trial(config: ExperimentConfig, robot: Robot, throw: Throw, seed: int, k
     return outcome
 
 
-def _run(config, robot, throw, rng, world, keep_ticks, strobe_every) -> TrialOutcome:
+# What happens between the clock's marks k and k + 1 of a tick (the benchmark's names). The robot's own
+# computer would run "vision", "estimator", "planner" and "pd": the controller's 1 kHz loop.
+STAGES = ("synthesis", "vision", "estimator", "planner", "pd", "physics", "bookkeeping")
+CONTROLLER_STAGES = ("vision", "estimator", "planner", "pd")
+
+
+def _no_clock(_stage: int) -> None:
+    """The clock of an unmeasured trial."""
+
+
+def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock) -> TrialOutcome:
     planner = HybridPlanner(robot, config.planner)
     estimator = make_estimator(config.estimator, config.ball)
     vision = StereoVision(config.vision, rng)
     vision.reset(throw.position)
     q_s = np.asarray(config.planner.start_posture, float)
     world.reset(q_s, throw.position, throw.velocity, throw.spin)
+    mark = clock or _no_clock
     ball_r, bat_r = config.ball.radius, robot.bat_radius
     stats = _Stats(robot)
     ticks: list[TickRecord] = []
@@ -127,28 +142,38 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every) -> TrialOut
     first_seen = None
     contact = None
     ball_p, ball_v, _ = world.ball_state()
-    q, qd = world.arm_state()
     for k in range(int(MAX_TRIAL_TIME / TICK)):
         t = k * TICK
-        m = vision.tick(t, ball_p)
+        mark(0)
+        vision.expose(t, ball_p)
+        mark(1)
+        m = vision.process(t)
+        mark(2)
         if m is not None:
             first_seen = t if first_seen is None else first_seen
             estimator.update(m.t_capture, m.position)
         plane = planner.hit_plane_x if planner.hit_plane_x is not None else config.estimator.zone_x
         pred = estimator.predict_crossing(t, plane)
+        mark(3)
         estimate = None if pred is None else HitEstimate(pred.point, pred.time_to_hit, pred.confident)
         cmd = planner.tick(t, estimate)
-        state = world.step(cmd.q, cmd.qd)
-        q, qd = state.q, state.qd
+        mark(4)
+        world.servo(cmd.q, cmd.qd)
+        mark(5)
+        state = world.advance()
         ball_p, ball_v, _ = world.ball_state()
-        _sanity(t, q, qd, ball_p, robot)
-        dist, s = world.bat_distance(ball_p)
-        gap = dist - ball_r - bat_r
-        if world.contact_seen and contact is None:
-            contact = _contact_record(t, s, robot, q, qd, ball_p)
-        if world.passed_through(ball_p, dist):
-            raise TrialError(f"ball passed through the bat at t = {t:.3f} s (centre {dist * 1e3:.1f} mm from "
-                             f"its axis, no contact)")
+        mark(6)
+        q = state.q
+        _sanity(t, q, state.qd, ball_p, robot)
+        gap = math.inf  # m; the ball is not near the arm: no contact possible, no gap worth measuring
+        if keep_ticks or world.ball_near_arm():  # (a log has the gap at every tick)
+            dist, s = world.bat_distance(ball_p)
+            gap = dist - ball_r - bat_r
+            if world.contact_seen and contact is None:
+                contact = _contact_record(t, s, robot, q, state.qd, ball_p)
+            if world.passed_through(ball_p, dist):
+                raise TrialError(f"ball passed through the bat at t = {t:.3f} s (centre {dist * 1e3:.1f} mm from "
+                                 f"its axis, no contact)")
         stats.update(t, cmd, state, gap, planner.phase, robot)
         if contact is not None and contact.get("exit_v") is None and t >= contact["t"] + 0.02:
             contact["exit_v"] = ball_v.copy()
@@ -156,9 +181,11 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every) -> TrialOut
             strobe.append((t, world.render()))
         if keep_ticks:
             ticks.append(TickRecord(t, ball_p.copy(), ball_v.copy(), m, pred, str(cmd.phase), cmd.q.copy(),
-                                    cmd.qd.copy(), cmd.qdd.copy(), cmd.q5, q.copy(), qd.copy(), state.tau.copy(),
-                                    gap))
-        if _finished(planner, ball_p, contact, t, config.sim.follow_through):
+                                    cmd.qd.copy(), cmd.qdd.copy(), cmd.q5, q.copy(), state.qd.copy(),
+                                    state.tau.copy(), gap))
+        done = _finished(planner, ball_p, contact, t, config.sim.follow_through)
+        mark(7)
+        if done:
             break
     if contact is not None and contact.get("exit_v") is None:
         contact["exit_v"] = ball_v.copy()
@@ -217,12 +244,12 @@ def _finished(planner, ball_p, contact, t, follow_through: bool) -> bool:
 
 
 def _sanity(t, q, qd, ball_p, robot) -> None:
-    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd)) and np.all(np.isfinite(ball_p))):
+    values = (*q.tolist(), *qd.tolist(), *ball_p.tolist())
+    if not all(map(math.isfinite, values)):
         raise TrialError(f"non-finite state at t = {t:.3f} s")
-    beyond = np.maximum(robot.q_min - q, q - robot.q_max)
-    if beyond.max() > 0.05:  # rad past a mechanical stop
-        j = int(np.argmax(beyond))
-        raise TrialError(f"J{j + 1} at {q[j]:+.3f} rad, beyond its stop, at t = {t:.3f} s")
+    for j, (angle, lo, hi) in enumerate(zip(values[:4], robot.q_min.tolist(), robot.q_max.tolist(), strict=True)):
+        if angle < lo - 0.05 or angle > hi + 0.05:  # rad past a mechanical stop
+            raise TrialError(f"J{j + 1} at {angle:+.3f} rad, beyond its stop, at t = {t:.3f} s")
 
 
 def _contact_record(t, s, robot, q, qd, ball_p) -> dict:
@@ -232,34 +259,44 @@ def _contact_record(t, s, robot, q, qd, ball_p) -> dict:
 
 
 class _Stats:
-    """Running figures of a trial (torques, jerk, tracking, distances)."""
+    """Running figures of a trial (torques, jerk, tracking, distances); plain float math on the 4-joint
+    vectors (a numpy call per 4-vector costs more than the arithmetic, and this runs every tick)."""
 
     def __init__(self, robot: Robot):
-        self.tau_max = np.asarray(robot.limits.torque_max, float)
-        self.peak_tau_ratio = np.zeros(4)
+        self.tau_max = robot.limits.torque_max
+        self._peak_tau_ratio = [0.0] * 4
         self.peak_tau_rate = 0.0  # N m/s, max over joints of |d tau / dt|
-        self.prev_tau: np.ndarray | None = None
-        self.prev_qdd: np.ndarray | None = None
+        self.prev_tau: list[float] | None = None
+        self.prev_qdd: list[float] | None = None
         self.jerk_sq = 0.0
         self.track_sq = 0.0
         self.swing_ticks = 0
         self.min_gap = math.inf
         self.peak_bat_speed = 0.0  # m/s during the swing
 
+    @property
+    def peak_tau_ratio(self) -> np.ndarray:
+        """(4,) peak |tau| / tau_max per joint."""
+        return np.array(self._peak_tau_ratio)
+
     def update(self, t, cmd, state, gap, phase, robot: Robot) -> None:
         self.min_gap = min(self.min_gap, gap)
+        tau = state.tau.tolist()
+        peak = self._peak_tau_ratio
+        for j in range(4):
+            peak[j] = max(peak[j], abs(tau[j]) / self.tau_max[j])
+        if self.prev_tau is not None:
+            rate = max(abs(a - b) for a, b in zip(tau, self.prev_tau, strict=True)) / TICK
+            self.peak_tau_rate = max(self.peak_tau_rate, rate)
+        self.prev_tau = tau
         if phase is Phase.SWING:  # speed of the planned contact point on the bat, measured state
             v = robot.bat_jacobian(state.q, cmd.q5)[:, :4] @ state.qd
-            self.peak_bat_speed = max(self.peak_bat_speed, float(np.linalg.norm(v)))
-        np.maximum(self.peak_tau_ratio, np.abs(state.tau) / self.tau_max, out=self.peak_tau_ratio)
-        if self.prev_tau is not None:
-            self.peak_tau_rate = max(self.peak_tau_rate, float(np.max(np.abs(state.tau - self.prev_tau))) / TICK)
-        self.prev_tau = state.tau.copy()
-        if phase is Phase.SWING:
+            self.peak_bat_speed = max(self.peak_bat_speed, math.sqrt(float(v @ v)))
+            qdd = cmd.qdd.tolist()
             if self.prev_qdd is not None:
-                self.jerk_sq += float(np.sum(((cmd.qdd - self.prev_qdd) / TICK) ** 2))
-            self.prev_qdd = cmd.qdd.copy()
-            self.track_sq += float(np.sum((cmd.q - state.q) ** 2))
+                self.jerk_sq += sum(((a - b) / TICK) ** 2 for a, b in zip(qdd, self.prev_qdd, strict=True))
+            self.prev_qdd = qdd
+            self.track_sq += sum((a - b) ** 2 for a, b in zip(cmd.q.tolist(), state.q.tolist(), strict=True))
             self.swing_ticks += 1
 
 
@@ -288,7 +325,7 @@ def _row(config: ExperimentConfig, throw: Throw, planner: HybridPlanner, stats: 
         "timing_error": (contact["t"] - planned_impact) if contact else math.nan,
         "contact_q5": contact["q5"] if contact else math.nan,
         "planned_q5": float(planner.q_b[4]) if planner.q_b is not None else math.nan,
-        "min_bat_ball_gap": stats.min_gap,
+        "min_bat_ball_gap": stats.min_gap if math.isfinite(stats.min_gap) else math.nan,  # nan: never near
         "bat_speed_at_contact": contact["bat_speed"] if contact else math.nan,
         "peak_bat_speed": stats.peak_bat_speed if swung else math.nan,
         "exit_speed": float(np.linalg.norm(exit_v)),
