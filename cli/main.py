@@ -232,6 +232,12 @@ def bench(
         + f"; speed-up 2 vs 1 worker {scaling['speed-up 2 vs 1 (dask)']:.2f}×")
     console.print(f"Peak RSS {results['peak_rss_mb']:.0f} MB; MCAP {results['mcap_bytes_per_sim_s'] / 1e6:.2f} MB "
                   "per simulated second with --log all")
+    spots = Table(title="Hot spots of a trial (cProfile, quintic + RLS): own time")
+    for col in ("function", "share", "calls per tick"):
+        spots.add_column(col, justify="left" if col == "function" else "right")
+    for row in results["hot_spots"][:10]:
+        spots.add_row(row["function"], f"{100 * row['own_time_share']:.1f} %", f"{row['calls_per_tick']:.2f}")
+    console.print(spots)
     targets = Table(title="Targets (issue 8)")
     for col in ("what", "target", "measured", "met"):
         targets.add_column(col, justify="left" if col == "what" else "right")

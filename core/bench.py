@@ -157,6 +157,34 @@ def trial_throughput(config: ExperimentConfig, trials: int, log: str, tmp: Path,
             "repeats": repeats}
 
 
+def hot_spots(config: ExperimentConfig, trials: int = 4, top: int = 15) -> list[dict]:
+    """Where a trial's time goes: cProfile over `trials` whole trials (quintic + RLS, no log), the
+    functions with the most own time, with their share of the total and their calls per simulated tick.
+    (cProfile's own overhead inflates small functions; the ranking is what matters.)"""
+    import cProfile
+    import pstats
+
+    from batbot.core.simulation import BatWorld
+    from batbot.core.throws import generate_throws
+    from batbot.core.trial import Throw, run_trial
+
+    robot = Robot(config.robot_profile)
+    throws = [Throw.from_row(r) for r in generate_throws(config.throws, config.ball, trials + 1, 3).to_dict("records")]
+    profiler = cProfile.Profile()
+    ticks = 0
+    with BatWorld(robot, config.sim, config.ball) as world:
+        run_trial(config, robot, throws[0], 3, world=world)  # warm
+        profiler.enable()
+        for throw in throws[1:]:
+            ticks += round(run_trial(config, robot, throw, 3, world=world).row["sim_time"] / TICK)
+        profiler.disable()
+    stats = pstats.Stats(profiler).stats  # {(file, line, name): (calls, primitive calls, tottime, cumtime, ...)}
+    total = sum(v[2] for v in stats.values())
+    rows = sorted(stats.items(), key=lambda kv: kv[1][2], reverse=True)[:top]
+    return [{"function": f"{Path(file).name}:{line}({name})", "own_time_share": v[2] / total,
+             "calls_per_tick": v[0] / ticks} for (file, line, name), v in rows]
+
+
 def pybullet_ceiling(config: ExperimentConfig, seconds: float = 2.0, repeats: int = 3) -> dict:
     """PyBullet stepping the same world (arm, bat, ball) with no controller, vision or planner."""
     from batbot.core.quiet_pybullet import pybullet as p
@@ -336,6 +364,8 @@ def run_benchmarks(config: ExperimentConfig, swings: int = 30, trials: int = 10,
         sim_s = results["trial_throughput"]["log all"]["sim_s"]
         results["mcap_bytes_per_sim_s"] = sum(f.stat().st_size for f in logs) / sim_s if sim_s else float("nan")
     results["trial_throughput"]["pybullet alone"] = pybullet_ceiling(config)
+    say("hot spots (cProfile)")
+    results["hot_spots"] = hot_spots(config)
     results["peak_rss_mb"] = peak_rss_mb()
     results["targets"] = target_rows(results)
     if all_cores:
