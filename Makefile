@@ -22,7 +22,7 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/batbot bench --out benchmarks/results.json
 
-# The whole reproduction on one machine (about 15 min on 2 cores): the paired sweep (both variants x both
+# The whole reproduction on one machine (about 9 min on 2 cores): the paired sweep (both variants x both
 # estimators on 1000 throws), a few fully logged trials for the paper's figures, the estimator
 # evaluation, the section-4 analyses, and the report in reports/paper-reproduction/.
 REPRO_RUN := runs/paper-reproduction

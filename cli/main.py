@@ -200,16 +200,18 @@ def bench(
 
     results = run_benchmarks(load_config(config), swings, trials,
                              progress=lambda name: console.print(f"[dim]measuring {name} ...[/dim]"))
-    loop = Table(title="The 1 kHz loop in closed-loop trials, µs per tick (median / p99 / max); the controller "
-                       "= vision + estimator + planner + pd")
-    stages = list(next(iter(results["controller_loop"].values()))["stages"])
-    for col in ("variant+estimator", *stages, "controller", "p99 / 1 ms"):
-        loop.add_column(col, justify="left" if col == "variant+estimator" else "right")
-    for name, r in results["controller_loop"].items():
-        cells = [f"{r['stages'][s]['median_us']:.0f} / {r['stages'][s]['p99_us']:.0f}" for s in stages]
-        c = r["controller loop"]
-        loop.add_row(name, *cells, f"{c['median_us']:.0f} / {c['p99_us']:.0f} / {c['max_us']:.0f}",
-                     f"{100 * r['p99 share of 1 ms']:.1f} %")
+    loop = Table(title="The 1 kHz loop in closed-loop trials: µs per tick, median / p99 (controller = "
+                       "vision + estimator + planner + pd)")
+    combos = results["controller_loop"]
+    loop.add_column("stage")
+    for name in combos:
+        loop.add_column(name, justify="right")
+    for stage in next(iter(combos.values()))["stages"]:
+        loop.add_row(stage, *(f"{r['stages'][stage]['median_us']:.0f} / {r['stages'][stage]['p99_us']:.0f}"
+                              for r in combos.values()))
+    loop.add_row("controller", *(f"{r['controller loop']['median_us']:.0f} / {r['controller loop']['p99_us']:.0f}"
+                                 for r in combos.values()), style="bold")
+    loop.add_row("p99 / 1 ms", *(f"{100 * r['p99 share of 1 ms']:.0f} %" for r in combos.values()))
     console.print(loop)
     table = Table(title=f"Isolated ticks and floors, µs (pinned core: {results['pinned_core']})")
     for col in ("what", "variant", "median", "p99", "max", "samples"):
@@ -232,10 +234,11 @@ def bench(
         + f"; speed-up 2 vs 1 worker {scaling['speed-up 2 vs 1 (dask)']:.2f}×")
     console.print(f"Peak RSS {results['peak_rss_mb']:.0f} MB; MCAP {results['mcap_bytes_per_sim_s'] / 1e6:.2f} MB "
                   "per simulated second with --log all")
-    spots = Table(title="Hot spots of a trial (cProfile, quintic + RLS): own time")
+    spots = Table(title=f"Hot spots of a trial (cProfile, quintic + RLS): own time; "
+                        f"{results['hot_spots']['calls_per_tick']:.0f} Python-level calls per tick")
     for col in ("function", "share", "calls per tick"):
         spots.add_column(col, justify="left" if col == "function" else "right")
-    for row in results["hot_spots"][:10]:
+    for row in results["hot_spots"]["top"][:10]:
         spots.add_row(row["function"], f"{100 * row['own_time_share']:.1f} %", f"{row['calls_per_tick']:.2f}")
     console.print(spots)
     targets = Table(title="Targets (issue 8)")

@@ -157,10 +157,11 @@ def trial_throughput(config: ExperimentConfig, trials: int, log: str, tmp: Path,
             "repeats": repeats}
 
 
-def hot_spots(config: ExperimentConfig, trials: int = 4, top: int = 15) -> list[dict]:
-    """Where a trial's time goes: cProfile over `trials` whole trials (quintic + RLS, no log), the
-    functions with the most own time, with their share of the total and their calls per simulated tick.
-    (cProfile's own overhead inflates small functions; the ranking is what matters.)"""
+def hot_spots(config: ExperimentConfig, trials: int = 4, top: int = 15) -> dict:
+    """Where a trial's time goes: cProfile over `trials` whole trials (quintic + RLS, no log): the
+    functions with the most own time, with their share of the total and their calls per simulated tick,
+    and the profiled function calls per tick in all. (cProfile's own overhead inflates small functions;
+    the ranking and the flatness are what matter.)"""
     import cProfile
     import pstats
 
@@ -181,8 +182,9 @@ def hot_spots(config: ExperimentConfig, trials: int = 4, top: int = 15) -> list[
     stats = pstats.Stats(profiler).stats  # {(file, line, name): (calls, primitive calls, tottime, cumtime, ...)}
     total = sum(v[2] for v in stats.values())
     rows = sorted(stats.items(), key=lambda kv: kv[1][2], reverse=True)[:top]
-    return [{"function": f"{Path(file).name}:{line}({name})", "own_time_share": v[2] / total,
-             "calls_per_tick": v[0] / ticks} for (file, line, name), v in rows]
+    return {"calls_per_tick": sum(v[0] for v in stats.values()) / ticks,
+            "top": [{"function": f"{Path(file).name}:{line}({name})", "own_time_share": v[2] / total,
+                     "calls_per_tick": v[0] / ticks} for (file, line, name), v in rows]}
 
 
 def pybullet_ceiling(config: ExperimentConfig, seconds: float = 2.0, repeats: int = 3) -> dict:
@@ -250,14 +252,12 @@ def floors(config: ExperimentConfig, n: int = 3000) -> dict[str, np.ndarray]:
     return {k: np.array(v) * 1e-9 for k, v in out.items()}
 
 
-def sweep_scaling(config_name: str, throws: int, tmp: Path, repeats: int = 2) -> dict:
+def sweep_scaling(config_name: str, throws: int, tmp: Path, repeats: int = 3) -> dict:
     """Trials per second of the same sweep (both variants on `throws` throws) in-process and on a local
     Dask cluster of 1 and of 2 worker processes. Each cluster is started and warmed up (every worker has
     built its robot and world) before the clock starts: steady-state throughput, as in a long sweep.
     Median over `repeats` runs; the 2-vs-1-worker speed-up is the ratio of the medians."""
-    from dask.distributed import LocalCluster
-
-    from batbot.core.sweep import SweepSpec, base_config, run_sweep
+    from batbot.core.sweep import SweepSpec, base_config, local_cluster, run_sweep
     from batbot.core.throws import generate_throws
 
     def spec(seed: int, n: int) -> SweepSpec:
@@ -270,9 +270,7 @@ def sweep_scaling(config_name: str, throws: int, tmp: Path, repeats: int = 2) ->
     warm = generate_throws(cfg.throws, cfg.ball, 4, 99)
     out = {}
     for label, workers in (("1 process", 0), ("dask, 1 worker", 1), ("dask, 2 workers", 2)):
-        cluster = None
-        if workers:
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+        cluster = local_cluster(workers) if workers else None
         scheduler = None if cluster is None else cluster.scheduler_address
         try:
             run_sweep(spec(99, 4), warm, tmp / f"warm-{workers}", scheduler=scheduler,

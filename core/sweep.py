@@ -219,12 +219,9 @@ def _execute(args: list[tuple], scheduler: str | None, workers: int | None):
         for a in args:
             yield run_task(*a)
         return
-    from dask.distributed import Client, LocalCluster, as_completed
+    from dask.distributed import Client, as_completed
 
-    cluster = None
-    if scheduler is None:
-        n = workers or os.cpu_count() or 1
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
+    cluster = None if scheduler is not None else local_cluster(workers or os.cpu_count() or 1)
     client = Client(scheduler or cluster)
     try:
         futures = [client.submit(run_task, *a, pure=False) for a in args]
@@ -237,6 +234,17 @@ def _execute(args: list[tuple], scheduler: str | None, workers: int | None):
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+def local_cluster(workers: int):
+    """A Dask LocalCluster of `workers` single-threaded processes (one trial at a time each: trials are
+    CPU-bound and hold the GIL), without Dask's sampling profiler in the workers: it wakes every 10 ms
+    to walk the task's stack and cost ~10 % of a trial's time in `make bench`."""
+    import dask
+    from dask.distributed import LocalCluster
+
+    with dask.config.set({"distributed.worker.profile.enabled": False}):
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
 
 
 def _record_lost(task_args: tuple, exc: BaseException) -> None:
