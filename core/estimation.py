@@ -97,17 +97,9 @@ class RecursiveLeastSquares:
         out = np.array(self._theta)
         return out[0] if self.outputs == 1 else out
 
-    @property
-    def P(self) -> np.ndarray:  # noqa: N802 - the usual name of the covariance
-        return np.array(self._p)
-
     def basis(self, tau: float) -> list[float]:
         x = tau / self.scale
         return [1.0, x, x * x, x * x * x][:self.n] if self.n <= 4 else [x**k for k in range(self.n)]
-
-    def residual(self, tau: float, y: float, output: int = 0) -> float:
-        """y minus the current fit at tau (the a-priori residual)."""
-        return y - self.value(tau, output)
 
     def update(self, tau: float, ys) -> None:
         """Add one sample of every output at tau (s); `ys` a float for one output."""

@@ -105,8 +105,7 @@ class BatWorld:
             p.resetJointState(self.body, j, float(q[j]), 0.0, physicsClientId=c)
         p.resetBasePositionAndOrientation(self.ball, list(map(float, ball_p)), [0, 0, 0, 1], physicsClientId=c)
         p.resetBaseVelocity(self.ball, list(map(float, ball_v)), list(map(float, spin)), physicsClientId=c)
-        self.spin = np.asarray(spin, float)
-        self._spin = tuple(map(float, spin))
+        self._spin = tuple(map(float, spin))  # rad/s, constant: Magnus needs it every substep
         self.contact_seen = False
         self.tau = np.zeros(4)
         self._read_state()

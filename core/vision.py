@@ -478,6 +478,13 @@ def render_window(config: VisionConfig, camera_p_ball: tuple[float, float, float
     np.arccos(img, out=img)  # gamma: angle of each pixel's ray from the ball centre, rad
     img *= scale
     img += offset
+    _expose_sensor(config, img, rng, quantise)
+    return img, u0, v0
+
+
+def _expose_sensor(config: VisionConfig, img: np.ndarray, rng: np.random.Generator | None, quantise: bool) -> None:
+    """In place, on noise-free grey levels before the clip (one image or a stack): clip to the background and
+    ball levels, add the pixel noise (when `rng` is given; one draw for the whole array) and quantise."""
     np.maximum(img, config.background_level, out=img)
     np.minimum(img, config.ball_level, out=img)
     if rng is not None and config.pixel_noise_sd > 0:
@@ -488,7 +495,6 @@ def render_window(config: VisionConfig, camera_p_ball: tuple[float, float, float
         np.rint(img, out=img)
         np.maximum(img, 0.0, out=img)
         np.minimum(img, 2**config.bit_depth - 1, out=img)
-    return img, u0, v0
 
 
 def render_stack(config: VisionConfig, camera_p_balls: list[tuple[float, float, float] | None],
@@ -526,16 +532,7 @@ def render_stack(config: VisionConfig, camera_p_balls: list[tuple[float, float, 
         layer = img[j]
         layer *= scale
         layer += offset
-    np.maximum(img, config.background_level, out=img)
-    np.minimum(img, config.ball_level, out=img)
-    if rng is not None and config.pixel_noise_sd > 0:
-        noise = rng.standard_normal(img.shape)  # one call for all cameras
-        noise *= config.pixel_noise_sd
-        img += noise
-    if quantise:
-        np.rint(img, out=img)
-        np.maximum(img, 0.0, out=img)
-        np.minimum(img, 2**config.bit_depth - 1, out=img)
+    _expose_sensor(config, img, rng, quantise)  # one noise draw for all cameras
     it = iter(origins)
     return img, [None if g is None else next(it) for g in views]
 
