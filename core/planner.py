@@ -334,6 +334,12 @@ class HybridPlanner:
         """(q, qd, qdd) of the current swing plan at swing time(s), s: (4,) or (len, 4)."""
         if self._sw_plan is None:
             return self._ht_plan.evaluate(times)
+        if np.ndim(times):  # Ruckig: both segments' states per time joined in one array (the 1 kHz path)
+            ht_times = (times - self._ht_plan_start).tolist()
+            rows = [[a + b for a, b in zip(sw, ht, strict=True)] for sw, ht in
+                    zip(self._sw_plan.states(times.tolist()), self._ht_plan.states(ht_times), strict=True)]
+            out = np.array(rows)  # (len, 3, 4)
+            return out[:, 0], out[:, 1], out[:, 2]
         sw = self._sw_plan.evaluate(times)
         ht = self._ht_plan.evaluate(self._ht_time(times))
         return tuple(np.concatenate((a, b), axis=-1) for a, b in zip(sw, ht, strict=True))

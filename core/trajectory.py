@@ -331,9 +331,13 @@ class JerkLimited:
         if scalar:
             q, qd, qdd = self._traj.at_time(self._clamp(tt))
             return np.array(q), np.array(qd), np.array(qdd)
-        at_time, end = self._traj.at_time, self.duration
-        out = np.array([at_time(min(max(ti, 0.0), end)) for ti in tt.tolist()]).reshape(tt.shape[0], 3, self.n)
+        out = np.array(self.states(tt.tolist())).reshape(tt.shape[0], 3, self.n)
         return out[:, 0], out[:, 1], out[:, 2]
+
+    def states(self, times: list[float]) -> list[tuple[list[float], list[float], list[float]]]:
+        """(q, qd, qdd) as lists per time (s, clamped to [0, duration]), for callers that join segments."""
+        at_time, end = self._traj.at_time, self.duration
+        return [at_time(min(max(t, 0.0), end)) for t in times]
 
     def jerk(self, t: npt.ArrayLike) -> np.ndarray:
         """Exact jerk (rad/s^3) at time(s) t in s, clamped to [0, duration]; 0 after the profile ends.
@@ -444,8 +448,9 @@ class JerkLimitedPlanner:
         min_duration = _check_duration("min_duration", min_duration, allow_zero=True)
         v = self._validated(q0, v0, a0, qb, vb, ab)
         inp = self._inp
-        inp.current_position, inp.current_velocity, inp.current_acceleration = v["q0"], v["v0"], v["a0"]
-        inp.target_position, inp.target_velocity, inp.target_acceleration = v["qb"], v["vb"], v["ab"]
+        lists = {k: x.tolist() for k, x in v.items()}  # (pybind converts lists ~10x faster than arrays)
+        inp.current_position, inp.current_velocity, inp.current_acceleration = lists["q0"], lists["v0"], lists["a0"]
+        inp.target_position, inp.target_velocity, inp.target_acceleration = lists["qb"], lists["vb"], lists["ab"]
         inp.minimum_duration = min_duration
         traj = ruckig.Trajectory(self.n)
         try:
