@@ -102,8 +102,7 @@ class RecursiveLeastSquares:
         return [1.0, x, x * x, x * x * x][:self.n] if self.n <= 4 else [x**k for k in range(self.n)]
 
     def update(self, tau: float, ys) -> None:
-        """Add one sample of every output at tau (s); `ys` a float for one output."""
-        ys = (ys,) if self.outputs == 1 and not hasattr(ys, "__len__") else ys
+        """Add one sample of every output at tau (s): `ys` one value per output."""
         self.update_basis(self.basis(tau), ys)
 
     def update_basis(self, phi: list[float], ys) -> None:

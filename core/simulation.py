@@ -194,18 +194,8 @@ class BatWorld:
                              physicsClientId=self.client)
 
     def bat_distance(self, ball_p: np.ndarray) -> tuple[float, float]:
-        """Ball centre to the bat's axis segment (m) and the position along it (0 flange, 1 tip); plain
-        float math from PyBullet's link frame (this runs every tick the ball is near)."""
-        state = p.getLinkState(self.body, self.bat_link, computeForwardKinematics=True, physicsClientId=self.client)
-        (ox, oy, oz), (x, y, z, w) = state[4], state[5]
-        length = self.robot.bat_length
-        # the link's z axis (third column of the quaternion's rotation) times the bat length
-        ax, ay, az = (2.0 * (x * z + w * y) * length, 2.0 * (y * z - w * x) * length,
-                      (1.0 - 2.0 * (x * x + y * y)) * length)
-        px, py, pz = float(ball_p[0]) - ox, float(ball_p[1]) - oy, float(ball_p[2]) - oz
-        s = min(max((px * ax + py * ay + pz * az) / (ax * ax + ay * ay + az * az), 0.0), 1.0)
-        dx, dy, dz = px - s * ax, py - s * ay, pz - s * az
-        return math.sqrt(dx * dx + dy * dy + dz * dz), s
+        """Ball centre to the bat's axis segment (m) and the position along it (0 flange, 1 tip)."""
+        return _distance_to_axis(ball_p, *self._bat_axis())
 
     def passed_through(self, ball_p: np.ndarray, distance: float | None = None) -> bool:
         """The ball's centre inside the bat with no contact ever registered: tunnelling, an error.
@@ -224,10 +214,17 @@ class BatWorld:
 
     def bat_segment(self) -> tuple[np.ndarray, np.ndarray]:
         """World end points of the bat's axis (m), from PyBullet's link frame."""
+        origin, axis = self._bat_axis()
+        return np.array(origin), np.array(origin) + np.array(axis)
+
+    def _bat_axis(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """The bat's axis as the link origin (m) and the vector to the tip (m) in plain floats (it runs
+        every tick the ball is near): the bat length along the link's z axis, the third column of the
+        rotation of its quaternion."""
         state = p.getLinkState(self.body, self.bat_link, computeForwardKinematics=True, physicsClientId=self.client)
-        origin = np.array(state[4])
-        axis = np.array(p.getMatrixFromQuaternion(state[5])).reshape(3, 3)[:, 2]
-        return origin, origin + self.robot.bat_length * axis
+        (x, y, z, w), length = state[5], self.robot.bat_length
+        return state[4], (2.0 * (x * z + w * y) * length, 2.0 * (y * z - w * x) * length,
+                          (1.0 - 2.0 * (x * x + y * y)) * length)
 
 
 def render_view(client: int, width: int = 320, height: int = 240) -> np.ndarray:
@@ -242,8 +239,18 @@ def render_view(client: int, width: int = 320, height: int = 240) -> np.ndarray:
     return np.asarray(rgba, np.uint8).reshape(height, width, 4)[:, :, :3].copy()
 
 
-def segment_distance(point: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
-    """Distance (m) from point to segment ab, and the parameter s in [0, 1] of the nearest point."""
-    ab = b - a
-    s = float(np.clip((point - a) @ ab / (ab @ ab), 0.0, 1.0))
-    return float(np.linalg.norm(point - (a + s * ab))), s
+def segment_distance(point, a, b) -> tuple[float, float]:
+    """Distance (m) from point to segment ab (3-sequences, m), and the parameter s in [0, 1] of the nearest
+    point."""
+    return _distance_to_axis(point, a, (float(b[0]) - float(a[0]), float(b[1]) - float(a[1]),
+                                        float(b[2]) - float(a[2])))
+
+
+def _distance_to_axis(point, origin, axis) -> tuple[float, float]:
+    """`segment_distance` to the segment origin + s axis, s in [0, 1], in plain floats (a numpy call per
+    3-vector costs more than the arithmetic)."""
+    (ox, oy, oz), (ux, uy, uz) = map(float, origin), axis
+    px, py, pz = float(point[0]) - ox, float(point[1]) - oy, float(point[2]) - oz
+    s = min(max((px * ux + py * uy + pz * uz) / (ux * ux + uy * uy + uz * uz), 0.0), 1.0)
+    dx, dy, dz = px - s * ux, py - s * uy, pz - s * uz
+    return math.sqrt(dx * dx + dy * dy + dz * dz), s

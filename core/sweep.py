@@ -239,7 +239,8 @@ def _execute(args: list[tuple], scheduler: str | None, workers: int | None):
 def local_cluster(workers: int):
     """A Dask LocalCluster of `workers` single-threaded processes (one trial at a time each: trials are
     CPU-bound and hold the GIL), without Dask's sampling profiler in the workers: it wakes every 10 ms
-    to walk the task's stack and cost ~10 % of a trial's time in `make bench`."""
+    to walk the task's stack (measured once on 2 cores, 48 trials: 7.4 trials/s with it on one worker,
+    8.2 without)."""
     import dask
     from dask.distributed import LocalCluster
 

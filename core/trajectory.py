@@ -378,7 +378,7 @@ def _check_limits(v: dict[str, np.ndarray]) -> None:
 _MIRROR_RTOL = 1e-13
 
 
-def _check_not_mirror_arc(v: dict[str, np.ndarray]) -> None:
+def _check_not_mirror_arc(v: dict[str, list[float]]) -> None:
     """Refuse the inputs on which ruckig 0.19.4 was found to crash; raise TrajectoryError naming the joint.
 
     A joint with qb == q0, ab == a0 != 0, vb == -v0 and a0 v0 < 0 is solved exactly by one
@@ -387,7 +387,7 @@ def _check_not_mirror_arc(v: dict[str, np.ndarray]) -> None:
     as many, kills the process with a segmentation fault. Perturbed by 1e-14 relative they plan
     normally; no crash or failure was found in ~570k random inputs outside this family.
     """
-    columns = zip(*(v[k].tolist() for k in ("q0", "qb", "v0", "vb", "a0", "ab")), strict=True)
+    columns = zip(*(v[k] for k in ("q0", "qb", "v0", "vb", "a0", "ab")), strict=True)
     for i, (q0, qb, v0, vb, a0, ab) in enumerate(columns):  # plain floats: this runs every 1 ms tick
         if (abs(qb - q0) <= _MIRROR_RTOL * max(abs(q0), 1.0) and abs(ab - a0) <= _MIRROR_RTOL * abs(a0)
                 and abs(vb + v0) <= _MIRROR_RTOL * abs(v0) and a0 * v0 < 0.0):
@@ -420,8 +420,9 @@ class JerkLimitedPlanner:
         self._inp = ruckig.InputParameter(self.n)
         self._inp.max_velocity, self._inp.max_acceleration, self._inp.max_jerk = self.v_max, self.a_max, self.j_max
 
-    def _validated(self, q0, v0, a0, qb, vb, ab) -> dict[str, np.ndarray]:
-        """One cheap test of the common case; the detailed checks (and their messages) otherwise."""
+    def _validated(self, q0, v0, a0, qb, vb, ab) -> dict[str, list[float]]:
+        """The six inputs as float lists (what ruckig's input takes fastest), validated: one cheap test of the
+        common case; the detailed checks (and their messages) otherwise."""
         try:
             x = np.array((q0, v0, a0, qb, vb, ab), dtype=float)
         except ValueError:
@@ -432,12 +433,13 @@ class JerkLimitedPlanner:
             fine = all(abs(vb) <= vm and abs(ab) <= am for vb, ab, vm, am in
                        zip(rows[0], rows[1], self._v_max_list, self._a_max_list, strict=True))
         if fine:
-            v = dict(zip(("q0", "v0", "a0", "qb", "vb", "ab"), x, strict=True))
+            v = dict(zip(("q0", "v0", "a0", "qb", "vb", "ab"), x.tolist(), strict=True))
         else:
-            v = _as_joint_vectors(q0=q0, v0=v0, a0=a0, qb=qb, vb=vb, ab=ab)
-            if v["q0"].shape[0] != self.n:
-                raise TrajectoryError(f"the planner has {self.n} joints, the inputs {v['q0'].shape[0]}")
-            _check_limits({**v, "v_max": self.v_max, "a_max": self.a_max, "j_max": self.j_max})
+            arrays = _as_joint_vectors(q0=q0, v0=v0, a0=a0, qb=qb, vb=vb, ab=ab)
+            if arrays["q0"].shape[0] != self.n:
+                raise TrajectoryError(f"the planner has {self.n} joints, the inputs {arrays['q0'].shape[0]}")
+            _check_limits({**arrays, "v_max": self.v_max, "a_max": self.a_max, "j_max": self.j_max})
+            v = {k: a.tolist() for k, a in arrays.items()}
         _check_not_mirror_arc(v)
         return v
 
@@ -447,10 +449,9 @@ class JerkLimitedPlanner:
         Raises TrajectoryError as plan_jerk_limited does."""
         min_duration = _check_duration("min_duration", min_duration, allow_zero=True)
         v = self._validated(q0, v0, a0, qb, vb, ab)
-        inp = self._inp
-        lists = {k: x.tolist() for k, x in v.items()}  # (pybind converts lists ~10x faster than arrays)
-        inp.current_position, inp.current_velocity, inp.current_acceleration = lists["q0"], lists["v0"], lists["a0"]
-        inp.target_position, inp.target_velocity, inp.target_acceleration = lists["qb"], lists["vb"], lists["ab"]
+        inp = self._inp  # (pybind converts lists ~10x faster than arrays)
+        inp.current_position, inp.current_velocity, inp.current_acceleration = v["q0"], v["v0"], v["a0"]
+        inp.target_position, inp.target_velocity, inp.target_acceleration = v["qb"], v["vb"], v["ab"]
         inp.minimum_duration = min_duration
         traj = ruckig.Trajectory(self.n)
         try:

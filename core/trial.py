@@ -247,7 +247,8 @@ def _sanity(t, q, qd, ball_p, robot) -> None:
     values = (*q.tolist(), *qd.tolist(), *ball_p.tolist())
     if not all(map(math.isfinite, values)):
         raise TrialError(f"non-finite state at t = {t:.3f} s")
-    for j, (angle, lo, hi) in enumerate(zip(values[:4], robot.q_min.tolist(), robot.q_max.tolist(), strict=True)):
+    limits = robot.limits
+    for j, (angle, lo, hi) in enumerate(zip(values[:4], limits.position_min, limits.position_max, strict=True)):
         if angle < lo - 0.05 or angle > hi + 0.05:  # rad past a mechanical stop
             raise TrialError(f"J{j + 1} at {angle:+.3f} rad, beyond its stop, at t = {t:.3f} s")
 

@@ -71,14 +71,13 @@ median / 99th percentile over 10 throws of 330 ticks, each call timed with perf_
 `expose` ~52 / ~110-130 us (window geometry ~8 us, Gaussian pixel noise ~15 us: ~11 ns per sample, the
 rest of the pixel math ~25 us); `process` ~34 / ~75-80 us (moments of both windows ~19 us; servo, rays,
 triangulation, delivery ~15 us); a tick ~88 / ~165-190 us, against ~137 / ~235-330 us for the former
-one-camera-at-a-time tick (of which ~66 us rendering). `bench_tick_us` gives the mean of a whole tick.
+one-camera-at-a-time tick (of which ~66 us rendering).
 """
 
 from __future__ import annotations
 
 import functools
 import math
-import time
 from collections import deque
 from dataclasses import dataclass
 from enum import StrEnum
@@ -1000,22 +999,3 @@ class StereoVision:
                     win, (u0, v0) = next(windows), origin
                     img[v0:v0 + win.shape[0], u0:u0 + win.shape[1]] = win.astype(np.uint8)
         return out[0], out[1]
-
-
-def bench_tick_us(config: VisionConfig | None = None, n: int = 2000, seed: int = 0) -> float:
-    """Mean wall time (us) of one `tick` while tracking a 7 m/s ball from x = 2.5 m to the hitting plane."""
-    cfg = config or VisionConfig()
-    vision = StereoVision(cfg, np.random.default_rng(seed))
-    p0, p1 = np.array([2.5, -0.8, 0.1]), np.array([0.33, -0.85, -0.30])
-    duration = (p0[0] - p1[0]) / 7.0
-    steps = max(1, min(n, round(duration * cfg.frame_rate_hz)))
-    path = [p0 + (p1 - p0) * k / steps for k in range(steps)]
-    total, count = 0.0, 0
-    while count < n:
-        vision.reset(p0)
-        start = time.perf_counter()
-        for k, p in enumerate(path):
-            vision.tick(k * cfg.dt, p)
-        total += time.perf_counter() - start
-        count += len(path)
-    return 1e6 * total / count

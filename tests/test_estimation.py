@@ -21,7 +21,7 @@ def test_rls_equals_the_batch_least_squares_fit(order, n, seed):
     y = rng.normal(0.0, 1.0, n)
     rls = RecursiveLeastSquares(order, prior=1e4)
     for ti, yi in zip(tau, y, strict=True):
-        rls.update(ti, yi)
+        rls.update(ti, (yi,))
     design = (tau[:, None] / rls.scale) ** np.arange(order + 1)
     batch = np.linalg.solve(design.T @ design + np.eye(order + 1) / rls.prior, design.T @ y)
     np.testing.assert_allclose(rls.theta, batch, rtol=1e-8, atol=1e-9)
