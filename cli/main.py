@@ -198,7 +198,7 @@ def bench(
     from batbot.core.bench import run_benchmarks, write_results
     from batbot.core.config import load_config
 
-    results = run_benchmarks(load_config(config), swings, trials,
+    results = run_benchmarks(load_config(config), swings, trials, config_path=config,
                              progress=lambda name: console.print(f"[dim]measuring {name} ...[/dim]"))
     loop = Table(title="The 1 kHz loop in closed-loop trials: µs per tick, median / p99 (controller = "
                        "vision + estimator + planner + pd)")
@@ -241,6 +241,7 @@ def bench(
     for row in results["hot_spots"]["top"][:10]:
         spots.add_row(row["function"], f"{100 * row['own_time_share']:.1f} %", f"{row['calls_per_tick']:.2f}")
     console.print(spots)
+    console.print(native_profile_table(results["native_profile"]))
     targets = Table(title="Targets (issue 8)")
     for col in ("what", "target", "measured", "met"):
         targets.add_column(col, justify="left" if col == "what" else "right")
@@ -248,6 +249,30 @@ def bench(
         targets.add_row(row["what"], f"{row['target']:g}", f"{row['measured']:.2f}", "yes" if row["met"] else "NO")
     console.print(targets)
     console.print(f"wrote {write_results(results, out)}")
+
+
+def native_profile_table(profile: dict):
+    """The py-spy table of `batbot bench`: share of a trial's samples per stage, split by the code the CPU
+    was in (or the line saying why there is no profile)."""
+    from rich.table import Table
+
+    from batbot.core.bench import CODE_GROUPS
+
+    if "skipped" in profile:
+        return f"Where the time goes: not measured ({profile['skipped']})"
+    table = Table(title=f"Where the time of batbot simulate --log summary goes (py-spy --native, "
+                        f"{profile['samples']} samples): % of all samples, by stage and by the code the CPU was in")
+    table.add_column("stage")
+    for col in ("all", *CODE_GROUPS):
+        table.add_column(col, justify="right")
+
+    def cells(shares: dict) -> list[str]:
+        return [f"{100 * sum(shares.get(c, 0.0) for c in codes):.1f}" for codes in CODE_GROUPS.values()]
+
+    for stage, share in profile["by_stage"].items():
+        table.add_row(stage, f"{100 * share:.1f}", *cells(profile["by_stage_code"][stage]))
+    table.add_row("all", "100.0", *cells(profile["by_code"]), style="bold")
+    return table
 
 
 app.command("throws")(throws_command)

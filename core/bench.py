@@ -22,6 +22,7 @@ import gc
 import json
 import os
 import platform
+import re
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -187,6 +188,125 @@ def hot_spots(config: ExperimentConfig, trials: int = 4, top: int = 15) -> dict:
                      "calls_per_tick": v[0] / ticks} for (file, line, name), v in rows]}
 
 
+# py-spy's native frames: which code the CPU was in, by where a leaf frame's code lives. A frame is
+# "function (file.py:line)" for Python, "function (library.so)" or "function (source.cpp:line)" for native
+# code; the first class whose name part is in the location (or starts its file name) wins.
+PYTHON_CODE = "Python bytecode (batbot's and the libraries' Python)"
+WHERE = (
+    ("numpy.random (pixel noise, draws)", ("numpy/random", "_generator.", "_pcg64", "bit_generator"), ()),
+    ("numpy (call machinery and array work)", ("numpy/", "_multiarray_umath", "_umath"), ()),
+    ("PyBullet / Bullet physics", ("pybullet",), ("bt", "b3", "Physics")),
+    ("Pinocchio (with eigenpy, Boost.Python)", ("pinocchio", "eigenpy", "boost_python"), ()),
+    ("Ruckig", ("ruckig",), ()),
+    ("BLAS", ("openblas",), ()),
+    ("CPython runtime (objects, calls, GC)", ("libpython",), ()),
+    ("libc, libm (malloc, math)", ("libc.", "libm.", "ld-linux", "vdso", "mathmodule", "libstdc++"), ()),
+)
+# The function a trial's _run calls, by the stage of the 1 kHz loop it belongs to (trial.STAGES); the rest of
+# _run's own work is bookkeeping, and what run_one does around run_trial is the log and the row.
+STAGE_OF_CALL = {"StereoVision.expose": "synthesis", "StereoVision.process": "vision",
+                 "GatedEstimator.update": "estimator", "PaperRLS.predict_crossing": "estimator",
+                 "DragKalman.predict_crossing": "estimator", "HybridPlanner.tick": "planner",
+                 "BatWorld.servo": "pd", "BatWorld.advance": "physics", "BatWorld.ball_state": "physics"}
+TRIAL_SETUP = ("StereoVision.__init__", "StereoVision.reset", "HybridPlanner.__init__", "BatWorld.reset",
+               "make_estimator", "trial_rng")
+
+
+# WHERE's classes in the columns of the bench's table: the libraries' own compute against the interpreter's.
+CODE_GROUPS = {
+    "Python": (PYTHON_CODE, "CPython runtime (objects, calls, GC)"),
+    "numpy": ("numpy (call machinery and array work)", "numpy.random (pixel noise, draws)"),
+    "PyBullet, Pinocchio, Ruckig, BLAS": ("PyBullet / Bullet physics", "Pinocchio (with eigenpy, Boost.Python)",
+                                          "Ruckig", "BLAS"),
+    "libc, libm, other": ("libc, libm (malloc, math)", "other native code"),
+}
+
+
+def frame_library(frame: str) -> str:
+    """The class (WHERE, or Python bytecode) of the code of one py-spy frame."""
+    location = frame[frame.rfind("(") + 1:-1] if frame.endswith(")") else frame
+    location = re.sub(r":\d+$", "", location)
+    if location.endswith(".py") or location.startswith("<"):
+        return PYTHON_CODE
+    name = location.rsplit("/", 1)[-1]
+    for label, parts, prefixes in WHERE:
+        if any(part in location for part in parts) or name.startswith(prefixes or ("\0",)):
+            return label
+    return "other native code"
+
+
+def sample_stage(frames: list[str]) -> str | None:
+    """The stage (trial.STAGES, "trial setup", or "log and row") of one sample's stack; None outside run_one."""
+    names = [f.split(" (", 1)[0] for f in frames]
+    if "run_one" not in names:
+        return None
+    if "_run" not in names:
+        return "log and row"
+    i = names.index("_run")
+    callee = names[i + 1] if i + 1 < len(names) else "_run"
+    if callee in TRIAL_SETUP:
+        return "trial setup"
+    return STAGE_OF_CALL.get(callee, "bookkeeping")
+
+
+def classify_samples(raw_lines) -> dict:
+    """Shares of py-spy raw samples ("f1;f2;...;leaf count" per line) inside `run_one`: by stage, by the code
+    the CPU was in (WHERE), and the two crossed; {"samples": n, "by_stage": {...}, "by_code": {...},
+    "by_stage_code": {stage: {code: share}}}."""
+    by_cell: dict[tuple[str, str], int] = {}
+    for line in raw_lines:
+        line = line.rstrip()
+        if not line:
+            continue
+        stack, count = line.rsplit(" ", 1)
+        frames = stack.split(";")
+        stage = sample_stage(frames)
+        if stage is not None:
+            key = (stage, frame_library(frames[-1]))
+            by_cell[key] = by_cell.get(key, 0) + int(count)
+    total = sum(by_cell.values())
+    if not total:
+        return {"samples": 0, "by_stage": {}, "by_code": {}, "by_stage_code": {}}
+    by_stage: dict[str, float] = {}
+    by_code: dict[str, float] = {}
+    crossed: dict[str, dict[str, float]] = {}
+    for (stage, code), n in sorted(by_cell.items(), key=lambda kv: -kv[1]):
+        by_stage[stage] = by_stage.get(stage, 0.0) + n / total
+        by_code[code] = by_code.get(code, 0.0) + n / total
+        crossed.setdefault(stage, {})[code] = n / total
+    order = lambda d: dict(sorted(d.items(), key=lambda kv: -kv[1]))  # noqa: E731
+    return {"samples": total, "by_stage": order(by_stage), "by_code": order(by_code), "by_stage_code": crossed}
+
+
+def native_profile(config_path: Path | None, trials: int, tmp: Path, rate_hz: int = 250) -> dict:
+    """Where the time of `batbot simulate --log summary` goes, by py-spy sampling the real command with native
+    frames (`classify_samples`); {"skipped": why} when py-spy is missing or may not read the process."""
+    import shutil
+    import subprocess
+    import sys
+
+    bin_dir = Path(sys.executable).parent
+    spy = shutil.which("py-spy", path=f"{bin_dir}{os.pathsep}{os.environ.get('PATH', '')}")
+    batbot = bin_dir / "batbot"
+    if spy is None or not batbot.exists():
+        return {"skipped": "py-spy or the batbot command is not installed (pip install -e '.[dev]')"}
+    raw = tmp / "py-spy.txt"
+    command = [spy, "record", "--native", "--rate", str(rate_hz), "--format", "raw", "--output", str(raw),
+               "--", str(batbot), "simulate", "--n", str(trials), "--seed", "7", "--log", "summary",
+               "--out", str(tmp / "run")]
+    if config_path is not None:
+        command += ["--config", str(config_path)]
+    done = subprocess.run(command, capture_output=True, text=True)
+    if done.returncode != 0 or not raw.exists():
+        last = (done.stderr.strip().splitlines() or ["no output"])[-1]
+        return {"skipped": f"py-spy failed (exit {done.returncode}): {last}"}
+    with raw.open() as lines:
+        out = classify_samples(lines)
+    out.update(rate_hz=rate_hz, trials=trials, command="py-spy record --native ... -- batbot simulate "
+               f"--n {trials} --seed 7 --log summary")
+    return out
+
+
 def pybullet_ceiling(config: ExperimentConfig, seconds: float = 2.0, repeats: int = 3) -> dict:
     """PyBullet stepping the same world (arm, bat, ball) with no controller, vision or planner."""
     from batbot.core.quiet_pybullet import pybullet as p
@@ -328,8 +448,10 @@ def target_rows(results: dict) -> list[dict]:
 
 
 def run_benchmarks(config: ExperimentConfig, swings: int = 30, trials: int = 10, tmp: Path | None = None,
-                   sweep_throws: int = 24, progress: Callable[[str], None] | None = None) -> dict:
-    """All benchmarks as one JSON-able record; `progress` is told the name of each part as it starts."""
+                   sweep_throws: int = 24, progress: Callable[[str], None] | None = None,
+                   config_path: Path | None = None, profile_trials: int = 20) -> dict:
+    """All benchmarks as one JSON-able record; `progress` is told the name of each part as it starts.
+    `config_path` is where `config` came from (None: the default config), for the sampled `batbot simulate`."""
     import tempfile
 
     from batbot.core.runs import versions
@@ -342,6 +464,9 @@ def run_benchmarks(config: ExperimentConfig, swings: int = 30, trials: int = 10,
     say("sweep scaling (both cores)")
     with tempfile.TemporaryDirectory(dir=tmp) as scratch:
         results["sweep_scaling"] = sweep_scaling(config.name, sweep_throws, Path(scratch))
+    say("where the time goes (py-spy, native frames)")  # before pinning: the sampler gets the other core
+    with tempfile.TemporaryDirectory(dir=tmp) as scratch:
+        results["native_profile"] = native_profile(config_path, profile_trials, Path(scratch))
     core = pin_to_one_core()
     results["pinned_core"] = core
     say("controller loop (closed-loop trials)")

@@ -3,7 +3,17 @@
 import numpy as np
 import pytest
 
-from batbot.core.bench import TARGETS, StageClock, controller_loop, target_rows
+from batbot.core.bench import (
+    CODE_GROUPS,
+    PYTHON_CODE,
+    TARGETS,
+    WHERE,
+    StageClock,
+    classify_samples,
+    controller_loop,
+    native_profile,
+    target_rows,
+)
 from batbot.core.config import load_config
 from batbot.core.simulation import BatWorld
 from batbot.core.throws import generate_throws
@@ -51,3 +61,45 @@ def test_targets_are_judged_in_the_right_direction():
     assert not rows["trial throughput, log summary / PyBullet alone"]["met"]  # 0.25 < 0.5
     assert rows["sweep speed-up, 2 vs 1 worker"]["met"]
     assert np.isclose(rows["trial throughput, log summary / PyBullet alone"]["measured"], 0.25)
+
+
+def test_samples_are_classified_by_stage_and_by_the_code_the_cpu_was_in():
+    run = "<module> (batbot:8);simulate (core/runs.py:97);run_one (core/runs.py:75);run_trial (core/trial.py:110)"
+    raw = [
+        f"{run};_run (core/trial.py:175);BatWorld.advance (core/simulation.py:167);"
+        "pybullet_stepSimulation (pybullet.c);"
+        "btDiscreteDynamicsWorld::stepSimulation (btDiscreteDynamicsWorld.cpp:412) 6",
+        f"{run};_run (core/trial.py:150);StereoVision.expose (core/vision.py:850);"
+        "render_stack (core/vision.py:530) 3",
+        f"{run};_run (core/trial.py:159);HybridPlanner.tick (core/planner.py:170);"
+        "ufunc_generic_fastcall (numpy/_core/_multiarray_umath.cpython-311-x86_64-linux-gnu.so) 2",
+        f"{run};_run (core/trial.py:177);_Stats.update (core/trial.py:294);rnea (pinocchio_pywrap_default.so) 1",
+        "<module> (batbot:8);simulate (core/runs.py:97);run_one (core/runs.py:82);"
+        "write_trial_log (core/trial_log.py:40);malloc (libc.so.6) 4",
+        "<module> (batbot:8);load_config (core/config.py:90) 50",  # outside run_one: not counted
+    ]
+    out = classify_samples(raw)
+    assert out["samples"] == 16
+    assert out["by_stage"] == pytest.approx({"physics": 6 / 16, "log and row": 4 / 16, "synthesis": 3 / 16,
+                                             "planner": 2 / 16, "bookkeeping": 1 / 16})
+    assert out["by_code"] == pytest.approx({"PyBullet / Bullet physics": 6 / 16, "libc, libm (malloc, math)": 4 / 16,
+                                            PYTHON_CODE: 3 / 16, "numpy (call machinery and array work)": 2 / 16,
+                                            "Pinocchio (with eigenpy, Boost.Python)": 1 / 16})
+    assert out["by_stage_code"]["physics"] == pytest.approx({"PyBullet / Bullet physics": 6 / 16})
+    assert classify_samples([])["samples"] == 0
+
+
+def test_every_code_class_is_in_one_column_of_the_table():
+    grouped = [c for codes in CODE_GROUPS.values() for c in codes]
+    assert sorted(grouped) == sorted([PYTHON_CODE, "other native code", *(label for label, _, _ in WHERE)])
+
+
+def test_py_spy_samples_a_real_simulate_run(tmp_path):
+    out = native_profile(None, trials=2, tmp=tmp_path)
+    if "Permission" in out.get("skipped", "") or "ptrace" in out.get("skipped", ""):
+        pytest.skip(f"this machine does not let py-spy read a process: {out['skipped']}")
+    assert "skipped" not in out, out.get("skipped")
+    assert out["samples"] > 50
+    assert sum(out["by_stage"].values()) == pytest.approx(1.0)
+    assert sum(out["by_code"].values()) == pytest.approx(1.0)
+    assert out["by_stage_code"]["physics"].get("PyBullet / Bullet physics", 0.0) > 0.0  # Bullet's C++ is seen
