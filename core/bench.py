@@ -11,7 +11,10 @@
   beside PyBullet stepping the same world with no controller (the ceiling), repeated;
 - sweep scaling: trials per second in-process and on a local Dask cluster of 1 and 2 workers, timed
   after the cluster is up and every worker has its world (steady state), repeated;
-- memory and size: peak RSS of one process running trials, MCAP bytes per simulated second.
+- memory and size: peak RSS of one process running trials, MCAP bytes per simulated second;
+- where the time goes: py-spy samples `batbot simulate --log summary` with native frames, and every sample
+  is sorted by the stage of the loop it is in and by the code the CPU was executing (Python, numpy, the
+  libraries' C++, libc); a cProfile pass counts the Python-level calls per tick.
 Per-tick figures are taken with the garbage collector paused (a real-time loop would not collect
 mid-swing) on one pinned core where the OS allows it.
 """
@@ -203,13 +206,14 @@ WHERE = (
     ("libc, libm (malloc, math)", ("libc.", "libm.", "ld-linux", "vdso", "mathmodule", "libstdc++"), ()),
 )
 # The function a trial's _run calls, by the stage of the 1 kHz loop it belongs to (trial.STAGES); the rest of
-# _run's own work is bookkeeping, and what run_one does around run_trial is the log and the row.
+# _run's own work is bookkeeping; what run_trial does around _run is trial setup, and what run_one does
+# around run_trial is the log and the row.
 STAGE_OF_CALL = {"StereoVision.expose": "synthesis", "StereoVision.process": "vision",
                  "GatedEstimator.update": "estimator", "PaperRLS.predict_crossing": "estimator",
                  "DragKalman.predict_crossing": "estimator", "HybridPlanner.tick": "planner",
                  "BatWorld.servo": "pd", "BatWorld.advance": "physics", "BatWorld.ball_state": "physics"}
 TRIAL_SETUP = ("StereoVision.__init__", "StereoVision.reset", "HybridPlanner.__init__", "BatWorld.reset",
-               "make_estimator", "trial_rng")
+               "make_estimator")
 
 
 # WHERE's classes in the columns of the bench's table: the libraries' own compute against the interpreter's.
@@ -230,7 +234,7 @@ def frame_library(frame: str) -> str:
         return PYTHON_CODE
     name = location.rsplit("/", 1)[-1]
     for label, parts, prefixes in WHERE:
-        if any(part in location for part in parts) or name.startswith(prefixes or ("\0",)):
+        if any(part in location for part in parts) or (prefixes and name.startswith(prefixes)):
             return label
     return "other native code"
 
@@ -240,8 +244,8 @@ def sample_stage(frames: list[str]) -> str | None:
     names = [f.split(" (", 1)[0] for f in frames]
     if "run_one" not in names:
         return None
-    if "_run" not in names:
-        return "log and row"
+    if "_run" not in names:  # run_trial around _run (seeding, the row's keys) is setup; run_one's own work the log
+        return "trial setup" if "run_trial" in names else "log and row"
     i = names.index("_run")
     callee = names[i + 1] if i + 1 < len(names) else "_run"
     if callee in TRIAL_SETUP:

@@ -226,8 +226,8 @@ def _execute(args: list[tuple], scheduler: str | None, workers: int | None):
     try:
         futures = [client.submit(run_task, *a, pure=False) for a in args]
         # Rows come back through the files the workers write, not through Dask: waiting for completion
-        # without fetching each result saves the client a transfer per trial (~3 ms of its CPU, which on two
-        # cores it takes from the workers).
+        # without fetching each result saves the client a transfer per trial (~2 ms of its CPU, measured on 48
+        # trials; on two cores it takes that from the workers).
         for future in as_completed(futures):
             if future.status == "error":  # the worker died or the task could not run: its row records it
                 a = args[futures.index(future)]

@@ -6,7 +6,9 @@ import pytest
 from batbot.core.bench import (
     CODE_GROUPS,
     PYTHON_CODE,
+    STAGE_OF_CALL,
     TARGETS,
+    TRIAL_SETUP,
     WHERE,
     StageClock,
     classify_samples,
@@ -76,16 +78,17 @@ def test_samples_are_classified_by_stage_and_by_the_code_the_cpu_was_in():
         f"{run};_run (core/trial.py:177);_Stats.update (core/trial.py:294);rnea (pinocchio_pywrap_default.so) 1",
         "<module> (batbot:8);simulate (core/runs.py:97);run_one (core/runs.py:82);"
         "write_trial_log (core/trial_log.py:40);malloc (libc.so.6) 4",
+        f"{run};trial_rng (core/trial.py:81);malloc (libc.so.6) 2",  # run_trial around _run: setup
         "<module> (batbot:8);load_config (core/config.py:90) 50",  # outside run_one: not counted
     ]
     out = classify_samples(raw)
-    assert out["samples"] == 16
-    assert out["by_stage"] == pytest.approx({"physics": 6 / 16, "log and row": 4 / 16, "synthesis": 3 / 16,
-                                             "planner": 2 / 16, "bookkeeping": 1 / 16})
-    assert out["by_code"] == pytest.approx({"PyBullet / Bullet physics": 6 / 16, "libc, libm (malloc, math)": 4 / 16,
-                                            PYTHON_CODE: 3 / 16, "numpy (call machinery and array work)": 2 / 16,
-                                            "Pinocchio (with eigenpy, Boost.Python)": 1 / 16})
-    assert out["by_stage_code"]["physics"] == pytest.approx({"PyBullet / Bullet physics": 6 / 16})
+    assert out["samples"] == 18
+    assert out["by_stage"] == pytest.approx({"physics": 6 / 18, "log and row": 4 / 18, "synthesis": 3 / 18,
+                                             "planner": 2 / 18, "trial setup": 2 / 18, "bookkeeping": 1 / 18})
+    assert out["by_code"] == pytest.approx({"PyBullet / Bullet physics": 6 / 18, "libc, libm (malloc, math)": 6 / 18,
+                                            PYTHON_CODE: 3 / 18, "numpy (call machinery and array work)": 2 / 18,
+                                            "Pinocchio (with eigenpy, Boost.Python)": 1 / 18})
+    assert out["by_stage_code"]["physics"] == pytest.approx({"PyBullet / Bullet physics": 6 / 18})
     assert classify_samples([])["samples"] == 0
 
 
@@ -103,3 +106,27 @@ def test_py_spy_samples_a_real_simulate_run(tmp_path):
     assert sum(out["by_stage"].values()) == pytest.approx(1.0)
     assert sum(out["by_code"].values()) == pytest.approx(1.0)
     assert out["by_stage_code"]["physics"].get("PyBullet / Bullet physics", 0.0) > 0.0  # Bullet's C++ is seen
+    assert {"synthesis", "vision", "estimator", "planner", "physics"} <= set(out["by_stage"])
+    assert set(out["by_stage"]) <= {*STAGES, "trial setup", "log and row"}
+
+
+def test_the_stage_map_names_functions_that_exist():
+    """A renamed function would silently move its samples to "bookkeeping": every name must resolve."""
+    import importlib
+
+    modules = [importlib.import_module(f"batbot.core.{m}") for m in ("vision", "estimation", "planner",
+                                                                      "simulation", "trial")]
+
+    def exists(qualified: str) -> bool:
+        head, *rest = qualified.split(".")
+        for module in modules:
+            obj = getattr(module, head, None)
+            for part in rest:
+                obj = getattr(obj, part, None)
+            if obj is not None:
+                return True
+        return False
+
+    assert set(STAGE_OF_CALL.values()) <= set(STAGES)
+    missing = [name for name in (*STAGE_OF_CALL, *TRIAL_SETUP) if not exists(name)]
+    assert not missing
