@@ -221,6 +221,10 @@ def bench(
             table.add_row(what.replace("_", " "), variant, f"{s['median_us']:.1f}", f"{s['p99_us']:.1f}",
                           f"{s['max_us']:.1f}", str(s["samples"]))
     console.print(table)
+    jitter = results["machine_jitter"]
+    console.print(f"Machine jitter: the same pure-Python work timed {jitter['samples']} times, "
+                  f"{jitter['median_us']:.1f} / {jitter['p99_us']:.1f} µs median / p99 "
+                  f"(p99 {jitter['p99 / median']:.2f}× the median, whatever the code)")
     speed = Table(title="Trial throughput on one core (simulated seconds per wall second)")
     for col in ("run", "simulated (s)", "× real time (median)", "range"):
         speed.add_column(col, justify="left" if col == "run" else "right")

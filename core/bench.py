@@ -331,6 +331,25 @@ def pybullet_ceiling(config: ExperimentConfig, seconds: float = 2.0, repeats: in
             "realtime_factor_range": [min(factors), max(factors)], "repeats": repeats}
 
 
+def machine_jitter(n: int = 5000, work: int = 1000) -> dict:
+    """The same pure-Python work (`work` float multiply-adds, ~40 µs) timed `n` times with the collector paused:
+    the spread this machine puts on any per-tick figure, whatever the code (the ratio p99 / median)."""
+    times = np.empty(n)
+    gc.disable()
+    try:
+        for k in range(n):
+            t0 = time.perf_counter_ns()
+            acc = 0.0
+            for i in range(work):
+                acc += i * 0.5
+            times[k] = time.perf_counter_ns() - t0
+    finally:
+        gc.enable()
+    out = summary(times * 1e-9)
+    out["p99 / median"] = out["p99_us"] / out["median_us"]
+    return out
+
+
 def summary(seconds: np.ndarray) -> dict:
     """Median, 99th percentile and max in microseconds."""
     us = seconds * 1e6
@@ -483,6 +502,7 @@ def run_benchmarks(config: ExperimentConfig, swings: int = 30, trials: int = 10,
     say("floors")
     for name, seconds in floors(config).items():
         results["floors"][name] = summary(seconds)
+    results["machine_jitter"] = machine_jitter()
     say("trial throughput")
     with tempfile.TemporaryDirectory(dir=tmp) as scratch:
         for log in ("none", "summary", "all"):

@@ -13,6 +13,7 @@ from batbot.core.bench import (
     StageClock,
     classify_samples,
     controller_loop,
+    machine_jitter,
     native_profile,
     target_rows,
 )
@@ -130,3 +131,11 @@ def test_the_stage_map_names_functions_that_exist():
     assert set(STAGE_OF_CALL.values()) <= set(STAGES)
     missing = [name for name in (*STAGE_OF_CALL, *TRIAL_SETUP) if not exists(name)]
     assert not missing
+
+
+def test_machine_jitter_reports_a_consistent_spread():
+    out = machine_jitter(n=200, work=100)
+    assert out["samples"] == 200
+    assert 0.0 < out["median_us"] <= out["p99_us"] <= out["max_us"]
+    assert out["p99 / median"] == pytest.approx(out["p99_us"] / out["median_us"])
+    assert out["p99 / median"] >= 1.0
