@@ -193,18 +193,26 @@ def hot_spots(config: ExperimentConfig, trials: int = 4, top: int = 15) -> dict:
 
 # py-spy's native frames: which code the CPU was in, by where a leaf frame's code lives. A frame is
 # "function (file.py:line)" for Python, "function (library.so)" or "function (source.cpp:line)" for native
-# code; the first class whose name part is in the location (or starts its file name) wins.
+# code; the first class whose name part is in the location (or starts its file name) wins. Each class has
+# its column of the bench's table: the interpreter's work against the libraries' own compute.
 PYTHON_CODE = "Python bytecode (batbot's and the libraries' Python)"
-WHERE = (
-    ("numpy.random (pixel noise, draws)", ("numpy/random", "_generator.", "_pcg64", "bit_generator"), ()),
-    ("numpy (call machinery and array work)", ("numpy/", "_multiarray_umath", "_umath"), ()),
-    ("PyBullet / Bullet physics", ("pybullet",), ("bt", "b3", "Physics")),
-    ("Pinocchio (with eigenpy, Boost.Python)", ("pinocchio", "eigenpy", "boost_python"), ()),
-    ("Ruckig", ("ruckig",), ()),
-    ("BLAS", ("openblas",), ()),
-    ("CPython runtime (objects, calls, GC)", ("libpython",), ()),
-    ("libc, libm (malloc, math)", ("libc.", "libm.", "ld-linux", "vdso", "mathmodule", "libstdc++"), ()),
+OTHER_CODE = "other native code"
+WHERE = (  # (class, column, parts of the location, prefixes of the file name)
+    ("numpy.random (pixel noise, draws)", "numpy", ("numpy/random", "_generator.", "_pcg64", "bit_generator"), ()),
+    ("numpy (call machinery and array work)", "numpy", ("numpy/", "_multiarray_umath", "_umath"), ()),
+    ("PyBullet / Bullet physics", "PyBullet, Pinocchio, Ruckig, BLAS", ("pybullet",), ("bt", "b3", "Physics")),
+    ("Pinocchio (with eigenpy, Boost.Python)", "PyBullet, Pinocchio, Ruckig, BLAS",
+     ("pinocchio", "eigenpy", "boost_python"), ()),
+    ("Ruckig", "PyBullet, Pinocchio, Ruckig, BLAS", ("ruckig",), ()),
+    ("BLAS", "PyBullet, Pinocchio, Ruckig, BLAS", ("openblas",), ()),
+    ("CPython runtime (objects, calls, GC)", "Python", ("libpython",), ()),
+    ("libc, libm (malloc, math)", "libc, libm, other",
+     ("libc.", "libm.", "ld-linux", "vdso", "mathmodule", "libstdc++"), ()),
 )
+CODE_GROUPS: dict[str, list[str]] = {"Python": [PYTHON_CODE]}  # column -> its classes
+for _label, _column, _, _ in WHERE:
+    CODE_GROUPS.setdefault(_column, []).append(_label)
+CODE_GROUPS["libc, libm, other"].append(OTHER_CODE)
 # The function a trial's _run calls, by the stage of the 1 kHz loop it belongs to (trial.STAGES); the rest of
 # _run's own work is bookkeeping; what run_trial does around _run is trial setup, and what run_one does
 # around run_trial is the log and the row.
@@ -216,27 +224,17 @@ TRIAL_SETUP = ("StereoVision.__init__", "StereoVision.reset", "HybridPlanner.__i
                "make_estimator")
 
 
-# WHERE's classes in the columns of the bench's table: the libraries' own compute against the interpreter's.
-CODE_GROUPS = {
-    "Python": (PYTHON_CODE, "CPython runtime (objects, calls, GC)"),
-    "numpy": ("numpy (call machinery and array work)", "numpy.random (pixel noise, draws)"),
-    "PyBullet, Pinocchio, Ruckig, BLAS": ("PyBullet / Bullet physics", "Pinocchio (with eigenpy, Boost.Python)",
-                                          "Ruckig", "BLAS"),
-    "libc, libm, other": ("libc, libm (malloc, math)", "other native code"),
-}
-
-
 def frame_library(frame: str) -> str:
-    """The class (WHERE, or Python bytecode) of the code of one py-spy frame."""
+    """The class (WHERE, Python bytecode, or other) of the code of one py-spy frame."""
     location = frame[frame.rfind("(") + 1:-1] if frame.endswith(")") else frame
     location = re.sub(r":\d+$", "", location)
     if location.endswith(".py") or location.startswith("<"):
         return PYTHON_CODE
     name = location.rsplit("/", 1)[-1]
-    for label, parts, prefixes in WHERE:
+    for label, _column, parts, prefixes in WHERE:
         if any(part in location for part in parts) or (prefixes and name.startswith(prefixes)):
             return label
-    return "other native code"
+    return OTHER_CODE
 
 
 def sample_stage(frames: list[str]) -> str | None:

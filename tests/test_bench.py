@@ -9,10 +9,10 @@ from batbot.core.bench import (
     STAGE_OF_CALL,
     TARGETS,
     TRIAL_SETUP,
-    WHERE,
     StageClock,
     classify_samples,
     controller_loop,
+    frame_library,
     machine_jitter,
     native_profile,
     target_rows,
@@ -93,9 +93,22 @@ def test_samples_are_classified_by_stage_and_by_the_code_the_cpu_was_in():
     assert classify_samples([])["samples"] == 0
 
 
-def test_every_code_class_is_in_one_column_of_the_table():
-    grouped = [c for codes in CODE_GROUPS.values() for c in codes]
-    assert sorted(grouped) == sorted([PYTHON_CODE, "other native code", *(label for label, _, _ in WHERE)])
+@pytest.mark.parametrize(("frame", "column"), [
+    ("PyArray_NewFromDescr_int (numpy/_core/_multiarray_umath.cpython-311-x86_64-linux-gnu.so)", "numpy"),
+    ("random_standard_normal (numpy/random/_generator.cpython-311-x86_64-linux-gnu.so)", "numpy"),
+    ("btSequentialImpulseConstraintSolver::solveGroup (btSequentialImpulseConstraintSolver.cpp:1420)",
+     "PyBullet, Pinocchio, Ruckig, BLAS"),
+    ("pinocchio::rnea (libpinocchio_default.so)", "PyBullet, Pinocchio, Ruckig, BLAS"),
+    ("ruckig::Ruckig<2>::calculate (ruckig.cpython-311-x86_64-linux-gnu.so)", "PyBullet, Pinocchio, Ruckig, BLAS"),
+    ("dgemv_t_SKYLAKEX (libscipy_openblas64_-32a4b2a6.so)", "PyBullet, Pinocchio, Ruckig, BLAS"),
+    ("gc_collect_main (libpython3.11.so.1.0)", "Python"),
+    ("RecursiveLeastSquares.update_basis (core/estimation.py:118)", "Python"),
+    ("__init__ (<string>:3)", "Python"),
+    ("malloc (libc.so.6)", "libc, libm, other"),
+    ("_dopr (pyarrow/libarrow.so.2600)", "libc, libm, other"),
+])
+def test_each_library_s_frames_land_in_its_column(frame, column):
+    assert frame_library(frame) in CODE_GROUPS[column]
 
 
 def test_py_spy_samples_a_real_simulate_run(tmp_path):
