@@ -12,6 +12,7 @@ per-sample usages are kept as rows and reduced to peaks only when someone asks (
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import StrEnum
 
 import numpy as np
 import pinocchio as pin
@@ -21,24 +22,38 @@ from batbot.core.robot import Robot
 # J2/J3 joint-to-motor torque coefficients of the cable differential (facts §4: btclient j2mt).
 J2_MOTOR_RATIO = 56.5
 J3_MOTOR_RATIO = 33.63
-UNITS = {"position": "rad", "velocity": "rad/s", "torque": "N m", "j23_motor": "N m (motor)",
-         "command_step": "rad/s"}
+
+
+class ViolationKind(StrEnum):
+    """Which limit of eq. 15 (or of the servo) a sample breaks."""
+
+    POSITION = "position"  # a joint beyond its stop
+    VELOCITY = "velocity"  # |qd| > omega_max
+    TORQUE = "torque"  # |tau| > tau_max (eq. 17 with rotor inertia)
+    J23_MOTOR = "j23_motor"  # the J2/J3 cable differential's motors, |tau2|/56.5 + |tau3|/33.63 > their maximum
+    COMMAND_STEP = "command_step"  # the command jumped faster than omega_max between two ticks
+
+    @property
+    def unit(self) -> str:
+        return {"position": "rad", "velocity": "rad/s", "torque": "N m", "j23_motor": "N m (motor)",
+                "command_step": "rad/s"}[self.value]
 
 
 @dataclass(frozen=True)
 class Violation:
-    """A limit exceeded at time `t` (s): `kind` of `joint` (1-based; 0 for the J2/J3 coupling)."""
+    """A limit exceeded at time `t` (s): `kind` of `joint` (1-based; 0 for the J2/J3 coupling), the
+    value there and the limit it broke (in kind.unit)."""
 
     t: float
     joint: int
-    kind: str
+    kind: ViolationKind
     value: float
     limit: float
 
     def describe(self) -> str:
         """One line: what, where, by how much."""
         who = "J2/J3 motors" if self.joint == 0 else f"J{self.joint}"
-        return (f"{who} {self.kind} {self.value:+.3f} {UNITS[self.kind]} beyond its limit {self.limit:.3f} "
+        return (f"{who} {self.kind} {self.value:+.3f} {self.kind.unit} beyond its limit {self.limit:.3f} "
                 f"at t = {self.t:.3f} s")
 
 
@@ -131,9 +146,9 @@ class DynamicsChecker:
 
     def _violations(self, times, q, qd, tau, margin, rows, step) -> list[Violation]:
         f = self.limit_fraction
-        found: dict[tuple[int, str], Violation] = {}
+        found: dict[tuple[int, ViolationKind], Violation] = {}
 
-        def first(mask: np.ndarray, kind: str, values: np.ndarray, limits: np.ndarray) -> None:
+        def first(mask: np.ndarray, kind: ViolationKind, values: np.ndarray, limits: np.ndarray) -> None:
             for j in range(mask.shape[1]):
                 hits = np.flatnonzero(mask[:, j])
                 if hits.size:
@@ -141,19 +156,20 @@ class DynamicsChecker:
                     found.setdefault((j + 1, kind), Violation(float(times[i]), j + 1, kind,
                                                               float(values[i, j]), float(limits[i, j])))
 
-        first(margin < 0.0, "position", q, np.where(q < self.q_min, self.q_min, self.q_max))
-        first(rows[:, :4] > f, "velocity", qd, np.broadcast_to(f * self.v_max, q.shape))
-        first(rows[:, 4:8] > f, "torque", tau, np.broadcast_to(f * self.tau_max, q.shape))
+        first(margin < 0.0, ViolationKind.POSITION, q, np.where(q < self.q_min, self.q_min, self.q_max))
+        first(rows[:, :4] > f, ViolationKind.VELOCITY, qd, np.broadcast_to(f * self.v_max, q.shape))
+        first(rows[:, 4:8] > f, ViolationKind.TORQUE, tau, np.broadcast_to(f * self.tau_max, q.shape))
         if self.j23_max is not None:
             hits = np.flatnonzero(rows[:, 8] > f)
             if hits.size:
                 i = hits[0]
-                found[(0, "j23_motor")] = Violation(float(times[i]), 0, "j23_motor",
+                found[(0, ViolationKind.J23_MOTOR)] = Violation(float(times[i]), 0, ViolationKind.J23_MOTOR,
                                                     float(rows[i, 8] * self.j23_max), f * self.j23_max)
         if step is not None:
             limit = f * self.v_max
             for j in np.flatnonzero(np.abs(step) > limit):
-                found[(int(j) + 1, "command_step")] = Violation(float(times[0]), int(j) + 1, "command_step",
+                found[(int(j) + 1, ViolationKind.COMMAND_STEP)] = Violation(float(times[0]), int(j) + 1,
+                                                                             ViolationKind.COMMAND_STEP,
                                                                 float(step[j]), float(limit[j]))
         return sorted(found.values(), key=lambda v: (v.t, v.joint))
 

@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 import tomllib
 from dataclasses import dataclass
+from enum import StrEnum
 from functools import cached_property
 from importlib.resources import files
 from pathlib import Path
@@ -143,6 +144,50 @@ class HittingPosture:
         return np.append(self.q, self.q5)
 
 
+@dataclass(frozen=True)
+class Branch:
+    """One of l^-1's (up to four) solutions: `shoulder` is the sign of q1 = +/- acos(x / (L_u sin q2))
+    (which side of the robot the elbow is on), `elbow` the sign of rho (which way the elbow bends,
+    module docstring). A swing keeps the branch of its start posture: moving to another one needs
+    joints to turn by radians within t_b."""
+
+    shoulder: int  # +1 or -1
+    elbow: int  # +1 or -1
+
+
+class ReachFailure(StrEnum):
+    """Why l^-1 has no posture for a point."""
+
+    UNREACHABLE = "unreachable"  # beyond the elbow's reach in x, or no solution on the branch
+    JOINT_RANGE = "joint_range"  # the branch's solution needs a joint beyond its stop
+    Q5_RANGE = "q5_range"  # the point is beyond the bat's usable length (the virtual joint's range)
+
+
+class ReachError(DomainError):
+    """A hitting point l^-1 cannot serve: `kind`, the `joint` (1-5; 5 is q5, the distance along the bat)
+    with the `value` it would need and its range [lo, hi], and the point."""
+
+    def __init__(self, kind: ReachFailure, joint: int, value: float, lo: float, hi: float, point: np.ndarray,
+                 detail: str = ""):
+        self.kind, self.joint, self.value, self.lo, self.hi = kind, joint, value, lo, hi
+        self.point = np.asarray(point, float)
+        where = np.round(self.point, 4).tolist()
+        if kind is ReachFailure.UNREACHABLE:
+            text = f"hitting point {where} is unreachable" + (f": {detail}" if detail else "")
+        else:
+            name = "q5" if joint == 5 else f"q{joint}"
+            unit = "m" if joint == 5 else "rad"
+            text = f"hitting point {where} needs {name} = {value:.4f} {unit}, outside its range [{lo:.4f}, {hi:.4f}]"
+        super().__init__(text)
+
+    @property
+    def excess(self) -> float:
+        """How far beyond the range the needed value is (rad, or m for q5); nan when unreachable."""
+        if self.kind is ReachFailure.UNREACHABLE:
+            return math.nan
+        return max(self.lo - self.value, self.value - self.hi)
+
+
 class Robot:
     """The WAM with bat: Pinocchio model (immutable) plus its limits profile.
 
@@ -172,10 +217,9 @@ class Robot:
         self.bat_radius = float(self.params["bat"]["radius"])
         self.q_min = self.model.lowerPositionLimit.copy()
         self.q_max = self.model.upperPositionLimit.copy()
-        # Plain floats for the per-tick IK: q1..q4 and q5 ranges, and the middle of q1..q4.
+        # Plain floats for the per-tick IK: the q1..q4 and q5 ranges.
         self._lo5 = [*map(float, self.q_min), float(self.limits.q5_min)]
         self._hi5 = [*map(float, self.q_max), float(self.limits.q5_max)]
-        self._mid4 = [(a + b) / 2 for a, b in zip(self._lo5[:4], self._hi5[:4], strict=True)]
 
     # ---- forward kinematics -------------------------------------------------------------------
     def _update(self, q: np.ndarray) -> None:
@@ -212,6 +256,21 @@ class Robot:
         jac[:, :4] = j6[:3] - pin.skew(offset) @ j6[3:]  # v_p = v_o + w x r
         jac[:, 4] = m.rotation[:, 2]
         return jac
+
+    def bat_point_velocity(self, q: np.ndarray, qd: np.ndarray, world_p: np.ndarray) -> np.ndarray:
+        """World velocity (m/s) of the bat-fixed point that is at `world_p` (m) at posture q, joint rates qd:
+        v = v_o + w x (p - o) of the bat frame's origin o (Pinocchio, LOCAL_WORLD_ALIGNED)."""
+        q, qd = np.asarray(q, float), np.asarray(qd, float)
+        j6 = pin.computeFrameJacobian(self.model, self.data, q, self.bat_frame, pin.LOCAL_WORLD_ALIGNED)
+        twist = j6 @ qd
+        offset = np.asarray(world_p, float) - self.data.oMf[self.bat_frame].translation
+        return twist[:3] + np.cross(twist[3:], offset)
+
+    def q5_of_point(self, q: np.ndarray, world_p: np.ndarray) -> float:
+        """The q5 (m along z4 from the DH frame-4 origin) of a world point's projection onto the bat's axis."""
+        self._update(q)
+        m = self.data.oMf[self.bat_frame]
+        return float(self.tool_d + (np.asarray(world_p, float) - m.translation) @ m.rotation[:, 2])
 
     def elbow_point(self, q1: float, q2: float) -> np.ndarray:
         """r_SW: the elbow point on the upper-arm axis, L_u [cos q1 sin q2, sin q1 sin q2, cos q2]."""
@@ -251,19 +310,52 @@ class Robot:
         return pin.computeGeneralizedGravity(self.model, self.data, np.asarray(q, float)).copy()
 
     # ---- inverse kinematics (paper eqs. 12-14) --------------------------------------------------
-    def hand_posture(self, r_b: np.ndarray, q1: float, q2: float, q_ref: np.ndarray | None = None,
+    def postures(self, r_b: np.ndarray, q2: float) -> list[tuple[Branch, HittingPosture]]:
+        """Every solution of l^-1 (eqs. 12, 14) for r_b with q2 fixed, one per branch, limits unchecked.
+
+        Raises ReachError (UNREACHABLE) when r_b's x is beyond the elbow's reach."""
+        base = self._shoulder_yaw(r_b, q2)
+        return [(Branch(shoulder, elbow), HittingPosture(np.array(c[:4]), float(c[4])))
+                for shoulder in (1, -1) for elbow, c in self._hand_candidates(r_b, shoulder * base, q2)]
+
+    def _shoulder_yaw(self, r_b, q2: float) -> float:
+        """|q1| of a hitting point (eq. 14 puts the elbow at the point's x): acos(x / (L_u sin q2)) in rad."""
+        x = float(r_b[0])
+        reach = self.upper_arm_length * math.sin(q2)
+        if abs(reach) < 1e-12 or abs(x / reach) > 1.0:
+            raise ReachError(ReachFailure.UNREACHABLE, 1, x, -abs(reach), abs(reach), np.asarray(r_b, float),
+                             f"x is beyond the elbow's reach |x| <= L_u |sin q2| = {abs(reach):.4f} m "
+                             f"(q2 = {q2:.4f} rad)")
+        return math.acos(x / reach)
+
+    def hitting_posture(self, r_b: np.ndarray, q2: float, branch: Branch,
+                        check_limits: bool = True) -> HittingPosture:
+        """l^-1 (eqs. 12, 14) on one branch: the posture q1..q5 with q2 fixed and the forearm vector
+        T r_HT orthogonal to e_x, so the elbow point shares the hitting point's x.
+
+        q1 = branch.shoulder * acos(x_b / (L_u sin q2)), then l_HT^-1 on branch.elbow. The branch is
+        never changed: a solution beyond a limit on it raises ReachError (JOINT_RANGE or Q5_RANGE, with
+        the joint and how far), even when the other branch would be inside (it needs another swing)."""
+        q1 = branch.shoulder * self._shoulder_yaw(r_b, q2)
+        return self.hand_posture(r_b, q1, q2, branch.elbow, check_limits)
+
+    def hand_posture(self, r_b: np.ndarray, q1: float, q2: float, elbow: int,
                      check_limits: bool = True) -> HittingPosture:
-        """l_HT^-1 (eq. 13): q3, q4, q5 that put the bat point at r_b given the shoulder q1, q2.
+        """l_HT^-1 (eq. 13): q3, q4, q5 that put the bat point at r_b given the shoulder q1, q2, on the
+        elbow branch `elbow` (the sign of rho, module docstring).
 
-        Up to two branches exist (rho > 0, or rho < 0 with q3 turned by pi); the one inside the
-        limits and nearest q_ref (default: the middle of the ranges) is returned. Raises DomainError
-        when none is inside the limits (joint or q5 range). Scalar math only: it runs every 1 ms tick.
-        """
-        # The rho < 0 branch always exists ((-|rho| - a)^2 >= a^2), so there is always a candidate.
-        return self._pick(self._hand_candidates(r_b, q1, q2), r_b, q_ref, check_limits)
+        Raises ReachError when the solution is beyond a joint or the q5 range (if `check_limits`), or
+        when the branch has no solution. Scalar math only: it runs every 1 ms tick."""
+        for sign, c in self._hand_candidates(r_b, q1, q2):
+            if sign == elbow:
+                if check_limits:
+                    self._check_posture_limits(c, r_b)
+                return HittingPosture(np.array(c[:4]), float(c[4]))
+        raise ReachError(ReachFailure.UNREACHABLE, 5, math.nan, self._lo5[4], self._hi5[4], np.asarray(r_b, float),
+                         f"the elbow branch {elbow:+d} has no solution (the point is inside the elbow offset)")
 
-    def _hand_candidates(self, r_b, q1: float, q2: float) -> list[tuple]:
-        """Every (q1, q2, q3, q4, q5) solving eq. 13 for the shoulder at (q1, q2), limits unchecked."""
+    def _hand_candidates(self, r_b, q1: float, q2: float) -> list[tuple[int, tuple]]:
+        """(elbow sign, (q1, q2, q3, q4, q5)) for every solution of eq. 13 with the shoulder at (q1, q2)."""
         x, y, z = float(r_b[0]), float(r_b[1]), float(r_b[2])
         c1, s1, c2, s2 = math.cos(q1), math.sin(q1), math.cos(q2), math.sin(q2)
         # v = T^T (r_b - r_SW), with T's columns x2, y2, z2 (upper_arm_rotation) and r_SW = L_u z2.
@@ -273,7 +365,7 @@ class Robot:
         a = self.elbow_offset
         rho_abs = math.hypot(vx, vy)
         candidates = []
-        for sign in (1.0, -1.0):
+        for sign in (1, -1):
             rho = sign * rho_abs
             q3 = math.atan2(sign * vy, sign * vx) if rho_abs > 1e-12 else 0.0
             w_sq = (rho - a) ** 2 + vz * vz
@@ -281,54 +373,27 @@ class Robot:
                 continue
             q5 = math.sqrt(w_sq - a * a)
             q4 = math.remainder(math.atan2(rho - a, vz) + math.atan2(a, q5), 2 * math.pi)
-            candidates.append((q1, q2, q3, q4, q5))
+            candidates.append((sign, (q1, q2, q3, q4, q5)))
         return candidates
 
-    def hitting_posture(self, r_b: np.ndarray, q2: float, q_ref: np.ndarray | None = None,
-                        check_limits: bool = True) -> HittingPosture:
-        """l^-1 (eqs. 12, 14): the whole posture q1..q5 with q2 fixed and the forearm vector
-        T r_HT orthogonal to e_x, so the elbow point shares the hitting point's x.
-
-        q1 = +/- acos(x_b / (L_u sin q2)); every branch is solved with l_HT^-1 and the one inside
-        the limits nearest q_ref is returned. Raises DomainError if none exists.
-        """
-        r_b = np.asarray(r_b, float)
-        reach = self.upper_arm_length * math.sin(q2)
-        if abs(reach) < 1e-12 or abs(r_b[0] / reach) > 1.0:
-            raise DomainError(f"hitting point x = {r_b[0]:.4f} m is beyond the elbow's reach in x, "
-                              f"|x| <= L_u |sin q2| = {abs(reach):.4f} m (q2 = {q2:.4f} rad)")
-        base = math.acos(r_b[0] / reach)
-        candidates = []
-        for q1 in (base, -base):
-            candidates.extend(self._hand_candidates(r_b, q1, q2))
-        return self._pick(candidates, r_b, q_ref, check_limits)
-
-    def _pick(self, candidates: list[tuple], r_b, q_ref, check_limits: bool) -> HittingPosture:
-        """The candidate inside the limits nearest q_ref (plain loops: this runs every 1 ms tick)."""
+    def _check_posture_limits(self, c: tuple, r_b) -> None:
+        """ReachError naming the joint (1-5, 5 = q5) furthest beyond its range, if any (plain loops)."""
         lo, hi = self._lo5, self._hi5
-        ref = self._mid4 if q_ref is None else [float(v) for v in q_ref[:4]]
-        best, best_distance = None, math.inf
-        worst_case = (math.inf, 0, None)  # (smallest excess over the candidates, its joint, the candidate)
-        for c in candidates:
-            excess, joint = -math.inf, 0  # the largest excursion beyond a limit, and its joint
-            for j in range(5):
-                e = max(lo[j] - c[j], c[j] - hi[j])
-                if e > excess:
-                    excess, joint = e, j
-            if excess < worst_case[0]:
-                worst_case = (excess, joint, c)
-            if excess > 1e-12 and check_limits:
-                continue
-            distance = (c[0] - ref[0]) ** 2 + (c[1] - ref[1]) ** 2 + (c[2] - ref[2]) ** 2 + (c[3] - ref[3]) ** 2
-            if distance < best_distance:
-                best, best_distance = c, distance
-        if best is None and worst_case[2] is None:
-            raise DomainError(f"hitting point {np.round(np.asarray(r_b, float), 4).tolist()} has no posture")
-        if best is None:
-            _, j, c = worst_case
-            raise DomainError(f"hitting point {np.round(np.asarray(r_b, float), 4).tolist()} needs "
-                              f"q{j + 1} = {c[j]:.4f}, outside its range [{lo[j]:.4f}, {hi[j]:.4f}]")
-        return HittingPosture(np.array(best[:4]), float(best[4]))
+        excess, joint = 0.0, -1
+        for j in range(5):
+            e = max(lo[j] - c[j], c[j] - hi[j])
+            if e > excess + 1e-12:
+                excess, joint = e, j
+        if joint >= 0:
+            kind = ReachFailure.Q5_RANGE if joint == 4 else ReachFailure.JOINT_RANGE
+            raise ReachError(kind, joint + 1, float(c[joint]), lo[joint], hi[joint], np.asarray(r_b, float))
+
+    def branch_of(self, q: np.ndarray, q5: float) -> Branch:
+        """The branch a posture lies on, computed from the posture itself: the sign of q1 and of
+        rho = a (1 - cos q4) + q5 sin q4 (q1 = 0 or rho = 0 count as +1)."""
+        a = self.elbow_offset
+        rho = a * (1.0 - math.cos(float(q[3]))) + q5 * math.sin(float(q[3]))
+        return Branch(1 if q[0] >= 0 else -1, 1 if rho >= 0 else -1)
 
     # ---- description ----------------------------------------------------------------------------
     @cached_property
