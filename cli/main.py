@@ -143,7 +143,7 @@ def plan(
     planner = HybridPlanner(robot, planner_cfg)
     record = preview(planner, moving_point(start, shift, planner_cfg.hit_time))
     if record is None:
-        raise BatbotError(f"no swing: {planner.refusal}")
+        raise BatbotError(f"no swing: {planner.refusal.describe()}")
     describe_plan(planner, record)
     title = (f"{planner_cfg.variant} swing, r_b(0) = {np.round(start, 3).tolist()} m, "
              f"moving {np.round(shift, 3).tolist()} m; profile {robot.limits.name}")
@@ -167,6 +167,16 @@ def describe_plan(planner, record) -> None:
                       f"{u.position_margin[j]:.3f}")
     console.print(table)
     swing = record.t <= record.hit_time + 1e-12
+    cfg = planner.config
+    how = "derived: q_b − c_v t_b / 2 at the nominal point" if cfg.start_posture is None else "given"
+    console.print(f"start posture q_s: {np.round(planner.q_s, 3).tolist()} rad ({how})")
+    design = (f"designed for {cfg.bat_speed:g} m/s toward +x at the hitting point" if cfg.end_state == "bat_speed"
+              else "given (end_state = joint)")
+    q_b0 = planner.q_b_initial
+    bat_v = planner.robot.bat_jacobian(q_b0[:4], q_b0[4])[:, :4] @ planner.end_velocity
+    console.print(f"terminal state: c_v = {np.round(planner.end_velocity, 3).tolist()} rad/s, "
+                  f"c_a = {np.round(planner.end_acceleration, 3).tolist()} rad/s² ({design}); J(q_b(0)) c_v = "
+                  f"{np.round(bat_v, 2).tolist()} m/s")
     console.print(f"q5 (contact point along the bat): {planner.q_b_initial[4]:.3f} → {planner.q_b[4]:.3f} m "
                   f"(range {lim.q5_min}–{lim.q5_max})")
     console.print(f"J2/J3 motor coupling peak: {u.j23_motor:.2f} of {lim.j23_motor_torque_max} N m")
@@ -396,6 +406,9 @@ def sweep(
     workers: Annotated[int | None, typer.Option(min=0, max=1024, help="Local worker processes (0: in this "
                                                                       "process); default: one per core.")] = None,
     log: Annotated[str | None, typer.Option(help="MCAP per trial: none, failures, all; default: the spec's.")] = None,
+    recompute_stale: Annotated[bool, typer.Option(
+        "--recompute-stale", help="Recompute finished trials in --out that other code computed (by default the "
+                                  "sweep refuses to mix them in).")] = False,
 ) -> None:
     """Run a grid of configurations x a throw set x a seed, in parallel; resumable; paired variants."""
     from batbot.core.sweep import load_spec, run_sweep
@@ -415,7 +428,8 @@ def sweep(
     with progress_bar("trials") as bar:
         task = bar.add_task("trials", total=None)
         frame = run_sweep(sweep_spec, df, out, scheduler=scheduler, workers=workers, log=log,
-                          progress=lambda done, total: bar.update(task, completed=done, total=total))
+                          progress=lambda done, total: bar.update(task, completed=done, total=total),
+                          recompute_stale=recompute_stale)
     for label, part in frame.groupby(["cond.planner.variant", "condition"] if "cond.planner.variant" in frame
                                      else ["condition"], sort=False):
         print_run_summary(part, f"{sweep_spec.name}: {label}")
@@ -438,11 +452,12 @@ def export(
 
 @app.command()
 def report(
-    run_dir: Annotated[Path, typer.Argument(help="A run folder with results.parquet (sweep or simulate).")],
+    run_dirs: Annotated[list[Path], typer.Argument(help="One or more run folders with results.parquet (sweep or "
+                                                         "simulate); several are reported side by side.")],
     out: Annotated[Path, typer.Option(help="Report folder: report.md, report.html, figures.")]
     = Path("reports/report"),
     figures_from: Annotated[Path | None, typer.Option(help="A run with --log all for the paper's figures; "
-                                                             "default: RUN_DIR itself.")] = None,
+                                                             "default: the first RUN_DIR.")] = None,
     include: Annotated[list[Path] | None, typer.Option(help="Folders of batbot estimate / analyze outputs "
                                                             "to include (repeatable).")] = None,
 ) -> None:
@@ -450,12 +465,13 @@ def report(
     figures and numbers beside batbot's. Markdown and a self-contained HTML page."""
     from batbot.core.reproduction import build_report
 
-    md, html = build_report(run_dir, out, figures_from, tuple(include or ()))
+    md, html = build_report(run_dirs, out, figures_from, tuple(include or ()))
     console.print(f"wrote {md} and {html}")
 
 
 def print_run_summary(frame, title: str) -> None:
-    """Success with its Wilson 95 % interval, bat speed beside the paper's, timing, torque."""
+    """Success (batted balls) with its Wilson 95 % interval, the outcomes, the bat at contact beside the
+    paper's figures, timing, torque."""
     from rich.table import Table
 
     from batbot.core.runs import summarize
@@ -466,20 +482,22 @@ def print_run_summary(frame, title: str) -> None:
     table.add_column("batbot", justify="right")
     table.add_column("paper", justify="right")
     lo, hi = s["success_ci"]
-    table.add_row("success (hits / throws)", f"{100 * s['success']:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}] "
+    table.add_row("success (batted balls / throws)", f"{100 * s['success']:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}] "
                   f"({s['hits']}/{s['trials']})", "over 90 %")
-    table.add_row("hits / swings", f"{100 * s['hits_of_swung']:.1f} % ({s['hits']}/{s['swung']})", "")
-    table.add_row("no swing (out of zone or beyond a limit) / errors", f"{s['no_swing']} / {s['errors']}", "")
-    table.add_row("bat speed, peak during the swing (median)", f"{s['peak_bat_speed']:.2f} m/s",
+    table.add_row("batted / swings", f"{100 * s['hits_of_swung']:.1f} % ({s['hits']}/{s['swung']})", "")
+    table.add_row("outcomes", ", ".join(f"{k} {v}" for k, v in s["outcomes"].items() if v), "")
+    table.add_row("bat speed at contact (median; along the normal)",
+                  f"{s['bat_speed_at_contact']:.2f} m/s ({s['bat_normal_speed']:.2f})",
                   "about 6 m/s near the hitting point")
-    table.add_row("bat speed at contact (median)", f"{s['bat_speed_at_contact']:.2f} m/s", "")
-    table.add_row("contact time − planned impact (median)", f"{1000 * s['timing_error']:+.1f} ms", "tolerance ±48 ms")
+    table.add_row("bat speed, peak during the swing (median)", f"{s['peak_bat_speed']:.2f} m/s", "")
+    table.add_row("exit speed of batted balls (median)", f"{s['exit_speed']:.2f} m/s", "")
+    table.add_row("contact time − planned impact (median; median |.|)",
+                  f"{1000 * s['timing_error']:+.1f} ms ({1000 * s['abs_timing_error']:.1f})", "tolerance ±48 ms")
+    table.add_row("bat-ball restitution measured at contact (median)", f"{s['contact_cor']:.3f}", "")
     table.add_row("swing start after first detection (median)", f"{1000 * s['swing_start_delay']:.0f} ms",
                   "about 100 ms")
     table.add_row("peak |τ| / τ_max (median over swings)", f"{s['peak_tau_ratio']:.2f}", "below 1, with a margin")
     console.print(table)
-    console.print("With the paper's c_v the bat is slowing down at contact: its speed peaks earlier in the swing, "
-                  "which is the figure to set beside the paper's 6 m/s.")
 
 
 def _write_parquet(df, path: Path) -> None:

@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import json
 import math
-import re
 import time
 from collections import Counter
 from collections.abc import Callable, Iterable, Sequence
@@ -49,11 +48,12 @@ import pandas as pd
 from batbot.core import __version__
 from batbot.core.atomic import write_atomic
 from batbot.core.config import ExperimentConfig, PlannerConfig
-from batbot.core.dynamics_check import J2_MOTOR_RATIO, J3_MOTOR_RATIO, DynamicsChecker, Usage
+from batbot.core.dynamics_check import J2_MOTOR_RATIO, J3_MOTOR_RATIO, DynamicsChecker, Usage, Violation
 from batbot.core.errors import DomainError, InputError
 from batbot.core.figures import pyplot, save
 from batbot.core.plan_preview import moving_point, preview
 from batbot.core.planner import TICK, HitEstimate, HybridPlanner, Phase, swing_duration_ticks
+from batbot.core.refusal import Refusal, RefusalKind
 from batbot.core.robot import Robot
 
 VARIANTS = ("quintic", "ruckig")
@@ -65,9 +65,11 @@ BALL_SPEED = 6.0  # m/s: section 4.4
 DELTA_2 = 0.05  # m: section 4.4, the paper's ball radius in eq. 20 (the bat's Delta_1 comes from the model)
 LATE = 1e-3  # s: a first plan later than this (Ruckig) does not reach the hitting point within t_b
 
-# Limit families named by the refusal and violation texts of core/planner.py and core/dynamics_check.py.
-BOUND_OF_KIND = {"position": "joint range", "velocity": "velocity", "command_step": "velocity",
-                 "torque": "torque", "j23_motor": "torque (J2/J3 motors)"}
+# The limit families the analyses name, from the planner's typed refusals and the checker's violations.
+BOUND_OF_REFUSAL = {RefusalKind.Q5_RANGE: "q5 range", RefusalKind.JOINT_RANGE: "joint range",
+                    RefusalKind.VELOCITY: "velocity", RefusalKind.TORQUE: "torque", RefusalKind.OUT_OF_ZONE: "reach",
+                    RefusalKind.NO_TRAJECTORY: "trajectory", RefusalKind.TOO_LATE: "late start",
+                    RefusalKind.NOT_CONFIDENT: "not confident"}
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -116,64 +118,40 @@ def _elbow_for_plane(robot: Robot, planner: HybridPlanner, x: float) -> np.ndarr
     reach = robot.upper_arm_length * math.sin(q2)
     if abs(x) > abs(reach):
         raise DomainError(f"plane x = {x:.3f} m is beyond the elbow's reach |x| <= {abs(reach):.3f} m")
-    q1 = math.copysign(math.acos(x / reach), planner.q_ref[0])
+    q1 = planner.branch.shoulder * math.acos(x / reach)
     return robot.elbow_point(q1, q2)
 
 
 # ---------------------------------------------------------------------------------------------------
-# Refusal and violation texts -> the limit that bounds
+# Refusals and violations -> the limit that bounds
 # ---------------------------------------------------------------------------------------------------
 
 
-def classify_refusal(text: str | None) -> tuple[str, str]:
-    """(bound, detail) of a planner refusal: bound is one of "q5 range", "joint range", "velocity",
-    "torque", "torque (J2/J3 motors)", "reach", "trajectory", "late start", "other"; detail names the
-    joint and kind ("q5", "J1 torque", ...)."""
-    if not text:
+def bound_of(refusal: Refusal | None) -> tuple[str, str]:
+    """(bound, detail) of a typed refusal: bound is one of "q5 range", "joint range", "velocity", "torque",
+    "torque (J2/J3 motors)", "reach", "trajectory", "late start", "not confident"; detail names the joint."""
+    if refusal is None:
         return "", ""
-    if text.startswith("out of the strike zone"):
-        m = re.search(r"needs q(\d)", text)
-        if m:
-            return ("q5 range" if m.group(1) == "5" else "joint range"), f"q{m.group(1)}"
-        if "reach" in text:
-            return "reach", "q1 (elbow x)"
-        return "other", text[:80]
-    if text.startswith("plan beyond a limit"):
-        return classify_violation(text.split(": ", 1)[1].split("; ")[0])
-    if text.startswith("no trajectory"):
-        return "trajectory", text[:80]
-    if text.startswith("too late"):
-        return "late start", ""
-    return "other", text[:80]
+    bound = BOUND_OF_REFUSAL[refusal.kind]
+    if refusal.kind is RefusalKind.TORQUE and refusal.joint == 0:
+        bound = "torque (J2/J3 motors)"
+    joint = {None: "", 0: "J2/J3 motors", 5: "q5"}.get(refusal.joint, f"J{refusal.joint}")
+    return bound, f"{joint} {refusal.kind}".strip()
 
 
-def classify_violation(text: str) -> tuple[str, str]:
-    """(bound, detail) of one Violation.describe() line or one IK DomainError message."""
-    m = re.match(r"(J\d|J2/J3 motors) (position|velocity|torque|j23_motor|command_step)\b", text)
-    if m:
-        return BOUND_OF_KIND[m.group(2)], f"{m.group(1)} {m.group(2)}"
-    m = re.search(r"needs q(\d)", text)
-    if m:
-        return ("q5 range" if m.group(1) == "5" else "joint range"), f"q{m.group(1)}"
-    return "other", text[:80]
+def bound_of_violation(violation: Violation) -> tuple[str, str]:
+    """(bound, detail) of the first limit a plan breaks (as the planner would refuse it)."""
+    return bound_of(Refusal.of_violation(violation, violation.t))
 
 
-def _swing_start(planner: HybridPlanner, point: np.ndarray) -> tuple[bool, str | None, float]:
+def _swing_start(planner: HybridPlanner, point: np.ndarray) -> tuple[bool, Refusal | None, float]:
     """The planner's own swing-start decision for a ball predicted at `point` in exactly t_b:
-    (accepted, refusal text, lateness of the first plan in s)."""
+    (accepted, its refusal, lateness of the first plan in s)."""
     planner.reset()
     planner.tick(0.0, HitEstimate(point, planner.t_b, True))
     if planner.phase is Phase.SWING:
         return True, None, planner.max_lateness
-    return False, planner.refusal, 0.0
-
-
-def _first_plan_samples(planner: HybridPlanner, times: np.ndarray):
-    """(q, qd, qdd) of the plan made at swing start from r_b(0) alone, at swing times `times`."""
-    sw, ht = planner.first_plans
-    if sw is None:
-        return ht.evaluate(times)
-    return tuple(np.concatenate(pair, axis=1) for pair in zip(sw.evaluate(times), ht.evaluate(times), strict=True))
+    return False, planner.refusals[-1], 0.0
 
 
 class _Verdict:
@@ -190,18 +168,18 @@ class _Verdict:
     def __call__(self, point: np.ndarray) -> dict:
         planner = self.planner
         ok, refusal, late = _swing_start(planner, point)
-        bound, detail = classify_refusal(refusal)
+        bound, detail = bound_of(refusal)
         why = "" if ok else "refused"
         if ok and late > LATE:
             bound, detail, why = "time (late plan)", f"first plan {late * 1e3:.0f} ms late", "late"
         elif ok:
             self.checker.reset()
-            found = self.checker.check_many(self.times, *_first_plan_samples(planner, self.times), record=False)
+            found = self.checker.check_many(self.times, *planner.first_plan.evaluate(self.times), record=False)
             if found:
-                bound, detail = classify_violation(found[0].describe())
+                bound, detail = bound_of_violation(found[0])
                 why = "missed by planner"
         return dict(accepted=ok, lateness=late, in_zone=why == "", bound=bound, detail=detail, why=why,
-                    refusal=refusal or "")
+                    refusal="" if refusal is None else str(refusal.kind))
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -290,10 +268,11 @@ def swing_torques(robot: Robot, planner_config: PlannerConfig, variant: str | No
     t_b = planner.t_b
     record = preview(planner, moving_point(start, move, t_b))
     if record is None:
-        raise DomainError(f"{planner.variant}: no swing to {start.round(3).tolist()}: {planner.refusal}")
+        raise DomainError(f"{planner.variant}: no swing to {start.round(3).tolist()}: "
+                          f"{planner.refusals[-1].describe()}")
     swing = record.t <= t_b + 1e-12
     ts = record.t[swing]
-    fq, fqd, fqdd = _first_plan_samples(planner, ts)
+    fq, fqd, fqdd = planner.first_plan.evaluate(ts)
     ftau = np.array([robot.inverse_dynamics(*x) for x in zip(fq, fqd, fqdd, strict=True)])
     series = pd.concat([_series_frame("first", ts, fq, fqd, fqdd, ftau, robot, t_b),
                         _series_frame("corrected", record.t, record.q, record.qd, record.qdd, record.tau, robot, t_b)],
@@ -473,6 +452,7 @@ class TrackableRegion:
     speed: float
     cap: float  # m, speed * t_b
     rays: pd.DataFrame
+    elbow_branch: int = 1  # the swing's elbow branch (core/robot.py, Branch)
     elapsed: float = 0.0
     robot: Robot | None = field(default=None, repr=False)
 
@@ -497,18 +477,15 @@ def _track_once(planner: HybridPlanner, start: np.ndarray, unit: np.ndarray, d: 
         s = k * TICK
         point = start + unit * min(speed * s, d)
         cmd = planner.tick(s, HitEstimate(point, t_b - s, True))
-        if cmd.phase is Phase.NO_SWING:
-            bound, detail = classify_refusal(planner.refusal)
+        if k == 0 and planner.phase is not Phase.SWING:
+            bound, detail = bound_of(planner.refusals[-1])
             return False, "start refused: " + bound, detail, math.inf
     error = float(np.linalg.norm(robot.bat_point(cmd.q, cmd.q5) - target))
-    kept = [e for e in planner.events if e.name in ("ht_target_kept", "ht_plan_kept")]
-    if kept:  # the moved point left l_HT^-1's domain (or Ruckig found no plan): the target was kept
-        bound, detail = classify_violation(kept[-1].detail)
-        if kept[-1].name == "ht_plan_kept":
-            bound, detail = "trajectory", kept[-1].detail[:80]
+    if planner.kept:  # the moved point left l_HT^-1's domain (or Ruckig found no plan): the target was kept
+        bound, detail = bound_of(planner.kept[-1])
         return False, bound, detail, error
     if planner.violations:
-        bound, detail = classify_violation(planner.violations[0].describe())
+        bound, detail = bound_of_violation(planner.violations[0])
         return False, bound, detail, error
     if error > TRACK_TOLERANCE:
         late = planner.max_lateness
@@ -604,8 +581,8 @@ def trackable_region(robot: Robot, planner_config: PlannerConfig, variant: str |
                              detail=detail))
     rays = pd.DataFrame(rows)
     rays.insert(0, "variant", planner.variant)
-    return TrackableRegion(planner.variant, elbow, q_sw, starts, speed, cap, rays, time.perf_counter() - clock,
-                           robot)
+    return TrackableRegion(planner.variant, elbow, q_sw, starts, speed, cap, rays, planner.branch.elbow,
+                           time.perf_counter() - clock, robot)
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -767,7 +744,8 @@ def timing_tolerance(robot: Robot, planner_config: PlannerConfig, variant: str |
     point = np.asarray(planner.config.nominal_hit_point if point is None else point, float)
     record = preview(planner, lambda s: point)
     if record is None:
-        raise DomainError(f"{planner.variant}: no swing to {point.round(3).tolist()}: {planner.refusal}")
+        raise DomainError(f"{planner.variant}: no swing to {point.round(3).tolist()}: "
+                          f"{planner.refusals[-1].describe()}")
     near, far = bat_segments(robot, record.q)
     contact = robot.bat_radius + delta_2
     swing = record.t <= planner.t_b + 1e-12
@@ -1032,8 +1010,9 @@ def plot_strike_zone(zones: dict[str, StrikeZone], path: Path) -> Path:
     return save(fig, path)
 
 
-def _ik_domain(robot: Robot, elbow: np.ndarray, q_b: np.ndarray, step: float = 0.015):
-    """Grid over the plane around the elbow: 1 where l_HT^-1 has a solution inside the limits."""
+def _ik_domain(robot: Robot, elbow: np.ndarray, q_b: np.ndarray, elbow_branch: int, step: float = 0.015):
+    """Grid over the plane around the elbow: 1 where l_HT^-1 has a solution inside the limits on the swing's
+    elbow branch."""
     span = robot.limits.q5_max + robot.elbow_offset + 0.05
     ys = np.arange(elbow[1] - span, elbow[1] + span, step)
     zs = np.arange(elbow[2] - span, elbow[2] + span, step)
@@ -1041,7 +1020,7 @@ def _ik_domain(robot: Robot, elbow: np.ndarray, q_b: np.ndarray, step: float = 0
     for i, zz in enumerate(zs):
         for k, yy in enumerate(ys):
             try:
-                robot.hand_posture(np.array([elbow[0], yy, zz]), q_b[0], q_b[1], q_ref=q_b)
+                robot.hand_posture(np.array([elbow[0], yy, zz]), q_b[0], q_b[1], elbow_branch)
                 ok[i, k] = 1.0
             except DomainError:
                 pass
@@ -1057,7 +1036,7 @@ def plot_trackable_region(tracks: dict[str, TrackableRegion], robot: Robot | Non
         robot = tr.robot or robot
         lim = robot.limits
         e = tr.elbow
-        ys, zs, ok = _ik_domain(robot, e, np.array([*tr.q_sw, 0.0, 0.0]))
+        ys, zs, ok = _ik_domain(robot, e, np.array([*tr.q_sw, 0.0, 0.0]), tr.elbow_branch)
         ax.contourf(ys, zs, ok, levels=[0.5, 1.5], colors=["#e8e8e8"])
         phi = np.linspace(0, 2 * math.pi, 300)
         for radius in (lim.q5_min, lim.q5_max):

@@ -37,6 +37,7 @@ from batbot.core.atomic import write_text
 from batbot.core.config import ExperimentConfig
 from batbot.core.planner import TICK, HitEstimate, HybridPlanner
 from batbot.core.robot import Robot
+from batbot.core.swing_design import design_swing
 
 
 def pin_to_one_core() -> int | None:
@@ -318,7 +319,8 @@ def pybullet_ceiling(config: ExperimentConfig, seconds: float = 2.0, repeats: in
     factors = []
     with BatWorld(robot, config.sim, config.ball) as world:
         for _ in range(repeats):
-            world.reset(np.asarray(config.planner.start_posture), [2.5, -0.93, 0.5], [-7.0, 0.0, 1.0], [0, 0, 0])
+            world.reset(design_swing(robot, config.planner).start_posture, [2.5, -0.955, 0.5], [-7.0, 0.0, 1.0],
+                        [0, 0, 0])
             steps = int(seconds / TICK)
             t0 = time.perf_counter()
             for _ in range(steps):
@@ -365,7 +367,7 @@ def floors(config: ExperimentConfig, n: int = 3000) -> dict[str, np.ndarray]:
     from batbot.core.simulation import BatWorld
 
     robot = Robot(config.robot_profile)
-    q = np.asarray(config.planner.start_posture, float)
+    q = design_swing(robot, config.planner).start_posture
     out: dict[str, list] = {"ruckig calculate": [], "pinocchio rnea": [], "pybullet step": [], "pd + physics tick": []}
     otg, inp = ruckig.Ruckig(2), ruckig.InputParameter(2)
     inp.current_position, inp.target_position = [0.0, 0.0], [0.5, -0.4]
@@ -373,7 +375,7 @@ def floors(config: ExperimentConfig, n: int = 3000) -> dict[str, np.ndarray]:
     inp.max_velocity, inp.max_acceleration, inp.max_jerk = [10.0, 10.0], [400.0, 300.0], [2e4, 1.6e4]
     inp.minimum_duration = 0.2
     with BatWorld(robot, config.sim, config.ball) as world:
-        world.reset(q, [2.5, -0.93, 0.5], [-7.0, 0.0, 1.0], [0, 0, 0])
+        world.reset(q, [2.5, -0.955, 0.5], [-7.0, 0.0, 1.0], [0, 0, 0])
         gc.disable()
         try:
             for _ in range(n):

@@ -34,7 +34,7 @@ def moving_point(start: np.ndarray, move: np.ndarray, hit_time: float) -> Callab
 
 def preview(planner: HybridPlanner, point_at: Callable[[float], np.ndarray]) -> PlanRecord | None:
     """Run `planner` from swing start with the estimate point_at(s) and a perfect time to hit.
-    None if the planner refuses the swing (its `refusal` says why)."""
+    None if the planner refuses the swing (its typed `refusal` says why)."""
     planner.reset()
     t_b = planner.t_b
     rows = []
@@ -60,14 +60,9 @@ def preview(planner: HybridPlanner, point_at: Callable[[float], np.ndarray]) -> 
 
 def _first_plan(planner: HybridPlanner, t: np.ndarray) -> np.ndarray:
     """The swing as planned at t = 0 from r_b(0) alone (the paper's Fig. 9 'first plan')."""
-    sw, ht = planner.first_plans
-    swing = t <= planner.t_b + 1e-12
+    swing = t <= planner.duration + 1e-12
     out = np.full((len(t), 4), np.nan)
-    if sw is None:  # the quintic: one 4-joint plan
-        out[swing] = ht.evaluate(t[swing])[0]
-    else:
-        out[swing, :2] = sw.evaluate(t[swing])[0]
-        out[swing, 2:] = ht.evaluate(t[swing])[0]
+    out[swing] = planner.first_plan.evaluate(t[swing])[0]
     return out
 
 

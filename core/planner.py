@@ -1,33 +1,38 @@
-"""The hybrid trajectory planner of the paper (sections 2.2-2.3), in two variants.
+"""The hybrid trajectory planner of the paper (sections 2.2-2.3), for any trajectory generator.
 
 One state machine, driven once per 1 ms tick by the estimator's newest hitting-point estimate:
 
     WAITING --(predicted time to the hitting point reaches t_b, point in the strike zone,
-               plan within limits)--> SWING --(t = t_b)--> FOLLOW_THROUGH --(at rest)--> DONE
-    WAITING --(out of zone / plan beyond a limit / too late)--> NO_SWING
+               plan within limits)--> SWING --(t = end of the swing)--> FOLLOW_THROUGH --(at rest)--> DONE
+    WAITING --(no swing can start in time any more)--> NO_SWING, with a typed Refusal
+
+Swing decision. When the estimate's time to hit first reaches t_b, the planner tries to start a swing;
+a refused attempt (the point outside the strike zone on the start posture's branch, a plan beyond a
+limit, an estimate not confident yet) is retried on every later tick while the ball is still at least
+t_b - max_late_start away, because a later estimate is a better one (the RLS's first one is 5-13 cm off).
+A swing started k ms late takes t_b - k ms, so that it still ends when the ball is predicted to arrive.
+When the window closes, the last refusal is the throw's no-swing reason.
 
 SW mode (q1, q2): fixed at swing start from q_b^SW = A l^-1(r_b(0)) (eq. 12); never reacts again.
 HT mode (q3, q4, and the virtual q5): every tick q_b^HT = l_HT^-1(T^-1 (r_b(t) - r^SW(t_b))) (eq. 13),
 with r^SW(t_b) and T taken at q_b^SW, the SW state at t_b, known since SW is a fixed function of time.
+Every hitting posture stays on the branch of the nominal one (core/robot.py, Branch): l^-1 never
+switches elbow branch.
 
-- quintic (the paper): q^HT(t) is the quintic of eq. 11 from (q_s, 0, 0) at t = 0 to
-  (q_b^HT(t), c_v, c_a) at t_b, evaluated at t: a direct function of the ball features and time
-  (eq. 1-2). Its coefficients k3..k5 change with q_b^HT each tick.
-- ruckig (the paper's future work): jerk-limited; SW from rest to (q_b^SW, c_v, c_a) with
-  minimum_duration t_b; HT re-planned each tick from the commanded state to (q_b^HT(t), c_v, c_a) with
-  minimum_duration = the time left. Ruckig may need longer (limits, blocked intervals): that lateness is
-  recorded per re-plan and never hidden.
+Terminal state: (c_v, c_a) from the bat velocity wanted at contact, designed at q_b(0) at swing start,
+or the config's joint vectors (core/swing_design.py). The trajectory itself comes from the variant's
+generator (core/swing_generators.py): the paper's quintic, or Ruckig's jerk-limited segments.
 
-q2 is held at q_s2 for the whole swing (the paper's q2 = constant). After impact a quintic (a Ruckig
-segment for the ruckig variant) stops the arm in the follow-through time at q(t_b) + qd(t_b) T / 2,
-kept inside the position range.
+q2 is held at q_s2 for the whole swing (the paper's q2 = constant). After impact the generator stops the
+arm in the follow-through time at q(t_b) + qd(t_b) T / 2, kept inside the position range.
 
-Dynamics checks (eqs. 15-17): at swing start the whole plan is sampled every `check_step` s and a
-plan beyond any limit is refused with the reason. During the swing each tick checks the commanded
-state plus `check_samples_per_tick` samples of the remaining plan on a grid that rotates by one tick
-each time, so the remaining plan is covered on a ~1 ms grid over a few ticks. What it can miss: a
-limit crossed only between grid points (the quintic's torque peaks are broad, tens of ms, so a 1-5 ms
-grid is close), and a violation that a later re-plan would remove anyway (recorded all the same).
+Dynamics checks (eqs. 15-17): at swing start the whole plan is sampled every `check_step` s (plus the
+generator's switching times) and a plan beyond any limit is refused with the limit it breaks. During
+the swing each tick checks the commanded state plus `check_samples_per_tick` samples of the remaining
+plan on a grid that rotates by one tick each time, so the remaining plan is covered on a ~1 ms grid over
+a few ticks. What it can miss: a limit crossed only between grid points (the quintic's torque peaks are
+broad, tens of ms, so a 1-5 ms grid is close), and a violation that a later re-plan would remove anyway
+(recorded all the same).
 """
 
 from __future__ import annotations
@@ -40,13 +45,14 @@ import numpy as np
 
 from batbot.core.config import PlannerConfig
 from batbot.core.dynamics_check import DynamicsChecker, Violation
-from batbot.core.errors import DomainError
-from batbot.core.robot import Robot
-from batbot.core.trajectory import JerkLimited, JerkLimitedPlanner, Quintic, TrajectoryError
+from batbot.core.refusal import Refusal, RefusalKind
+from batbot.core.robot import ReachError, Robot
+from batbot.core.swing_design import design_swing
+from batbot.core.swing_generators import HT, SW, TICK, SwingPlan, SwingRequest, make_generator
+from batbot.core.trajectory import TrajectoryError
 
-TICK = 0.001  # s: the paper's cycle time for vision, estimation, planning and servo
-RUCKIG_SCALES = (1.0, 0.85, 0.7, 0.55, 0.4)  # acceleration/jerk bound scales tried at swing start
-SW, HT = slice(0, 2), slice(2, 4)
+__all__ = ["SW", "HT", "TICK", "Command", "Event", "EventKind", "HitEstimate", "HybridPlanner", "Phase",
+           "swing_duration_ticks"]
 
 
 class Phase(StrEnum):
@@ -57,14 +63,32 @@ class Phase(StrEnum):
     NO_SWING = "no_swing"
 
 
+class EventKind(StrEnum):
+    """What happened at an instant of a trial (the planner's, and the trial's own)."""
+
+    FIRST_DETECTION = "first_detection"  # the cameras first deliver a position
+    SWING_REFUSED = "swing_refused"  # one swing-start attempt refused (it is retried while there is time)
+    NO_SWING = "no_swing"  # the final decision not to swing
+    SWING_START = "swing_start"
+    RUCKIG_LIMITS_SCALED = "ruckig_limits_scaled"  # the jerk-limited swing needed gentler bounds
+    HT_TARGET_KEPT = "ht_target_kept"  # a new estimate has no hand posture: the previous target is kept
+    HT_PLAN_KEPT = "ht_plan_kept"  # Ruckig had no re-plan: the previous one is kept
+    HT_PLAN_LATE = "ht_plan_late"  # a Ruckig re-plan ends after the planned impact
+    CONTACT = "contact"  # the bat's first contact with the ball (positive normal impulse)
+    PLANNED_IMPACT = "planned_impact"
+    DONE = "done"  # at rest after the follow-through
+    OUTCOME = "outcome"  # the trial's outcome
+
+
 @dataclass(frozen=True)
 class HitEstimate:
     """What the estimator says at one tick: the predicted hitting point (world, m), the predicted
-    time until the ball reaches it (s), and whether it is confident enough to act on."""
+    time until the ball reaches it (s), whether it is confident enough to act on, and its 1-sigma (m)."""
 
     point: np.ndarray
     time_to_hit: float
     confident: bool = True
+    sigma: float = math.nan
 
 
 @dataclass
@@ -81,7 +105,7 @@ class Command:
 @dataclass(frozen=True)
 class Event:
     t: float  # s, trial time
-    name: str
+    name: EventKind
     detail: str = ""
 
 
@@ -91,24 +115,14 @@ class HybridPlanner:
     def __init__(self, robot: Robot, config: PlannerConfig):
         self.robot = robot
         self.config = config
-        self.q_s = np.asarray(config.start_posture, float)
-        self.c_v = np.asarray(config.end_velocity, float)
-        self.c_a = np.asarray(config.end_acceleration, float)
+        self.design = design_swing(robot, config)
+        self.branch = self.design.branch
+        self.q_s = self.design.start_posture
         self.t_b = float(config.hit_time)
         self.variant = config.variant
+        self.generator = make_generator(config.variant, robot.limits)
         self.checker = DynamicsChecker(robot, config.limit_fraction)
-        lim = robot.limits
-        self.v_max = np.asarray(lim.velocity_max, float)
-        self.a_max = np.asarray(lim.acceleration_max, float)
-        self.j_max = np.asarray(lim.jerk_max, float)
-        # Ruckig planners per acceleration/jerk scale: at swing start the jerk-limited plan is tried at
-        # full limits, then with the acceleration and jerk bounds scaled down until its torques fit
-        # (Ruckig's fixed-duration profiles use the full acceleration and reach the torque limits
-        # through the joints' coupling); the swing keeps the scale it started with.
-        self._jerk_limited: dict[float, dict[str, JerkLimitedPlanner]] = {}  # built on first use
-        # Branch reference for l^-1: the nominal hitting posture (where the swing is designed to end).
-        self.q_ref = robot.hitting_posture(np.asarray(config.nominal_hit_point, float), config.q2,
-                                           q_ref=self.q_s, check_limits=False).q
+        self.v_max = np.asarray(robot.limits.velocity_max, float)
         self.command = Command()
         self._grid = np.arange(config.check_samples_per_tick, dtype=float)
         self._check_times = np.empty(config.check_samples_per_tick + 1)
@@ -120,24 +134,24 @@ class HybridPlanner:
         """Back to WAITING at q_s, forgetting the previous trial."""
         self.phase = Phase.WAITING
         self.checker.reset()
+        self.generator.reset()
         self.events: list[Event] = []
         self.swing_start: float | None = None  # trial time of swing start, s
+        self.duration = self.t_b  # s, this swing's start-to-impact time (shorter for a late start)
         self.hit_plane_x: float | None = None  # plane (9): x = r_b(0) . e_x, m
         self.q_b_initial: np.ndarray | None = None  # (5,) l^-1(r_b(0))
         self.q_b: np.ndarray | None = None  # (5,) current hitting posture
+        self.end_velocity: np.ndarray | None = None  # c_v of this swing, rad/s
+        self.end_acceleration: np.ndarray | None = None  # c_a of this swing, rad/s²
         self.hit_points: list[tuple[float, np.ndarray]] = []  # (swing time, r_b(t)) per re-plan
-        self.lateness: list[float] = []  # s per Ruckig plan, SW first
-        self.refusal: str | None = None
+        self.refusals: list[Refusal] = []  # every refused swing-start attempt, in order
+        self.refusal: Refusal | None = None  # the final no-swing reason
+        self.kept: list[Refusal] = []  # why a new HT target (or Ruckig re-plan) was not taken, per tick
         self.replans = 0
-        self.first_plans = None  # (SW, HT) as planned at swing start from r_b(0) alone
-        # quintic: one 4-joint Quintic in _ht_plan whose SW columns never change (_sw_plan None);
-        # ruckig: a 2-joint SW plan and a 2-joint HT plan.
-        self._sw_plan: JerkLimited | None = None
-        self._ht_plan: Quintic | JerkLimited | None = None
-        self._ht_plan_start = 0.0  # swing time at which the current Ruckig HT plan starts, s
-        self._shift = np.zeros(4)  # rad, the quintic's per-tick change of q_b (SW entries stay 0)
-        self._scale = 1.0  # the Ruckig bound scale of this swing
-        self._follow: Quintic | JerkLimited | None = None
+        self.first_plan: SwingPlan | None = None  # the swing as planned at its start from r_b(0) alone
+        self.plan: SwingPlan | None = None  # the current plan
+        self._request: SwingRequest | None = None
+        self._follow = None
         self._grid_offset = 0
         self.command.q[:] = self.q_s
         self.command.qd[:] = 0.0
@@ -145,7 +159,7 @@ class HybridPlanner:
         self.command.q5 = 0.0
         self.command.phase = self.phase
 
-    def _event(self, t: float, name: str, detail: str = "") -> None:
+    def _event(self, t: float, name: EventKind, detail: str = "") -> None:
         self.events.append(Event(round(t, 6), name, detail))
 
     @property
@@ -153,214 +167,203 @@ class HybridPlanner:
         return self.checker.violations
 
     @property
+    def lateness(self) -> list[float]:
+        """s per generator plan (Ruckig; empty for the quintic)."""
+        return self.generator.lateness
+
+    @property
     def max_lateness(self) -> float:
         return max(self.lateness, default=0.0)
+
+    @property
+    def planned_impact(self) -> float:
+        """Trial time of the planned impact (s); nan before a swing starts."""
+        return math.nan if self.swing_start is None else self.swing_start + self.duration
 
     # ---- the tick -----------------------------------------------------------------------------
     def tick(self, t: float, estimate: HitEstimate | None) -> Command:
         """Advance to trial time t (s) with the newest estimate (None: nothing seen this tick)."""
         if self.phase is Phase.WAITING:
-            if estimate is not None and estimate.confident and estimate.time_to_hit <= self.t_b + TICK / 2:
-                self._start_swing(t, estimate)
+            self._decide(t, estimate)
         elif self.phase is Phase.SWING:
-            s = min(t - self.swing_start, self.t_b)
+            s = min(t - self.swing_start, self.duration)
             if estimate is not None and estimate.confident:
                 self._replan_ht(s, estimate.point)
             self._q_prev[:] = self.command.q
-            if s >= self.t_b - 1e-9:
+            if s >= self.duration - 1e-9:
                 self._impact(t)
             else:
                 self._command_and_check(s)
         if self.phase is Phase.FOLLOW_THROUGH:
-            s = t - self.swing_start - self.t_b
+            s = t - self.planned_impact
             if s >= self._follow.duration - 1e-9:
                 self._write(*self._follow.evaluate(self._follow.duration))
                 self.phase = Phase.DONE
-                self._event(t, "done")
+                self._event(t, EventKind.DONE)
             else:
                 self._write(*self._follow.evaluate(s))
         self.command.phase = self.phase
         return self.command
+
+    def finish(self, t: float) -> None:
+        """The trial is over (the ball has passed): a planner still waiting did not swing; its reason is
+        the last refused attempt, or that no confident estimate came."""
+        if self.phase is Phase.WAITING:
+            self._close_window(t, "no confident estimate before the ball passed")
+
+    def zone_refusal(self, point) -> Refusal | None:
+        """The strike zone's test for any point (section 4.2): None if a ball predicted there exactly t_b
+        away would be swung at, else the refusal. Leaves the planner reset."""
+        self.reset()
+        refusal = self._start_swing(0.0, HitEstimate(np.asarray(point, float), self.t_b), self.t_b)
+        self.reset()
+        return refusal
 
     def _write(self, q, qd, qdd) -> None:
         self.command.q[:] = q
         self.command.qd[:] = qd
         self.command.qdd[:] = qdd
 
-    # ---- swing start --------------------------------------------------------------------------
-    def _start_swing(self, t: float, estimate: HitEstimate) -> None:
-        if estimate.time_to_hit < self.t_b - self.config.max_late_start:
-            return self._refuse(t, f"too late: the ball reaches the hitting point in "
-                                   f"{estimate.time_to_hit:.3f} s, the swing needs t_b = {self.t_b:.3f} s")
-        try:
-            posture = self.robot.hitting_posture(estimate.point, self.config.q2, q_ref=self.q_ref)
-        except DomainError as exc:
-            return self._refuse(t, f"out of the strike zone: {exc}")
-        q_b = posture.q5dof
-        scales = RUCKIG_SCALES if self.variant == "ruckig" else (1.0,)
-        for scale in scales:
-            self._scale = scale
-            try:
-                sw, ht = self._initial_plans(q_b)
-            except TrajectoryError as exc:
-                return self._refuse(t, f"no trajectory: {exc}")
-            late = 0.0 if sw is None else max(sw.lateness, ht.lateness)
-            if late > TICK:  # slower bounds only make it later: this point is out of reach in t_b
-                return self._refuse(t, f"out of the strike zone: the jerk-limited swing needs {late * 1e3:.0f} ms "
-                                       f"more than t_b = {self.t_b:.3f} s")
-            found = self._check_whole_plan(sw, ht)
-            if not found:
-                break
-        if found:
-            return self._refuse(t, "plan beyond a limit: " + "; ".join(v.describe() for v in found[:3]))
-        if scale < 1.0:
-            self._event(t, "ruckig_limits_scaled", f"acceleration and jerk bounds x {scale}")
-        self.phase = Phase.SWING
-        self.swing_start = t
-        self.hit_plane_x = float(estimate.point[0])
-        self.q_b_initial = q_b.copy()
-        self.q_b = q_b.copy()
-        self.hit_points.append((0.0, np.asarray(estimate.point, float).copy()))
-        self._sw_plan, self._ht_plan, self._ht_plan_start = sw, ht, 0.0
-        self.first_plans = (sw, ht)
-        self.command.q5 = posture.q5
-        self._event(t, "swing_start", f"r_b(0) = {np.round(estimate.point, 4).tolist()}")
-        self._command_swing(0.0)
+    # ---- swing decision -----------------------------------------------------------------------
+    def _decide(self, t: float, estimate: HitEstimate | None) -> None:
+        """Try to start a swing once the ball is t_b away; retry refused attempts while there is time."""
+        if estimate is None or estimate.time_to_hit > self.t_b + TICK / 2:
+            return
+        shortest = self.t_b - self.config.max_late_start
+        if estimate.time_to_hit < shortest - TICK / 2:
+            self._close_window(t, f"the ball is {estimate.time_to_hit:.3f} s away, the shortest swing takes "
+                                  f"{shortest:.3f} s", estimate.time_to_hit)
+            return
+        if not estimate.confident:
+            self._attempt_refused(Refusal(RefusalKind.NOT_CONFIDENT, t, value=estimate.sigma,
+                                          detail="the estimate is not confident yet"))
+            return
+        duration = min(self.t_b, max(shortest, round(estimate.time_to_hit / TICK) * TICK))
+        refusal = self._start_swing(t, estimate, duration)
+        if refusal is not None:
+            self._attempt_refused(refusal)
 
-    def _initial_plans(self, q_b: np.ndarray):
-        """(SW plan, HT plan) from r_b(0). The quintic's SW and HT joints share one 4-joint Quintic
-        (eq. 11 treats joints independently), so SW is None for it."""
-        if self.variant == "quintic":
-            return None, Quintic.from_boundary(self.q_s, 0.0, 0.0, q_b[:4], self.c_v, self.c_a, self.t_b)
-        sw = self._ruckig("sw", self.q_s[SW], 0.0, 0.0, q_b[SW], self.t_b)
-        ht = self._ruckig("ht", self.q_s[HT], 0.0, 0.0, q_b[2:4], self.t_b)
-        return sw, ht
+    def _attempt_refused(self, refusal: Refusal) -> None:
+        self.refusals.append(refusal)
+        self._event(refusal.t, EventKind.SWING_REFUSED, refusal.describe())
 
-    def _ruckig_planners(self, scale: float) -> dict[str, JerkLimitedPlanner]:
-        """The SW, HT and all-joint Ruckig planners at `scale` x the acceleration and jerk bounds."""
-        if scale not in self._jerk_limited:
-            self._jerk_limited[scale] = {
-                name: JerkLimitedPlanner(self.v_max[j], scale * self.a_max[j], scale * self.j_max[j])
-                for name, j in (("sw", SW), ("ht", HT), ("all", slice(0, 4)))}
-        return self._jerk_limited[scale]
-
-    def _ruckig(self, joints: str, q0, v0, a0, qb, duration: float) -> JerkLimited:
-        """A jerk-limited segment to (qb, c_v, c_a) for the SW or HT joints; its lateness is recorded."""
-        sl = SW if joints == "sw" else HT
-        zeros = np.zeros(2)
-        plan = self._ruckig_planners(self._scale)[joints].plan(q0 + zeros, v0 + zeros, a0 + zeros, qb, self.c_v[sl],
-                                               self.c_a[sl], max(duration, 0.0))
-        self.lateness.append(plan.lateness)
-        return plan
-
-    def _check_whole_plan(self, sw, ht) -> list[Violation]:
-        """Limits along the whole first plan: every `check_step` s, plus, for Ruckig, every switching
-        time of its jerk profile (its torque peaks are narrow and sit at those switches)."""
-        times = np.append(np.arange(0.0, self.t_b, self.config.check_step), self.t_b)
-        if sw is not None:
-            switches = np.concatenate((sw.switch_times(), ht.switch_times()))
-            switches = switches[(switches > 0.0) & (switches < self.t_b)]
-            times = np.unique(np.concatenate((times, switches)))
-        self._sw_plan, self._ht_plan, self._ht_plan_start = sw, ht, 0.0
-        return self.checker.check_many(times, *self._evaluate_swing(times), record=False)
-
-    def _refuse(self, t: float, reason: str) -> None:
+    def _close_window(self, t: float, why: str, time_to_hit: float = math.nan) -> None:
+        """No swing can start in time any more: NO_SWING with the last attempt's reason (TOO_LATE or
+        NOT_CONFIDENT when there was none)."""
+        if self.refusals:
+            final = self.refusals[-1]
+        elif math.isnan(time_to_hit):
+            final = Refusal(RefusalKind.NOT_CONFIDENT, t, detail=why)
+        else:
+            final = Refusal(RefusalKind.TOO_LATE, t, value=time_to_hit,
+                            limit=self.t_b - self.config.max_late_start, detail=why)
         self.phase = Phase.NO_SWING
-        self.refusal = reason
-        self._event(t, "no_swing", reason)
+        self.refusal = final
+        self._event(t, EventKind.NO_SWING, final.describe())
+
+    def _start_swing(self, t: float, estimate: HitEstimate, duration: float) -> Refusal | None:
+        """Plan and check a swing to the estimate's point; start it, or return why not."""
+        try:
+            posture = self.robot.hitting_posture(estimate.point, self.config.q2, self.branch)
+        except ReachError as exc:
+            return Refusal.of_reach(exc, t)
+        c_v, c_a = self.design.end_velocity_acceleration(self.robot, posture)
+        fast = np.flatnonzero(np.abs(c_v) > self.config.limit_fraction * self.v_max)
+        if fast.size:
+            j = int(fast[0])
+            return Refusal(RefusalKind.VELOCITY, t, j + 1, float(c_v[j]), float(self.config.limit_fraction
+                                                                               * self.v_max[j]),
+                           "the terminal velocity c_v itself is beyond the limit")
+        request = SwingRequest(self.q_s, posture.q.copy(), c_v, c_a, duration)
+        try:
+            plan, refusal = self.generator.start(request, self._check_whole_plan, t)
+        except TrajectoryError as exc:
+            return Refusal(RefusalKind.NO_TRAJECTORY, t, detail=str(exc))
+        if refusal is not None:
+            return refusal
+        if plan.scale < 1.0:
+            self._event(t, EventKind.RUCKIG_LIMITS_SCALED, f"acceleration and jerk bounds x {plan.scale}")
+        self.phase = Phase.SWING
+        self.swing_start, self.duration = t, duration
+        self.hit_plane_x = float(estimate.point[0])
+        self.q_b_initial = posture.q5dof
+        self.q_b = posture.q5dof
+        self.end_velocity, self.end_acceleration = c_v, c_a
+        self.hit_points.append((0.0, np.asarray(estimate.point, float).copy()))
+        self.plan = self.first_plan = plan
+        self._request = request
+        self.command.q5 = posture.q5
+        self._event(t, EventKind.SWING_START, f"r_b(0) = {np.round(estimate.point, 4).tolist()}, "
+                                              f"swing {duration * 1e3:.0f} ms")
+        self._write(*plan.evaluate(0.0))
+        return None
+
+    def _check_whole_plan(self, plan: SwingPlan) -> list:
+        """Limits along a whole first plan: every `check_step` s, plus the generator's switching times
+        (a jerk-limited plan's torque peaks are narrow and sit at its switches)."""
+        d = plan.duration
+        times = np.append(np.arange(0.0, d, self.config.check_step), d)
+        switches = plan.switch_times()
+        if switches.size:
+            times = np.unique(np.concatenate((times, switches)))
+        return self.checker.check_many(times, *plan.evaluate(times), record=False)
 
     # ---- during the swing ---------------------------------------------------------------------
     def _replan_ht(self, s: float, point: np.ndarray) -> None:
         """Eq. 13 with the newest r_b(t), then a new HT trajectory."""
         q_b = self.q_b
         try:
-            hand = self.robot.hand_posture(point, q_b[0], q_b[1], q_ref=q_b[:4])
-        except DomainError as exc:
-            self._event(self.swing_start + s, "ht_target_kept", str(exc))
+            hand = self.robot.hand_posture(point, q_b[0], q_b[1], self.branch.elbow)
+        except ReachError as exc:
+            self.kept.append(Refusal.of_reach(exc, self.swing_start + s))
+            self._event(self.swing_start + s, EventKind.HT_TARGET_KEPT, str(exc))
             return
         self.replans += 1
         self.hit_points.append((s, np.asarray(point, float).copy()))
-        if self.variant == "quintic":
-            self._shift[2:] = hand.q[2:4] - q_b[2:4]
-            self._ht_plan = self._ht_plan.retarget(self._shift)  # eq. 11 is linear in q_b
-            self._set_ht_target(hand)
-            return
-        if np.array_equal(hand.q[2:4], q_b[2:4]):
-            return  # same target: the current jerk-limited plan already ends there on time
-        # Ruckig: from the state commanded at the previous tick, for the time left from then.
-        start = max(s - TICK, 0.0)
-        q0, v0, a0 = self._ht_plan.evaluate(start - self._ht_plan_start)
         try:
-            plan = self._ruckig("ht", q0, v0, a0, hand.q[2:4], self.t_b - start)
+            plan = self.generator.retarget(self.plan, s, q_b[:4], hand.q[HT], self._request)
         except TrajectoryError as exc:
-            self._event(self.swing_start + s, "ht_plan_kept", str(exc))
+            self.kept.append(Refusal(RefusalKind.NO_TRAJECTORY, self.swing_start + s, detail=str(exc)))
+            self._event(self.swing_start + s, EventKind.HT_PLAN_KEPT, str(exc))
             return
-        self._set_ht_target(hand)
-        self._ht_plan, self._ht_plan_start = plan, start
-        if plan.lateness > 0.0:
-            self._event(self.swing_start + s, "ht_plan_late", f"{plan.lateness * 1e3:.3f} ms")
-
-    def _set_ht_target(self, hand) -> None:
-        self.q_b[2:4] = hand.q[2:4]
-        self.q_b[4] = hand.q5
+        if plan is not self.plan and self.lateness and self.lateness[-1] > 0.0:
+            self._event(self.swing_start + s, EventKind.HT_PLAN_LATE, f"{self.lateness[-1] * 1e3:.3f} ms")
+        self.plan = plan
+        q_b[HT] = hand.q[HT]
+        q_b[4] = hand.q5
         self.command.q5 = hand.q5
-
-    def _ht_time(self, s: float) -> float:
-        return s - self._ht_plan_start if self.variant == "ruckig" else s
-
-    def _command_swing(self, s: float) -> None:
-        c = self.command
-        c.q[:], c.qd[:], c.qdd[:] = self._evaluate_swing(s)
 
     def _command_and_check(self, s: float) -> None:
         """The command at swing time s, checked with `check_samples_per_tick` samples of the remaining
         plan on a grid of stride (time left) / n that rotates by one tick per tick (over `stride` ticks
         every remaining millisecond is checked once); one evaluation and one check for all of them."""
         n = self.config.check_samples_per_tick
-        ticks_left = int(round((self.t_b - s) / TICK))
+        ticks_left = int(round((self.duration - s) / TICK))
         stride = max(ticks_left // n, 1)
         offset = self._grid_offset % stride
         self._grid_offset += 1
         times = self._check_times
         times[0] = s
         times[1:] = s + TICK * (1 + offset + stride * self._grid)
-        m = 1 + int(np.count_nonzero(times[1:] <= self.t_b + 1e-12))
-        q, qd, qdd = self._evaluate_swing(times[:m])
+        m = 1 + int(np.count_nonzero(times[1:] <= self.duration + 1e-12))
+        q, qd, qdd = self.plan.evaluate(times[:m])
         c = self.command
         c.q[:], c.qd[:], c.qdd[:] = q[0], qd[0], qdd[0]
         self.checker.check_many(times[:m] + self.swing_start, q, qd, qdd, q_prev=self._q_prev, dt=TICK)
 
-    def _evaluate_swing(self, times):
-        """(q, qd, qdd) of the current swing plan at swing time(s), s: (4,) or (len, 4)."""
-        if self._sw_plan is None:
-            return self._ht_plan.evaluate(times)
-        if np.ndim(times):  # Ruckig: both segments' states per time joined in one array (the 1 kHz path)
-            ht_times = (times - self._ht_plan_start).tolist()
-            rows = [[a + b for a, b in zip(sw, ht, strict=True)] for sw, ht in
-                    zip(self._sw_plan.states(times.tolist()), self._ht_plan.states(ht_times), strict=True)]
-            out = np.array(rows)  # (len, 3, 4)
-            return out[:, 0], out[:, 1], out[:, 2]
-        sw = self._sw_plan.evaluate(times)
-        ht = self._ht_plan.evaluate(self._ht_time(times))
-        return tuple(np.concatenate((a, b), axis=-1) for a, b in zip(sw, ht, strict=True))
-
     # ---- impact and follow-through ------------------------------------------------------------
     def _impact(self, t: float) -> None:
-        self._command_swing(self.t_b)
+        self._write(*self.plan.evaluate(self.duration))
         c = self.command
         self.checker.check_many(np.array([t]), c.q[None, :], c.qd[None, :], c.qdd[None, :],
                                 q_prev=self._q_prev, dt=TICK)
-        self._event(t, "planned_impact", f"q = {np.round(c.q, 4).tolist()}")
+        self._event(t, EventKind.PLANNED_IMPACT, f"q = {np.round(c.q, 4).tolist()}")
         q0, v0, a0 = c.q.copy(), c.qd.copy(), c.qdd.copy()
         duration = self.config.follow_through_time
         margin = 0.05  # rad inside the stops
         lo, hi = self.checker.q_min + margin, self.checker.q_max - margin
         q_rest = np.clip(q0 + v0 * duration / 2.0, lo, hi)
-        if self.variant == "quintic":
-            self._follow = Quintic.from_boundary(q0, v0, a0, q_rest, 0.0, 0.0, duration)
-        else:
-            self._follow = self._ruckig_planners(1.0)["all"].plan(q0, v0, np.clip(a0, -self.a_max, self.a_max), q_rest,
-                                                          np.zeros(4), np.zeros(4), duration)
+        self._follow = self.generator.follow_through(q0, v0, a0, q_rest, duration)
         self.phase = Phase.FOLLOW_THROUGH
         times = np.arange(0.0, self._follow.duration + 1e-12, self.config.check_step)
         q, qd, qdd = self._follow.evaluate(times)

@@ -3,9 +3,9 @@
 The paper's throws (section 3.3): a person about 2.5 m away throws the styrofoam ball at 6-8 m/s; the
 robot meets it on the plane x = 0.33 m some 0.3-0.4 s later. A throw here is drawn in four steps:
 
-1. a release point (hand) around (2.5, -0.93, +0.5) m, i.e. about 1.6 m above the floor (the
+1. a release point (hand) around (2.5, -0.955, +0.5) m, i.e. about 1.6 m above the floor (the
    shoulder frame's origin is 1.10 m up), and a release speed uniform in 6-8 m/s;
-2. a target on the hitting plane around the nominal hitting point (0.33, -0.93, -0.10) m;
+2. a target on the hitting plane around the nominal hitting point (0.33, -0.955, -0.10) m;
 3. the launch direction that sends the ball through the target under the full force model of
    `batbot.core.ball` (gravity, drag, Magnus: not a parabola), found by secant (Broyden) iterations
    on the launch elevation and azimuth with `fly` + `plane_crossing`;
@@ -119,10 +119,10 @@ class ThrowConfig(_Frozen):
 
     hit_plane_x: float = Field(0.33, ge=-2.0, le=2.0)  # m, the plane x = const where the ball is met
     release_x: Normal = Normal(mean=2.5, sd=0.1)  # m, distance of the hand from the shoulder along x
-    release_y: Normal = Normal(mean=-0.93, sd=0.1)  # m, hand roughly in line with the target
+    release_y: Normal = Normal(mean=-0.955, sd=0.1)  # m, hand roughly in line with the target
     release_z: Normal = Normal(mean=0.5, sd=0.1)  # m, ≈1.6 m above the floor (shoulder at 1.10 m)
     speed: Uniform = Uniform(lo=6.0, hi=8.0)  # m/s, release speed
-    target_y: Normal = Normal(mean=-0.93, sd=0.10)  # m, aim point on the hitting plane
+    target_y: Normal = Normal(mean=-0.955, sd=0.10)  # m, aim point on the hitting plane
     target_z: Normal = Normal(mean=-0.10, sd=0.10)  # m, aim point on the hitting plane
     direction_sd: float = Field(1.0, ge=0.0, le=20.0)  # deg, sd of elevation and of azimuth errors (clip 2 sd)
     spin_probability: float = Field(0.3, ge=0.0, le=1.0)  # share of throws that spin

@@ -111,8 +111,8 @@ def _finite3(value: list[float]) -> list[float]:
 # --- configuration --------------------------------------------------------------------------------------------
 
 # Default placement. Both cameras stand behind the hitting plane (x = -0.60 m, 0.93 m behind the nominal
-# hitting point (0.33, -0.85, -0.30)) on either side of the ball's lane (y = -0.35 and -1.35 m: a 1.0 m
-# baseline centred on the lane at y = -0.85), at z = +0.30 m (1.40 m above the floor, about the height of the
+# hitting point (0.33, -0.955, -0.10)) on either side of the ball's lane (y = -0.455 and -1.455 m: a 1.0 m
+# baseline centred on the lane at y = -0.955), at z = +0.30 m (1.40 m above the floor, about the height of the
 # thrower's hand, looking slightly down onto the hitting point). Why:
 # - The ball comes almost straight at them, so its bearing changes slowly: a 7 m/s throw needs at most
 #   ~4.5 rad/s and ~100 rad/s² per axis, near the hitting plane (a camera 1 m beside the lane would need
@@ -124,10 +124,10 @@ def _finite3(value: list[float]) -> list[float]:
 #   centroid error moves the depth by ~0.8 mm at the far end (Z² du / (B f)), ~0.2 mm at the hit.
 # - They stand behind the shoulder plane (x < 0), outside the volume the bat sweeps in front of the robot,
 #   and the ball, once hit, flies away from them. (Occlusion by the arm is not modelled.)
-# Initial angles aim both at the release region (2.5, -0.8, 0.1) m.
-_CAM_A = (-0.60, -0.35, 0.30)
-_CAM_B = (-0.60, -1.35, 0.30)
-_RELEASE = (2.5, -0.8, 0.1)
+# Initial angles aim both at the release region (2.5, -0.955, 0.5) m.
+_CAM_A = (-0.60, -0.455, 0.30)
+_CAM_B = (-0.60, -1.455, 0.30)
+_RELEASE = (2.5, -0.955, 0.5)
 
 
 def aim_angles(world_p_mount: np.ndarray | list[float], world_p_target: np.ndarray | list[float],

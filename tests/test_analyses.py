@@ -59,15 +59,17 @@ def test_strike_zone_grid_contains_the_nominal_point_and_names_its_edges(robot):
     assert (plane.accepted == plane.in_zone).all()
 
 
-def test_classify_refusal_names_the_limit():
-    assert A.classify_refusal("out of the strike zone: hitting point [0.3, -2.0, 0.0] needs q5 = 1.2000, "
-                              "outside its range [0.3750, 0.7250]") == ("q5 range", "q5")
-    assert A.classify_refusal("out of the strike zone: hitting point [0.3, 0.0, 0.0] needs q3 = 3.0000, "
-                              "outside its range [-2.8000, 2.8000]") == ("joint range", "q3")
-    assert A.classify_refusal("plan beyond a limit: J1 torque +130.000 N m beyond its limit 127.300 at t = 0.1 s; "
-                              "J3 velocity +12.0 rad/s beyond its limit 11.2 at t = 0.1 s") == ("torque", "J1 torque")
-    assert A.classify_refusal("plan beyond a limit: J2/J3 motors j23_motor +3.5 N m (motor) beyond its limit 3.03 "
-                              "at t = 0.1 s")[0] == "torque (J2/J3 motors)"
+def test_bound_of_a_typed_refusal_names_the_limit():
+    from batbot.core.dynamics_check import Violation, ViolationKind
+    from batbot.core.refusal import Refusal, RefusalKind
+
+    assert A.bound_of(Refusal(RefusalKind.Q5_RANGE, 0.0, 5, 1.2, 0.725)) == ("q5 range", "q5 q5_range")
+    assert A.bound_of(Refusal(RefusalKind.JOINT_RANGE, 0.0, 3, 3.0, 2.8))[0] == "joint range"
+    torque = Violation(0.1, 1, ViolationKind.TORQUE, 130.0, 127.3)
+    assert A.bound_of_violation(torque) == ("torque", "J1 torque")
+    motors = Violation(0.1, 0, ViolationKind.J23_MOTOR, 3.5, 3.03)
+    assert A.bound_of_violation(motors)[0] == "torque (J2/J3 motors)"
+    assert A.bound_of(None) == ("", "")
 
 
 # ---- 4.4 timing tolerance -----------------------------------------------------------------------

@@ -22,7 +22,7 @@ def test_plan_prints_margins_and_writes_the_plot(tmp_path):
 
 def test_plan_refuses_a_point_out_of_reach():
     proc = run("plan", "--point", "1.5,0,0", "--out", "/tmp/never.png")
-    assert proc.returncode == 1 and "out of the strike zone" in proc.stderr
+    assert proc.returncode == 1 and "out_of_zone" in proc.stderr and "beyond the elbow's reach" in proc.stderr
     assert "Traceback" not in proc.stderr
 
 
