@@ -44,7 +44,8 @@ class BallConfig(BaseModel):
     lift_slope: float = Field(1.0, ge=0.0, le=3.0)  # C_L per unit spin ratio
     lift_max: float = Field(0.35, ge=0.0, le=1.0)
     air_density: float = Field(1.2, ge=0.0, le=2.0)  # kg/m³
-    restitution: float = Field(0.6, ge=0.0, le=1.0)  # for the simulator's contacts
+    restitution: float = Field(0.6, ge=0.0, le=1.0)  # the effective bat-ball coefficient of restitution: a
+    # foam ball on a hard bat is an assumption (the paper gives none); the reproduction varies it 0.4-0.8
     drag: bool = True  # switch drag off (the paper's parabola model becomes exact)
     magnus: bool = True  # switch the spin force off
 

@@ -39,7 +39,7 @@ def strobe_sheet(frames: list[tuple[float, np.ndarray]], row: dict, path: Path) 
     for ax, (t, image) in zip(axes.ravel(), frames, strict=False):
         ax.imshow(image)
         ax.set_title(f"{(t - start) * 1000:.0f} ms", fontsize=9)
-    outcome = "hit" if row.get("hit") else "miss"
+    outcome = str(row.get("outcome", ""))
     fig.suptitle(f"throw {row.get('throw_id')}: {outcome} ({row.get('variant')}, {row.get('estimator')}); "
                  "frames 30 ms apart from swing start")
     fig.tight_layout()

@@ -1,7 +1,8 @@
 """Runs of many trials (`batbot simulate`): rows to Parquet, one MCAP per trial, strobe pictures.
 
 Every output is written atomically (temporary name, then rename). The run's metadata (seed,
-config hash, batbot and package versions) goes into the Parquet file's key-value metadata.
+config hash, batbot and package versions) goes into the Parquet file's key-value metadata, and every row
+names the code that computed it (core/provenance.py).
 """
 
 from __future__ import annotations
@@ -9,7 +10,6 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Callable
-from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 import numpy as np
@@ -17,55 +17,21 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from batbot.core import __version__
 from batbot.core.atomic import write_atomic
 from batbot.core.config import ExperimentConfig
+from batbot.core.outcome import Outcome
+from batbot.core.provenance import versions
 from batbot.core.robot import Robot
 from batbot.core.simulation import BatWorld
 from batbot.core.stats import wilson_ci
-from batbot.core.trial import Throw, TrialError, config_hash, run_trial, trial_id
+from batbot.core.trial import Throw, TrialError, config_hash, row_header, run_trial
 from batbot.core.trial_log import write_trial_log
-
-PACKAGES = ("numpy", "scipy", "pin", "pybullet", "ruckig", "filterpy", "pandas", "pyarrow", "mcap", "pydantic")
-
-
-def git_commit() -> str:
-    """The source tree's git commit (with "+dirty" for uncommitted changes), or "unknown"."""
-    import subprocess
-
-    root = Path(__file__).resolve().parent.parent
-    try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True,
-                                timeout=5, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
-                               capture_output=True, text=True, timeout=5).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-    return commit + ("+dirty" if dirty else "")
-
-
-_VERSIONS: dict[str, str] = {}
-
-
-def versions() -> dict[str, str]:
-    """batbot's version and git commit, and its main packages' versions (computed once per process)."""
-    if _VERSIONS:
-        return dict(_VERSIONS)
-    out = {"batbot": __version__, "git_commit": git_commit()}
-    for name in PACKAGES:
-        try:
-            out[name] = version(name)
-        except PackageNotFoundError:
-            out[name] = "not installed"
-    _VERSIONS.update(out)
-    return out
 
 
 def error_row(config: ExperimentConfig, throw: Throw, seed: int, message: str) -> dict:
-    """The row of a trial that failed: its identity and the error, every figure missing."""
-    return {"trial_id": trial_id(config, throw, seed), "seed": int(seed), "config_hash": config_hash(config),
-            "throw_id": throw.throw_id, "variant": config.planner.variant, "estimator": config.estimator.kind,
-            "status": f"error: {message}", "hit": False, "swung": False}
+    """The row of a trial that failed: its identity, outcome "error" and the message, every figure missing."""
+    return {**row_header(config, throw, seed), "outcome": str(Outcome.ERROR), "hit": False, "contact": False,
+            "swung": False, "error": message}
 
 
 def run_one(config: ExperimentConfig, robot: Robot, world: BatWorld, throw: Throw, seed: int, out: Path | None,
@@ -115,21 +81,28 @@ def write_results(frame: pd.DataFrame, path: Path, run_metadata: dict) -> Path:
 
 
 def summarize(frame: pd.DataFrame) -> dict:
-    """The figures `batbot simulate` prints: success with its 95 % interval, bat speed, timing, torque."""
+    """The figures `batbot simulate` prints: success (batted balls) with its 95 % interval, the outcomes,
+    the bat at contact, timing, torque."""
     n = len(frame)
     hits = int(frame.hit.sum())
     swung = int(frame.swung.sum())
     lo, hi = wilson_ci(hits, n)
-    errors = int(frame.status.str.startswith("error").sum())
-    hit = frame[frame.hit]
+    outcomes = frame["outcome"].value_counts()
+    contact = frame[frame.contact.astype(bool)] if "contact" in frame else frame.iloc[:0]
+    batted = frame[frame.hit]
     tau_cols = [c for c in frame.columns if c.startswith("peak_tau_ratio_")]
+    median = (lambda part, col: float(part[col].median()) if len(part) and col in part else math.nan)  # noqa: E731
     return {
         "trials": n, "hits": hits, "success": hits / n if n else math.nan, "success_ci": (lo, hi),
-        "swung": swung, "hits_of_swung": hits / swung if swung else math.nan, "errors": errors,
-        "no_swing": int(frame.status.str.startswith("no swing").sum()),
-        "bat_speed_at_contact": float(hit.bat_speed_at_contact.median()) if len(hit) else math.nan,
-        "peak_bat_speed": float(frame.peak_bat_speed.median()) if "peak_bat_speed" in frame and swung else math.nan,
-        "timing_error": float(hit.timing_error.median()) if len(hit) else math.nan,
-        "swing_start_delay": float(frame.swing_start_delay.median()) if swung else math.nan,
+        "swung": swung, "hits_of_swung": hits / swung if swung else math.nan,
+        "outcomes": {str(o): int(outcomes.get(str(o), 0)) for o in Outcome},
+        "bat_speed_at_contact": median(contact, "bat_speed_at_contact"),
+        "bat_normal_speed": median(contact, "bat_normal_speed"),
+        "exit_speed": median(batted, "exit_speed"),
+        "peak_bat_speed": median(frame[frame.swung], "peak_bat_speed"),
+        "timing_error": median(contact, "timing_error"),
+        "abs_timing_error": float(contact.timing_error.abs().median()) if len(contact) else math.nan,
+        "swing_start_delay": median(frame[frame.swung], "swing_start_delay"),
+        "contact_cor": median(contact, "contact_cor"),
         "peak_tau_ratio": float(np.nanmedian(frame[frame.swung][tau_cols].max(axis=1))) if swung else math.nan,
     }

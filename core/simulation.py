@@ -13,15 +13,26 @@
   steps). `plant_armature_scale` scales the plant's rotor inertia against the planner's model: 1 is
   the same arm; anything else is a deliberate model-mismatch experiment (the paper keeps torque
   margins for such errors), 0 removes the rotors from the plant.
+- Contact that matches its config. Bullet combines two bodies' restitution and friction by
+  multiplying them, so the bat link gets 1.0 for both and the ball the configured bat-ball values
+  (ball.restitution, sim.ball_friction): the product is the coefficient meant. Two solver settings make
+  the restitution the configured one whatever the phase of the contact within a step: contacts are
+  processed only once the bodies penetrate (contactProcessingThreshold 0; Bullet's speculative contacts
+  at a positive distance shrink the rebound by distance / dt), and penetration is not pushed out by an
+  error-reduction velocity (contactERP 0; it added up to +0.06 to the coefficient). Measured head-on at
+  5-15 m/s: the configured value to 1e-4 (a test), against 0.33-0.37 for 0.6 x 0.6 before.
+- Every substep with a positive normal force between bat and ball belongs to a contact episode
+  (`contacts`): its normal impulse (force x step), force-weighted normal, and the states just before and
+  just after. Contact points at a positive distance (within the contact margin, zero force) are no contact.
 - Tunnelling guard: the ball has continuous collision detection (a swept sphere of its radius), and
   every step the simulator measures the ball's distance to the bat's axis segment: a ball centre
-  that came closer than the bat's radius without any contact is an error (it passed through).
+  that came closer than the bat's radius without any contact point is an error (it passed through).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
@@ -31,6 +42,30 @@ from batbot.core.config import SimConfig
 from batbot.core.quiet_pybullet import pybullet as p
 from batbot.core.robot import URDF_PATH, Robot
 from batbot.core.robot_urdf import BAT_LINK
+
+
+@dataclass
+class ContactEpisode:
+    """Consecutive physics steps in which the bat pushes on the ball (normal force > 0). Times are s since
+    the world's reset; vectors world frame; `normal` is the force-weighted unit normal from bat to ball."""
+
+    t_start: float  # start of the first step with force (the trial time of the tick whose step pushed)
+    impulse: float = 0.0  # N s
+    steps: int = 0
+    normal_sum: np.ndarray = field(default_factory=lambda: np.zeros(3))  # N s, sum of force x dt x normal
+    point_sum: np.ndarray = field(default_factory=lambda: np.zeros(3))  # N s m, sum of force x dt x point on bat
+    before: tuple = ()  # (q, qd, ball position, ball velocity) at the start of the first step
+    after: tuple = ()  # (q, qd, ball position, ball velocity) at the end of the last step
+    open: bool = True
+
+    @property
+    def normal(self) -> np.ndarray:
+        return self.normal_sum / np.linalg.norm(self.normal_sum)
+
+    @property
+    def point(self) -> np.ndarray:
+        """m, world: the impulse-weighted contact point on the bat's surface."""
+        return self.point_sum / self.impulse
 
 
 @dataclass
@@ -63,7 +98,10 @@ class BatWorld:
                              if p.getJointInfo(self.body, j, physicsClientId=c)[12].decode() == BAT_LINK)
         for link in (-1, *range(p.getNumJoints(self.body, physicsClientId=c))):
             p.changeDynamics(self.body, link, linearDamping=0.0, angularDamping=0.0, physicsClientId=c)
-        p.changeDynamics(self.body, self.bat_link, restitution=sim.bat_restitution, physicsClientId=c)
+        # Bullet multiplies the bodies' coefficients: the bat's are 1, so the ball's are the bat-ball ones.
+        p.changeDynamics(self.body, self.bat_link, restitution=1.0, lateralFriction=1.0, contactProcessingThreshold=0.0,
+                         physicsClientId=c)
+        p.setPhysicsEngineParameter(contactERP=0.0, physicsClientId=c)
         # Torque control: switch off the default velocity motors.
         p.setJointMotorControlArray(self.body, self.joints, p.VELOCITY_CONTROL, forces=[0.0] * 4,
                                     physicsClientId=c)
@@ -73,7 +111,7 @@ class BatWorld:
         self.ball = p.createMultiBody(ball.mass, shape, visual, [3.0, 0.0, 0.0], physicsClientId=c)
         p.changeDynamics(self.ball, -1, linearDamping=0.0, angularDamping=0.0, restitution=ball.restitution,
                          lateralFriction=sim.ball_friction, ccdSweptSphereRadius=ball.radius * 0.9,
-                         physicsClientId=c)
+                         contactProcessingThreshold=0.0, physicsClientId=c)
         self.kp = np.asarray(sim.kp, float)
         self.kd = np.asarray(sim.kd, float)
         self.tau_max = np.asarray(robot.limits.torque_max, float)
@@ -106,7 +144,10 @@ class BatWorld:
         p.resetBasePositionAndOrientation(self.ball, list(map(float, ball_p)), [0, 0, 0, 1], physicsClientId=c)
         p.resetBaseVelocity(self.ball, list(map(float, ball_v)), list(map(float, spin)), physicsClientId=c)
         self._spin = tuple(map(float, spin))  # rad/s, constant: Magnus needs it every substep
-        self.contact_seen = False
+        self.contact_seen = False  # any bat-ball contact point reported (for the tunnelling guard)
+        self.contacts: list[ContactEpisode] = []
+        self.time = 0.0  # s since reset, at the end of the last step
+        self._steps = 0
         self.tau = np.zeros(4)
         self._read_state()
 
@@ -165,12 +206,37 @@ class BatWorld:
             p.setJointMotorControlArray(self.body, self.joints, p.TORQUE_CONTROL, forces=applied.tolist(),
                                         physicsClientId=c)
             self._apply_air_forces()
+            near = self.ball_near_arm()
+            before = (self.q, self.qd, self._ball[0], self._ball[1]) if near else None
+            step_start = self.time
             p.stepSimulation(physicsClientId=c)
+            self._steps += 1
+            self.time = self._steps * self.dt / self.sim.substeps
             self._read_state()
-            if not self.contact_seen and self.ball_near_arm() and p.getContactPoints(
-                    self.body, self.ball, self.bat_link, -1, physicsClientId=c):
-                self.contact_seen = True
+            if near:
+                self._record_contact(before, step_start)
         return ArmState(self.q, self.qd, self.tau)
+
+    def _record_contact(self, before: tuple, step_start: float) -> None:
+        """Add this step's bat-ball normal force to the open contact episode (or open one, or close it)."""
+        points = p.getContactPoints(self.body, self.ball, self.bat_link, -1, physicsClientId=self.client)
+        self.contact_seen |= bool(points)
+        dt = self.dt / self.sim.substeps
+        force = sum(pt[9] for pt in points)  # N, normal forces applied during the step
+        episode = self.contacts[-1] if self.contacts and self.contacts[-1].open else None
+        if force <= 0.0:
+            if episode is not None:
+                episode.open = False
+            return
+        if episode is None:
+            episode = ContactEpisode(step_start, before=before)
+            self.contacts.append(episode)
+        for pt in points:  # contactNormalOnB points from the ball (B) toward the bat (A); positionOnA is on the bat
+            episode.normal_sum -= pt[9] * dt * np.asarray(pt[7])
+            episode.point_sum += pt[9] * dt * np.asarray(pt[5])
+        episode.impulse += force * dt
+        episode.steps += 1
+        episode.after = (self.q, self.qd, self._ball[0], self._ball[1])
 
     def step(self, q_d: np.ndarray, qd_d: np.ndarray) -> ArmState:
         """Advance one 1 ms tick under PD control toward (q_d, qd_d): `servo`, then `advance`."""

@@ -33,7 +33,7 @@ COMPARE_PAIR_ON = (*PAIR_ON, "estimator")
 BOOTSTRAP_SEED = 20060101
 BOOTSTRAP_RESAMPLES = 2000
 DEFAULT_METRICS = ("hit", "peak_tau_ratio", "peak_tau_rate", "rms_jerk_qd", "rms_tracking_error", "timing_error",
-                   "bat_speed_at_contact", "peak_bat_speed")
+                   "bat_speed_at_contact", "exit_speed", "peak_bat_speed")
 BINARY_METRICS = ("hit", "swung")
 SPEED_EDGES = (6.5, 7.5)  # m/s: the paper's throws are 6-8 m/s
 

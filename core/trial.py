@@ -2,6 +2,12 @@
 
 The loop closes at 1 kHz as on the real robot: physics (PyBullet) -> two cameras -> estimator ->
 hybrid planner -> PD servo -> physics. Time t is measured from the ball's release.
+
+The row's outcome (core/outcome.py) is judged from the simulation's first bat-ball contact episode
+(core/simulation.py): its normal impulse, the bat's velocity at the contact point just before it, and the
+ball's velocities just before and just after it. The row also records whether the throw's true crossing of
+the hitting plane lies in the planner's strike zone, so a reader can tell an estimator's refusal from a
+ball no swing could reach.
 """
 
 from __future__ import annotations
@@ -17,9 +23,12 @@ import numpy as np
 from batbot.core.config import ExperimentConfig
 from batbot.core.errors import BatbotError
 from batbot.core.estimation import make_estimator
-from batbot.core.planner import TICK, Event, HitEstimate, HybridPlanner, Phase
+from batbot.core.outcome import Contact, Outcome, classify
+from batbot.core.planner import TICK, Event, EventKind, HitEstimate, HybridPlanner, Phase
+from batbot.core.provenance import row_identity
+from batbot.core.refusal import Refusal
 from batbot.core.robot import Robot
-from batbot.core.simulation import BatWorld
+from batbot.core.simulation import BatWorld, ContactEpisode
 from batbot.core.vision import StereoVision
 
 MAX_TRIAL_TIME = 1.6  # s after release: the ball is long past the robot by then
@@ -31,20 +40,25 @@ class TrialError(BatbotError):
 
 @dataclass(frozen=True)
 class Throw:
-    """Release state of one throw (world frame, SI units) and its id."""
+    """Release state of one throw (world frame, SI units), its id, and (if known) where it truly crosses the
+    hitting plane (m)."""
 
     throw_id: int
     position: np.ndarray  # m
     velocity: np.ndarray  # m/s
     spin: np.ndarray  # rad/s
+    crossing: np.ndarray | None = None  # m, the true crossing point of the hitting plane
 
     @classmethod
     def from_row(cls, row) -> Throw:
         """From a row of a throws table (core/throws.py schema)."""
+        crossing = None
+        if all(k in row for k in ("cross_x", "cross_y", "cross_z")):
+            crossing = np.array([row["cross_x"], row["cross_y"], row["cross_z"]], float)
         return cls(int(row["throw_id"]),
                    np.array([row["release_x"], row["release_y"], row["release_z"]], float),
                    np.array([row["release_vx"], row["release_vy"], row["release_vz"]], float),
-                   np.array([row["spin_x"], row["spin_y"], row["spin_z"]], float))
+                   np.array([row["spin_x"], row["spin_y"], row["spin_z"]], float), crossing)
 
 
 @dataclass
@@ -76,6 +90,7 @@ class TrialOutcome:
     events: list = field(default_factory=list)
     strobe: list = field(default_factory=list)  # (t, RGB image) frames, if asked
     first_plan: dict | None = None  # the swing as planned at its start from r_b(0) alone (paper Fig. 9)
+    contact: Contact | None = None
 
 
 def trial_rng(seed: int, throw_id: int) -> np.random.Generator:
@@ -97,6 +112,13 @@ def trial_id(config: ExperimentConfig, throw: Throw, seed: int) -> str:
     return hashlib.sha256("|".join(parts).encode()).hexdigest()[:16]
 
 
+def row_header(config: ExperimentConfig, throw: Throw, seed: int) -> dict:
+    """The columns every row starts with: its identity and the code that computed it."""
+    return {"trial_id": trial_id(config, throw, seed), "seed": int(seed), "config_hash": config_hash(config),
+            **row_identity(), "throw_id": throw.throw_id, "variant": config.planner.variant,
+            "estimator": config.estimator.kind, "ball_restitution": config.ball.restitution}
+
+
 def run_trial(config: ExperimentConfig, robot: Robot, throw: Throw, seed: int, keep_ticks: bool = False,
               world: BatWorld | None = None, strobe_every: float | None = None,
               clock: Callable[[int], None] | None = None) -> TrialOutcome:
@@ -112,8 +134,7 @@ def run_trial(config: ExperimentConfig, robot: Robot, throw: Throw, seed: int, k
     finally:
         if own_world:
             world.close()
-    outcome.row = {"trial_id": trial_id(config, throw, seed), "seed": int(seed),
-                   "config_hash": config_hash(config), **outcome.row}
+    outcome.row = {**row_header(config, throw, seed), **outcome.row}
     return outcome
 
 
@@ -129,18 +150,17 @@ def _no_clock(_stage: int) -> None:
 
 def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock) -> TrialOutcome:
     planner = HybridPlanner(robot, config.planner)
+    zone_refusal = planner.zone_refusal(throw.crossing) if throw.crossing is not None else None
     estimator = make_estimator(config.estimator, config.ball)
     vision = StereoVision(config.vision, rng)
     vision.reset(throw.position)
-    q_s = np.asarray(config.planner.start_posture, float)
-    world.reset(q_s, throw.position, throw.velocity, throw.spin)
+    world.reset(planner.q_s, throw.position, throw.velocity, throw.spin)
     mark = clock or _no_clock
     ball_r, bat_r = config.ball.radius, robot.bat_radius
     stats = _Stats(robot)
     ticks: list[TickRecord] = []
     strobe: list = []
     first_seen = None
-    contact = None
     ball_p, ball_v, _ = world.ball_state()
     for k in range(int(MAX_TRIAL_TIME / TICK)):
         t = k * TICK
@@ -155,7 +175,8 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock) -> T
         plane = planner.hit_plane_x if planner.hit_plane_x is not None else config.estimator.zone_x
         pred = estimator.predict_crossing(t, plane)
         mark(3)
-        estimate = None if pred is None else HitEstimate(pred.point, pred.time_to_hit, pred.confident)
+        estimate = None if pred is None else HitEstimate(pred.point, pred.time_to_hit, pred.confident,
+                                                         float(max(pred.sigma)))
         cmd = planner.tick(t, estimate)
         mark(4)
         world.servo(cmd.q, cmd.qd)
@@ -167,79 +188,86 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock) -> T
         _sanity(t, q, state.qd, ball_p, robot)
         gap = math.inf  # m; the ball is not near the arm: no contact possible, no gap worth measuring
         if keep_ticks or world.ball_near_arm():  # (a log has the gap at every tick)
-            dist, s = world.bat_distance(ball_p)
+            dist, _s = world.bat_distance(ball_p)
             gap = dist - ball_r - bat_r
-            if world.contact_seen and contact is None:
-                contact = _contact_record(t, s, robot, q, state.qd, ball_p)
             if world.passed_through(ball_p, dist):
                 raise TrialError(f"ball passed through the bat at t = {t:.3f} s (centre {dist * 1e3:.1f} mm from "
                                  f"its axis, no contact)")
-        stats.update(t, cmd, state, gap, planner.phase, robot)
-        if contact is not None and contact.get("exit_v") is None and t >= contact["t"] + 0.02:
-            contact["exit_v"] = ball_v.copy()
+        stats.update(t, cmd, state, gap, planner, robot)
         if strobe_every and planner.swing_start is not None and _strobe_due(t, planner, strobe_every, strobe):
             strobe.append((t, world.render()))
         if keep_ticks:
             ticks.append(TickRecord(t, ball_p.copy(), ball_v.copy(), m, pred, str(cmd.phase), cmd.q.copy(),
                                     cmd.qd.copy(), cmd.qdd.copy(), cmd.q5, q.copy(), state.qd.copy(),
                                     state.tau.copy(), gap))
-        done = _finished(planner, ball_p, contact, t, config.sim.follow_through)
+        done = _finished(planner, ball_p, world.contacts, t, config.sim.follow_through)
         mark(7)
         if done:
             break
-    if contact is not None and contact.get("exit_v") is None:
-        contact["exit_v"] = ball_v.copy()
-    row = _row(config, throw, planner, stats, contact, first_seen)
+    planner.finish(t)
+    contact = contact_of(robot, world.contacts[0]) if world.contacts else None
+    outcome = classify(contact, planner.swing_start is not None, planner.planned_impact, config.outcome)
+    row = _row(planner, stats, contact, outcome, first_seen, zone_refusal, throw.crossing is not None,
+               len(world.contacts))
     row["sim_time"] = t + TICK  # s of simulated time this trial took
-    return TrialOutcome(row, ticks, _trial_events(planner, first_seen, contact, row), strobe, _first_plan(planner))
+    events = _trial_events(planner, first_seen, contact, outcome)
+    return TrialOutcome(row, ticks, events, strobe, _first_plan(planner), contact)
+
+
+def contact_of(robot: Robot, episode: ContactEpisode) -> Contact:
+    """The outcome's view of a contact episode: the velocities of the bat's surface at the contact point
+    (Pinocchio's kinematics at the measured states just before and just after) and of the ball, the normal
+    and the impulse."""
+    (q0, qd0, _, ball_v0), (q1, qd1, _, ball_v1) = episode.before, episode.after
+    point = episode.point
+    return Contact(episode.t_start, robot.q5_of_point(q0, point), episode.normal, float(episode.impulse),
+                   episode.steps, robot.bat_point_velocity(q0, qd0, point), robot.bat_point_velocity(q1, qd1, point),
+                   np.array(ball_v0, float), np.array(ball_v1, float), point, np.array(q0, float))
 
 
 def _first_plan(planner: HybridPlanner) -> dict | None:
     """The first plan at 1 ms over the swing (trial times), with r_b(0) and q_b(0)."""
-    if planner.first_plans is None:
+    if planner.first_plan is None:
         return None
-    sw, ht = planner.first_plans
-    s = np.arange(0.0, planner.t_b + TICK / 2, TICK)
-    if sw is None:
-        q = ht.evaluate(s)[0]
-    else:
-        q = np.hstack([sw.evaluate(s)[0], ht.evaluate(s)[0]])
+    s = np.arange(0.0, planner.duration + TICK / 2, TICK)
+    q = planner.first_plan.evaluate(s)[0]
     return {"t": (planner.swing_start + s).tolist(), "q": q.tolist(), "r_b0": planner.hit_points[0][1].tolist(),
-            "q_b0": planner.q_b_initial.tolist(), "t_b": planner.t_b}
+            "q_b0": planner.q_b_initial.tolist(), "t_b": planner.duration}
 
 
-def _trial_events(planner: HybridPlanner, first_seen, contact, row: dict) -> list[Event]:
+def _trial_events(planner: HybridPlanner, first_seen, contact: Contact | None, outcome: Outcome) -> list[Event]:
     """The planner's events with the trial's own: first detection, contact and the outcome."""
     events = list(planner.events)
     if first_seen is not None:
-        events.append(Event(first_seen, "first_detection"))
+        events.append(Event(first_seen, EventKind.FIRST_DETECTION))
     if contact is not None:
-        events.append(Event(contact["t"], "contact", f"q5 = {contact['q5']:.3f} m, bat {contact['bat_speed']:.2f} m/s"))
+        events.append(Event(contact.t, EventKind.CONTACT, f"q5 = {contact.q5:.3f} m, bat {contact.bat_speed:.2f} m/s, "
+                                                          f"impulse {contact.impulse:.4f} N s"))
     end = max([e.t for e in events], default=0.0)
-    events.append(Event(end, "outcome", "hit" if row["hit"] else row["status"]))
+    events.append(Event(end, EventKind.OUTCOME, str(outcome)))
     return sorted(events, key=lambda e: e.t)
 
 
 def _strobe_due(t: float, planner, every: float, frames: list) -> bool:
     """A frame every `every` s from swing start to 90 ms after the planned impact."""
     s = t - planner.swing_start
-    if s > planner.t_b + 0.09 + 1e-9:
+    if s > planner.duration + 0.09 + 1e-9:
         return False
     return abs(s / every - round(s / every)) < 1e-6 and len(frames) <= round(s / every)
 
 
-def _finished(planner, ball_p, contact, t, follow_through: bool) -> bool:
-    """The trial has decided: the ball is past the robot (or hit and its exit velocity taken), and,
-    if `follow_through`, the arm is at rest again."""
+def _finished(planner, ball_p, contacts: list[ContactEpisode], t, follow_through: bool) -> bool:
+    """The trial has decided: the ball is past the robot (or its first contact is over and the swing window
+    with it), and, if `follow_through`, the arm is at rest again."""
     if planner.phase is Phase.NO_SWING:
         return ball_p[0] < -0.3 or t > 1.0
     if planner.phase is Phase.DONE:
         return True
     if follow_through or planner.phase is not Phase.FOLLOW_THROUGH:
         return False
-    past_impact = t >= planner.swing_start + planner.t_b + 0.05
-    if contact is not None:
-        return past_impact and contact.get("exit_v") is not None
+    past_impact = t >= planner.planned_impact + 0.05
+    if contacts:
+        return past_impact and not contacts[0].open
     return past_impact and ball_p[0] < -0.3
 
 
@@ -251,12 +279,6 @@ def _sanity(t, q, qd, ball_p, robot) -> None:
     for j, (angle, lo, hi) in enumerate(zip(values[:4], limits.position_min, limits.position_max, strict=True)):
         if angle < lo - 0.05 or angle > hi + 0.05:  # rad past a mechanical stop
             raise TrialError(f"J{j + 1} at {angle:+.3f} rad, beyond its stop, at t = {t:.3f} s")
-
-
-def _contact_record(t, s, robot, q, qd, ball_p) -> dict:
-    q5 = robot.tool_d + s * robot.bat_length
-    v_bat = robot.bat_jacobian(q, q5)[:, :4] @ qd
-    return {"t": t, "q5": q5, "bat_speed": float(np.linalg.norm(v_bat)), "ball_p": ball_p.copy(), "exit_v": None}
 
 
 class _Stats:
@@ -274,13 +296,14 @@ class _Stats:
         self.swing_ticks = 0
         self.min_gap = math.inf
         self.peak_bat_speed = 0.0  # m/s during the swing
+        self.bat_speed_at_impact = math.nan  # m/s of the planned contact point at the planned impact
 
     @property
     def peak_tau_ratio(self) -> np.ndarray:
         """(4,) peak |tau| / tau_max per joint."""
         return np.array(self._peak_tau_ratio)
 
-    def update(self, t, cmd, state, gap, phase, robot: Robot) -> None:
+    def update(self, t, cmd, state, gap, planner: HybridPlanner, robot: Robot) -> None:
         self.min_gap = min(self.min_gap, gap)
         tau = state.tau.tolist()
         peak = self._peak_tau_ratio
@@ -290,9 +313,15 @@ class _Stats:
             rate = max(abs(a - b) for a, b in zip(tau, self.prev_tau, strict=True)) / TICK
             self.peak_tau_rate = max(self.peak_tau_rate, rate)
         self.prev_tau = tau
-        if phase is Phase.SWING:  # speed of the planned contact point on the bat, measured state
+        phase = planner.phase
+        at_impact = phase is Phase.FOLLOW_THROUGH and math.isnan(self.bat_speed_at_impact)
+        if phase is Phase.SWING or at_impact:  # speed of the planned contact point on the bat, measured state
             v = robot.bat_jacobian(state.q, cmd.q5)[:, :4] @ state.qd
-            self.peak_bat_speed = max(self.peak_bat_speed, math.sqrt(float(v @ v)))
+            speed = math.sqrt(float(v @ v))
+            if at_impact:
+                self.bat_speed_at_impact = speed
+                return
+            self.peak_bat_speed = max(self.peak_bat_speed, speed)
             qdd = cmd.qdd.tolist()
             if self.prev_qdd is not None:
                 self.jerk_sq += sum(((a - b) / TICK) ** 2 for a, b in zip(qdd, self.prev_qdd, strict=True))
@@ -301,36 +330,53 @@ class _Stats:
             self.swing_ticks += 1
 
 
-def _row(config: ExperimentConfig, throw: Throw, planner: HybridPlanner, stats: _Stats, contact, first_seen) -> dict:
+def refusal_columns(refusal: Refusal | None, prefix: str) -> dict:
+    """A typed refusal as row columns: kind ("" for none), joint (1-4, 5 = q5, 0 = the J2/J3 motors, -1 = none)
+    and the amount beyond the limit (in the kind's unit)."""
+    if refusal is None:
+        return {f"{prefix}_kind": "", f"{prefix}_joint": -1, f"{prefix}_amount": math.nan}
+    return {f"{prefix}_kind": str(refusal.kind), f"{prefix}_joint": -1 if refusal.joint is None else refusal.joint,
+            f"{prefix}_amount": refusal.amount}
+
+
+def _row(planner: HybridPlanner, stats: _Stats, contact: Contact | None, outcome: Outcome, first_seen,
+         zone_refusal: Refusal | None, crossing_known: bool, contacts: int) -> dict:
     swung = planner.swing_start is not None
-    planned_impact = planner.swing_start + planner.t_b if swung else math.nan
-    exit_v = contact["exit_v"] if contact else np.full(3, math.nan)
+    nan3 = np.full(3, math.nan)
+    exit_v = contact.ball_velocity_out if contact else nan3
     moved = (float(np.linalg.norm(planner.hit_points[-1][1] - planner.hit_points[0][1]))
              if planner.hit_points else math.nan)
     n = max(stats.swing_ticks, 1)
-    if planner.phase is Phase.NO_SWING:
-        status = f"no swing: {planner.refusal}"
-    else:
-        status = "ok"
     return {
-        "throw_id": throw.throw_id,
-        "variant": config.planner.variant,
-        "estimator": config.estimator.kind,
-        "status": status,
-        "hit": contact is not None,
+        "outcome": str(outcome),
+        "hit": outcome is Outcome.BATTED,
+        "contact": contact is not None,
         "swung": swung,
+        **refusal_columns(planner.refusal, "refusal"),
+        "refused_attempts": len(planner.refusals),
+        "error": "",
+        "cross_in_zone": (zone_refusal is None) if crossing_known else None,
+        **refusal_columns(zone_refusal, "cross_refusal"),
         "first_seen_t": math.nan if first_seen is None else first_seen,
         "swing_start_t": planner.swing_start if swung else math.nan,
         "swing_start_delay": (planner.swing_start - first_seen) if swung and first_seen is not None else math.nan,
-        "contact_t": contact["t"] if contact else math.nan,
-        "timing_error": (contact["t"] - planned_impact) if contact else math.nan,
-        "contact_q5": contact["q5"] if contact else math.nan,
+        "swing_time": planner.duration if swung else math.nan,
+        "contact_t": contact.t if contact else math.nan,
+        "timing_error": (contact.t - planner.planned_impact) if contact and swung else math.nan,
+        "contact_q5": contact.q5 if contact else math.nan,
         "planned_q5": float(planner.q_b[4]) if planner.q_b is not None else math.nan,
+        "contacts": contacts,
         "min_bat_ball_gap": stats.min_gap if math.isfinite(stats.min_gap) else math.nan,  # nan: never near
-        "bat_speed_at_contact": contact["bat_speed"] if contact else math.nan,
+        "bat_speed_at_contact": contact.bat_speed if contact else math.nan,
+        "bat_normal_speed": contact.bat_normal_speed if contact else math.nan,
+        "normal_impulse": contact.impulse if contact else math.nan,
+        "contact_cor": contact.restitution if contact else math.nan,
+        "bat_speed_at_impact": stats.bat_speed_at_impact,
         "peak_bat_speed": stats.peak_bat_speed if swung else math.nan,
         "exit_speed": float(np.linalg.norm(exit_v)),
         "exit_vx": float(exit_v[0]), "exit_vy": float(exit_v[1]), "exit_vz": float(exit_v[2]),
+        "exit_azimuth": contact.exit_azimuth if contact else math.nan,
+        "exit_elevation": contact.exit_elevation if contact else math.nan,
         "hit_point_moved": moved,
         **{f"peak_tau_ratio_j{j + 1}": float(stats.peak_tau_ratio[j]) for j in range(4)},
         "peak_tau_rate": stats.peak_tau_rate,
@@ -338,4 +384,5 @@ def _row(config: ExperimentConfig, throw: Throw, planner: HybridPlanner, stats: 
         "rms_tracking_error": math.sqrt(stats.track_sq / n),
         "limit_violations": len(planner.violations),
         "max_lateness": planner.max_lateness,
+        "bound_scale": planner.first_plan.scale if planner.first_plan is not None else math.nan,
     }

@@ -112,7 +112,7 @@ def test_each_library_s_frames_land_in_its_column(frame, column):
 
 
 def test_py_spy_samples_a_real_simulate_run(tmp_path):
-    out = native_profile(None, trials=2, tmp=tmp_path)
+    out = native_profile(None, trials=2, tmp=tmp_path, rate_hz=50)  # native unwinding is slow on small machines
     if "Permission" in out.get("skipped", "") or "ptrace" in out.get("skipped", ""):
         pytest.skip(f"this machine does not let py-spy read a process: {out['skipped']}")
     assert "skipped" not in out, out.get("skipped")

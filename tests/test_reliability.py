@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from batbot.core.config import load_config
-from batbot.core.runs import run_one, versions
+from batbot.core.provenance import versions
+from batbot.core.runs import run_one
 from batbot.core.simulation import BatWorld
 from batbot.core.sweep import SweepSpec, run_sweep
 from batbot.core.throws import generate_throws
@@ -21,7 +22,7 @@ def test_estimators_hit_80_percent_under_30_percent_frame_loss_and_1_percent_out
     frame = run_sweep(spec, throws, tmp_path, workers=2)
     for kind, part in frame.groupby("estimator"):
         assert part.hit.mean() >= 0.8, (kind, part.hit.mean())
-    assert (frame.status.str.startswith("error")).sum() == 0
+    assert (frame.outcome == "error").sum() == 0
 
 
 @pytest.mark.parametrize("kind", ["rls", "kalman"])
@@ -59,11 +60,11 @@ def test_non_finite_physics_is_an_error_row_not_an_outcome(robot, monkeypatch):
 
         monkeypatch.setattr(world, "ball_state", broken)
         row = run_one(CONFIG, robot, world, throw, 2, None, "none", False)
-    assert row["status"].startswith("error") and "non-finite" in row["status"]
+    assert row["outcome"] == "error" and "non-finite" in row["error"]
     assert row["hit"] is False
 
 
 def test_outputs_carry_the_versions_and_the_commit():
     v = versions()
-    assert {"batbot", "git_commit", "pin", "pybullet", "ruckig"} <= set(v)
+    assert {"batbot", "git_commit", "code_hash", "pin", "pybullet", "ruckig"} <= set(v)
 

@@ -9,6 +9,7 @@ import pytest
 from mcap.reader import make_reader
 
 from batbot.core.config import load_config
+from batbot.core.outcome import Outcome
 from batbot.core.runs import simulate
 from batbot.core.throws import generate_throws
 from batbot.core.trial_log import TICK_TOPICS, read_log
@@ -30,12 +31,16 @@ def run(tmp_path_factory, throws):
 
 def test_rows_have_the_promised_fields(run):
     _, frame = run
-    for column in ("trial_id", "hit", "timing_error", "contact_q5", "planned_q5", "min_bat_ball_gap",
-                   "bat_speed_at_contact", "peak_bat_speed", "exit_speed", "hit_point_moved", "swing_start_delay",
-                   "peak_tau_ratio_j1", "peak_tau_rate", "rms_jerk_qd", "rms_tracking_error", "limit_violations",
-                   "status"):
+    for column in ("trial_id", "outcome", "hit", "contact", "timing_error", "contact_q5", "planned_q5",
+                   "min_bat_ball_gap", "bat_speed_at_contact", "bat_normal_speed", "normal_impulse", "contact_cor",
+                   "peak_bat_speed", "exit_speed", "exit_azimuth", "exit_elevation", "hit_point_moved",
+                   "swing_start_delay", "peak_tau_ratio_j1", "peak_tau_rate", "rms_jerk_qd", "rms_tracking_error",
+                   "limit_violations", "refusal_kind", "refusal_joint", "refusal_amount", "cross_in_zone",
+                   "batbot_version", "git_commit", "code_hash"):
         assert column in frame.columns, column
     assert frame.trial_id.is_unique
+    assert set(frame.outcome) <= {str(o) for o in Outcome}
+    assert (frame.hit == (frame.outcome == str(Outcome.BATTED))).all()
 
 
 def test_log_has_every_topic_at_1_khz_and_matches_the_row(run):
@@ -47,10 +52,12 @@ def test_log_has_every_topic_at_1_khz_and_matches_the_row(run):
             np.testing.assert_allclose(np.diff(times), 1e-3, atol=1e-9)
         assert log["/result"][0][1]["trial_id"] == row["trial_id"]
         assert log["/result"][0][1]["hit"] == row["hit"]
-        if row["hit"]:
+        if row["contact"]:
             gaps = [(t, s["bat_ball_gap"]) for t, s in log["/arm/state"]]
-            first_touch = next(t for t, g in gaps if g <= 0.002)  # within PyBullet's contact margin
-            assert abs(first_touch - row["contact_t"]) <= 0.002
+            # the tick after which the bodies first (nearly) overlap: PyBullet pushes in the next tick's step (the
+            # gap here is the analytic axis distance; Bullet's cylinder differs from it by < 1 mm)
+            first_touch = next(t for t, g in gaps if g <= 0.001)
+            assert row["contact_t"] - first_touch == pytest.approx(0.001, abs=1e-9)
             impact = [t for t, e in log["/events"] if e["name"] == "planned_impact"]
             assert impact and abs(row["contact_t"] - impact[0] - row["timing_error"]) < 1e-9
 
@@ -80,7 +87,7 @@ def test_cli_simulate_and_its_bad_options(tmp_path):
     proc = subprocess.run([*base, "--n", "1", "--out", str(tmp_path), "--log", "none", "--estimator", "kalman"],
                           capture_output=True, text=True, timeout=300, env=env)
     assert proc.returncode == 0, proc.stderr
-    assert "success (hits / throws)" in proc.stdout and "about 6 m/s" in proc.stdout
+    assert "success (batted balls / throws)" in proc.stdout and "about 6 m/s" in proc.stdout
     assert (tmp_path / "results.parquet").exists() and not (tmp_path / "logs").exists()
     for args, fragment in ((["--log", "verbose"], "--log"), (["--variant", "cubic"], "--variant"),
                            (["--estimator", "oracle"], "--estimator")):
