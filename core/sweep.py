@@ -17,9 +17,10 @@ throw_id) alone, so the variants meet the same balls and the same camera noise.
 
 Crash safety: each finished trial is written atomically as trials/<trial_id>.json, the id a hash of
 config + throw + seed; a rerun skips the ids already there, so an interrupted sweep resumes losing
-nothing and duplicating nothing. A trial that raises becomes a row with its error (status "error:
-..."), and the sweep goes on. At the end every trial file of the sweep's grid is gathered into
-results.parquet, in a fixed order.
+nothing and duplicating nothing. A trial that raises becomes a row with outcome "error" and its message,
+and the sweep goes on. Rows name the code that computed them (code hash): a rerun over rows of other code
+refuses, or with `recompute_stale` recomputes them, so a results table never mixes code silently. At the
+end every trial file of the sweep's grid is gathered into results.parquet, in a fixed order.
 
 Execution: dask.distributed, the same code path everywhere: a LocalCluster of one process per core
 by default, or an existing cluster with `scheduler="tcp://host:8786"` (dask-jobqueue on SLURM gives
@@ -40,7 +41,8 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 
 from batbot.core.atomic import write_text
 from batbot.core.config import ExperimentConfig, load_config
-from batbot.core.errors import load_toml_model
+from batbot.core.errors import InputError, load_toml_model
+from batbot.core.provenance import code_hash
 from batbot.core.robot import DATA_DIR
 
 SWEEP_DIR = DATA_DIR / "sweeps"
@@ -131,9 +133,11 @@ def _world(config: ExperimentConfig):
     return _WORKER_CACHE[key]
 
 
-def run_task(config_json: str, overrides: dict, throw_row: dict, seed: int, out: str, log: str) -> dict:
+def run_task(config_json: str, overrides: dict, throw_row: dict, seed: int, out: str, log: str,
+             sweep_name: str = "") -> dict:
     """One trial on a worker: run it, write its row (and its log if asked), return the row."""
-    from batbot.core.runs import error_row, versions
+    from batbot.core.provenance import versions
+    from batbot.core.runs import error_row
     from batbot.core.trial import Throw, run_trial
     from batbot.core.trial_log import write_trial_log
 
@@ -150,8 +154,8 @@ def run_task(config_json: str, overrides: dict, throw_row: dict, seed: int, out:
             write_trial_log(Path(out) / "logs" / f"{row['trial_id']}.mcap", outcome, config, robot, meta, "all")
     except Exception as exc:  # noqa: BLE001 - any failure of one trial becomes its row; the sweep goes on
         row = error_row(config, throw, seed, f"{type(exc).__name__}: {exc}")
-    row = {**row, **{f"cond.{k}": v for k, v in overrides.items()}, "condition": condition_label(overrides),
-           "speed": float(throw_row.get("speed", float("nan"))),
+    row = {**row, "sweep": sweep_name, **{f"cond.{k}": v for k, v in overrides.items()},
+           "condition": condition_label(overrides), "speed": float(throw_row.get("speed", float("nan"))),
            "spin": float((throw_row["spin_x"] ** 2 + throw_row["spin_y"] ** 2 + throw_row["spin_z"] ** 2) ** 0.5)}
     write_row(Path(out) / "trials" / f"{row['trial_id']}.json", row)
     return row
@@ -192,23 +196,48 @@ def plan_tasks(spec: SweepSpec, throws: pd.DataFrame) -> list[tuple[str, dict, E
 
 def run_sweep(spec: SweepSpec, throws: pd.DataFrame, out: Path, scheduler: str | None = None,
               workers: int | None = None, log: str | None = None,
-              progress: Callable[[int, int], None] | None = None) -> pd.DataFrame:
-    """Run every trial not done yet; gather all into out/results.parquet; return the frame."""
+              progress: Callable[[int, int], None] | None = None, recompute_stale: bool = False) -> pd.DataFrame:
+    """Run every trial not done yet; gather all into out/results.parquet; return the frame.
+
+    A finished trial computed by other code (another code hash, core/provenance.py) is never reused
+    silently: the sweep stops with an InputError naming how many and which code, unless
+    `recompute_stale`, which recomputes them."""
     log = log or spec.log
     out.mkdir(parents=True, exist_ok=True)
     (out / "spec.json").write_text(spec.model_dump_json(indent=2))
     tasks = plan_tasks(spec, throws)
-    done = {p.stem for p in (out / "trials").glob("*.json")} if (out / "trials").exists() else set()
-    todo = [t for t in tasks if t[0] not in done]
+    done = finished_trials(out, {t[0] for t in tasks})
+    stale = {tid for tid, code in done.items() if code != code_hash()}
+    if stale and not recompute_stale:
+        codes = sorted({done[tid] for tid in stale})
+        raise InputError("--out", f"{len(stale)} of the {len(done)} finished trials in {str(out)!r} were computed by "
+                         f"other code (code hash {', '.join(codes)}; this code is {code_hash()}): rerun with "
+                         "--recompute-stale to recompute them, or choose another --out")
+    todo = [t for t in tasks if t[0] not in done or t[0] in stale]
     total, finished = len(tasks), len(tasks) - len(todo)
     if progress:
         progress(finished, total)
-    args = [(t[2].model_dump_json(), t[1], t[3], spec.seed, str(out), log) for t in todo]
+    args = [(t[2].model_dump_json(), t[1], t[3], spec.seed, str(out), log, spec.name) for t in todo]
     for _ in _execute(args, scheduler, workers):
         finished += 1
         if progress:
             progress(finished, total)
     return gather(out, [t[0] for t in tasks], spec)
+
+
+def finished_trials(out: Path, trial_ids: set[str]) -> dict[str, str]:
+    """{trial id: code hash} of the sweep's trials already written in out/trials (an unreadable file is not
+    finished; a row without a code hash gets "unknown")."""
+    folder = out / "trials"
+    found = {}
+    for path in folder.glob("*.json") if folder.is_dir() else ():
+        if path.stem not in trial_ids:
+            continue
+        try:
+            found[path.stem] = str(json.loads(path.read_text()).get("code_hash", "unknown"))
+        except (OSError, ValueError):
+            continue  # a damaged file: the trial runs again
+    return found
 
 
 def _execute(args: list[tuple], scheduler: str | None, workers: int | None):
@@ -256,10 +285,11 @@ def _record_lost(task_args: tuple, exc: BaseException) -> None:
     from batbot.core.runs import error_row
     from batbot.core.trial import Throw
 
-    config_json, overrides, throw_row, seed, out, _log = task_args
+    config_json, overrides, throw_row, seed, out, _log, sweep_name = task_args
     config = ExperimentConfig.model_validate_json(config_json)
     row = error_row(config, Throw.from_row(throw_row), seed, f"worker lost: {type(exc).__name__}: {exc}")
-    row |= {**{f"cond.{k}": v for k, v in overrides.items()}, "condition": condition_label(overrides)}
+    row |= {"sweep": sweep_name, **{f"cond.{k}": v for k, v in overrides.items()},
+            "condition": condition_label(overrides)}
     write_row(Path(out) / "trials" / f"{row['trial_id']}.json", row)
 
 

@@ -115,8 +115,43 @@ def test_a_dying_worker_takes_only_its_trial_with_it(reference, tmp_path, monkey
     monkeypatch.setenv(CRASH_ENV, "2")
     frame = run_sweep(spec, throws_for(spec), tmp_path / "crash", workers=2)
     dead = frame[frame.throw_id == 2]
-    assert len(dead) == 2 and dead.status.str.startswith("error: worker lost").all()
+    assert len(dead) == 2 and (dead.outcome == "error").all() and dead.error.str.startswith("worker lost").all()
     assert not dead.hit.any()
     alive = frame[frame.throw_id != 2].reset_index(drop=True)
     want = expected[expected.throw_id != 2].reset_index(drop=True)
     pd.testing.assert_frame_equal(alive[want.columns], want, check_dtype=False)  # NaN rows widen ints
+
+
+def test_resuming_over_rows_of_other_code_refuses_then_recomputes_them(reference, tmp_path):
+    """A finished trial whose row names another code hash is never mixed in silently: the sweep refuses with one
+    line naming how many and which code; with recompute_stale it recomputes exactly those rows."""
+    import json
+
+    spec, expected = reference
+    out = tmp_path / "stale"
+    run_sweep(spec, throws_for(spec), out, workers=0)
+    files = sorted((out / "trials").glob("*.json"))
+    old = json.loads(files[0].read_text())
+    tampered = {**old, "code_hash": "0123456789ab", "hit": not old["hit"]}  # "other code" with another answer
+    files[0].write_text(json.dumps(tampered))
+    with pytest.raises(InputError, match=r"1 of the 12 finished trials .* other code \(code hash 0123456789ab"):
+        run_sweep(spec, throws_for(spec), out, workers=0)
+    assert json.loads(files[0].read_text()) == tampered  # nothing already written is lost by the refusal
+    frame = run_sweep(spec, throws_for(spec), out, workers=0, recompute_stale=True)
+    assert json.loads(files[0].read_text())["code_hash"] == old["code_hash"]
+    pd.testing.assert_frame_equal(frame, expected)
+
+
+def test_cli_sweep_over_stale_rows_is_one_line_exit_2(reference, tmp_path):
+    import json
+
+    spec_path = write_spec(tmp_path, n=1)
+    out = tmp_path / "run"
+    subprocess.run([*BATBOT, "sweep", str(spec_path), "--out", str(out), "--workers", "0"], check=True,
+                   capture_output=True, env=ENV, timeout=600)
+    path = next((out / "trials").glob("*.json"))
+    path.write_text(json.dumps({**json.loads(path.read_text()), "code_hash": "feedfacecafe"}))
+    proc = subprocess.run([*BATBOT, "sweep", str(spec_path), "--out", str(out), "--workers", "0"],
+                          capture_output=True, text=True, env=ENV, timeout=600)
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1
+    assert "--recompute-stale" in proc.stderr and "feedfacecafe" in proc.stderr
