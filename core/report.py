@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from batbot.core import report_batting as batting
 from batbot.core import stats
 from batbot.core.atomic import write_atomic, write_text
 
@@ -40,7 +41,7 @@ class Unit:
 
 
 UNITS = {
-    "hit": Unit("hit rate", "%", 100.0, 1),
+    "hit": Unit("success (batted)", "%", 100.0, 1),
     "swung": Unit("swing rate", "%", 100.0, 1),
     "peak_tau_ratio": Unit("peak |τ|/τ_max (max over joints)", "", 1.0, 3),
     "peak_tau_rate": Unit("peak torque rate", "N m/s", 1.0, 0),
@@ -50,6 +51,10 @@ UNITS = {
     "swing_start_delay": Unit("swing start after first detection", "ms", 1e3, 1),
     "bat_speed_at_contact": Unit("bat speed at contact", "m/s", 1.0, 2),
     "peak_bat_speed": Unit("peak bat speed", "m/s", 1.0, 2),
+    "bat_normal_speed": Unit("bat speed along the contact normal", "m/s", 1.0, 2),
+    "exit_speed": Unit("exit speed", "m/s", 1.0, 2),
+    "normal_impulse": Unit("normal impulse", "N s", 1.0, 3),
+    "contact_cor": Unit("restitution measured at contact", "", 1.0, 3),
     "hit_point_moved": Unit("hitting point moved", "mm", 1e3, 1),
     "min_bat_ball_gap": Unit("min bat–ball gap", "mm", 1e3, 1),
     "max_lateness": Unit("max lateness", "ms", 1e3, 2),
@@ -313,11 +318,11 @@ def section_summary(rep: Report, results: pd.DataFrame) -> None:
     """1. Run summary: trials, outcomes, conditions, variants, seeds, config hashes, versions."""
     rep.h(2, "Run summary")
     n = len(results)
-    status = results["status"].astype(str) if "status" in results else pd.Series([], dtype=str)
-    ok = int((status == "ok").sum())
-    no_swing = int(status.str.startswith("no swing").sum())
-    errors = int(status.str.startswith("error").sum())
-    items = [f"trials: {n} (ok {ok}, no swing {no_swing}, errors {errors})" if "status" in results else f"trials: {n}"]
+    items = [f"trials: {n}"]
+    if "outcome" in results:
+        counts = results["outcome"].astype(str).value_counts()
+        items = [f"trials: {n} (" + ", ".join(f"{k} {v}" for k, v in counts.items()) + ")"]
+    errors = int((results["outcome"].astype(str) == "error").sum()) if "outcome" in results else 0
     conditions = _conditions(results)
     items.append(f"conditions: {len(conditions)} ({_listing(conditions, 6, '; ')})" if conditions else "conditions: 1")
     for col, name in (("variant", "variants"), ("estimator", "estimators")):
@@ -333,15 +338,31 @@ def section_summary(rep: Report, results: pd.DataFrame) -> None:
         items.append(f"config hashes: {len(hashes)} ({_listing(hashes)})")
     batbot, packages = batbot_versions(results)
     items.append(f"batbot version: {', '.join(batbot)}" if batbot else "batbot version: not recorded")
-    others = [f"{k} {'/'.join(sorted(v))}" for k, v in sorted(packages.items()) if k != "batbot"]
+    codes = code_sets(results)
+    if codes:
+        items.append("code behind the rows: " + "; ".join(f"commit {commit}, code hash {code} ({count} rows)"
+                                                           for (commit, code), count in codes.items()))
+    others = [f"{k} {'/'.join(sorted(v))}" for k, v in sorted(packages.items())
+              if k not in ("batbot", "git_commit", "code_hash")]
     if others:
         items.append("packages: " + ", ".join(others))
     rep.bullets(items)
     if len(batbot) > 1:
         rep.warn(f"these results mix batbot versions ({', '.join(batbot)}): differences between conditions may "
                  "come from the code, not the experiment.")
+    if len({code for _, code in codes}) > 1:
+        rep.warn(f"these rows were computed by {len({c for _, c in codes})} versions of the code (code hashes "
+                 "above): differences between conditions may come from the code, not the experiment.")
     if errors:
         rep.warn(f"{errors} trial(s) ended in an error; they count as misses below.")
+
+
+def code_sets(results: pd.DataFrame) -> dict[tuple[str, str], int]:
+    """{(git commit, code hash): rows} of the code that computed the rows (core/provenance.py)."""
+    if "code_hash" not in results or "git_commit" not in results:
+        return {}
+    keys = results[["git_commit", "code_hash"]].fillna("unknown").astype(str)
+    return {(c, h): int(n) for (c, h), n in keys.value_counts(sort=False).sort_index().items()}
 
 
 def _group_columns(results: pd.DataFrame) -> list[str]:
@@ -396,10 +417,12 @@ def section_success(rep: Report, results: pd.DataFrame, out_dir: Path) -> pd.Dat
     if order:
         ranks = pd.DataFrame({c: table[c].map({v: i for i, v in enumerate(pd.unique(table[c]))}) for c in order})
         table = table.loc[ranks.sort_values(order, kind="stable").index].reset_index(drop=True)
-    rep.p("Success = hits / trials (a throw not swung at counts as a miss); interval: Wilson score, 95 %.")
+    rep.p("Success = batted balls / trials: contact during the swing near the planned impact, with a positive normal "
+          "impulse, from a swinging bat, the ball leaving into the fair wedge (core/outcome.py); a throw not swung at, "
+          "a graze, a foul or a touch of a near-parked bat counts as a failure. Interval: Wilson score, 95 %.")
     rows = [[*(str(r[c]) for c in by), r["n"], r["hits"], fmt_pct(r["rate"]), fmt_ci_pct(r["ci_lo"], r["ci_hi"]),
              r["swung"], fmt_pct(r["rate_swung"])] for _, r in table.iterrows()]
-    rep.table([c.capitalize() for c in by] + ["Trials", "Hits", "Success", "95 % CI (%)", "Swung", "Hits / swung"],
+    rep.table([c.capitalize() for c in by] + ["Trials", "Batted", "Success", "95 % CI (%)", "Swung", "Batted / swung"],
               rows)
     chart = success_chart(table, by, out_dir / SUCCESS_CHART)
     rep.image(chart, "Success rate per group, with Wilson 95 % intervals")
@@ -513,8 +536,10 @@ def write_report(results: pd.DataFrame, out_dir: Path, title: str, figures: dict
                  variants: tuple[str, str] = (stats.VARIANT_A, stats.VARIANT_B)) -> tuple[Path, Path]:
     """Write out_dir/report.md and a self-contained out_dir/report.html (plus out_dir/success_rate.png).
 
-    Sections: run summary; success rate per condition/variant/estimator with Wilson intervals and a
-    chart; the paired comparison of `variants` (a, b) overall and by stratum (throw speed, spin,
+    Sections: run summary (with the code behind the rows); success rate per condition/variant/estimator with
+    Wilson intervals and a chart; the outcomes, the bat and ball at contact (with the exit and timing figures),
+    the no-swing reasons and the strike zone's share of the throws (core/report_batting.py); the paired
+    comparison of `variants` (a, b) overall and by stratum (throw speed, spin,
     estimator, every cond.* column that varies) when both are present; "Paper vs batbot" from
     `paper_rows` (dicts with quantity, paper, batbot, note); the `figures` (caption -> PNG path);
     the `notes`. Every file is written atomically. Returns (markdown path, html path).
@@ -525,6 +550,10 @@ def write_report(results: pd.DataFrame, out_dir: Path, title: str, figures: dict
     rep.h(1, title)
     section_summary(rep, results)
     section_success(rep, results, out_dir)
+    batting.section_outcomes(rep, results)
+    batting.section_contact(rep, results, out_dir)
+    batting.section_no_swing(rep, results)
+    batting.section_zone(rep, results)
     section_comparison(rep, results, *variants)
     if paper_rows:
         section_paper(rep, paper_rows)

@@ -34,8 +34,23 @@ def load_results(run_dir: Path) -> pd.DataFrame:
     return frame
 
 
-def _label(frame: pd.DataFrame) -> pd.Series:
-    return frame["variant"] + " + " + frame["estimator"]
+def load_runs(run_dirs: list[Path]) -> pd.DataFrame:
+    """The rows of one or several runs. With several, each run's condition labels are prefixed with its
+    sweep's name (or its folder's), so the runs' conditions stay apart in the report."""
+    frames = [load_results(d) for d in run_dirs]
+    if len(frames) == 1:
+        return frames[0]
+    parts = []
+    for run_dir, frame in zip(run_dirs, frames, strict=True):
+        name = (str(frame["sweep"].dropna().iloc[0]) if "sweep" in frame and frame["sweep"].notna().any()
+                else Path(run_dir).name)
+        frame = frame.copy()
+        label = frame["condition"].astype(str) if "condition" in frame else pd.Series("all", index=frame.index)
+        frame["condition"] = name + ": " + label
+        parts.append(frame)
+    out = pd.concat(parts, ignore_index=True)
+    out.attrs["versions"] = [f.attrs.get("versions", {}) for f in frames]
+    return out
 
 
 def _median(series: pd.Series, scale: float = 1.0, digits: int = 2) -> str:
@@ -44,24 +59,30 @@ def _median(series: pd.Series, scale: float = 1.0, digits: int = 2) -> str:
 
 
 def paper_rows_from_results(results: pd.DataFrame) -> list[dict]:
-    """The paper's trial-level numbers (sections 3.3, 4.4) beside each variant + estimator's."""
+    """The paper's trial-level numbers (section 3.3) beside each group's (condition, variant, estimator)."""
+    from batbot.core.report_batting import _groups
+
     rows = []
-    for label, part in results.groupby(_label(results), sort=True):
-        swung, hit = part[part.swung], part[part.hit]
+    for label, part in _groups(results):
+        swung, batted = part[part.swung.astype(bool)], part[part.hit.astype(bool)]
+        contact = part[part.contact.astype(bool)] if "contact" in part else part.iloc[:0]
         rows += [
             {"quantity": f"success rate ({label})", "paper": "over 90 %",
-             "batbot": f"{100 * part.hit.mean():.1f} % of {len(part)} throws "
-                       f"({100 * len(hit) / max(len(swung), 1):.1f} % of swings)",
-             "note": "balls outside the strike zone are not swung at, as in the paper"},
+             "batbot": f"{100 * part.hit.mean():.1f} % of {len(part)} throws batted "
+                       f"({100 * len(batted) / max(len(swung), 1):.1f} % of swings)",
+             "note": "a batted ball: contact near the planned impact, positive impulse, swinging bat, fair exit"},
             {"quantity": f"bat speed near the hitting point ({label})", "paper": "about 6 m/s",
-             "batbot": f"peak {_median(swung.peak_bat_speed)} m/s, at contact {_median(hit.bat_speed_at_contact)} m/s",
-             "note": "medians; with the paper's c_v the bat slows before contact"},
+             "batbot": f"at contact {_median(contact.bat_speed_at_contact)} m/s (along the normal "
+                       f"{_median(contact.bat_normal_speed)}), peak in the swing {_median(swung.peak_bat_speed)} m/s",
+             "note": "medians; at contact = the bat's surface at the contact point just before it"},
+            {"quantity": f"exit speed of batted balls ({label})", "paper": "—",
+             "batbot": f"{_median(batted.exit_speed)} m/s" if len(batted) else "—", "note": "median"},
             {"quantity": f"swing start after first detection ({label})", "paper": "about 0.1 s",
              "batbot": f"{_median(swung.swing_start_delay, 1000, 0)} ms", "note": "median"},
             {"quantity": f"time from throw to hit ({label})", "paper": "0.3–0.4 s",
-             "batbot": f"{_median(hit.contact_t, 1, 3)} s (median; 5–95 %: "
-                       f"{hit.contact_t.quantile(0.05):.3f}–{hit.contact_t.quantile(0.95):.3f} s)" if len(hit) else "—",
-             "note": ""},
+             "batbot": f"{_median(batted.contact_t, 1, 3)} s (median; 5–95 %: "
+                       f"{batted.contact_t.quantile(0.05):.3f}–{batted.contact_t.quantile(0.95):.3f} s)"
+             if len(batted) else "—", "note": ""},
             {"quantity": f"hitting point movement during one swing ({label})", "paper": "about 15 cm (one throw)",
              "batbot": f"median {_median(swung.hit_point_moved, 100, 1)} cm, max "
                        f"{100 * swung.hit_point_moved.max():.1f} cm" if len(swung) else "—",
@@ -86,26 +107,30 @@ def pick_figure_trial(run_dir: Path) -> Path | None:
     if not logs.is_dir():
         return None
     frame = load_results(run_dir)
-    hits = frame[frame.hit & frame.trial_id.map(lambda t: (logs / f"{t}.mcap").is_file())]
+    hits = frame[frame.hit.astype(bool) & frame.trial_id.map(lambda t: (logs / f"{t}.mcap").is_file())]
     if hits.empty:
         return None
     best = hits.sort_values(["hit_point_moved", "trial_id"], ascending=[False, True]).trial_id.iloc[0]
     return logs / f"{best}.mcap"
 
 
-def build_report(run_dir: Path, out: Path, figures_run: Path | None = None,
-                 extra_dirs: tuple[Path, ...] = ()) -> tuple[Path, Path]:
-    """Write out/report.md and out/report.html for a run."""
+REPRODUCTION_TITLE = "batbot: reproduction of Senoo, Namiki, Ishikawa (2006)"
+
+
+def build_report(run_dirs: Path | list[Path], out: Path, figures_run: Path | None = None,
+                 extra_dirs: tuple[Path, ...] = (), title: str = REPRODUCTION_TITLE) -> tuple[Path, Path]:
+    """Write out/report.md and out/report.html for one run or several (their rows side by side)."""
     from batbot.core.config import load_config
     from batbot.core.figures import paper_figures
     from batbot.core.report import write_report
     from batbot.core.robot import Robot
 
-    results = load_results(run_dir)
+    run_dirs = [Path(run_dirs)] if isinstance(run_dirs, str | Path) else [Path(d) for d in run_dirs]
+    results = load_runs(run_dirs)
     out.mkdir(parents=True, exist_ok=True)
     figures: dict[str, Path] = {}
     notes: list[str] = []
-    source = figures_run or run_dir
+    source = figures_run or run_dirs[0]
     log = pick_figure_trial(source)
     if log is not None:
         figures |= paper_figures(log, out / "figures", Robot(load_config().robot_profile))
@@ -122,8 +147,7 @@ def build_report(run_dir: Path, out: Path, figures_run: Path | None = None,
             paper_rows += analysis_rows(pd.read_csv(comparison, keep_default_na=False))
         for png in sorted(Path(extra).glob("*.png")):
             figures[png.stem.replace("_", " ")] = _copy(png, out / "figures" / png.name)
-    return write_report(results, out, "batbot: reproduction of Senoo, Namiki, Ishikawa (2006)", figures=figures,
-                        paper_rows=paper_rows, notes=notes)
+    return write_report(results, out, title, figures=figures, paper_rows=paper_rows, notes=notes)
 
 
 
