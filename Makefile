@@ -22,20 +22,22 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/batbot bench --out benchmarks/results.json
 
-# The whole reproduction on one machine: the paired sweep (both variants x both estimators on 1000 throws), the
-# paper's printed c_v as its own condition (500 throws), the restitution sensitivity (300 throws x 0.4, 0.8), a few
-# fully logged trials for the paper's figures, the estimator evaluation, the section-4 analyses, the report in
-# reports/paper-reproduction/, and the sensor-fault study. Rows computed by other code are recomputed.
+# The whole reproduction on one machine: the paired sweep (three trajectory generators x both estimators on 1000
+# throws), the paper's printed c_v as its own condition (300 throws), the restitution sensitivity (300 throws x 0.4,
+# 0.8), bat speed against torque (3-8 m/s x the generators, 40 throws), a few fully logged trials for the paper's
+# figures, the estimator evaluation, the section-4 analyses, the report in reports/paper-reproduction/, and the
+# sensor-fault study in reports/paper-reproduction/faults/. Rows computed by other code are recomputed.
 REPRO_RUN := runs/paper-reproduction
 REPRO_OUT := reports/paper-reproduction
 reproduce: $(STAMP)
 	$(BIN)/batbot sweep paper --out $(REPRO_RUN) --recompute-stale
 	$(BIN)/batbot sweep paper-printed --out $(REPRO_RUN)-printed --recompute-stale
 	$(BIN)/batbot sweep restitution --out $(REPRO_RUN)-restitution --recompute-stale
+	$(BIN)/batbot sweep pareto --out $(REPRO_RUN)-pareto --recompute-stale
 	$(BIN)/batbot simulate --n 6 --seed 2006 --log all --render --out $(REPRO_RUN)/figures
 	$(BIN)/batbot estimate --n 100 --seed 2006 --out $(REPRO_RUN)/estimate
 	$(BIN)/batbot analyze --out $(REPRO_RUN)/analyses
-	$(BIN)/batbot report $(REPRO_RUN) $(REPRO_RUN)-printed $(REPRO_RUN)-restitution \
+	$(BIN)/batbot report $(REPRO_RUN) $(REPRO_RUN)-printed $(REPRO_RUN)-restitution $(REPRO_RUN)-pareto \
 		--figures-from $(REPRO_RUN)/figures --include $(REPRO_RUN)/estimate --include $(REPRO_RUN)/analyses \
 		--out $(REPRO_OUT)
 	$(BIN)/batbot sweep faults --out $(REPRO_RUN)-faults --recompute-stale

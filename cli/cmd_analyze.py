@@ -1,4 +1,4 @@
-"""`batbot analyze`: the paper's section-4 analyses (Figs. 11-14) for both planner variants, as Parquet tables,
+"""`batbot analyze`: the paper's section-4 analyses (Figs. 11-14) for every trajectory generator, as Parquet tables,
 PNG figures and a table of the paper's numbers beside batbot's.
 
 A plain function: the main app registers it with `app.command("analyze")(analyze)`.
@@ -19,7 +19,8 @@ def analyze(
     which: Annotated[str, typer.Option(
         help="all, or a comma list of swing (4.1, Fig. 11), zone (4.2, Fig. 12), track (4.3, Fig. 13), "
              "timing (4.4, Fig. 14).")] = "all",
-    variant: Annotated[str, typer.Option(help="both, quintic (the paper's) or ruckig (jerk-limited).")] = "both",
+    variant: Annotated[str, typer.Option(help="all, or one of quintic (the paper's), septic (7th order), ruckig "
+                                              "(jerk-limited).")] = "all",
     out: Annotated[Path, typer.Option(help="Output folder: <analysis>.parquet, <analysis>.png, comparison.csv, "
                                            "summary.json.")] = Path("reports/analyses"),
     config: Annotated[Path | None, typer.Option(help="Experiment config (TOML); default: the paper's.")] = None,
@@ -50,17 +51,18 @@ def _progress():
 def _print_comparison(rows: list[dict], results) -> None:
     from rich.table import Table
 
+    variants = [k.removeprefix("batbot_") for k in (rows[0] if rows else {}) if k.startswith("batbot_")]
     table = Table(title=f"Section 4 of the paper beside batbot ({results.config_name} config, "
                         f"{results.robot_profile} limits{', quick grids' if results.quick else ''})")
-    for col in ("quantity", "paper", "batbot quintic", "batbot ruckig", "note"):
+    for col in ("quantity", "paper", *(f"batbot {v}" for v in variants), "note"):
         table.add_column(col, overflow="fold")
     for r in rows:
-        table.add_row(r["quantity"], r["paper"], r["batbot_quintic"], r["batbot_ruckig"], r["note"])
+        table.add_row(r["quantity"], r["paper"], *(r[f"batbot_{v}"] for v in variants), r["note"])
     console.print(table)
     times = Table(title="Runtime per analysis (s)")
-    for col in ("analysis", "quintic", "ruckig"):
+    for col in ("analysis", *variants):
         times.add_column(col, justify="left" if col == "analysis" else "right")
     for name, per in results.runtimes().items():
         if per:
-            times.add_row(name, *(f"{per[v]:.1f}" if v in per else "—" for v in ("quintic", "ruckig")))
+            times.add_row(name, *(f"{per[v]:.1f}" if v in per else "—" for v in variants))
     console.print(times)

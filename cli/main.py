@@ -97,6 +97,14 @@ def robot(
     describe_robot(limits, console)
 
 
+def check_variant(variant: str | None) -> None:
+    """InputError unless `variant` is None or one of the planner's trajectory generators."""
+    from batbot.core.swing_generators import VARIANTS
+
+    if variant is not None and variant not in VARIANTS:
+        raise InputError("--variant", f"{variant!r} is not allowed; use {', '.join(VARIANTS)}")
+
+
 def parse_vector(name: str, text: str, n: int) -> list[float]:
     """'x,y,z' -> [x, y, z]; InputError naming the option otherwise."""
     import math
@@ -115,8 +123,8 @@ def parse_vector(name: str, text: str, n: int) -> list[float]:
 def plan(
     config: Annotated[Path | None, typer.Option(help="Experiment config (TOML); default: the paper's.")]
     = None,
-    variant: Annotated[str | None, typer.Option(help="quintic (the paper's) or ruckig (jerk-limited).")]
-    = None,
+    variant: Annotated[str | None, typer.Option(help="quintic (the paper's), septic (7th order, jerk-continuous) or "
+                                                     "ruckig (jerk-limited).")] = None,
     point: Annotated[str | None, typer.Option(
         help="Hitting point r_b(0) as x,y,z in m (world = shoulder frame); default: the config's nominal.")]
     = None,
@@ -134,8 +142,7 @@ def plan(
     from batbot.core.robot import Robot
 
     cfg = load_config(config)
-    if variant is not None and variant not in ("quintic", "ruckig"):
-        raise InputError("--variant", f"{variant!r} is not allowed; use quintic or ruckig")
+    check_variant(variant)
     planner_cfg = cfg.planner.model_copy(update={"variant": variant or cfg.planner.variant})
     start = np.array(parse_vector("--point", point, 3) if point else planner_cfg.nominal_hit_point)
     shift = np.array(parse_vector("--move", move, 3))
@@ -358,8 +365,8 @@ def estimate(
 @app.command()
 def simulate(
     config: Annotated[Path | None, typer.Option(help="Experiment config (TOML); default: the paper's.")] = None,
-    variant: Annotated[str | None, typer.Option(help="quintic (the paper's) or ruckig; default: the config's.")]
-    = None,
+    variant: Annotated[str | None, typer.Option(help="quintic (the paper's), septic or ruckig; default: the "
+                                                     "config's.")] = None,
     estimator: Annotated[str | None, typer.Option(help="rls (the paper's) or kalman; default: the config's.")]
     = None,
     throws: Annotated[Path | None, typer.Option(help="Throws file (.parquet/.csv); default: --n seeded throws.")]
@@ -379,8 +386,7 @@ def simulate(
     from batbot.core.trial_log import LOG_LEVELS
 
     cfg = load_config(config)
-    if variant is not None and variant not in ("quintic", "ruckig"):
-        raise InputError("--variant", f"{variant!r} is not allowed; use quintic or ruckig")
+    check_variant(variant)
     if estimator is not None and estimator not in ("rls", "kalman"):
         raise InputError("--estimator", f"{estimator!r} is not allowed; use rls or kalman")
     if log not in LOG_LEVELS:

@@ -1,4 +1,4 @@
-"""The paper's section-4 analyses (Senoo, Namiki, Ishikawa 2006, Figs. 11-14), for both planner variants.
+"""The paper's section-4 analyses (Senoo, Namiki, Ishikawa 2006, Figs. 11-14), for every trajectory generator.
 
 Each analysis drives the real HybridPlanner (core/planner.py) tick by tick, without physics, so what
 it measures is what the simulated arm is commanded to do:
@@ -51,12 +51,13 @@ from batbot.core.config import ExperimentConfig, PlannerConfig
 from batbot.core.dynamics_check import J2_MOTOR_RATIO, J3_MOTOR_RATIO, DynamicsChecker, Usage, Violation
 from batbot.core.errors import DomainError, InputError
 from batbot.core.figures import pyplot, save
+from batbot.core.outcome import OutcomeConfig
 from batbot.core.plan_preview import moving_point, preview
 from batbot.core.planner import TICK, HitEstimate, HybridPlanner, Phase, swing_duration_ticks
 from batbot.core.refusal import Refusal, RefusalKind
 from batbot.core.robot import Robot
+from batbot.core.swing_generators import VARIANTS
 
-VARIANTS = ("quintic", "ruckig")
 ANALYSES = ("swing", "zone", "track", "timing")
 PAPER_MOVE = (0.0, 0.0, 0.10)  # m: section 4.1, the hitting point moves 10 cm up during the swing
 TRACK_SPEED = 2.0  # m/s: section 4.3, the fastest hitting-point movement seen in the experiments
@@ -91,7 +92,7 @@ class Resolution:
     track_scan_step: float = 0.04  # m, first scan along a ray, then bisection
     track_tol: float = 0.005  # m, bisection resolution of the trackable distance
     timing_alpha_step: float = 1.0  # deg
-    timing_alpha_max: float = 45.0  # deg
+    timing_alpha_max: float = 60.0  # deg
     timing_dt_step: float = 0.001  # s, scan step outward from dt = 0, then bisection
     timing_dt_tol: float = 0.0001  # s, resolution of the tolerance edges
     timing_upsample: int = 10  # samples per 1 ms tick for the bat-ball distance (linear interpolation)
@@ -609,8 +610,9 @@ class ContactWindow:
     """The dt interval around 0 with contact: dt_minus <= 0 <= dt_plus (s); `contact_at_zero` False if even
     a ball on time misses. Per edge: `t_*` the sample time of the closest approach at the edge dt (a graze),
     `speed_*` the speed (m/s) of the bat's closest point then, `limit_*` what ends the interval: "swing"
-    (the bat's motion), "window start"/"window end" (the graze falls on the first/last sample: the edge is
-    set by the time window analysed, not by the swing) or "scan bound" (contact up to |dt| = dt_max)."""
+    (the bat's motion), "ball past the plane" (the ball's last counted position, Delta_1 + Delta_2 past the
+    hitting plane), "window start"/"window end" (the graze falls on the first/last sample: the swing's start
+    at rest, or the end of the contact window) or "scan bound" (contact up to |dt| = dt_max)."""
 
     dt_minus: float
     dt_plus: float
@@ -634,13 +636,15 @@ class ContactWindow:
 
 def contact_window(times: np.ndarray, seg_a: np.ndarray, seg_b: np.ndarray, point: Sequence[float], t_b: float,
                    velocity: np.ndarray, contact_distance: float, dt_step: float = 0.001, dt_tol: float = 1e-4,
-                   dt_max: float = 0.5, upsample: int = 10) -> ContactWindow:
+                   dt_max: float = 0.5, upsample: int = 10, past_plane: float | None = None) -> ContactWindow:
     """The range of dt for which a ball r_o(t) = point + velocity (t - t_b - dt) comes within
     `contact_distance` of the segment [seg_a(t), seg_b(t)] at some sample time (eq. 20).
 
     The bat samples (times (N,), endpoints (N, 3)) are interpolated linearly `upsample` times per interval
-    (the chord of a 6 m/s bat point over 1 ms differs from its arc by microns). From dt = 0 the scan steps
-    outward by `dt_step` until contact is lost, then bisects to `dt_tol`; |dt| <= dt_max.
+    (the chord of a 6 m/s bat point over 1 ms differs from its arc by microns). With `past_plane` (m), the ball
+    counts only on its approach: not once it is past the hitting plane x = point[0] by more than that (a ball
+    already behind the robot is not a hit). From dt = 0 the scan steps outward by `dt_step` until contact is
+    lost, then bisects to `dt_tol`; |dt| <= dt_max.
     """
     times = np.asarray(times, float)
     fine = np.linspace(times[0], times[-1], (len(times) - 1) * max(int(upsample), 1) + 1)
@@ -649,12 +653,16 @@ def contact_window(times: np.ndarray, seg_a: np.ndarray, seg_b: np.ndarray, poin
     va, vb = np.gradient(a, fine, axis=0), np.gradient(b, fine, axis=0)
     point, velocity = np.asarray(point, float), np.asarray(velocity, float)
     base = point + np.outer(fine - t_b, velocity)  # the ball with dt = 0; dt shifts it by -velocity dt
+    floor = -math.inf if past_plane is None else point[0] - past_plane  # m: the ball counts while x >= floor
 
-    def distances(dt: float) -> np.ndarray:
-        return segment_distance(base - velocity * dt, a, b)
+    def distances(dt: float) -> tuple[np.ndarray, np.ndarray]:
+        ball = base - velocity * dt
+        d = segment_distance(ball, a, b)
+        counts = ball[:, 0] >= floor
+        return np.where(counts, d, np.inf), counts
 
     def hit(dt: float) -> bool:
-        return bool(distances(dt).min() <= contact_distance)
+        return bool(distances(dt)[0].min() <= contact_distance)
 
     if not hit(0.0):
         return ContactWindow(0.0, 0.0, False)
@@ -677,36 +685,42 @@ def contact_window(times: np.ndarray, seg_a: np.ndarray, seg_b: np.ndarray, poin
                     inside = mid
                 else:
                     outside = mid
-        d = distances(sign * inside)
+        d, counts = distances(sign * inside)
         i = int(np.argmin(d))
         ball = base[i] - velocity * sign * inside
         ab = b[i] - a[i]
         u = float(np.clip((ball - a[i]) @ ab / (ab @ ab), 0.0, 1.0))
         speed = float(np.linalg.norm((1 - u) * va[i] + u * vb[i]))
-        if outside is None:
-            limit = "scan bound"
-        elif i == 0:
-            limit = "window start"
-        elif i == len(fine) - 1:
-            limit = "window end"
-        else:
-            limit = "swing"
-        edges[sign] = (sign * inside, float(fine[i]), speed, limit)
+        edges[sign] = (sign * inside, float(fine[i]), speed, _edge_limit(outside, i, len(fine), counts))
     (dm, tm, sm, lm), (dp, tp, sp, lp) = edges[-1.0], edges[1.0]
     return ContactWindow(dm, dp, True, tm, tp, sm, sp, lm, lp)
 
 
+def _edge_limit(outside: float | None, i: int, n: int, counts: np.ndarray) -> str:
+    """What ends a contact window's edge whose last graze is at fine sample i (see ContactWindow)."""
+    if outside is None:
+        return "scan bound"
+    if i + 1 < n and not counts[i + 1]:
+        return "ball past the plane"
+    if i == 0:
+        return "window start"
+    if i == n - 1:
+        return "window end"
+    return "swing"
+
+
 @dataclass
 class TimingTolerance:
-    """Section 4.4 for one variant. `table`: per incidence angle alpha (deg) the contact window
-    dt_minus..dt_plus (s) over the swing and follow-through, the tolerance min(|dt_minus|, dt_plus), the
-    half-width, per edge the graze time (s from swing start), the bat speed there and what ends the window
-    (see ContactWindow); and the same window with contact required by the planned impact t_b
-    (`*_swing` columns: the swing alone, no follow-through)."""
+    """Section 4.4 for one variant, by eq. 20: per incidence angle alpha (deg) the contact window
+    dt_minus..dt_plus (s) of a straight-line ball during the swing (0 to t_b + `margin`), counted only on its
+    approach (not once past the hitting plane by more than Delta_1 + Delta_2); the tolerance
+    min(|dt_minus|, dt_plus), the half-width, and per edge the graze time (s from swing start), the bat
+    speed there and what ends it (see ContactWindow)."""
 
     variant: str
     point: np.ndarray
     contact_distance: float
+    margin: float  # s after t_b in which contact still counts
     bat_speed_at_impact: float  # m/s, of the planned contact point at t_b
     table: pd.DataFrame
     elapsed: float = 0.0
@@ -734,10 +748,14 @@ def bat_segments(robot: Robot, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def timing_tolerance(robot: Robot, planner_config: PlannerConfig, variant: str | None = None,
                      resolution: Resolution | None = None, point: Sequence[float] | None = None,
                      alphas_deg: Iterable[float] | None = None, ball_speed: float = BALL_SPEED,
-                     delta_2: float = DELTA_2, dt_max: float = 0.5) -> TimingTolerance:
-    """Section 4.4 / Fig. 14: the commanded swing (and follow-through) for a ball predicted exactly at `point`
-    (default: the nominal hitting point) at t_b, never re-planned; the ball really arrives at t_b + dt. Per
-    incidence angle the window of dt with bat-ball contact (distance <= bat radius + delta_2)."""
+                     delta_2: float = DELTA_2, margin: float = OutcomeConfig().window_after,
+                     dt_max: float = 0.5) -> TimingTolerance:
+    """Section 4.4 / Fig. 14 by eq. 20: the commanded swing for a ball predicted exactly at `point` (default:
+    the nominal hitting point) at t_b, never re-planned; the ball really arrives at t_b + dt on a straight line
+    at `ball_speed` from incidence angle alpha. Contact: bat axis to ball centre <= bat radius (Delta_1) +
+    `delta_2`, during the swing (swing start to t_b + `margin`, by default the outcome's window after the
+    planned impact), while the ball is on its approach (not past the hitting plane by more than the contact
+    distance)."""
     clock = time.perf_counter()
     res = resolution or Resolution()
     planner = _planner(robot, planner_config, variant)
@@ -746,24 +764,22 @@ def timing_tolerance(robot: Robot, planner_config: PlannerConfig, variant: str |
     if record is None:
         raise DomainError(f"{planner.variant}: no swing to {point.round(3).tolist()}: "
                           f"{planner.refusals[-1].describe()}")
-    near, far = bat_segments(robot, record.q)
+    window = record.t <= planner.t_b + margin + 1e-12
+    near, far = bat_segments(robot, record.q[window])
     contact = robot.bat_radius + delta_2
-    swing = record.t <= planner.t_b + 1e-12
     if alphas_deg is None:
         alphas_deg = np.arange(0.0, res.timing_alpha_max + 1e-9, res.timing_alpha_step)
     rows = []
     for alpha in alphas_deg:
         v = ball_velocity(math.radians(alpha), ball_speed)
-        args = (point, planner.t_b, v, contact, res.timing_dt_step, res.timing_dt_tol, dt_max, res.timing_upsample)
-        w = contact_window(record.t, near, far, *args)
-        ws = contact_window(record.t[swing], near[swing], far[swing], *args)
+        w = contact_window(record.t[window], near, far, point, planner.t_b, v, contact, res.timing_dt_step,
+                           res.timing_dt_tol, dt_max, res.timing_upsample, past_plane=contact)
         rows.append(dict(variant=planner.variant, alpha_deg=float(alpha), dt_minus=w.dt_minus, dt_plus=w.dt_plus,
                          tolerance=w.tolerance, half_width=w.half_width, contact_at_zero=w.contact_at_zero,
                          t_graze_minus=w.t_minus, t_graze_plus=w.t_plus, bat_speed_minus=w.speed_minus,
-                         bat_speed_plus=w.speed_plus, limit_minus=w.limit_minus, limit_plus=w.limit_plus,
-                         dt_minus_swing=ws.dt_minus, dt_plus_swing=ws.dt_plus, tolerance_swing=ws.tolerance))
+                         bat_speed_plus=w.speed_plus, limit_minus=w.limit_minus, limit_plus=w.limit_plus))
     i_b = int(np.argmin(np.abs(record.t - planner.t_b)))
-    return TimingTolerance(planner.variant, point, contact, float(record.bat_speed[i_b]), pd.DataFrame(rows),
+    return TimingTolerance(planner.variant, point, contact, margin, float(record.bat_speed[i_b]), pd.DataFrame(rows),
                            time.perf_counter() - clock)
 
 
@@ -790,21 +806,19 @@ class AnalysisResults:
 
 
 def parse_selection(which: str, variant: str) -> tuple[list[str], list[str]]:
-    """`which` (all or a comma list of swing, zone, track, timing) and `variant` (both, quintic, ruckig)."""
+    """`which` (all or a comma list of swing, zone, track, timing) and `variant` (all, or one of VARIANTS)."""
     names = list(ANALYSES) if which == "all" else [w.strip() for w in which.split(",") if w.strip()]
     bad = [w for w in names if w not in ANALYSES]
     if bad or not names:
         raise InputError("--which", f"{which!r} is not allowed; use all or a comma list of {', '.join(ANALYSES)}")
-    if variant == "both":
-        variants = list(VARIANTS)
-    elif variant in VARIANTS:
-        variants = [variant]
-    else:
-        raise InputError("--variant", f"{variant!r} is not allowed; use both, quintic or ruckig")
-    return names, variants
+    if variant == "all":
+        return names, list(VARIANTS)
+    if variant in VARIANTS:
+        return names, [variant]
+    raise InputError("--variant", f"{variant!r} is not allowed; use all or one of {', '.join(VARIANTS)}")
 
 
-def run_analyses(config: ExperimentConfig, which: str = "all", variant: str = "both", quick: bool = False,
+def run_analyses(config: ExperimentConfig, which: str = "all", variant: str = "all", quick: bool = False,
                  progress: Callable[[str, float], None] | None = None) -> AnalysisResults:
     """Run the selected analyses for the selected variants on `config`'s robot and planner."""
     names, variants = parse_selection(which, variant)
@@ -829,7 +843,7 @@ def run_analyses(config: ExperimentConfig, which: str = "all", variant: str = "b
             out.track[v] = trackable_region(robot, pc, v, res, progress=tell(f"track {v}"))
         if "timing" in names:
             tell(f"timing {v}")
-            out.timing[v] = timing_tolerance(robot, pc, v, res)
+            out.timing[v] = timing_tolerance(robot, pc, v, res, margin=config.outcome.window_after)
     return out
 
 
@@ -849,13 +863,14 @@ def _edge(w: pd.Series, side: str) -> str:
 
 
 def paper_comparison(results: AnalysisResults) -> list[dict]:
-    """Rows {quantity, paper, batbot_quintic, batbot_ruckig, note}: the paper's section-4 figures beside
-    batbot's, formatted with units ("—" where an analysis or variant was not run)."""
+    """Rows {quantity, paper, batbot_<variant> for each variant analysed, note}: the paper's section-4 figures
+    beside batbot's, formatted with units ("—" where an analysis was not run for a variant)."""
     rows: list[dict] = []
+    variants = [v for v in VARIANTS if any(v in getattr(results, a) for a in ANALYSES)]
 
     def row(quantity: str, paper: str, values: dict[str, str], note: str) -> None:
-        rows.append(dict(quantity=quantity, paper=paper, batbot_quintic=values.get("quintic", "—"),
-                         batbot_ruckig=values.get("ruckig", "—"), note=note))
+        rows.append(dict(quantity=quantity, paper=paper, **{f"batbot_{v}": values.get(v, "—") for v in variants},
+                         note=note))
 
     zone = results.zone
     if zone:
@@ -891,22 +906,18 @@ def paper_comparison(results: AnalysisResults) -> list[dict]:
             "rays per bound (time = the 2 m/s × t_b cap)")
     timing = results.timing
     if timing:
-        row("timing tolerance at α = 0", "48 ms (≈ 20 % of t_b)",
-            {v: f"{_ms(t.at(0).tolerance)} ({_edge(t.at(0), 'minus')} / {_edge(t.at(0), 'plus')})"
-             for v, t in timing.items()},
-            "min(|Δt−|, Δt+) with contact any time in swing + follow-through; both sides in brackets, with what "
-            "ends them when it is not the swing itself")
-        row("timing tolerance at α = 0, contact by t_b", "—",
-            {v: f"−{_ms(-t.at(0).dt_minus_swing)} / +{_ms(t.at(0).dt_plus_swing)}" for v, t in timing.items()},
-            "contact required during the swing itself (no follow-through)")
-        row("timing tolerance at α = 23° / 45°", "48 ms / less",
-            {v: f"{_ms(t.at(23).tolerance)} / {_ms(t.at(45).tolerance)}" for v, t in timing.items()}, "")
+        margin = next(iter(timing.values())).margin
+        for alpha, paper in ((0, "48 ms (≈ 20 % of t_b)"), (10, "48 ms"), (23, "48 ms (saturation)"), (45, "less")):
+            row(f"timing tolerance at α = {alpha}° (ball early / late)", paper,
+                {v: f"{_ms(t.at(alpha).tolerance)} ({_edge(t.at(alpha), 'minus')} / {_edge(t.at(alpha), 'plus')})"
+                 for v, t in timing.items()},
+                f"eq. 20: min(|Δt−|, Δt+), contact during the swing (to t_b + {margin * 1e3:.0f} ms) with the ball on "
+                "its approach; in brackets both edges and, when it is not the swing, what ends them")
         row("tolerance flat up to (saturation angle)", "23°",
             {v: f"{t.plateau_end():.0f}°" for v, t in timing.items()},
             "largest α up to which the tolerance stays within 5 % of its value at α = 0")
         row("bat speed at the planned impact", "about 6 m/s near the hitting point",
-            {v: f"{t.bat_speed_at_impact:.2f} m/s" for v, t in timing.items()},
-            "a slow bat at t_b lingers near the hitting point, which widens the late side")
+            {v: f"{t.bat_speed_at_impact:.2f} m/s" for v, t in timing.items()}, "of the planned contact point")
     swing = results.swing
     if swing:
         row("peak torque use in the 10 cm swing", "below the limits, with a margin",
@@ -931,6 +942,45 @@ COLORS = ["tab:blue", "tab:orange", "tab:green", "tab:red"]
 BOUND_COLORS = {"time": "tab:green", "q5 range": "tab:blue", "joint range": "tab:purple", "velocity": "tab:orange",
                 "torque": "tab:red", "torque (J2/J3 motors)": "darkred", "tracking": "tab:gray",
                 "time (late plan)": "gold", "trajectory": "black", "reach": "tab:brown", "other": "k"}
+
+
+def plot_swing_torque_overlay(swings: dict[str, SwingTorques], path: Path) -> Path:
+    """Fig. 11 with the variants overlaid: per joint the commanded velocity and the torque of eq. 17 over the
+    swing and the start of the follow-through, with the limits; where the torque's slope jumps (swing start,
+    impact) the variants differ most."""
+    plt = pyplot()
+    fig, axes = plt.subplots(2, 4, figsize=(16, 6.4), sharex=True)
+    variant_colors = {"quintic": "tab:blue", "septic": "tab:green", "ruckig": "tab:red"}
+    t_b = 0.0
+    for v, s in swings.items():
+        d = s.series[s.series.plan == "corrected"]
+        t_b = float(d[d.phase == "swing"].t.max())
+        d = d[d.t <= t_b + 0.15]
+        for j in range(4):
+            for row, name in ((0, "qd"), (1, "tau")):
+                axes[row, j].plot(d.t, d[f"{name}{j + 1}"], color=variant_colors.get(v, "k"), linewidth=1.1,
+                                  label=f"{v} (peak |τ|/τ_max {100 * s.peak_torque_use:.0f} %)")
+    lim = next(iter(swings.values())).peaks
+    for j in range(4):
+        for row, name, quantity, unit in ((0, "q̇", "velocity", "rad/s"), (1, "τ", "torque", "N m")):
+            ax = axes[row, j]
+            pick = (lim.source == "planner") & (lim.quantity == quantity) & (lim.joint == j + 1)
+            for sign in (1, -1):
+                ax.axhline(sign * float(lim[pick].limit.iloc[0]), color="k", linestyle=":", linewidth=0.8)
+            for instant in (0.0, t_b):
+                ax.axvline(instant, color="gray", linewidth=0.6)
+            ax.set_title(f"J{j + 1} {name}", fontsize=9)
+            ax.set_ylabel(unit)
+            ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("time from swing start (s)")
+    axes[1, 0].legend(fontsize=7)
+    move = next(iter(swings.values())).move
+    fig.suptitle(f"Fig. 11, the variants overlaid: hitting point moving {np.round(100 * move, 1).tolist()} cm "
+                 "during the swing; joint velocity and torque (eq. 17) against the limits (dotted); grey: swing start "
+                 "and planned impact", fontsize=10)
+    fig.tight_layout()
+    return save(fig, path)
 
 
 def plot_swing_torques(swings: dict[str, SwingTorques], path: Path) -> Path:
@@ -1066,36 +1116,30 @@ def plot_trackable_region(tracks: dict[str, TrackableRegion], robot: Robot | Non
 
 
 def plot_timing_tolerance(timings: dict[str, TimingTolerance], path: Path) -> Path:
-    """Fig. 14: the dt window of contact against the incidence angle, per variant; left: contact any time in
-    swing + follow-through, right: contact by the planned impact t_b. Open markers: an edge set by the
-    analysed time window or the scan bound rather than by the swing."""
+    """Fig. 14: the tolerated timing error against the incidence angle per variant, both edges (ball early,
+    ball late) and the tolerance, beside the paper's 48 ms and its saturation at 23°. Open markers: an edge set
+    by the approach rule or the contact window rather than by the swing."""
     plt = pyplot()
-    fig, axes = plt.subplots(1, 2, figsize=(13, 5), squeeze=False)
-    styles = {"quintic": "-", "ruckig": "--"}
-    for v, t in timings.items():
+    fig, axes = plt.subplots(1, len(timings), figsize=(5.5 * len(timings), 4.6), squeeze=False, sharey=True)
+    for ax, (v, t) in zip(axes[0], timings.items(), strict=True):
         d = t.table
-        ls = styles.get(v, "-")
-        ax = axes[0, 0]
-        ax.plot(d.alpha_deg, 1e3 * d.tolerance, ls, color="k", label=f"{v}: min(|Δt−|, Δt+)")
-        for side, color, sign in (("plus", "tab:red", 1), ("minus", "tab:blue", -1)):
-            ax.plot(d.alpha_deg, sign * 1e3 * d[f"dt_{side}"], ls, color=color, linewidth=0.9,
-                    label=f"{v}: {'Δt+ (ball late)' if side == 'plus' else '|Δt−| (ball early)'}")
+        ax.plot(d.alpha_deg, 1e3 * d.tolerance, "-", color="k", linewidth=2, label="tolerance min(|Δt−|, Δt+)")
+        for side, color, sign, name in (("plus", "tab:red", 1, "Δt+ (ball late)"),
+                                        ("minus", "tab:blue", -1, "|Δt−| (ball early)")):
+            ax.plot(d.alpha_deg, sign * 1e3 * d[f"dt_{side}"], "-", color=color, linewidth=1, label=name)
             odd = d[d[f"limit_{side}"] != "swing"]
-            ax.plot(odd.alpha_deg, sign * 1e3 * odd[f"dt_{side}"], "o", mfc="none", color=color, markersize=5)
-        ax2 = axes[0, 1]
-        ax2.plot(d.alpha_deg, 1e3 * d.dt_plus_swing, ls, color="tab:red", label=f"{v}: Δt+")
-        ax2.plot(d.alpha_deg, -1e3 * d.dt_minus_swing, ls, color="tab:blue", label=f"{v}: |Δt−|")
-    for ax, title in ((axes[0, 0], "contact any time in swing + follow-through"),
-                      (axes[0, 1], "contact by the planned impact t_b")):
+            ax.plot(odd.alpha_deg, sign * 1e3 * odd[f"dt_{side}"], "o", mfc="none", color=color, markersize=4)
         ax.axhline(48, color="gray", linestyle=":", label="paper: 48 ms")
         ax.axvline(23, color="gray", linestyle="-.", linewidth=0.8, label="paper: saturates at 23°")
+        ax.set_title(f"{v}: bat {t.bat_speed_at_impact:.1f} m/s at t_b", fontsize=10)
         ax.set_xlabel("incidence angle α (deg, ball coming down)")
-        ax.set_ylabel("tolerated timing error (ms)")
-        ax.set_title(title, fontsize=10)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
-    fig.suptitle("Timing tolerance (paper Fig. 14): contact when bat axis to ball centre ≤ Δ1 + Δ2 (eq. 20); "
-                 "open markers: edge set by the time window, not the swing")
+    axes[0, 0].set_ylabel("tolerated timing error (ms)")
+    axes[0, 0].legend(fontsize=7)
+    margin = next(iter(timings.values())).margin
+    fig.suptitle("Timing tolerance (paper Fig. 14, eq. 20): bat axis to ball centre ≤ Δ1 + Δ2 = 10 cm, during the "
+                 f"swing (to t_b + {margin * 1e3:.0f} ms), ball on its approach; open: edge not set by the swing",
+                 fontsize=9)
     fig.tight_layout()
     return save(fig, path)
 
@@ -1134,6 +1178,7 @@ def write_results(results: AnalysisResults, out: Path, robot: Robot | None = Non
         paths.append(_parquet(pd.concat([s.series for s in results.swing.values()]), out / "swing_series.parquet"))
         paths.append(_parquet(pd.concat([s.peaks for s in results.swing.values()]), out / "swing_peaks.parquet"))
         paths.append(plot_swing_torques(results.swing, out / "swing_torques.png"))
+        paths.append(plot_swing_torque_overlay(results.swing, out / "swing_torques_overlay.png"))
     if results.zone:
         paths.append(_parquet(pd.concat([z.points for z in results.zone.values()]), out / "strike_zone.parquet"))
         paths.append(plot_strike_zone(results.zone, out / "strike_zone.png"))

@@ -39,7 +39,9 @@ class PlannerConfig(Frozen):
     "bat_speed", core/swing_design.py), or given as joint vectors (end_state "joint": the paper's printed
     c_v and c_a). q_s is derived from the design when start_posture is not given."""
 
-    variant: Literal["quintic", "ruckig"] = "quintic"
+    variant: Literal["quintic", "septic", "ruckig"] = "quintic"  # the trajectory generator (swing_generators.py)
+    ruckig_bounds: Literal["lowest", "full"] = "lowest"  # ruckig: the lowest acceleration/jerk scale that is on
+    # time (found at swing start by bisection), or the full bounds (stepped down only past a limit)
     hit_time: float = Field(0.23, gt=0.02, le=2.0)  # t_b, s: swing start to impact
     end_state: Literal["bat_speed", "joint"] = "bat_speed"  # how (c_v, c_a) are found
     bat_speed: float = Field(6.0, gt=0.0, le=20.0)  # m/s of the bat point at contact, toward +x (end_state

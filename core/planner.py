@@ -73,7 +73,7 @@ class EventKind(StrEnum):
     RUCKIG_LIMITS_SCALED = "ruckig_limits_scaled"  # the jerk-limited swing needed gentler bounds
     HT_TARGET_KEPT = "ht_target_kept"  # a new estimate has no hand posture: the previous target is kept
     HT_PLAN_KEPT = "ht_plan_kept"  # Ruckig had no re-plan: the previous one is kept
-    HT_PLAN_LATE = "ht_plan_late"  # a Ruckig re-plan ends after the planned impact
+    HT_PLAN_LATE = "ht_plan_late"  # a Ruckig re-plan would end after the planned impact: the old one is kept
     CONTACT = "contact"  # the bat's first contact with the ball (positive normal impulse)
     PLANNED_IMPACT = "planned_impact"
     DONE = "done"  # at rest after the follow-through
@@ -120,7 +120,7 @@ class HybridPlanner:
         self.q_s = self.design.start_posture
         self.t_b = float(config.hit_time)
         self.variant = config.variant
-        self.generator = make_generator(config.variant, robot.limits)
+        self.generator = make_generator(config.variant, robot.limits, config.ruckig_bounds)
         self.checker = DynamicsChecker(robot, config.limit_fraction)
         self.v_max = np.asarray(robot.limits.velocity_max, float)
         self.command = Command()
@@ -326,8 +326,12 @@ class HybridPlanner:
             self.kept.append(Refusal(RefusalKind.NO_TRAJECTORY, self.swing_start + s, detail=str(exc)))
             self._event(self.swing_start + s, EventKind.HT_PLAN_KEPT, str(exc))
             return
-        if plan is not self.plan and self.lateness and self.lateness[-1] > 0.0:
-            self._event(self.swing_start + s, EventKind.HT_PLAN_LATE, f"{self.lateness[-1] * 1e3:.3f} ms")
+        if plan.lateness > TICK:  # a late re-plan would miss the ball by more than the correction: keep the old
+            self.kept.append(Refusal(RefusalKind.NO_TRAJECTORY, self.swing_start + s, value=plan.lateness,
+                                     limit=0.0, detail="the re-plan would end after the planned impact"))
+            self._event(self.swing_start + s, EventKind.HT_PLAN_LATE, f"{plan.lateness * 1e3:.3f} ms late: the "
+                                                                      "on-time plan is kept")
+            return
         self.plan = plan
         q_b[HT] = hand.q[HT]
         q_b[4] = hand.q5
@@ -363,7 +367,8 @@ class HybridPlanner:
         margin = 0.05  # rad inside the stops
         lo, hi = self.checker.q_min + margin, self.checker.q_max - margin
         q_rest = np.clip(q0 + v0 * duration / 2.0, lo, hi)
-        self._follow = self.generator.follow_through(q0, v0, a0, q_rest, duration)
+        j0 = self.plan.jerk(self.duration)
+        self._follow = self.generator.follow_through(q0, v0, a0, j0, q_rest, duration, self.plan.scale)
         self.phase = Phase.FOLLOW_THROUGH
         times = np.arange(0.0, self._follow.duration + 1e-12, self.config.check_step)
         q, qd, qdd = self._follow.evaluate(times)

@@ -44,7 +44,7 @@ UNITS = {
     "hit": Unit("success (batted)", "%", 100.0, 1),
     "swung": Unit("swing rate", "%", 100.0, 1),
     "peak_tau_ratio": Unit("peak |τ|/τ_max (max over joints)", "", 1.0, 3),
-    "peak_tau_rate": Unit("peak torque rate", "N m/s", 1.0, 0),
+    "peak_tau_rate": Unit("peak torque rate before contact", "N m/s", 1.0, 0),
     "rms_jerk_qd": Unit("RMS joint jerk", "rad/s³", 1.0, 0),
     "rms_tracking_error": Unit("RMS tracking error", "mrad", 1e3, 2),
     "timing_error": Unit("timing error (contact − planned)", "ms", 1e3, 1),
@@ -55,12 +55,15 @@ UNITS = {
     "exit_speed": Unit("exit speed", "m/s", 1.0, 2),
     "normal_impulse": Unit("normal impulse", "N s", 1.0, 3),
     "contact_cor": Unit("restitution measured at contact", "", 1.0, 3),
+    "torque_rate_jump_start": Unit("torque-rate jump at swing start", "N m/s", 1.0, 0),
+    "torque_rate_jump_impact": Unit("torque-rate jump at impact", "N m/s", 1.0, 0),
+    "bound_scale": Unit("Ruckig bound scale", "", 1.0, 3),
     "hit_point_moved": Unit("hitting point moved", "mm", 1e3, 1),
     "min_bat_ball_gap": Unit("min bat–ball gap", "mm", 1e3, 1),
     "max_lateness": Unit("max lateness", "ms", 1e3, 2),
 }
 
-STRATUM_TITLES = {"estimator": "By estimator", "speed_bin": "By throw speed", "spin_class": "By spin (spin > 0)"}
+STRATUM_TITLES = {"estimator": "by estimator", "speed_bin": "by throw speed", "spin_class": "by spin (spin > 0)"}
 
 
 def unit_of(metric: str) -> Unit:
@@ -467,6 +470,8 @@ def _comparison_rows(table: pd.DataFrame, with_stratum: bool) -> list[list[str]]
 
 
 def _strata_columns(results: pd.DataFrame) -> list[str]:
+    """The strata of a comparison: estimator, throw speed, spin, and every swept field that varies, except the
+    compared factor itself (planner.variant) and a field that repeats a stratum already there (estimator.kind)."""
     cols = []
     if "estimator" in results and results["estimator"].nunique() > 1:
         cols.append("estimator")
@@ -474,29 +479,35 @@ def _strata_columns(results: pd.DataFrame) -> list[str]:
         cols.append("speed_bin")
     if "spin" in results and pd.to_numeric(results["spin"], errors="coerce").notna().any():
         cols.append("spin_class")
-    cols += [c for c in results.columns if c.startswith("cond.") and results[c].astype(str).nunique() > 1]
+    repeats = {"cond.planner.variant", "cond.estimator.kind"}
+    cols += [c for c in results.columns
+             if c.startswith("cond.") and c not in repeats and results[c].astype(str).nunique() > 1]
     return cols
 
 
+def comparison_pairs(results: pd.DataFrame) -> list[tuple[str, str]]:
+    """(a, b) for every pair of the variants in the results, in the order they first appear (the sweep's: the
+    paper's quintic first); none when fewer than two variants are present."""
+    present = list(pd.unique(results["variant"].astype(str))) if "variant" in results else []
+    return [(a, b) for i, a in enumerate(present) for b in present[i + 1:]]
+
+
 def section_comparison(rep: Report, results: pd.DataFrame, a: str, b: str) -> None:
-    """3. Paired comparison of the two variants, overall and per stratum, each p-value with its power."""
+    """Paired comparison of two variants, overall and per stratum, each p-value with its power."""
     rep.h(2, f"Paired comparison: {b} vs {a}")
-    present = set(results["variant"].astype(str)) if "variant" in results else set()
-    if not {a, b} <= present:
-        rep.p(f"Not available: the results hold the variants {sorted(present)}, the comparison needs {a} and {b}.")
-        return
-    rep.p(f"Both variants saw the same throws, seeds and noise, so each throw is a pair. Hits: exact McNemar test "
-          f"on the discordant pairs (↑ = {b} hit where {a} missed, ↓ = the reverse), difference in hit rates with "
-          f"Newcombe's paired score interval, effect = odds ratio ↑/↓. Other figures: Wilcoxon signed-rank test on "
-          f"pairs where both variants swung, median paired difference ({b} − {a}) with a paired bootstrap 95 % "
-          "interval, effect = matched-pairs rank-biserial r (±1: every pair moves the same way). "
-          "Holm's p-value adjusts for the metrics of one table.")
+    rep.p(f"Both variants saw the same throws, seeds and noise, and aim at the same terminal state, so each throw is a "
+          f"pair. Success: exact McNemar test on the discordant pairs (↑ = {b} batted where {a} did not, ↓ = the "
+          f"reverse), difference in success rates with Newcombe's paired score interval, effect = odds ratio ↑/↓. "
+          f"Other figures: Wilcoxon signed-rank test on pairs where both variants swung (and, for contact figures, "
+          f"both made contact), median paired difference ({b} − {a}) with a paired bootstrap 95 % interval, effect = "
+          "matched-pairs rank-biserial r (±1: every pair moves the same way). Holm's p-value adjusts for the metrics "
+          "of one table.")
     rep.p("A p-value above 0.05 does not show that the variants are the same: the last column gives the "
           "difference this sample would detect with 80 % power at α = 0.05 (McNemar: normal approximation from the "
           "number of pairs and the discordance rate; Wilcoxon: paired t power on n·3/π pairs, the Wilcoxon's "
           "efficiency for normal differences), so a true difference smaller than that could easily go unseen.")
     stratum_cols = _strata_columns(results)
-    frame = stats.with_strata(results)
+    frame = stats.with_strata(results[results["variant"].astype(str).isin([a, b])])
     try:
         overall = stats.compare_variants(frame, a=a, b=b)
     except ValueError as exc:
@@ -508,7 +519,8 @@ def section_comparison(rep: Report, results: pd.DataFrame, a: str, b: str) -> No
         table = stats.compare_variants(frame, a=a, b=b, strata=col)
         if table.empty:
             continue
-        rep.h(3, STRATUM_TITLES.get(col, f"By {col.removeprefix('cond.')}"))
+        title = STRATUM_TITLES.get(col, "by " + col.removeprefix("cond."))
+        rep.h(3, f"{b} vs {a}, {title[0].lower()}{title[1:]}")
         rep.table(["Stratum", *header], _comparison_rows(table, with_stratum=True))
 
 
@@ -533,28 +545,40 @@ def _cell(value) -> str:
 
 def write_report(results: pd.DataFrame, out_dir: Path, title: str, figures: dict[str, Path] | None = None,
                  paper_rows: list[dict] | None = None, notes: list[str] | None = None, *,
-                 variants: tuple[str, str] = (stats.VARIANT_A, stats.VARIANT_B)) -> tuple[Path, Path]:
-    """Write out_dir/report.md and a self-contained out_dir/report.html (plus out_dir/success_rate.png).
+                 question: str | None = None, levels: str | None = None,
+                 comparisons: list[tuple[str, str]] | None = None,
+                 paired: pd.DataFrame | None = None) -> tuple[Path, Path]:
+    """Write out_dir/report.md and a self-contained out_dir/report.html (plus its figures).
 
-    Sections: run summary (with the code behind the rows); success rate per condition/variant/estimator with
-    Wilson intervals and a chart; the outcomes, the bat and ball at contact (with the exit and timing figures),
-    the no-swing reasons and the strike zone's share of the throws (core/report_batting.py); the paired
-    comparison of `variants` (a, b) overall and by stratum (throw speed, spin,
-    estimator, every cond.* column that varies) when both are present; "Paper vs batbot" from
-    `paper_rows` (dicts with quantity, paper, batbot, note); the `figures` (caption -> PNG path);
-    the `notes`. Every file is written atomically. Returns (markdown path, html path).
+    Sections: the study's `question`; with `levels` (a swept field), success across its levels paired on the
+    same throws; run summary (with the code behind the rows); success rate per condition/variant/estimator
+    with Wilson intervals and a chart; the outcomes, the bat and ball at contact (with the exit and timing
+    figures), the no-swing reasons and the strike zone's share of the throws (core/report_batting.py); the
+    Ruckig bound scale; bat speed against torque use over a swept bat speed; the paired comparison of each pair
+    in `comparisons` (default: every pair of the variants present; none with one variant) overall and by
+    stratum, on the rows `paired` (default: all of them); "Paper vs batbot"
+    from `paper_rows` (dicts with quantity, paper, batbot, note); the `figures` (caption -> PNG path); the
+    `notes`. Every file is written atomically. Returns (markdown path, html path).
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     rep = Report()
     rep.h(1, title)
+    if question:
+        rep.p(question)
+    if levels:
+        batting.section_levels(rep, results, levels)
     section_summary(rep, results)
     section_success(rep, results, out_dir)
     batting.section_outcomes(rep, results)
     batting.section_contact(rep, results, out_dir)
     batting.section_no_swing(rep, results)
     batting.section_zone(rep, results)
-    section_comparison(rep, results, *variants)
+    batting.section_bound_scale(rep, results)
+    batting.section_pareto(rep, results, out_dir)
+    paired = results if paired is None else paired
+    for a, b in comparison_pairs(paired) if comparisons is None else comparisons:
+        section_comparison(rep, paired, a, b)
     if paper_rows:
         section_paper(rep, paper_rows)
     if figures:

@@ -197,3 +197,103 @@ def timing_figure(results: pd.DataFrame, path: Path) -> Path:
     ax.grid(alpha=0.3)
     fig.tight_layout()
     return save(fig, path)
+
+
+def section_levels(rep, results: pd.DataFrame, field: str) -> None:
+    """Success across the levels of a swept field (e.g. the frame-loss rate) per estimator, each level paired
+    with the first on the same throws (exact McNemar on the discordant throws)."""
+    from batbot.core.stats import mcnemar_exact, wilson_ci
+
+    column = f"cond.{field}"
+    if column not in results:
+        return
+    rep.h(2, f"Success against {field}")
+    rep.p(f"Every level of {field} saw the same throws and the same noise draws (the seed and the throw decide "
+          "them), so each level is compared with the first throw by throw: ↑ = batted at this level and not at the "
+          "first, ↓ = the reverse; exact McNemar p-value on those discordant throws.")
+    by = [c for c in ("estimator", "variant") if c in results.columns and results[c].nunique() > 1]
+    rows = []
+    for key, part in results.groupby(by, sort=False) if by else [((), results)]:
+        key = key if isinstance(key, tuple) else (key,)
+        levels = list(pd.unique(part[column]))
+        first = part[part[column] == levels[0]].set_index("throw_id")["hit"].astype(float)
+        for level in levels:
+            mine = part[part[column] == level].set_index("throw_id")["hit"].astype(float)
+            lo, hi = wilson_ci(int(mine.sum()), len(mine))
+            paired = first.index.intersection(mine.index)
+            test = mcnemar_exact(first.loc[paired], mine.loc[paired])
+            versus = ("—" if level == levels[0] else
+                      f"{100 * test['diff']:+.1f} pp ({test['b01']}↑ {test['b10']}↓), p {_p(test['p_value'])}")
+            rows.append([*(str(k) for k in key), str(level), len(mine), int(mine.sum()),
+                         f"{100 * mine.mean():.1f} %", f"[{100 * lo:.1f}, {100 * hi:.1f}]", versus])
+    rep.table([c.capitalize() for c in by] + [field, "Trials", "Batted", "Success", "95 % CI (%)",
+                                              f"vs {field} = first level, same throws"], rows)
+
+
+def _p(p: float) -> str:
+    return "<0.001" if p < 0.001 else f"{p:.3f}"
+
+
+def section_bound_scale(rep, results: pd.DataFrame) -> None:
+    """Ruckig's acceleration/jerk bound scale per group: the lowest on time, found at each swing start."""
+    if "bound_scale" not in results or "variant" not in results:
+        return
+    ruckig = results[(results["variant"].astype(str) == "ruckig") & results["swung"].astype(bool)]
+    if ruckig.empty:
+        return
+    rep.h(2, "Ruckig's bounds")
+    rep.p("The jerk-limited swing targets the same terminal state (q_b, c_v, c_a) as the polynomials. Its "
+          "acceleration and jerk bounds are the limits profile's scaled uniformly to the lowest scale that still "
+          "reaches that state within the swing time, found at each swing start by bisection: a fixed-duration "
+          "Ruckig profile uses its bounds fully, so the lowest feasible bounds give the gentlest jerk-limited swing "
+          "that arrives on time. A re-plan that would end late is not taken (the on-time plan is kept).")
+    rows = [[label, len(part), _med(part.bound_scale, 1, 3), _range(part.bound_scale, 1, 3)]
+            for label, part in _groups(ruckig)]
+    rep.table(["Group", "Swings", "Bound scale (median)", "5–95 %"], rows)
+
+
+PARETO_FIGURE = "pareto_bat_speed_torque.png"
+
+
+def section_pareto(rep, results: pd.DataFrame, out_dir: Path) -> list[Path]:
+    """Bat speed at contact against peak torque use per variant over the swept desired bat speed."""
+    column = "cond.planner.bat_speed"
+    if column not in results or results[column].nunique() < 2 or "variant" not in results:
+        return []
+    rep.h(2, "Bat speed against torque use")
+    rep.p("The terminal state designed for 3 to 8 m/s at the hitting point, per trajectory generator, on the same "
+          "throws: the median bat speed at contact (of the contacts) against the median peak |τ|/τ_max over the "
+          "joints (of the swings), with the success rate. Further right costs more torque for the same speed.")
+    sweep = results[results[column].notna()]
+    rows, points = [], {}
+    for (variant, speed), part in sweep.groupby(["variant", column], sort=True):
+        swung = part[part.swung.astype(bool)]
+        contact = part[part.contact.astype(bool)]
+        tau = swung[[c for c in part.columns if c.startswith("peak_tau_ratio_")]].max(axis=1)
+        bat = pd.to_numeric(contact.bat_speed_at_contact, errors="coerce")
+        points.setdefault(variant, []).append((float(tau.median()), float(bat.median()), float(speed)))
+        rows.append([variant, f"{speed:g}", len(part), f"{100 * part.hit.astype(bool).mean():.1f} %",
+                     _med(bat), _med(tau, 1, 3), _med(swung.torque_rate_jump_start, 1, 0),
+                     _med(swung.rms_jerk_qd, 1, 0)])
+    rep.table(["Variant", "Designed bat speed (m/s)", "Trials", "Success", "Bat speed at contact (m/s)",
+               "Peak |τ|/τ_max", "Torque-rate jump at start (N m/s)", "RMS jerk (rad/s³)"], rows)
+    path = pareto_figure(points, out_dir / PARETO_FIGURE)
+    rep.image(path, "Bat speed at contact against peak torque use, per trajectory generator, over the designed bat "
+                    "speed (labels, m/s)")
+    return [path]
+
+
+def pareto_figure(points: dict[str, list[tuple[float, float, float]]], path: Path) -> Path:
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(7, 5))
+    for variant, pts in points.items():
+        pts = sorted(pts, key=lambda p: p[2])
+        ax.plot([p[0] for p in pts], [p[1] for p in pts], "o-", label=variant)
+        for tau, bat, speed in pts:
+            ax.annotate(f"{speed:g}", (tau, bat), textcoords="offset points", xytext=(4, -10), fontsize=7)
+    ax.set_xlabel("peak |τ|/τ_max over the joints (median of the swings)")
+    ax.set_ylabel("bat speed at contact (m/s, median of the contacts)")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    return save(fig, path)

@@ -36,7 +36,7 @@ def load_results(run_dir: Path) -> pd.DataFrame:
 
 def load_runs(run_dirs: list[Path]) -> pd.DataFrame:
     """The rows of one or several runs. With several, each run's condition labels are prefixed with its
-    sweep's name (or its folder's), so the runs' conditions stay apart in the report."""
+    sweep's name (or its folder's), which also goes into a `run` column, so the runs' conditions stay apart."""
     frames = [load_results(d) for d in run_dirs]
     if len(frames) == 1:
         return frames[0]
@@ -47,6 +47,7 @@ def load_runs(run_dirs: list[Path]) -> pd.DataFrame:
         frame = frame.copy()
         label = frame["condition"].astype(str) if "condition" in frame else pd.Series("all", index=frame.index)
         frame["condition"] = name + ": " + label
+        frame["run"] = name
         parts.append(frame)
     out = pd.concat(parts, ignore_index=True)
     out.attrs["versions"] = [f.attrs.get("versions", {}) for f in frames]
@@ -114,12 +115,42 @@ def pick_figure_trial(run_dir: Path) -> Path | None:
     return logs / f"{best}.mcap"
 
 
+# Captions of the figures `batbot analyze` and `batbot estimate` write, by file name.
+CAPTIONS = {
+    "swing_torques.png": "Fig. 11 — joint velocity and torque (eq. 17) against the limits while the hitting point "
+                         "moves 10 cm up during the swing; dashed: the first plan from r_b(0) alone",
+    "swing_torques_overlay.png": "Fig. 11 with the variants overlaid: where the torque's slope steps (swing start, "
+                                 "impact) the generators differ",
+    "strike_zone.png": "Fig. 12 — the strike zone: the points of the hitting plane the planner swings at within the "
+                       "limits, per variant, coloured by what bounds it",
+    "trackable_region.png": "Fig. 13 — the trackable region: how far the hitting point may move at 2 m/s during the "
+                            "swing in each direction and still be hit, and what stops it",
+    "timing_tolerance.png": "Fig. 14 — the timing tolerance by eq. 20 against the incidence angle: both edges, with "
+                            "the paper's 48 ms and its saturation at 23°",
+    "estimator_eval.png": "The estimators against the truth: hitting-point and arrival-time error before impact, "
+                          "with and without drag and spin",
+}
 REPRODUCTION_TITLE = "batbot: reproduction of Senoo, Namiki, Ishikawa (2006)"
 
 
+def run_spec(run_dir: Path):
+    """The sweep spec a run folder was made with (its spec.json), or None (a `batbot simulate` run)."""
+    from batbot.core.sweep import SweepSpec
+
+    path = Path(run_dir) / "spec.json"
+    if not path.is_file():
+        return None
+    try:
+        return SweepSpec.model_validate_json(path.read_text())
+    except ValueError as exc:
+        raise InputError(str(path), f"not a sweep spec batbot can read ({type(exc).__name__})") from None
+
+
 def build_report(run_dirs: Path | list[Path], out: Path, figures_run: Path | None = None,
-                 extra_dirs: tuple[Path, ...] = (), title: str = REPRODUCTION_TITLE) -> tuple[Path, Path]:
-    """Write out/report.md and out/report.html for one run or several (their rows side by side)."""
+                 extra_dirs: tuple[Path, ...] = ()) -> tuple[Path, Path]:
+    """Write out/report.md and out/report.html for one run or several (their rows side by side). The first
+    run's sweep spec gives the title, the question and the levels the report leads with; the paper's table
+    and figures come with a spec that asks for them (the reproduction) or a run without a spec."""
     from batbot.core.config import load_config
     from batbot.core.figures import paper_figures
     from batbot.core.report import write_report
@@ -127,28 +158,35 @@ def build_report(run_dirs: Path | list[Path], out: Path, figures_run: Path | Non
 
     run_dirs = [Path(run_dirs)] if isinstance(run_dirs, str | Path) else [Path(d) for d in run_dirs]
     results = load_runs(run_dirs)
+    spec = run_spec(run_dirs[0])
+    lead = spec.report if spec is not None else None
+    with_paper = lead is None or lead.paper
     out.mkdir(parents=True, exist_ok=True)
     figures: dict[str, Path] = {}
     notes: list[str] = []
     source = figures_run or run_dirs[0]
-    log = pick_figure_trial(source)
+    log = pick_figure_trial(source) if with_paper else None
     if log is not None:
         figures |= paper_figures(log, out / "figures", Robot(load_config().robot_profile))
         strobe = Path(source) / "strobe" / f"{log.stem}.png"
         if strobe.is_file():
             figures["Fig. 10 — the swing, 30 ms apart (TinyRenderer)"] = _copy(strobe, out / "figures" / "fig10.png")
         notes.append(f"Figures 7–11 are drawn from trial {log.stem} ({log}).")
-    else:
-        notes.append("No logged hit was found for the paper's figures (run with --log all).")
-    paper_rows = paper_rows_from_results(results)
+    elif figures_run is not None:
+        notes.append(f"No logged hit was found in {figures_run} for the paper's figures (run with --log all).")
+    paper_rows = paper_rows_from_results(results) if with_paper else []
     for extra in extra_dirs:
         comparison = Path(extra) / "comparison.csv"  # batbot analyze
         if comparison.is_file():
             paper_rows += analysis_rows(pd.read_csv(comparison, keep_default_na=False))
         for png in sorted(Path(extra).glob("*.png")):
-            figures[png.stem.replace("_", " ")] = _copy(png, out / "figures" / png.name)
-    return write_report(results, out, title, figures=figures, paper_rows=paper_rows, notes=notes)
-
+            figures[CAPTIONS.get(png.name, png.stem.replace("_", " "))] = _copy(png, out / "figures" / png.name)
+    title = (lead.title if lead is not None and lead.title else
+             REPRODUCTION_TITLE if with_paper else f"batbot: {spec.name}")
+    own = results[results["run"] == results["run"].iloc[0]] if "run" in results else results
+    return write_report(results, out, title, figures=figures, paper_rows=paper_rows, notes=notes,
+                        question=lead.question if lead is not None else None,
+                        levels=lead.levels if lead is not None else None, paired=own)
 
 
 def _copy(source: Path, target: Path) -> Path:

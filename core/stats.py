@@ -1,6 +1,6 @@
 """Statistics of a sweep's results table: success rates, paired variant comparisons, power.
 
-The sweep is a paired design: both planner variants see the same throws, seeds and noise, so the
+The sweep is a paired design: every planner variant sees the same throws, seeds and noise, so the
 variants are compared throw by throw.
 
 - Success rates: Wilson score intervals (`scipy.stats.binomtest(...).proportion_ci`).
@@ -32,8 +32,9 @@ PAIR_ON = ("throw_id", "seed", "condition")
 COMPARE_PAIR_ON = (*PAIR_ON, "estimator")
 BOOTSTRAP_SEED = 20060101
 BOOTSTRAP_RESAMPLES = 2000
-DEFAULT_METRICS = ("hit", "peak_tau_ratio", "peak_tau_rate", "rms_jerk_qd", "rms_tracking_error", "timing_error",
-                   "bat_speed_at_contact", "exit_speed", "peak_bat_speed")
+DEFAULT_METRICS = ("hit", "timing_error", "bat_speed_at_contact", "exit_speed", "peak_tau_ratio", "peak_tau_rate",
+                   "torque_rate_jump_start", "torque_rate_jump_impact", "rms_jerk_qd", "rms_tracking_error",
+                   "peak_bat_speed")
 BINARY_METRICS = ("hit", "swung")
 SPEED_EDGES = (6.5, 7.5)  # m/s: the paper's throws are 6-8 m/s
 

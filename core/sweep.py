@@ -61,8 +61,20 @@ class ThrowSource(BaseModel):
         return self
 
 
+class ReportSpec(BaseModel):
+    """How the study's report leads: its title, the question it answers, and optionally a swept field whose
+    levels are compared with each other on the same throws (the faults study: the frame-loss rate)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    title: str | None = None
+    question: str | None = None
+    levels: str | None = None  # a grid key
+    paper: bool = True  # the paper-vs-batbot table and the paper's figures belong in this study's report
+
+
 class SweepSpec(BaseModel):
-    """A sweep: base config, throws, seed and the grid of overrides."""
+    """A sweep: base config, throws, seed, the grid of overrides, and how its report leads."""
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 
@@ -72,6 +84,14 @@ class SweepSpec(BaseModel):
     log: Literal["none", "failures", "all"] = "failures"
     throws: ThrowSource
     grid: dict[str, list[Any]] = Field(min_length=1)
+    report: ReportSpec = ReportSpec()
+
+    @model_validator(mode="after")
+    def _levels_swept(self) -> SweepSpec:
+        if self.report.levels is not None and self.report.levels not in self.grid:
+            raise ValueError(f"report.levels {self.report.levels!r} must be one of the grid's keys "
+                             f"({', '.join(self.grid)})")
+        return self
 
     @field_validator("grid")
     @classmethod
@@ -111,9 +131,10 @@ def conditions(spec: SweepSpec, source: str = "grid") -> list[tuple[dict[str, An
     return out
 
 
-def condition_label(overrides: dict[str, Any]) -> str:
-    """The grid point without the planner variant (the pairing key of the two variants)."""
-    parts = [f"{k}={v}" for k, v in overrides.items() if k != "planner.variant"]
+def condition_label(overrides: dict[str, Any], spec: SweepSpec) -> str:
+    """The grid point by the fields that vary across the grid, without the planner variant (the pairing key of
+    the variants); "all" when nothing else varies."""
+    parts = [f"{k}={v}" for k, v in overrides.items() if k != "planner.variant" and len(spec.grid[k]) > 1]
     return ", ".join(parts) or "all"
 
 
@@ -134,7 +155,7 @@ def _world(config: ExperimentConfig):
 
 
 def run_task(config_json: str, overrides: dict, throw_row: dict, seed: int, out: str, log: str,
-             sweep_name: str = "") -> dict:
+             sweep_name: str = "", label: str = "all") -> dict:
     """One trial on a worker: run it, write its row (and its log if asked), return the row."""
     from batbot.core.provenance import versions
     from batbot.core.runs import error_row
@@ -155,7 +176,7 @@ def run_task(config_json: str, overrides: dict, throw_row: dict, seed: int, out:
     except Exception as exc:  # noqa: BLE001 - any failure of one trial becomes its row; the sweep goes on
         row = error_row(config, throw, seed, f"{type(exc).__name__}: {exc}")
     row = {**row, "sweep": sweep_name, **{f"cond.{k}": v for k, v in overrides.items()},
-           "condition": condition_label(overrides), "speed": float(throw_row.get("speed", float("nan"))),
+           "condition": label, "speed": float(throw_row.get("speed", float("nan"))),
            "spin": float((throw_row["spin_x"] ** 2 + throw_row["spin_y"] ** 2 + throw_row["spin_z"] ** 2) ** 0.5)}
     write_row(Path(out) / "trials" / f"{row['trial_id']}.json", row)
     return row
@@ -204,7 +225,7 @@ def run_sweep(spec: SweepSpec, throws: pd.DataFrame, out: Path, scheduler: str |
     `recompute_stale`, which recomputes them."""
     log = log or spec.log
     out.mkdir(parents=True, exist_ok=True)
-    (out / "spec.json").write_text(spec.model_dump_json(indent=2))
+    write_text(out / "spec.json", spec.model_dump_json(indent=2))
     tasks = plan_tasks(spec, throws)
     done = finished_trials(out, {t[0] for t in tasks})
     stale = {tid for tid, code in done.items() if code != code_hash()}
@@ -217,7 +238,8 @@ def run_sweep(spec: SweepSpec, throws: pd.DataFrame, out: Path, scheduler: str |
     total, finished = len(tasks), len(tasks) - len(todo)
     if progress:
         progress(finished, total)
-    args = [(t[2].model_dump_json(), t[1], t[3], spec.seed, str(out), log, spec.name) for t in todo]
+    args = [(t[2].model_dump_json(), t[1], t[3], spec.seed, str(out), log, spec.name, condition_label(t[1], spec))
+            for t in todo]
     for _ in _execute(args, scheduler, workers):
         finished += 1
         if progress:
@@ -285,11 +307,10 @@ def _record_lost(task_args: tuple, exc: BaseException) -> None:
     from batbot.core.runs import error_row
     from batbot.core.trial import Throw
 
-    config_json, overrides, throw_row, seed, out, _log, sweep_name = task_args
+    config_json, overrides, throw_row, seed, out, _log, sweep_name, label = task_args
     config = ExperimentConfig.model_validate_json(config_json)
     row = error_row(config, Throw.from_row(throw_row), seed, f"worker lost: {type(exc).__name__}: {exc}")
-    row |= {"sweep": sweep_name, **{f"cond.{k}": v for k, v in overrides.items()},
-            "condition": condition_label(overrides)}
+    row |= {"sweep": sweep_name, **{f"cond.{k}": v for k, v in overrides.items()}, "condition": label}
     write_row(Path(out) / "trials" / f"{row['trial_id']}.json", row)
 
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -95,7 +96,7 @@ class TrialOutcome:
 
 def trial_rng(seed: int, throw_id: int) -> np.random.Generator:
     """The noise of one trial: from the run's root seed and the throw alone, so every configuration
-    (both planner variants, both estimators) sees the same noise draws on the same throw."""
+    (every planner variant, both estimators) sees the same noise draws on the same throw."""
     return np.random.default_rng(np.random.SeedSequence([int(seed), int(throw_id)]))
 
 
@@ -193,7 +194,7 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock) -> T
             if world.passed_through(ball_p, dist):
                 raise TrialError(f"ball passed through the bat at t = {t:.3f} s (centre {dist * 1e3:.1f} mm from "
                                  f"its axis, no contact)")
-        stats.update(t, cmd, state, gap, planner, robot)
+        stats.update(t, cmd, state, gap, planner, robot, touched=bool(world.contacts))
         if strobe_every and planner.swing_start is not None and _strobe_due(t, planner, strobe_every, strobe):
             strobe.append((t, world.render()))
         if keep_ticks:
@@ -288,7 +289,7 @@ class _Stats:
     def __init__(self, robot: Robot):
         self.tau_max = robot.limits.torque_max
         self._peak_tau_ratio = [0.0] * 4
-        self.peak_tau_rate = 0.0  # N m/s, max over joints of |d tau / dt|
+        self.peak_tau_rate = 0.0  # N m/s, max over joints of |d tau / dt| of the applied torque before contact
         self.prev_tau: list[float] | None = None
         self.prev_qdd: list[float] | None = None
         self.jerk_sq = 0.0
@@ -297,19 +298,29 @@ class _Stats:
         self.min_gap = math.inf
         self.peak_bat_speed = 0.0  # m/s during the swing
         self.bat_speed_at_impact = math.nan  # m/s of the planned contact point at the planned impact
+        self._commands: deque = deque(maxlen=3)  # (t, q_d, qd_d, qdd_d) of the last three ticks
+        self.torque_rate_jump = {"start": math.nan, "impact": math.nan}  # N m/s, see _torque_rate_jump
 
     @property
     def peak_tau_ratio(self) -> np.ndarray:
         """(4,) peak |tau| / tau_max per joint."""
         return np.array(self._peak_tau_ratio)
 
-    def update(self, t, cmd, state, gap, planner: HybridPlanner, robot: Robot) -> None:
+    def update(self, t, cmd, state, gap, planner: HybridPlanner, robot: Robot, touched: bool = False) -> None:
+        """One tick's figures; `touched`: the ball has hit the bat (its knock is not the controller's torque
+        rate, which is taken until then)."""
         self.min_gap = min(self.min_gap, gap)
+        if planner.phase in (Phase.WAITING, Phase.SWING) or t <= planner.planned_impact + 1.5 * TICK:
+            self._commands.append((t, cmd.q.copy(), cmd.qd.copy(), cmd.qdd.copy()))
+        if planner.swing_start is not None:
+            for name, at in (("start", planner.swing_start), ("impact", planner.planned_impact)):
+                if abs(t - at - TICK) < TICK / 2 and len(self._commands) == 3:
+                    self.torque_rate_jump[name] = _torque_rate_jump(robot, self._commands)
         tau = state.tau.tolist()
         peak = self._peak_tau_ratio
         for j in range(4):
             peak[j] = max(peak[j], abs(tau[j]) / self.tau_max[j])
-        if self.prev_tau is not None:
+        if self.prev_tau is not None and not touched:
             rate = max(abs(a - b) for a, b in zip(tau, self.prev_tau, strict=True)) / TICK
             self.peak_tau_rate = max(self.peak_tau_rate, rate)
         self.prev_tau = tau
@@ -328,6 +339,16 @@ class _Stats:
             self.prev_qdd = qdd
             self.track_sq += sum((a - b) ** 2 for a, b in zip(cmd.q.tolist(), state.q.tolist(), strict=True))
             self.swing_ticks += 1
+
+
+def _torque_rate_jump(robot: Robot, commands) -> float:
+    """max over joints of |tau(t+1) - 2 tau(t) + tau(t-1)| / dt (N m/s): the step in the rate of the torque the
+    command asks for (eq. 17 on q_d, qd_d, qdd_d, rotor inertia included) across the middle tick of three. A
+    trajectory whose jerk jumps there (the quintic at swing start, a switch of trajectories at impact) has a
+    step of M(q) times the jerk step; one with continuous jerk (the septic) only the step's curvature, O(dt)."""
+    (_, *first), (_, *middle), (_, *last) = commands
+    tau = [robot.inverse_dynamics(*c) for c in (first, middle, last)]
+    return float(np.max(np.abs(tau[2] - 2.0 * tau[1] + tau[0]))) / TICK
 
 
 def refusal_columns(refusal: Refusal | None, prefix: str) -> dict:
@@ -381,8 +402,11 @@ def _row(planner: HybridPlanner, stats: _Stats, contact: Contact | None, outcome
         **{f"peak_tau_ratio_j{j + 1}": float(stats.peak_tau_ratio[j]) for j in range(4)},
         "peak_tau_rate": stats.peak_tau_rate,
         "rms_jerk_qd": math.sqrt(stats.jerk_sq / n),
+        "torque_rate_jump_start": stats.torque_rate_jump["start"],
+        "torque_rate_jump_impact": stats.torque_rate_jump["impact"],
         "rms_tracking_error": math.sqrt(stats.track_sq / n),
         "limit_violations": len(planner.violations),
-        "max_lateness": planner.max_lateness,
+        "max_lateness": planner.max_lateness,  # s, of every Ruckig plan computed, taken or not
+        "kept_targets": len(planner.kept),  # HT re-plans not taken: no posture on the branch, or a late Ruckig plan
         "bound_scale": planner.first_plan.scale if planner.first_plan is not None else math.nan,
     }

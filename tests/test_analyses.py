@@ -119,15 +119,36 @@ def test_timing_window_of_a_bat_that_sweeps_across_the_ball_path(u):
     assert w.speed_minus == pytest.approx(u, rel=1e-6)
 
 
-def test_timing_tolerance_of_the_paper_swing(robot):
+@pytest.mark.parametrize("u", [3.0, 6.0])
+def test_timing_window_by_eq_20_counts_the_ball_only_on_its_approach(u):
+    """The translating straight bat of the test above, with the paper's rules: contact only until t_b + margin,
+    and the ball only while it is at most D past the hitting plane. Late side: s(t) = D by t_b + margin, so
+    dt+ = ((6 + u) margin + D) / 6 (the window's end). Early side: the ball reaches s = D at
+    t - t_b = (6 dt - D) / (6 + u), which must come before it is D past the plane, t - t_b <= dt + D / 6:
+    dt- = -D (12 + u) / (6 u) (50 ms for a 6 m/s bat and D = 10 cm, the paper's 48 ms)."""
+    t_b, margin, length, contact, speed = 0.2, 0.048, 0.4, 0.1, 6.0
+    r_b = np.array([0.33, -0.9, -0.1])
+    t = np.arange(0.0, t_b + margin + 1e-9, 0.001)
+    middle = r_b + np.outer(t - t_b, [u, 0.0, 0.0])
+    half = np.array([0.0, length / 2, 0.0])
+    w = A.contact_window(t, middle - half, middle + half, r_b, t_b, A.ball_velocity(0.0, speed), contact,
+                         dt_step=0.001, dt_tol=1e-5, dt_max=1.0, upsample=10, past_plane=contact)
+    assert w.dt_plus == pytest.approx(((speed + u) * margin + contact) / speed, abs=3e-5)
+    # the approach rule is applied at the 0.1 ms samples: the ball's last counted position comes up to a sample early
+    assert w.dt_minus == pytest.approx(-contact * (2 * speed + u) / (speed * u), abs=2.5e-4)
+    assert (w.limit_minus, w.limit_plus) == ("ball past the plane", "window end")
+
+
+def test_timing_tolerance_of_the_designed_swing(robot):
     timing = A.timing_tolerance(robot, PAPER, "quintic", QUICK)
     table = timing.table
     assert table.contact_at_zero.all()
     assert (table.dt_minus < 0).all() and (table.dt_plus > 0).all()
     assert (table.tolerance == np.minimum(-table.dt_minus, table.dt_plus)).all()
-    # a steeper ball leaves the bat's swept path sooner: the early side shrinks with alpha
-    assert table.dt_minus.is_monotonic_increasing
-    assert table.dt_plus_swing.max() < 0.05  # contact by t_b: a late ball is barely reached
+    assert timing.bat_speed_at_impact > 5.0
+    # no edge is the scan bound or a ball already behind the robot at the swing's start
+    assert not (table[["limit_minus", "limit_plus"]] == "scan bound").any().any()
+    assert (table.dt_minus > -0.2).all() and (table.dt_plus < 0.2).all()
 
 
 # ---- 4.3 trackable region -----------------------------------------------------------------------
@@ -202,11 +223,10 @@ def test_paper_comparison_and_outputs(tmp_path, robot):
     results.swing["quintic"] = A.swing_torques(robot, PAPER, "quintic")
     results.timing["quintic"] = A.timing_tolerance(robot, PAPER, "quintic", QUICK, alphas_deg=[0.0, 23.0, 45.0])
     rows = A.paper_comparison(results)
-    assert all(set(r) == {"quantity", "paper", "batbot_quintic", "batbot_ruckig", "note"} for r in rows)
+    assert all(set(r) == {"quantity", "paper", "batbot_quintic", "note"} for r in rows)  # the variants analysed
     names = {r["quantity"] for r in rows}
-    assert {"timing tolerance at α = 0", "tolerance flat up to (saturation angle)",
-            "peak torque use in the 10 cm swing"} <= names
-    assert all(r["batbot_ruckig"] == "—" for r in rows)
+    assert {"timing tolerance at α = 0° (ball early / late)", "timing tolerance at α = 23° (ball early / late)",
+            "tolerance flat up to (saturation angle)", "peak torque use in the 10 cm swing"} <= names
     paths = A.write_results(results, tmp_path, robot)
     names = {p.name for p in paths}
     assert {"swing_series.parquet", "swing_peaks.parquet", "swing_torques.png", "timing_tolerance.parquet",
@@ -225,8 +245,8 @@ def test_cli_analyze_writes_tables_and_figures(tmp_path, capsys):
         assert (tmp_path / name).is_file(), name
 
 
-@pytest.mark.parametrize(("which", "variant", "field"), [("zones", "both", "--which"), ("", "both", "--which"),
-                                                         ("all", "septic", "--variant")])
+@pytest.mark.parametrize(("which", "variant", "field"), [("zones", "all", "--which"), ("", "all", "--which"),
+                                                         ("all", "cubic", "--variant"), ("all", "both", "--variant")])
 def test_cli_analyze_bad_input_is_an_input_error(tmp_path, which, variant, field):
     with pytest.raises(InputError) as info:
         analyze(which=which, variant=variant, out=tmp_path, config=None, quick=True)

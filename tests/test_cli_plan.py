@@ -27,7 +27,7 @@ def test_plan_refuses_a_point_out_of_reach():
 
 
 def test_plan_bad_options_are_one_line_exit_2(tmp_path):
-    for args, fragment in ((["--point", "1,2"], "--point"), (["--variant", "septic"], "--variant"),
+    for args, fragment in ((["--point", "1,2"], "--point"), (["--variant", "cubic"], "--variant"),
                            (["--move", "a,b,c"], "--move"), (["--config", str(tmp_path / "no.toml")], "config")):
         proc = run("plan", *args)
         assert proc.returncode == 2, (args, proc.stderr)

@@ -21,7 +21,7 @@ def test_paper_config_carries_the_papers_numbers():
     ("planner", "hit_time = -1", ["planner.hit_time", "greater than 0.02"]),
     ("planner", "end_velocity = [1, 2]", ["planner.end_velocity", "4 values"]),
     ("planner", "end_velocity = [1.5, 0.3, -1.0, 1.5]", ["q2", "must be 0"]),
-    ("planner", "variant = \"septic\"", ["planner.variant", "septic"]),
+    ("planner", "variant = \"cubic\"", ["planner.variant", "cubic"]),
     ("planner", "start_posture = [0, 0, \"a\", 0]", ["planner.start_posture", "a"]),
     ("planner", "wobble = 3", ["planner.wobble", "Extra inputs"]),
 ])

@@ -113,8 +113,9 @@ def test_write_report_writes_both_files(sweep, tmp_path):
     assert f"[{100 * first.ci_lo:.1f}, {100 * first.ci_hi:.1f}]" in text
     assert f"{100 * first.rate:.1f} %" in text
 
-    sections = ("## Run summary", "## Success rate", "## Paired comparison: ruckig vs quintic", "### By throw speed",
-                "### By spin (spin > 0)", "### By vision.latency_ms", "## Paper vs batbot", "## Figures", "## Notes")
+    sections = ("## Run summary", "## Success rate", "## Paired comparison: ruckig vs quintic",
+                "### ruckig vs quintic, by throw speed", "### ruckig vs quintic, by spin (spin > 0)",
+                "### ruckig vs quintic, by vision.latency_ms", "## Paper vs batbot", "## Figures", "## Notes")
     for section in sections:
         assert section in text
     assert "80 % power" in text
@@ -139,7 +140,7 @@ def test_single_variant_report_and_missing_figure(tmp_path):
     df = synthetic_results(60)
     md, page = write_report(df, tmp_path, "One variant", figures={"gone": tmp_path / "nope.png"})
     text = md.read_text()
-    assert "Not available" in text and "ruckig" in text
+    assert "Paired comparison" not in text  # one variant: nothing to pair, no empty section
     assert "figure file missing" in text
     assert "## Paper vs batbot" not in text
     assert page.read_text().count("data:image/png;base64,") == 1
@@ -158,3 +159,41 @@ def test_mixed_batbot_versions_are_flagged(tmp_path, how):
     single.attrs["versions"] = {"batbot": "0.1.0", "scipy": "1.17.1"}
     text = write_report(single, tmp_path / "one", "One")[0].read_text()
     assert "batbot version: 0.1.0" in text and "Warning" not in text
+
+
+def test_a_study_leads_with_its_question_and_its_levels_paired_on_the_throws(tmp_path):
+    """The faults study's report: its own title and question first, then success across the frame-loss levels,
+    each level against the first on the same throws (McNemar on the discordant throws), and no paired-variant
+    section with one variant."""
+    from batbot.core.stats import mcnemar_exact
+
+    levels = []
+    for k, loss in enumerate((0.0, 0.3)):
+        part = synthetic_results(80, seed=11)
+        if loss:
+            part["hit"] = part["hit"] & (np.arange(80) % 5 != 0)  # every fifth throw lost at 30 % frame loss
+        part["cond.vision.frame_drop_probability"] = loss
+        part["condition"] = f"vision.frame_drop_probability={loss}"
+        part["trial_id"] = [f"{k}{i:015x}" for i in range(80)]
+        levels.append(part)
+    df = pd.concat(levels, ignore_index=True)
+    md, _ = write_report(df, tmp_path, "batbot: batting under sensor faults", question="How does it fall?",
+                         levels="vision.frame_drop_probability")
+    text = md.read_text()
+    assert text.index("How does it fall?") < text.index("## Success against") < text.index("## Run summary")
+    expected = mcnemar_exact(levels[0].hit.astype(float), levels[1].hit.astype(float))
+    assert f"({expected['b01']}↑ {expected['b10']}↓)" in text and expected["b10"] > 0
+    assert "Paired comparison" not in text
+
+
+def test_condition_labels_name_only_what_varies(tmp_path):
+    from batbot.core.sweep import SweepSpec, condition_label
+
+    spec = SweepSpec(name="f", throws={"n": 1}, grid={"estimator.kind": ["rls", "kalman"],
+                                                       "vision.outlier_probability": [0.01],
+                                                       "planner.variant": ["quintic", "septic"]})
+    label = condition_label({"estimator.kind": "rls", "vision.outlier_probability": 0.01,
+                             "planner.variant": "septic"}, spec)
+    assert label == "estimator.kind=rls"
+    with pytest.raises(ValueError, match="report.levels"):
+        SweepSpec(name="f", throws={"n": 1}, grid={"estimator.kind": ["rls"]}, report={"levels": "ball.mass"})

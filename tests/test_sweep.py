@@ -90,7 +90,7 @@ def test_local_dask_cluster_gives_the_same_rows(reference, tmp_path):
      ["grid", "empty"]),
     (SPEC.format(n=3).replace("seed = 3", "seed = 'three'"), ["seed", "three"]),
     (SPEC.format(n=3).replace('"planner.variant"', '"planner.wobble"'), ["grid.planner.wobble", "wobble"]),
-    (SPEC.format(n=3).replace('["quintic", "ruckig"]', '["quintic", "septic"]'), ["planner.variant", "septic"]),
+    (SPEC.format(n=3).replace('["quintic", "ruckig"]', '["quintic", "cubic"]'), ["planner.variant", "cubic"]),
     (SPEC.format(n=3).replace("n = 3", "n = 0"), ["throws.n"]),
 ])
 def test_malformed_spec_is_one_line_exit_2(tmp_path, text, fragments):

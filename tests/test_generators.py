@@ -1,0 +1,117 @@
+"""The trajectory generators on equal terms: the septic's jerk continuity, Ruckig at its lowest feasible bounds."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from batbot.core.config import load_config
+from batbot.core.planner import TICK, HitEstimate, HybridPlanner, Phase
+from batbot.core.swing_generators import JerkLimitedGenerator, SwingRequest
+from batbot.core.trajectory import _END_SOLVE, Septic, septic_coefficients
+
+PAPER = load_config().planner
+NOMINAL = np.array(PAPER.nominal_hit_point)
+T_B = PAPER.hit_time
+values = st.floats(-3.0, 3.0, allow_nan=False)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(values, min_size=8, max_size=8), st.floats(0.05, 1.0))
+def test_the_septic_meets_its_eight_boundary_values_and_a_linear_solve(b, tb):
+    q0, v0, a0, j0, qb, vb, ab, jb = b
+    k = septic_coefficients(q0, v0, a0, j0, qb, vb, ab, jb, tb)[:, 0]
+    p = np.arange(8)
+    rows = []
+    for t in (0.0, tb):
+        for d in range(4):
+            rows.append([np.prod(np.arange(i - d + 1, i + 1)) * t ** (i - d) if i >= d else 0.0 for i in p])
+    k_ref = np.linalg.solve(np.array(rows, float), np.array([q0, v0, a0, j0, qb, vb, ab, jb]))
+    np.testing.assert_allclose(k, k_ref, rtol=1e-9, atol=1e-9 * (np.abs(k_ref).max() + 1))
+    septic = Septic(k[:, None], tb)
+    for t, (q, v, a, j) in ((0.0, (q0, v0, a0, j0)), (tb, (qb, vb, ab, jb))):
+        got_q, got_v, got_a = septic.evaluate(t)
+        scale = 1e-8 * (1 + np.abs(k).max() * max(1.0, tb) ** 7 / tb**3)
+        np.testing.assert_allclose([got_q[0], got_v[0], got_a[0], septic.jerk(t)[0]], [q, v, a, j], atol=scale)
+
+
+def test_the_septic_end_basis_is_the_septic_smooth_step():
+    np.testing.assert_allclose(_END_SOLVE[:, 0], [35.0, -84.0, 70.0, -20.0], atol=1e-9)
+
+
+def test_moving_the_septics_end_is_a_rank_one_update():
+    a = Septic.from_boundary([0.0, 1.0], 0.0, 0.0, 0.0, [1.0, 2.0], [3.0, -2.0], 0.0, 0.0, 0.23)
+    b = Septic.from_boundary([0.0, 1.0], 0.0, 0.0, 0.0, [1.05, 1.9], [3.0, -2.0], 0.0, 0.0, 0.23)
+    moved = a.retarget(np.array([0.05, -0.1]))
+    np.testing.assert_allclose(moved.coeffs, b.coeffs, rtol=1e-12, atol=1e-12)
+
+
+LEAD = 10  # ticks of waiting before the swing starts
+
+
+def swing(robot, variant, move=(0.0, 0.0, 0.0), **changes):
+    """A swing that starts at tick LEAD toward NOMINAL (moving by `move` during it); the commands of every tick."""
+    planner = HybridPlanner(robot, PAPER.model_copy(update={"variant": variant, **changes}))
+    log = []
+    for k in range(LEAD + int(round((T_B + 0.05) / TICK)) + 1):
+        s = (k - LEAD) * TICK
+        point = NOMINAL + np.array(move) * min(max(s, 0.0), T_B) / T_B
+        cmd = planner.tick(k * TICK, HitEstimate(point, T_B - s))
+        log.append((k * TICK, cmd.q.copy(), cmd.qd.copy(), cmd.qdd.copy()))
+    return planner, log
+
+
+def torque_rate_jump(robot, log, k):
+    """max_j |tau(k+1) - 2 tau(k) + tau(k-1)| / dt of eq. 17 on the command, the trial's metric."""
+    tau = [robot.inverse_dynamics(*log[i][1:]) for i in (k - 1, k, k + 1)]
+    return float(np.max(np.abs(tau[2] - 2 * tau[1] + tau[0]))) / TICK
+
+
+def test_the_septic_swing_has_no_jerk_step_at_swing_start_and_impact(robot):
+    """The paper's section 4.1: the quintic's torque is not smooth at swing start and at impact; the septic's is.
+    The command's jerk is zero at both instants (the follow-through starts with the swing's end jerk), and the
+    torque-rate step across each is a small fraction of the quintic's."""
+    septic, s_log = swing(robot, "septic")
+    quintic, q_log = swing(robot, "quintic")
+    np.testing.assert_allclose(septic.first_plan.jerk(0.0), 0.0, atol=1e-9)
+    np.testing.assert_allclose(septic.plan.jerk(T_B), 0.0, atol=1e-6)
+    assert septic._follow.jerk(0.0) == pytest.approx(septic.plan.jerk(T_B), abs=1e-6)
+    for k in (LEAD, LEAD + int(round(T_B / TICK))):  # swing start, planned impact
+        assert torque_rate_jump(robot, q_log, k) > 200.0  # N m/s: the quintic's step is real
+        assert torque_rate_jump(robot, s_log, k) < 0.1 * torque_rate_jump(robot, q_log, k)
+    assert septic.phase is Phase.FOLLOW_THROUGH and septic.violations == []
+
+
+def test_ruckig_aims_at_the_same_terminal_state_at_its_lowest_on_time_bounds(robot):
+    planner, log = swing(robot, "ruckig")
+    q, qd, qdd = log[LEAD + int(round(T_B / TICK))][1:]
+    np.testing.assert_allclose(q, planner.q_b[:4], atol=1e-6)
+    np.testing.assert_allclose(qd, planner.end_velocity, atol=1e-6)  # the polynomials' c_v
+    np.testing.assert_allclose(qdd, 0.0, atol=1e-5)
+    scale = planner.first_plan.scale
+    assert 0.0 < scale < 1.0
+    # independently of the bisection: on time at the scale found, late just below it
+    gen = JerkLimitedGenerator(robot.limits)
+    request = SwingRequest(planner.q_s, planner.q_b_initial[:4], planner.end_velocity, planner.end_acceleration, T_B)
+    assert gen._on_time(scale, request)
+    assert not gen._on_time(scale * (1 - 3 * JerkLimitedGenerator.SCALE_TOLERANCE), request)
+
+
+def test_full_bounds_stay_available_and_are_jerkier(robot):
+    lowest, low_log = swing(robot, "ruckig")
+    full, full_log = swing(robot, "ruckig", ruckig_bounds="full")
+    assert full.first_plan.scale == 1.0
+    jerk = [np.sqrt(np.mean(np.diff([r[3] for r in log[LEAD: LEAD + int(T_B / TICK)]], axis=0) ** 2)) / TICK
+            for log in (low_log, full_log)]
+    assert jerk[0] < 0.5 * jerk[1]
+
+
+def test_a_late_ruckig_re_plan_is_not_taken(robot):
+    """Near the end of a swing at the lowest bounds a moved target has no on-time plan: the planner keeps the
+    on-time plan to the previous target (recorded), instead of a plan that ends far after the impact."""
+    planner, log = swing(robot, "ruckig", move=(0.0, 0.0, 0.02))
+    assert planner.kept and all(k.kind == "no_trajectory" for k in planner.kept)
+    assert planner.max_lateness > 0.01  # the lateness of the plans not taken is kept, not hidden
+    assert planner.plan.lateness <= TICK
+    q_tb = log[LEAD + int(round(T_B / TICK))][1]
+    assert np.linalg.norm(robot.bat_point(q_tb, planner.q_b[4]) - (NOMINAL + [0.0, 0.0, 0.02])) < 0.02
