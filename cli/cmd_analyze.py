@@ -21,14 +21,15 @@ def analyze(
              "timing (4.4, Fig. 14).")] = "all",
     variant: Annotated[str, typer.Option(help="all, or one of quintic (the paper's), septic (7th order), ruckig "
                                               "(jerk-limited).")] = "all",
-    out: Annotated[Path, typer.Option(help="Output folder: <analysis>.parquet, <analysis>.png, comparison.csv, "
+    out: Annotated[Path, typer.Option(help="Output folder: <analysis>.parquet, <analysis>.png, comparison.json "
+                                           "(and .csv), "
                                            "summary.json.")] = Path("reports/analyses"),
     config: Annotated[Path | None, typer.Option(help="Experiment config (TOML); default: the paper's.")] = None,
     quick: Annotated[bool, typer.Option("--quick", help="Coarse grids: seconds instead of about a minute.")] = False,
 ) -> None:
     """The section-4 analyses: swing torques, strike zone, trackable region, timing tolerance."""
-    from batbot.core.analyses import paper_comparison, parse_selection, run_analyses, write_results
     from batbot.core.config import load_config
+    from batbot.core.reporting.analyses.run import paper_comparison, parse_selection, run_analyses, write_results
 
     parse_selection(which, variant)  # InputError (exit 2) before any work
     cfg = load_config(config)
@@ -48,16 +49,16 @@ def _progress():
                     console=Console(stderr=True), transient=True)
 
 
-def _print_comparison(rows: list[dict], results) -> None:
+def _print_comparison(rows: list, results) -> None:
     from rich.table import Table
 
-    variants = [k.removeprefix("batbot_") for k in (rows[0] if rows else {}) if k.startswith("batbot_")]
+    variants = list(rows[0].values) if rows else []
     table = Table(title=f"Section 4 of the paper beside batbot ({results.config_name} config, "
                         f"{results.robot_profile} limits{', quick grids' if results.quick else ''})")
     for col in ("quantity", "paper", *(f"batbot {v}" for v in variants), "note"):
         table.add_column(col, overflow="fold")
     for r in rows:
-        table.add_row(r["quantity"], r["paper"], *(r[f"batbot_{v}"] for v in variants), r["note"])
+        table.add_row(r.quantity, r.paper, *(r.values[v] for v in variants), r.note)
     console.print(table)
     times = Table(title="Runtime per analysis (s)")
     for col in ("analysis", *variants):

@@ -25,7 +25,8 @@ def throws(
 ) -> None:
     """Generate seeded throws (release state, spin and the true crossing of the hitting plane) and write them."""
     from batbot.core.config import load_config
-    from batbot.core.throws import check_suffix, generate_throws, write_throws
+    from batbot.core.throws.aiming import generate_throws
+    from batbot.core.throws.files import check_suffix, write_throws
 
     check_suffix(out, "--out")
     experiment = load_config(config)
@@ -43,7 +44,7 @@ def _generate_with_progress(throw_config, ball, n: int, seed: int):
     """generate_throws with a rich progress bar on stderr."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-    from batbot.core.throws import generate_throws
+    from batbot.core.throws.aiming import generate_throws
 
     columns = (TextColumn("aiming throws"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
     with Progress(*columns, console=Console(stderr=True), transient=True) as bar:
@@ -52,7 +53,7 @@ def _generate_with_progress(throw_config, ball, n: int, seed: int):
 
 
 def _print_summary(df) -> None:
-    from batbot.core.throws import summarize_throws
+    from batbot.core.throws.aiming import summarize_throws
 
     s = summarize_throws(df)
     console.print(f"{int(s['n'])} throws, seed {int(df['seed'].iloc[0])}: speed {s['speed_min']:.2f}-"

@@ -1,4 +1,5 @@
-"""batbot.core: the pipeline, one module per concept. Nothing here imports the CLI."""
+"""batbot.core: the pipeline, a package per stage (world, throws, sensing, planning, experiments, reporting).
+Nothing here imports the CLI."""
 
 from importlib.metadata import PackageNotFoundError, version
 

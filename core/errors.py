@@ -31,6 +31,10 @@ class DomainError(BatbotError, ValueError):
     """A well-formed request with no valid answer: an unreachable point, a posture beyond a limit."""
 
 
+class TrajectoryError(DomainError):
+    """A trajectory that cannot be built from the given inputs (a ValueError)."""
+
+
 def input_error_from_validation(source: str, exc: ValidationError) -> InputError:
     """The first pydantic error as one InputError line: source, field, message, value."""
     err = exc.errors()[0]

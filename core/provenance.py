@@ -7,7 +7,7 @@ an installed wheel has one too; it leaves out what cannot change a row: the CLI,
 configs and sweep specs (a trial's id already hashes its config's content), tests, docs, and the run's
 own outputs. `git_commit` is the commit with "+dirty" only when one of those same source files differs
 from it, so a tree dirtied by the run's reports is still "clean". A resumed sweep compares code hashes
-(core/sweep.py): rows of other code are never mixed in silently.
+(core/experiments/sweep.py): rows of other code are never mixed in silently.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from batbot.core.robot import Robot
+from batbot.core.world.robot import Robot
 
 
 @pytest.fixture(scope="session")

@@ -1,4 +1,4 @@
-"""The section-4 analyses (core/analyses.py) on quick grids, and `batbot analyze`."""
+"""The section-4 analyses (core/reporting/analyses/) on quick grids, and `batbot analyze`."""
 
 import math
 from collections import Counter
@@ -8,16 +8,19 @@ import pandas as pd
 import pytest
 
 from batbot.cli.cmd_analyze import analyze
-from batbot.core import analyses as A
 from batbot.core.config import load_config
 from batbot.core.errors import DomainError, InputError
-from batbot.core.planner import HybridPlanner
-from batbot.core.robot import Robot
+from batbot.core.planning.generators import VARIANTS
+from batbot.core.planning.planner import HybridPlanner
+from batbot.core.reporting.analyses import common, run, swing, track
+from batbot.core.reporting.analyses import timing as timings
+from batbot.core.reporting.analyses import zone as zones
+from batbot.core.world.robot import Robot
 
 CONFIG = load_config()
 PAPER = CONFIG.planner
 NOMINAL = np.array(PAPER.nominal_hit_point)
-QUICK = A.Resolution.quick()
+QUICK = common.Resolution.quick()
 
 
 def planner_for(robot, variant="quintic") -> HybridPlanner:
@@ -27,19 +30,19 @@ def planner_for(robot, variant="quintic") -> HybridPlanner:
 # ---- 4.2 strike zone ---------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("variant", A.VARIANTS)
+@pytest.mark.parametrize("variant", VARIANTS)
 def test_nominal_point_is_in_the_zone_and_a_point_beyond_reach_is_not(robot, variant):
     planner = planner_for(robot, variant)
-    assert A.in_strike_zone(planner, NOMINAL)["in_zone"]
-    far = A.in_strike_zone(planner, [0.33, -2.0, -0.1])  # 1.6 m from the elbow: beyond the bat
+    assert zones.in_strike_zone(planner, NOMINAL)["in_zone"]
+    far = zones.in_strike_zone(planner, [0.33, -2.0, -0.1])  # 1.6 m from the elbow: beyond the bat
     assert not far["accepted"] and not far["in_zone"]
     assert far["bound"] == "q5 range"
-    beyond_x = A.in_strike_zone(planner, [0.9, -0.5, 0.0])  # the elbow cannot reach x = 0.9 m
+    beyond_x = zones.in_strike_zone(planner, [0.9, -0.5, 0.0])  # the elbow cannot reach x = 0.9 m
     assert not beyond_x["in_zone"] and beyond_x["bound"] == "reach"
 
 
 def test_strike_zone_grid_contains_the_nominal_point_and_names_its_edges(robot):
-    zone = A.strike_zone(robot, PAPER, "quintic", QUICK, slices=[])
+    zone = zones.strike_zone(robot, PAPER, "quintic", QUICK, slices=[])
     plane = zone.points[zone.points.on_plane]
     np.testing.assert_allclose(plane.x, NOMINAL[0], atol=1e-12)
     nearest = plane.iloc[int(np.argmin(np.linalg.norm(plane[["x", "y", "z"]].to_numpy() - NOMINAL, axis=1)))]
@@ -47,7 +50,7 @@ def test_strike_zone_grid_contains_the_nominal_point_and_names_its_edges(robot):
     e = zone.extent()
     assert e["z_min"] <= NOMINAL[2] <= e["z_max"] and e["y_min"] <= NOMINAL[1] <= e["y_max"]
     assert 0.3 < e["height"] < 2.0 and 0.2 < e["width"] < 2.0 and e["area"] > 0.1
-    # beyond the bat's reach from the elbow: q5^2 = |r_HT|^2 - 2 a rho >= L^2 - 2 a L (core/robot.py), so
+    # beyond the bat's reach from the elbow: q5^2 = |r_HT|^2 - 2 a rho >= L^2 - 2 a L (core/world/robot.py), so
     # L > a + sqrt(a^2 + q5_max^2) is out of the q5 range (unless the other q1 branch, the elbow on the far
     # side, reaches it: then the swing is refused for torque or velocity)
     a = robot.elbow_offset
@@ -60,16 +63,16 @@ def test_strike_zone_grid_contains_the_nominal_point_and_names_its_edges(robot):
 
 
 def test_bound_of_a_typed_refusal_names_the_limit():
-    from batbot.core.dynamics_check import Violation, ViolationKind
-    from batbot.core.refusal import Refusal, RefusalKind
+    from batbot.core.planning.dynamics_check import Violation, ViolationKind
+    from batbot.core.planning.refusal import Refusal, RefusalKind
 
-    assert A.bound_of(Refusal(RefusalKind.Q5_RANGE, 0.0, 5, 1.2, 0.725)) == ("q5 range", "q5 q5_range")
-    assert A.bound_of(Refusal(RefusalKind.JOINT_RANGE, 0.0, 3, 3.0, 2.8))[0] == "joint range"
+    assert common.bound_of(Refusal(RefusalKind.Q5_RANGE, 0.0, 5, 1.2, 0.725)) == ("q5 range", "q5 q5_range")
+    assert common.bound_of(Refusal(RefusalKind.JOINT_RANGE, 0.0, 3, 3.0, 2.8))[0] == "joint range"
     torque = Violation(0.1, 1, ViolationKind.TORQUE, 130.0, 127.3)
-    assert A.bound_of_violation(torque) == ("torque", "J1 torque")
+    assert common.bound_of_violation(torque) == ("torque", "J1 torque")
     motors = Violation(0.1, 0, ViolationKind.J23_MOTOR, 3.5, 3.03)
-    assert A.bound_of_violation(motors)[0] == "torque (J2/J3 motors)"
-    assert A.bound_of(None) == ("", "")
+    assert common.bound_of_violation(motors)[0] == "torque (J2/J3 motors)"
+    assert common.bound_of(None) == ("", "")
 
 
 # ---- 4.4 timing tolerance -----------------------------------------------------------------------
@@ -88,7 +91,7 @@ def test_timing_window_of_a_translating_straight_bat_matches_the_closed_form(u):
     t = np.arange(0.0, window + 1e-9, 0.001)
     middle = r_b + np.outer(t - t_b, [u, 0.0, 0.0])
     half = np.array([0.0, length / 2, 0.0])
-    w = A.contact_window(t, middle - half, middle + half, r_b, t_b, A.ball_velocity(0.0, speed), contact,
+    w = timings.contact_window(t, middle - half, middle + half, r_b, t_b, timings.ball_velocity(0.0, speed), contact,
                          dt_step=0.001, dt_tol=1e-5, dt_max=1.0, upsample=10)
     plus = ((speed + u) * (window - t_b) + contact) / speed
     minus = -((speed + u) * t_b + contact) / speed
@@ -110,7 +113,7 @@ def test_timing_window_of_a_bat_that_sweeps_across_the_ball_path(u):
     t = np.arange(0.0, 0.4 + 1e-9, 0.001)
     middle = r_b + np.outer(t - t_b, [0.0, 0.0, u])
     half = np.array([0.0, 0.2, 0.0])
-    w = A.contact_window(t, middle - half, middle + half, r_b, t_b, A.ball_velocity(0.0), contact,
+    w = timings.contact_window(t, middle - half, middle + half, r_b, t_b, timings.ball_velocity(0.0), contact,
                          dt_step=0.001, dt_tol=1e-5, upsample=20)
     edge = contact * math.sqrt(36.0 + u * u) / (6.0 * u)
     assert w.dt_plus == pytest.approx(edge, abs=2e-5)
@@ -131,7 +134,7 @@ def test_timing_window_by_eq_20_counts_the_ball_only_on_its_approach(u):
     t = np.arange(0.0, t_b + margin + 1e-9, 0.001)
     middle = r_b + np.outer(t - t_b, [u, 0.0, 0.0])
     half = np.array([0.0, length / 2, 0.0])
-    w = A.contact_window(t, middle - half, middle + half, r_b, t_b, A.ball_velocity(0.0, speed), contact,
+    w = timings.contact_window(t, middle - half, middle + half, r_b, t_b, timings.ball_velocity(0.0, speed), contact,
                          dt_step=0.001, dt_tol=1e-5, dt_max=1.0, upsample=10, past_plane=contact)
     assert w.dt_plus == pytest.approx(((speed + u) * margin + contact) / speed, abs=3e-5)
     # the approach rule is applied at the 0.1 ms samples: the ball's last counted position comes up to a sample early
@@ -140,7 +143,7 @@ def test_timing_window_by_eq_20_counts_the_ball_only_on_its_approach(u):
 
 
 def test_timing_tolerance_of_the_designed_swing(robot):
-    timing = A.timing_tolerance(robot, PAPER, "quintic", QUICK)
+    timing = timings.timing_tolerance(robot, PAPER, "quintic", QUICK)
     table = timing.table
     assert table.contact_at_zero.all()
     assert (table.dt_minus < 0).all() and (table.dt_plus > 0).all()
@@ -156,10 +159,10 @@ def test_timing_tolerance_of_the_designed_swing(robot):
 
 def test_trackable_distance_shrinks_with_the_q5_range(robot):
     narrow = Robot(robot.limits.model_copy(update={"name": "narrow", "q5_min": 0.45, "q5_max": 0.62}))
-    res = A.Resolution.quick()
+    res = common.Resolution.quick()
     starts = {"nominal": NOMINAL}
-    wide_rays = A.trackable_region(robot, PAPER, "quintic", res, starts=starts).rays
-    narrow_rays = A.trackable_region(narrow, PAPER, "quintic", res, starts=starts).rays
+    wide_rays = track.trackable_region(robot, PAPER, "quintic", res, starts=starts).rays
+    narrow_rays = track.trackable_region(narrow, PAPER, "quintic", res, starts=starts).rays
     assert len(wide_rays) == len(narrow_rays) == res.track_directions
     assert narrow_rays.distance.sum() < wide_rays.distance.sum()
     # outward along the radius and both ways along the circle the q5 range bounds the narrow arm
@@ -173,14 +176,14 @@ def test_trackable_distance_shrinks_with_the_q5_range(robot):
 
 def test_trackable_region_rejects_a_start_outside_the_zone(robot):
     with pytest.raises(DomainError, match="outside the strike zone"):
-        A.trackable_region(robot, PAPER, "quintic", QUICK, starts={"far": [0.33, -2.0, 0.0]})
+        track.trackable_region(robot, PAPER, "quintic", QUICK, starts={"far": [0.33, -2.0, 0.0]})
 
 
 # ---- 4.1 swing torques --------------------------------------------------------------------------
 
 
 def test_swing_torques_reproduce_the_planners_peak_usage(robot):
-    s = A.swing_torques(robot, PAPER, "quintic")
+    s = swing.swing_torques(robot, PAPER, "quintic")
     assert not s.violations
     ours = s.peaks[s.peaks.source.isin(["first", "corrected", "follow_through"])]
     planner = s.peaks[s.peaks.source == "planner"]
@@ -195,7 +198,7 @@ def test_swing_torques_reproduce_the_planners_peak_usage(robot):
     corrected = s.series[s.series.plan == "corrected"]
     last = corrected.iloc[int(np.argmin(np.abs(corrected.t - PAPER.hit_time)))]
     q_tb = last[["q1", "q2", "q3", "q4"]].to_numpy(float)
-    np.testing.assert_allclose(robot.bat_point(q_tb, s.q_b_final[4]), NOMINAL + np.array(A.PAPER_MOVE), atol=1e-6)
+    np.testing.assert_allclose(robot.bat_point(q_tb, s.q_b_final[4]), NOMINAL + np.array(common.PAPER_MOVE), atol=1e-6)
     assert not np.allclose(s.q_b_initial, s.q_b_final)
     # torques in the series are eq. 17 of the series' own states
     row = s.series[s.series.plan == "first"].iloc[57]
@@ -205,7 +208,7 @@ def test_swing_torques_reproduce_the_planners_peak_usage(robot):
 
 
 def test_ruckig_swing_peaks_are_within_the_planners(robot):
-    s = A.swing_torques(robot, PAPER, "ruckig")
+    s = swing.swing_torques(robot, PAPER, "ruckig")
     ours = s.peaks[s.peaks.source.isin(["corrected", "follow_through"])]
     planner = s.peaks[s.peaks.source == "planner"]
     for quantity in ("velocity", "torque"):
@@ -219,21 +222,30 @@ def test_ruckig_swing_peaks_are_within_the_planners(robot):
 
 
 def test_paper_comparison_and_outputs(tmp_path, robot):
-    results = A.AnalysisResults("paper", "paper", True)
-    results.swing["quintic"] = A.swing_torques(robot, PAPER, "quintic")
-    results.timing["quintic"] = A.timing_tolerance(robot, PAPER, "quintic", QUICK, alphas_deg=[0.0, 23.0, 45.0])
-    rows = A.paper_comparison(results)
-    assert all(set(r) == {"quantity", "paper", "batbot_quintic", "note"} for r in rows)  # the variants analysed
-    names = {r["quantity"] for r in rows}
+    results = run.AnalysisResults("paper", "paper", True)
+    results.swing["quintic"] = swing.swing_torques(robot, PAPER, "quintic")
+    results.timing["quintic"] = timings.timing_tolerance(robot, PAPER, "quintic", QUICK, alphas_deg=[0.0, 23.0, 45.0])
+    rows = run.paper_comparison(results)
+    assert all(list(r.values) == ["quintic"] for r in rows)  # one value per variant analysed
+    names = {r.quantity for r in rows}
     assert {"timing tolerance at α = 0° (ball early / late)", "timing tolerance at α = 23° (ball early / late)",
             "tolerance flat up to (saturation angle)", "peak torque use in the 10 cm swing"} <= names
-    paths = A.write_results(results, tmp_path, robot)
+    paths = run.write_results(results, tmp_path, robot)
     names = {p.name for p in paths}
     assert {"swing_series.parquet", "swing_peaks.parquet", "swing_torques.png", "timing_tolerance.parquet",
-            "timing_tolerance.png", "comparison.csv", "summary.json"} <= names
+            "timing_tolerance.png", "comparison.csv", run.COMPARISON_FILE, "summary.json"} <= names
+    assert run.read_comparison(tmp_path / run.COMPARISON_FILE) == rows  # the typed rows, read back whole
     assert (tmp_path / "swing_torques.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert len(pd.read_parquet(tmp_path / "timing_tolerance.parquet")) == 3
     assert not [p for p in tmp_path.iterdir() if "tmp" in p.name]
+
+
+def test_a_damaged_comparison_file_is_bad_input_naming_the_file(tmp_path):
+    path = tmp_path / run.COMPARISON_FILE
+    for text in ("not json", '[{"quantity": "q"}]', '{"values": 1}'):
+        path.write_text(text)
+        with pytest.raises(InputError, match="comparison.json"):
+            run.read_comparison(path)
 
 
 def test_cli_analyze_writes_tables_and_figures(tmp_path, capsys):
@@ -255,6 +267,6 @@ def test_cli_analyze_bad_input_is_an_input_error(tmp_path, which, variant, field
 
 
 def test_ball_velocity_comes_down_for_positive_alpha():
-    v = A.ball_velocity(math.radians(30.0))
+    v = timings.ball_velocity(math.radians(30.0))
     assert np.linalg.norm(v) == pytest.approx(6.0)
     assert v[0] < 0 and v[2] < 0 and v[1] == 0

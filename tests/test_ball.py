@@ -6,7 +6,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from batbot.core.ball import GRAVITY, BallConfig, ForceModel, fly, plane_crossing
+from batbot.core.world.ball import GRAVITY, BallConfig, ForceModel, fly, plane_crossing
 
 BALL = BallConfig()
 FORCES = ForceModel.of(BALL)

@@ -6,10 +6,10 @@ import pinocchio as pin
 import pytest
 
 from batbot.core.config import load_config
-from batbot.core.outcome import Outcome
-from batbot.core.simulation import BatWorld
-from batbot.core.throws import generate_throws
-from batbot.core.trial import Throw, run_trial
+from batbot.core.experiments.outcome import Outcome
+from batbot.core.experiments.trial import Throw, run_trial
+from batbot.core.throws.aiming import generate_throws
+from batbot.core.world.simulation import BatWorld
 
 CONFIG = load_config().with_overrides(estimator={"kind": "kalman"})
 

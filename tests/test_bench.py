@@ -3,24 +3,21 @@
 import numpy as np
 import pytest
 
-from batbot.core.bench import (
+from batbot.bench.bench import TARGETS, StageClock, controller_loop, machine_jitter, target_rows
+from batbot.bench.native_profile import (
     CODE_GROUPS,
+    EXECUTOR,
     PYTHON_CODE,
     STAGE_OF_CALL,
-    TARGETS,
     TRIAL_SETUP,
-    StageClock,
     classify_samples,
-    controller_loop,
     frame_library,
-    machine_jitter,
     native_profile,
-    target_rows,
 )
 from batbot.core.config import load_config
-from batbot.core.simulation import BatWorld
-from batbot.core.throws import generate_throws
-from batbot.core.trial import CONTROLLER_STAGES, STAGES, Throw, run_trial
+from batbot.core.experiments.trial import CONTROLLER_STAGES, STAGES, Throw, run_trial
+from batbot.core.throws.aiming import generate_throws
+from batbot.core.world.simulation import BatWorld
 
 CONFIG = load_config()
 
@@ -67,7 +64,8 @@ def test_targets_are_judged_in_the_right_direction():
 
 
 def test_samples_are_classified_by_stage_and_by_the_code_the_cpu_was_in():
-    run = "<module> (batbot:8);simulate (core/runs.py:97);run_one (core/runs.py:75);run_trial (core/trial.py:110)"
+    run = (f"<module> (batbot:8);simulate (core/experiments/runs.py:50);{EXECUTOR} (core/experiments/executor.py:80);"
+           "run_trial (core/experiments/trial.py:110)")
     raw = [
         f"{run};_run (core/trial.py:175);BatWorld.advance (core/simulation.py:167);"
         "pybullet_stepSimulation (pybullet.c);"
@@ -77,10 +75,10 @@ def test_samples_are_classified_by_stage_and_by_the_code_the_cpu_was_in():
         f"{run};_run (core/trial.py:159);HybridPlanner.tick (core/planner.py:170);"
         "ufunc_generic_fastcall (numpy/_core/_multiarray_umath.cpython-311-x86_64-linux-gnu.so) 2",
         f"{run};_run (core/trial.py:177);_Stats.update (core/trial.py:294);rnea (pinocchio_pywrap_default.so) 1",
-        "<module> (batbot:8);simulate (core/runs.py:97);run_one (core/runs.py:82);"
+        f"<module> (batbot:8);simulate (core/experiments/runs.py:50);{EXECUTOR} (core/experiments/executor.py:86);"
         "write_trial_log (core/trial_log.py:40);malloc (libc.so.6) 4",
         f"{run};trial_rng (core/trial.py:81);malloc (libc.so.6) 2",  # run_trial around _run: setup
-        "<module> (batbot:8);load_config (core/config.py:90) 50",  # outside run_one: not counted
+        "<module> (batbot:8);load_config (core/config.py:90) 50",  # outside the executor: not counted
     ]
     out = classify_samples(raw)
     assert out["samples"] == 18
@@ -128,8 +126,8 @@ def test_the_stage_map_names_functions_that_exist():
     """A renamed function would silently move its samples to "bookkeeping": every name must resolve."""
     import importlib
 
-    modules = [importlib.import_module(f"batbot.core.{m}") for m in ("vision", "estimation", "planner",
-                                                                      "simulation", "trial")]
+    modules = [importlib.import_module(f"batbot.core.{m}") for m in (
+        "sensing.vision.stereo", "sensing.estimation", "planning.planner", "world.simulation", "experiments.trial")]
 
     def exists(qualified: str) -> bool:
         head, *rest = qualified.split(".")

@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 
 from batbot.core import __version__
 from batbot.core.errors import InputError
-from batbot.core.robot import load_limits
+from batbot.core.world.robot import load_limits
 
 BATBOT = [sys.executable, "-c", "from batbot.cli.main import app; app()"]
 

@@ -6,12 +6,12 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from batbot.core.ball import BallConfig
-from batbot.core.config import SimConfig, load_config
-from batbot.core.outcome import Contact, Outcome, OutcomeConfig, classify
-from batbot.core.simulation import BatWorld
-from batbot.core.swing_design import design_swing
-from batbot.core.trial import contact_of
+from batbot.core.config import load_config
+from batbot.core.experiments.outcome import Contact, Outcome, OutcomeConfig, classify
+from batbot.core.experiments.trial import contact_of
+from batbot.core.planning.swing_design import design_swing
+from batbot.core.world.ball import BallConfig
+from batbot.core.world.simulation import BatWorld, SimConfig
 
 CONFIG = load_config()
 NO_AIR = dict(drag=False, magnus=False)

@@ -5,8 +5,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from batbot.core.ball import BallConfig, ForceModel, fly, plane_crossing
-from batbot.core.estimation import EstimatorConfig, RecursiveLeastSquares, make_estimator
+from batbot.core.sensing.estimation import EstimatorConfig, RecursiveLeastSquares, make_estimator
+from batbot.core.world.ball import BallConfig, ForceModel, fly, plane_crossing
 
 BALL = BallConfig()
 VACUUM = BALL.model_copy(update={"drag": False, "magnus": False})
@@ -116,7 +116,7 @@ def test_outliers_are_gated(kind):
 def test_flight_to_plane_matches_a_fine_reference(x, y, z, vx, vy, vz, b, guess_error):
     """The Kalman's crossing (a few long RK4 steps, Newton on the arrival time, warm or cold) against
     0.1 ms RK4 steps to the plane: within 0.05 mm and 10 us."""
-    from batbot.core.estimation import flight_to_plane, rk4_tuple
+    from batbot.core.sensing.estimation import flight_to_plane, rk4_tuple
 
     forces = ForceModel.of(BALL.model_copy(update={"magnus": False}))
     state = (x, y, z, vx, vy, vz, *b)
@@ -141,7 +141,7 @@ def test_kalman_update_equals_filterpys_general_update():
     """The position-only update (K from P's first columns) is filterpy's EKF update with H = [I 0 0]."""
     from filterpy.kalman import ExtendedKalmanFilter
 
-    from batbot.core.estimation import DragKalman
+    from batbot.core.sensing.estimation import DragKalman
 
     rng = np.random.default_rng(3)
     est = DragKalman(EstimatorConfig(gate_chi2=1e6), BALL)

@@ -6,9 +6,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from batbot.core.config import load_config
-from batbot.core.planner import TICK, HitEstimate, HybridPlanner, Phase
-from batbot.core.swing_generators import JerkLimitedGenerator, SwingRequest
-from batbot.core.trajectory import _END_SOLVE, Septic, septic_coefficients
+from batbot.core.planning.generators import TICK, JerkLimitedGenerator, SwingRequest
+from batbot.core.planning.planner import HitEstimate, HybridPlanner, Phase
+from batbot.core.planning.polynomials import _END_SOLVE, Septic, septic_coefficients
 
 PAPER = load_config().planner
 NOMINAL = np.array(PAPER.nominal_hit_point)

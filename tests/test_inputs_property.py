@@ -9,7 +9,7 @@ from typer.testing import CliRunner
 from batbot.cli.main import app
 from batbot.core.config import ExperimentConfig, load_config
 from batbot.core.errors import InputError
-from batbot.core.sweep import load_spec
+from batbot.core.experiments.sweep import load_spec
 
 PRINTABLE = st.characters(min_codepoint=32, max_codepoint=126, exclude_characters='"\\')
 JUNK = st.one_of(st.text(PRINTABLE, max_size=6), st.integers(-10**6, 10**6), st.just(-1.0), st.just(1e9),

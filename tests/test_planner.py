@@ -8,9 +8,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from batbot.core.config import load_config
-from batbot.core.planner import TICK, EventKind, HitEstimate, HybridPlanner, Phase
-from batbot.core.refusal import RefusalKind
-from batbot.core.trajectory import Quintic
+from batbot.core.planning.generators import TICK
+from batbot.core.planning.planner import EventKind, HitEstimate, HybridPlanner, Phase
+from batbot.core.planning.polynomials import Quintic
+from batbot.core.planning.refusal import RefusalKind
 
 CONFIG = load_config()
 PAPER = CONFIG.planner

@@ -4,7 +4,7 @@ import subprocess
 
 import pytest
 
-from batbot.core import provenance
+from batbot.core import provenance  # the module: the tests point its paths at a scratch tree
 
 
 def git(root, *args):
@@ -58,8 +58,8 @@ def test_a_changed_code_file_is_dirty_and_changes_the_hash(tree, rel):
 
 def test_every_row_names_its_code(robot):
     from batbot.core.config import load_config
-    from batbot.core.throws import generate_throws
-    from batbot.core.trial import Throw, row_header
+    from batbot.core.experiments.trial import Throw, row_header
+    from batbot.core.throws.aiming import generate_throws
 
     cfg = load_config()
     throw = Throw.from_row(generate_throws(cfg.throws, cfg.ball, 1, 0).iloc[0].to_dict())

@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 
 from batbot.core.config import load_config
+from batbot.core.experiments.executor import SIMULATE_LOGS, execute_trial
+from batbot.core.experiments.sweep import SweepSpec, run_sweep
+from batbot.core.experiments.trial import Throw
 from batbot.core.provenance import versions
-from batbot.core.runs import run_one
-from batbot.core.simulation import BatWorld
-from batbot.core.sweep import SweepSpec, run_sweep
-from batbot.core.throws import generate_throws
-from batbot.core.trial import Throw
+from batbot.core.throws.aiming import generate_throws
+from batbot.core.world.simulation import BatWorld
 
 CONFIG = load_config()
 
@@ -28,8 +28,8 @@ def test_estimators_hit_80_percent_under_30_percent_frame_loss_and_1_percent_out
 @pytest.mark.parametrize("kind", ["rls", "kalman"])
 def test_an_early_outlier_does_not_lock_the_estimator_out(kind):
     """An outlier let in before the gate is armed: the estimator recovers and predicts well."""
-    from batbot.core.ball import ForceModel, fly, plane_crossing
-    from batbot.core.estimation import make_estimator
+    from batbot.core.sensing.estimation import make_estimator
+    from batbot.core.world.ball import ForceModel, fly, plane_crossing
 
     ball = CONFIG.ball
     flight = fly([2.5, -0.93, 0.5], [-7.0, 0.0, 1.0], [0, 0, 0], ForceModel.of(ball))
@@ -59,8 +59,8 @@ def test_non_finite_physics_is_an_error_row_not_an_outcome(robot, monkeypatch):
             return (p * np.nan, v, w) if calls["n"] > 150 else (p, v, w)
 
         monkeypatch.setattr(world, "ball_state", broken)
-        row = run_one(CONFIG, robot, world, throw, 2, None, "none", False)
-    assert row["outcome"] == "error" and "non-finite" in row["error"]
+        row = execute_trial(CONFIG, robot, world, throw, 2, None, SIMULATE_LOGS["none"])
+    assert row["outcome"] == "error" and row["error"].startswith("TrialError: ") and "non-finite" in row["error"]
     assert row["hit"] is False
 
 

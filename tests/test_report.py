@@ -10,8 +10,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from batbot.core.report import write_report
-from batbot.core.stats import success_table
+from batbot.core.reporting.report import PaperRow, write_report
+from batbot.core.reporting.stats import success_table
 
 REAL = Path("/tmp/explore/big/kal/results.parquet")  # a developer's sweep; absent on a fresh clone
 
@@ -102,7 +102,7 @@ def check_markdown_tables(text: str) -> int:
 
 def test_write_report_writes_both_files(sweep, tmp_path):
     figure = small_png(tmp_path / "fig11.png")
-    paper = [{"quantity": "success", "paper": "over 90 %", "batbot": "95.5 %", "note": "200 throws | seed 1"}]
+    paper = [PaperRow("success", "over 90 %", "95.5 %", "200 throws | seed 1")]
     md, page = write_report(sweep, tmp_path / "out", "Batting sweep", figures={"Fig. 11 torque": figure},
                             paper_rows=paper, notes=["synthetic ruckig copy"])
     assert md == tmp_path / "out" / "report.md" and page == tmp_path / "out" / "report.html"
@@ -165,7 +165,7 @@ def test_a_study_leads_with_its_question_and_its_levels_paired_on_the_throws(tmp
     """The faults study's report: its own title and question first, then success across the frame-loss levels,
     each level against the first on the same throws (McNemar on the discordant throws), and no paired-variant
     section with one variant."""
-    from batbot.core.stats import mcnemar_exact
+    from batbot.core.reporting.stats import mcnemar_exact
 
     levels = []
     for k, loss in enumerate((0.0, 0.3)):
@@ -187,7 +187,7 @@ def test_a_study_leads_with_its_question_and_its_levels_paired_on_the_throws(tmp
 
 
 def test_condition_labels_name_only_what_varies(tmp_path):
-    from batbot.core.sweep import SweepSpec, condition_label
+    from batbot.core.experiments.sweep import SweepSpec, condition_label
 
     spec = SweepSpec(name="f", throws={"n": 1}, grid={"estimator.kind": ["rls", "kalman"],
                                                        "vision.outlier_probability": [0.01],

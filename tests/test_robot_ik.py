@@ -8,8 +8,8 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from batbot.core.config import load_config
-from batbot.core.robot import EX, Branch, ReachError, ReachFailure
-from batbot.core.swing_design import design_swing
+from batbot.core.planning.swing_design import design_swing
+from batbot.core.world.robot import EX, Branch, ReachError, ReachFailure
 
 Q2_FIXED = 1.35  # rad, a shoulder pitch of a batting stance (any value inside the range works)
 NEAR = Branch(-1, 1)  # the batting stance's branch: elbow on the robot's right (q1 < 0), rho > 0

@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from batbot.core.robot import URDF_PATH, Robot, load_limits, load_params, urdf_limits
-from batbot.core.robot_urdf import build_urdf, inertia_matrix, link_inertial, rot_x
+from batbot.core.world.robot import URDF_PATH, Robot, load_limits, load_params, urdf_limits
+from batbot.core.world.robot_urdf import build_urdf, inertia_matrix, link_inertial, rot_x
 
 
 @pytest.fixture(scope="module")

@@ -9,10 +9,10 @@ import pytest
 from mcap.reader import make_reader
 
 from batbot.core.config import load_config
-from batbot.core.outcome import Outcome
-from batbot.core.runs import simulate
-from batbot.core.throws import generate_throws
-from batbot.core.trial_log import TICK_TOPICS, read_log
+from batbot.core.experiments.outcome import Outcome
+from batbot.core.experiments.runs import simulate
+from batbot.core.experiments.trial_log import TICK_TOPICS, read_log
+from batbot.core.throws.aiming import generate_throws
 
 CONFIG = load_config()
 
@@ -97,7 +97,7 @@ def test_cli_simulate_and_its_bad_options(tmp_path):
 
 
 def test_export_is_one_tidy_row_per_tick(run, tmp_path):
-    from batbot.core.export import export_run
+    from batbot.core.experiments.export import export_run
 
     out, frame = run
     path, trials = export_run(out, tmp_path / "ds.parquet")

@@ -4,9 +4,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from batbot.core.ball import BallConfig, ForceModel, fly
-from batbot.core.config import SimConfig
-from batbot.core.simulation import BatWorld, segment_distance
+from batbot.core.world.ball import BallConfig, ForceModel, fly
+from batbot.core.world.simulation import BatWorld, SimConfig, segment_distance
 
 Q_REST = np.array([-1.41, 1.35, -1.30, 1.34])
 

@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.stats import norm
 
-from batbot.core.stats import (
+from batbot.core.reporting.stats import (
     compare_variants,
     detectable_difference,
     holm,

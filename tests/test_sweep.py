@@ -10,8 +10,8 @@ import pandas as pd
 import pytest
 
 from batbot.core.errors import InputError
-from batbot.core.sweep import load_spec, run_sweep
-from batbot.core.throws import generate_throws
+from batbot.core.experiments.sweep import load_spec, run_sweep
+from batbot.core.throws.aiming import generate_throws
 
 SPEC = """name = "tiny"
 config = "paper"
@@ -33,7 +33,7 @@ def write_spec(tmp_path, n=3, text=None):
 
 
 def throws_for(spec):
-    from batbot.core.sweep import base_config
+    from batbot.core.experiments.sweep import base_config
 
     cfg = base_config(spec)
     return generate_throws(cfg.throws, cfg.ball, spec.throws.n, spec.seed)
@@ -109,7 +109,7 @@ def test_malformed_spec_is_one_line_exit_2(tmp_path, text, fragments):
 def test_a_dying_worker_takes_only_its_trial_with_it(reference, tmp_path, monkeypatch):
     """A worker killed outright (as by a segfault) on one throw: that trial becomes an error row, every
     other trial is as in the uninterrupted run."""
-    from batbot.core.sweep import CRASH_ENV
+    from batbot.core.experiments.sweep import CRASH_ENV
 
     spec, expected = reference
     monkeypatch.setenv(CRASH_ENV, "2")

@@ -1,12 +1,12 @@
-"""The swing designed from the bat velocity at the hitting point (core/swing_design.py)."""
+"""The swing designed from the bat velocity at the hitting point (core/planning/swing_design.py)."""
 
 import numpy as np
 import pytest
 
 from batbot.core.config import load_config
 from batbot.core.errors import InputError
-from batbot.core.swing_design import bat_velocity_end, design_swing
-from batbot.core.trajectory import Quintic
+from batbot.core.planning.polynomials import Quintic
+from batbot.core.planning.swing_design import bat_velocity_end, design_swing
 
 CONFIG = load_config()
 PAPER = CONFIG.planner

@@ -14,21 +14,12 @@ from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from batbot.cli.cmd_throws import throws as throws_command
-from batbot.core.ball import BallConfig, ForceModel, fly, plane_crossing
 from batbot.core.config import load_config
 from batbot.core.errors import InputError
-from batbot.core.throws import (
-    GROUPS,
-    REQUIRED,
-    SCHEMA,
-    ThrowConfig,
-    check_reachable,
-    generate_throws,
-    read_throws,
-    summarize_throws,
-    with_crossings,
-    write_throws,
-)
+from batbot.core.throws.aiming import check_reachable, generate_throws, summarize_throws, with_crossings
+from batbot.core.throws.distributions import ThrowConfig
+from batbot.core.throws.files import GROUPS, REQUIRED, SCHEMA, read_throws, write_throws
+from batbot.core.world.ball import BallConfig, ForceModel, fly, plane_crossing
 
 BALL = BallConfig()
 N = 200

@@ -1,5 +1,5 @@
-"""Tests of core/trajectory.py against independent facts: boundary conditions, a linear solve of the
-same boundary-value problem, finite differences, exact known cases, and the kinematic limits."""
+"""Tests of core/planning/polynomials.py and jerk_limited.py against independent facts: boundary conditions, a
+linear solve of the same boundary-value problem, finite differences, exact known cases, and the kinematic limits."""
 
 from __future__ import annotations
 
@@ -8,13 +8,9 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from batbot.core.trajectory import (
-    JerkLimited,
-    Quintic,
-    TrajectoryError,
-    plan_jerk_limited,
-    quintic_coefficients,
-)
+from batbot.core.errors import TrajectoryError
+from batbot.core.planning.jerk_limited import JerkLimited, plan_jerk_limited
+from batbot.core.planning.polynomials import Quintic, quintic_coefficients
 
 EPS = np.finfo(float).eps
 TINY = 1e-280  # absolute floor for error bounds that would underflow with tiny inputs

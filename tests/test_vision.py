@@ -11,24 +11,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from pydantic import ValidationError
+from vision_reference import blob_moments, render_window
 
 from batbot.core.errors import InputError
-from batbot.core.vision import (
-    CameraLoss,
-    ServoConfig,
-    Status,
-    StereoVision,
-    VisionConfig,
-    aim_angles,
-    back_project,
-    blob_moments,
-    camera_rotation,
-    project,
-    render_stack,
-    render_window,
-    stack_moments,
-    triangulate,
-)
+from batbot.core.sensing.vision.config import CameraLoss, ServoConfig, VisionConfig, aim_angles
+from batbot.core.sensing.vision.geometry import back_project, camera_rotation, project, triangulate
+from batbot.core.sensing.vision.moments import stack_moments
+from batbot.core.sensing.vision.render import render_stack
+from batbot.core.sensing.vision.stereo import Status, StereoVision
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 RELEASE = np.array([2.5, -0.8, 0.1])  # m, world

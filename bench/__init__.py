@@ -1,0 +1,1 @@
+"""`batbot bench` (`make bench`): speed is measured here, never in timed tests."""

@@ -1,0 +1,409 @@
+"""Benchmarks (`batbot bench`, `make bench`): speed is measured here, never in timed tests.
+
+- controller loop: whole closed-loop trials with a clock at every stage boundary of every tick
+  (trial.STAGES). The robot's own computer would run "vision" (centroid, servo, stereo, delivery),
+  "estimator" (update + hitting-point prediction), "planner" (incl. its dynamics check) and "pd": their sum
+  per tick is the controller's 1 kHz loop. Image synthesis, physics and bookkeeping are the simulator's.
+- planner tick in isolation: one 1 ms cycle during a swing whose hitting point moves 10 cm (the paper's
+  Fig. 11 case), and the swing-start tick (l^-1, both plans, the whole-plan check);
+- floors: one Ruckig calculate, one Pinocchio RNEA, one PyBullet step of the same world;
+- trial throughput: simulated seconds per wall second of whole trials with log none / summary / all,
+  beside PyBullet stepping the same world with no controller (the ceiling), repeated;
+- sweep scaling: trials per second in-process and on a local Dask cluster of 1 and 2 workers, timed
+  after the cluster is up and every worker has its world (steady state), repeated;
+- memory and size: peak RSS of one process running trials, MCAP bytes per simulated second;
+- where the time goes: py-spy samples `batbot simulate --log summary` with native frames, and every sample
+  is sorted by the stage of the loop it is in and by the code the CPU was executing (Python, numpy, the
+  libraries' C++, libc); a cProfile pass counts the Python-level calls per tick.
+Per-tick figures are taken with the garbage collector paused (a real-time loop would not collect
+mid-swing) on one pinned core where the OS allows it.
+"""
+
+from __future__ import annotations
+
+import gc
+import json
+import os
+import platform
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from batbot.core import __version__
+from batbot.core.atomic import write_text
+from batbot.core.config import ExperimentConfig
+from batbot.core.planning.generators import TICK
+from batbot.core.planning.planner import HitEstimate, HybridPlanner
+from batbot.core.planning.swing_design import design_swing
+from batbot.core.world.robot import Robot
+
+from .native_profile import native_profile
+
+
+def pin_to_one_core() -> int | None:
+    """Pin this process to its last allowed core (less jitter); the core, or None if not possible."""
+    try:
+        core = max(os.sched_getaffinity(0))
+        os.sched_setaffinity(0, {core})
+        return core
+    except (AttributeError, OSError):
+        return None
+
+
+def planner_tick_times(robot: Robot, config: ExperimentConfig, variant: str, swings: int = 30) -> np.ndarray:
+    """Seconds per planner tick over `swings` swings (swing-start tick excluded: it plans once)."""
+    planner_cfg = config.planner.model_copy(update={"variant": variant})
+    planner = HybridPlanner(robot, planner_cfg)
+    t_b = planner_cfg.hit_time
+    start = np.asarray(planner_cfg.nominal_hit_point, float)
+    move = np.array([0.0, 0.0, 0.10])
+    n = int(round(t_b / TICK))
+    estimates = [HitEstimate(start + move * k / n, t_b - k * TICK) for k in range(n + 1)]
+    times = np.empty((swings, n))
+    gc.collect()
+    gc.disable()
+    try:
+        for rep in range(swings):
+            planner.reset()
+            planner.tick(0.0, estimates[0])
+            for k in range(1, n + 1):
+                t0 = time.perf_counter_ns()
+                planner.tick(k * TICK, estimates[k])
+                times[rep, k - 1] = time.perf_counter_ns() - t0
+    finally:
+        gc.enable()
+    return times.ravel() * 1e-9
+
+
+def swing_start_times(robot: Robot, config: ExperimentConfig, variant: str, repeats: int = 30) -> np.ndarray:
+    """Seconds for the swing-start tick (l^-1, both plans, the whole-plan dynamics check)."""
+    planner = HybridPlanner(robot, config.planner.model_copy(update={"variant": variant}))
+    estimate = HitEstimate(np.asarray(config.planner.nominal_hit_point, float), config.planner.hit_time)
+    out = np.empty(repeats)
+    for i in range(repeats):
+        planner.reset()
+        t0 = time.perf_counter_ns()
+        planner.tick(0.0, estimate)
+        out[i] = time.perf_counter_ns() - t0
+    return out * 1e-9
+
+
+class StageClock:
+    """The clock handed to run_trial: a perf_counter_ns mark at every stage boundary of every tick."""
+
+    def __init__(self):
+        self._marks: list[int] = []
+
+    def __call__(self, _stage: int) -> None:
+        self._marks.append(time.perf_counter_ns())
+
+    def stage_seconds(self) -> np.ndarray:
+        """(ticks, len(STAGES)) seconds per stage per complete tick."""
+        from batbot.core.experiments.trial import STAGES
+
+        width = len(STAGES) + 1
+        marks = np.array(self._marks[: len(self._marks) // width * width], dtype=np.int64).reshape(-1, width)
+        return np.diff(marks, axis=1) * 1e-9
+
+
+def controller_loop(config: ExperimentConfig, trials: int, seed: int = 7) -> dict:
+    """Per-stage and whole-controller-loop cost per tick over `trials` closed-loop trials, for every
+    planner variant x estimator: {"quintic+rls": {"stages": {...}, "controller loop": {...}}, ...}."""
+    from batbot.core.experiments.trial import CONTROLLER_STAGES, STAGES, Throw, run_trial
+    from batbot.core.throws.aiming import generate_throws
+    from batbot.core.world.simulation import BatWorld
+
+    robot = Robot(config.robot_profile)
+    throws = [Throw.from_row(r) for r in generate_throws(config.throws, config.ball, trials, seed).to_dict("records")]
+    columns = [STAGES.index(s) for s in CONTROLLER_STAGES]
+    out = {}
+    with BatWorld(robot, config.sim, config.ball) as world:
+        for variant in ("quintic", "ruckig"):
+            for kind in ("rls", "kalman"):
+                cfg = config.with_fields({"planner.variant": variant, "estimator.kind": kind})
+                run_trial(cfg, robot, throws[0], seed, world=world)  # warm caches (Ruckig planners, imports)
+                per_tick = []
+                gc.collect()
+                gc.disable()
+                try:
+                    for throw in throws:
+                        clock = StageClock()
+                        run_trial(cfg, robot, throw, seed, world=world, clock=clock)
+                        per_tick.append(clock.stage_seconds())
+                finally:
+                    gc.enable()
+                ticks = np.concatenate(per_tick)
+                loop = ticks[:, columns].sum(axis=1)
+                out[f"{variant}+{kind}"] = {
+                    "stages": {name: summary(ticks[:, i]) for i, name in enumerate(STAGES)},
+                    "controller loop": summary(loop),
+                    "p99 share of 1 ms": float(np.percentile(loop, 99) / TICK),
+                    "ticks": int(loop.size)}
+    return out
+
+
+def trial_throughput(config: ExperimentConfig, trials: int, log: str, tmp: Path, repeats: int = 3) -> dict:
+    """Simulated seconds per wall second for whole trials (one core), with `log` none / summary / all,
+    through `simulate` as the CLI runs it; median and range over `repeats` runs."""
+    from batbot.core.experiments.runs import simulate
+    from batbot.core.throws.aiming import generate_throws
+
+    throws = generate_throws(config.throws, config.ball, trials, seed=123)
+    config = config.with_overrides(sim={"follow_through": log == "all"})  # as `batbot simulate` does
+    factors, simulated, walls = [], 0.0, []
+    for rep in range(repeats):
+        t0 = time.perf_counter()
+        frame = simulate(config, throws, seed=123, out=tmp / f"{log}-{rep}", log=log)
+        walls.append(time.perf_counter() - t0)
+        simulated = float(np.nansum(frame.get("sim_time", np.full(len(frame), np.nan))))
+        factors.append(simulated / walls[-1])
+    return {"trials": trials, "sim_s": simulated, "wall_s": float(np.median(walls)),
+            "realtime_factor": float(np.median(factors)), "realtime_factor_range": [min(factors), max(factors)],
+            "repeats": repeats}
+
+
+def hot_spots(config: ExperimentConfig, trials: int = 4, top: int = 15) -> dict:
+    """Where a trial's time goes: cProfile over `trials` whole trials (quintic + RLS, no log): the
+    functions with the most own time, with their share of the total and their calls per simulated tick,
+    and the profiled function calls per tick in all. (cProfile's own overhead inflates small functions;
+    the ranking and the flatness are what matter.)"""
+    import cProfile
+    import pstats
+
+    from batbot.core.experiments.trial import Throw, run_trial
+    from batbot.core.throws.aiming import generate_throws
+    from batbot.core.world.simulation import BatWorld
+
+    robot = Robot(config.robot_profile)
+    throws = [Throw.from_row(r) for r in generate_throws(config.throws, config.ball, trials + 1, 3).to_dict("records")]
+    profiler = cProfile.Profile()
+    ticks = 0
+    with BatWorld(robot, config.sim, config.ball) as world:
+        run_trial(config, robot, throws[0], 3, world=world)  # warm
+        profiler.enable()
+        for throw in throws[1:]:
+            ticks += round(run_trial(config, robot, throw, 3, world=world).row["sim_time"] / TICK)
+        profiler.disable()
+    stats = pstats.Stats(profiler).stats  # {(file, line, name): (calls, primitive calls, tottime, cumtime, ...)}
+    total = sum(v[2] for v in stats.values())
+    rows = sorted(stats.items(), key=lambda kv: kv[1][2], reverse=True)[:top]
+    return {"calls_per_tick": sum(v[0] for v in stats.values()) / ticks,
+            "top": [{"function": f"{Path(file).name}:{line}({name})", "own_time_share": v[2] / total,
+                     "calls_per_tick": v[0] / ticks} for (file, line, name), v in rows]}
+
+
+def pybullet_ceiling(config: ExperimentConfig, seconds: float = 2.0, repeats: int = 3) -> dict:
+    """PyBullet stepping the same world (arm, bat, ball) with no controller, vision or planner."""
+    from batbot.core.world.quiet_pybullet import pybullet as p
+    from batbot.core.world.simulation import BatWorld
+
+    robot = Robot(config.robot_profile)
+    factors = []
+    with BatWorld(robot, config.sim, config.ball) as world:
+        for _ in range(repeats):
+            world.reset(design_swing(robot, config.planner).start_posture, [2.5, -0.955, 0.5], [-7.0, 0.0, 1.0],
+                        [0, 0, 0])
+            steps = int(seconds / TICK)
+            t0 = time.perf_counter()
+            for _ in range(steps):
+                p.stepSimulation(physicsClientId=world.client)
+            factors.append(seconds / (time.perf_counter() - t0))
+    median = float(np.median(factors))
+    return {"sim_s": seconds, "wall_s": seconds / median, "realtime_factor": median,
+            "realtime_factor_range": [min(factors), max(factors)], "repeats": repeats}
+
+
+def machine_jitter(n: int = 5000, work: int = 1000) -> dict:
+    """The same pure-Python work (`work` float multiply-adds, ~40 µs) timed `n` times with the collector paused:
+    the spread this machine puts on any per-tick figure, whatever the code (the ratio p99 / median)."""
+    times = np.empty(n)
+    gc.disable()
+    try:
+        for k in range(n):
+            t0 = time.perf_counter_ns()
+            acc = 0.0
+            for i in range(work):
+                acc += i * 0.5
+            times[k] = time.perf_counter_ns() - t0
+    finally:
+        gc.enable()
+    out = summary(times * 1e-9)
+    out["p99 / median"] = out["p99_us"] / out["median_us"]
+    return out
+
+
+def summary(seconds: np.ndarray) -> dict:
+    """Median, 99th percentile and max in microseconds."""
+    us = seconds * 1e6
+    return {"median_us": float(np.median(us)), "p99_us": float(np.percentile(us, 99)),
+            "max_us": float(us.max()), "samples": int(us.size)}
+
+
+def floors(config: ExperimentConfig, n: int = 3000) -> dict[str, np.ndarray]:
+    """Seconds per call of the libraries under the loop: one Ruckig calculate (2 joints), one Pinocchio
+    RNEA, one PyBullet step of the batting world, and one PD + physics tick of batbot's world."""
+    import pinocchio as pin
+    import ruckig
+
+    from batbot.core.world.quiet_pybullet import pybullet as p
+    from batbot.core.world.simulation import BatWorld
+
+    robot = Robot(config.robot_profile)
+    q = design_swing(robot, config.planner).start_posture
+    out: dict[str, list] = {"ruckig calculate": [], "pinocchio rnea": [], "pybullet step": [], "pd + physics tick": []}
+    otg, inp = ruckig.Ruckig(2), ruckig.InputParameter(2)
+    inp.current_position, inp.target_position = [0.0, 0.0], [0.5, -0.4]
+    inp.target_velocity, inp.target_acceleration = [1.5, 1.0], [1.5, 2.0]
+    inp.max_velocity, inp.max_acceleration, inp.max_jerk = [10.0, 10.0], [400.0, 300.0], [2e4, 1.6e4]
+    inp.minimum_duration = 0.2
+    with BatWorld(robot, config.sim, config.ball) as world:
+        world.reset(q, [2.5, -0.955, 0.5], [-7.0, 0.0, 1.0], [0, 0, 0])
+        gc.disable()
+        try:
+            for _ in range(n):
+                t0 = time.perf_counter_ns()
+                otg.calculate(inp, ruckig.Trajectory(2))
+                t1 = time.perf_counter_ns()
+                pin.rnea(robot.model, robot.data, q, q, q)
+                t2 = time.perf_counter_ns()
+                p.stepSimulation(physicsClientId=world.client)
+                t3 = time.perf_counter_ns()
+                world.step(q, np.zeros(4))
+                t4 = time.perf_counter_ns()
+                for key, dt in zip(out, (t1 - t0, t2 - t1, t3 - t2, t4 - t3), strict=True):
+                    out[key].append(dt)
+        finally:
+            gc.enable()
+    return {k: np.array(v) * 1e-9 for k, v in out.items()}
+
+
+def sweep_scaling(config_name: str, throws: int, tmp: Path, repeats: int = 3) -> dict:
+    """Trials per second of the same sweep (both variants on `throws` throws) in-process and on a local
+    Dask cluster of 1 and of 2 worker processes. Each cluster is started and warmed up (every worker has
+    built its robot and world) before the clock starts: steady-state throughput, as in a long sweep.
+    Median over `repeats` runs; the 2-vs-1-worker speed-up is the ratio of the medians."""
+    from batbot.core.experiments.sweep import SweepSpec, base_config, local_cluster, run_sweep
+    from batbot.core.throws.aiming import generate_throws
+
+    def spec(seed: int, n: int) -> SweepSpec:
+        return SweepSpec(name="bench", config=config_name, seed=seed, log="none", throws={"n": n},
+                         grid={"planner.variant": ["quintic", "ruckig"]})
+
+    timed = spec(11, throws)
+    cfg = base_config(timed)
+    frame = generate_throws(cfg.throws, cfg.ball, throws, timed.seed)
+    warm = generate_throws(cfg.throws, cfg.ball, 4, 99)
+    out = {}
+    for label, workers in (("1 process", 0), ("dask, 1 worker", 1), ("dask, 2 workers", 2)):
+        cluster = local_cluster(workers) if workers else None
+        scheduler = None if cluster is None else cluster.scheduler_address
+        try:
+            run_sweep(spec(99, 4), warm, tmp / f"warm-{workers}", scheduler=scheduler,
+                      workers=0 if not workers else None)
+            rates = []
+            for rep in range(repeats):
+                t0 = time.perf_counter()
+                rows = run_sweep(timed, frame, tmp / f"{workers}-{rep}", scheduler=scheduler,
+                                 workers=0 if not workers else None)
+                rates.append(len(rows) / (time.perf_counter() - t0))
+        finally:
+            if cluster is not None:
+                cluster.close()
+        out[label] = {"trials": len(rows), "trials_per_s": float(np.median(rates)),
+                      "trials_per_s_range": [min(rates), max(rates)], "repeats": repeats}
+    out["speed-up 2 vs 1 (dask)"] = out["dask, 2 workers"]["trials_per_s"] / out["dask, 1 worker"]["trials_per_s"]
+    return out
+
+
+def peak_rss_mb() -> float:
+    """Peak resident memory of this process (MB)."""
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+TARGETS = {  # on one core of a 2-core machine like CI's
+    "controller loop p99 (us), quintic+rls": 100.0,
+    "controller loop p99 (us), worst variant+estimator": 100.0,
+    "trial throughput, log summary (x real time)": 20.0,
+    "trial throughput, log summary / PyBullet alone": 0.5,
+    "sweep speed-up, 2 vs 1 worker": 1.8,
+}
+
+
+def target_rows(results: dict) -> list[dict]:
+    """Each target with the measured figure and whether it is met."""
+    loops = results["controller_loop"]
+    throughput = results["trial_throughput"]
+    measured = {
+        "controller loop p99 (us), quintic+rls": loops["quintic+rls"]["controller loop"]["p99_us"],
+        "controller loop p99 (us), worst variant+estimator": max(v["controller loop"]["p99_us"]
+                                                                 for v in loops.values()),
+        "trial throughput, log summary (x real time)": throughput["log summary"]["realtime_factor"],
+        "trial throughput, log summary / PyBullet alone": throughput["log summary"]["realtime_factor"]
+        / throughput["pybullet alone"]["realtime_factor"],
+        "sweep speed-up, 2 vs 1 worker": results["sweep_scaling"]["speed-up 2 vs 1 (dask)"],
+    }
+    rows = []
+    for name, target in TARGETS.items():
+        value = measured[name]
+        met = value < target if "(us)" in name else value >= target
+        rows.append({"what": name, "target": target, "measured": value, "met": bool(met)})
+    return rows
+
+
+def run_benchmarks(config: ExperimentConfig, swings: int = 30, trials: int = 10, tmp: Path | None = None,
+                   sweep_throws: int = 24, progress: Callable[[str], None] | None = None,
+                   config_path: Path | None = None, profile_trials: int = 20) -> dict:
+    """All benchmarks as one JSON-able record; `progress` is told the name of each part as it starts.
+    `config_path` is where `config` came from (None: the default config), for the sampled `batbot simulate`."""
+    import tempfile
+
+    from batbot.core.provenance import versions
+
+    say = progress or (lambda _name: None)
+    all_cores = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
+    results = {"batbot": __version__, "python": platform.python_version(), "machine": platform.machine(),
+               "cpu_count": os.cpu_count(), "versions": versions(), "planner_tick": {}, "swing_start": {},
+               "floors": {}, "trial_throughput": {}}
+    say("sweep scaling (both cores)")
+    with tempfile.TemporaryDirectory(dir=tmp) as scratch:
+        results["sweep_scaling"] = sweep_scaling(config.name, sweep_throws, Path(scratch))
+    say("where the time goes (py-spy, native frames)")  # before pinning: the sampler gets the other core
+    with tempfile.TemporaryDirectory(dir=tmp) as scratch:
+        results["native_profile"] = native_profile(config_path, profile_trials, Path(scratch))
+    core = pin_to_one_core()
+    results["pinned_core"] = core
+    say("controller loop (closed-loop trials)")
+    results["controller_loop"] = controller_loop(config, trials)
+    robot = Robot(config.robot_profile)
+    say("planner ticks")
+    for variant in ("quintic", "ruckig"):
+        results["planner_tick"][variant] = summary(planner_tick_times(robot, config, variant, swings))
+        results["swing_start"][variant] = summary(swing_start_times(robot, config, variant))
+    say("floors")
+    for name, seconds in floors(config).items():
+        results["floors"][name] = summary(seconds)
+    results["machine_jitter"] = machine_jitter()
+    say("trial throughput")
+    with tempfile.TemporaryDirectory(dir=tmp) as scratch:
+        for log in ("none", "summary", "all"):
+            results["trial_throughput"][f"log {log}"] = trial_throughput(config, trials, log, Path(scratch))
+        logs = list((Path(scratch) / "all-0" / "logs").glob("*.mcap"))
+        sim_s = results["trial_throughput"]["log all"]["sim_s"]
+        results["mcap_bytes_per_sim_s"] = sum(f.stat().st_size for f in logs) / sim_s if sim_s else float("nan")
+    results["trial_throughput"]["pybullet alone"] = pybullet_ceiling(config)
+    say("hot spots (cProfile)")
+    results["hot_spots"] = hot_spots(config)
+    results["peak_rss_mb"] = peak_rss_mb()
+    results["targets"] = target_rows(results)
+    if all_cores:
+        os.sched_setaffinity(0, all_cores)
+    return results
+
+
+def write_results(results: dict, path: Path) -> Path:
+    """JSON, written atomically."""
+    return write_text(path, json.dumps(results, indent=2) + "\n")

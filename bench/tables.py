@@ -1,0 +1,84 @@
+"""The tables `batbot bench` prints from the results of `run_benchmarks` (the same figures as results.json)."""
+
+from __future__ import annotations
+
+from rich.console import Console
+from rich.table import Table
+
+from .native_profile import CODE_GROUPS
+
+
+def print_results(results: dict, console: Console) -> None:
+    """Every table of a benchmark run, in the order of the README's "Speed" section."""
+    loop = Table(title="The 1 kHz loop in closed-loop trials: µs per tick, median / p99 (controller = "
+                       "vision + estimator + planner + pd)")
+    combos = results["controller_loop"]
+    loop.add_column("stage")
+    for name in combos:
+        loop.add_column(name, justify="right")
+    for stage in next(iter(combos.values()))["stages"]:
+        loop.add_row(stage, *(f"{r['stages'][stage]['median_us']:.0f} / {r['stages'][stage]['p99_us']:.0f}"
+                              for r in combos.values()))
+    loop.add_row("controller", *(f"{r['controller loop']['median_us']:.0f} / {r['controller loop']['p99_us']:.0f}"
+                                 for r in combos.values()), style="bold")
+    loop.add_row("p99 / 1 ms", *(f"{100 * r['p99 share of 1 ms']:.0f} %" for r in combos.values()))
+    console.print(loop)
+    table = Table(title=f"Isolated ticks and floors, µs (pinned core: {results['pinned_core']})")
+    for col in ("what", "variant", "median", "p99", "max", "samples"):
+        table.add_column(col, justify="right" if col not in ("what", "variant") else "left")
+    for what in ("planner_tick", "swing_start", "floors"):
+        for variant, s in results[what].items():
+            table.add_row(what.replace("_", " "), variant, f"{s['median_us']:.1f}", f"{s['p99_us']:.1f}",
+                          f"{s['max_us']:.1f}", str(s["samples"]))
+    console.print(table)
+    jitter = results["machine_jitter"]
+    console.print(f"Machine jitter: the same pure-Python work timed {jitter['samples']} times, "
+                  f"{jitter['median_us']:.1f} / {jitter['p99_us']:.1f} µs median / p99 "
+                  f"(p99 {jitter['p99 / median']:.2f}× the median, whatever the code)")
+    speed = Table(title="Trial throughput on one core (simulated seconds per wall second)")
+    for col in ("run", "simulated (s)", "× real time (median)", "range"):
+        speed.add_column(col, justify="left" if col == "run" else "right")
+    for name, r in results["trial_throughput"].items():
+        lo, hi = r["realtime_factor_range"]
+        speed.add_row(name, f"{r['sim_s']:.2f}", f"{r['realtime_factor']:.1f}", f"{lo:.1f}–{hi:.1f}")
+    console.print(speed)
+    scaling = results["sweep_scaling"]
+    console.print("Sweep scaling, steady state: " + ", ".join(
+        f"{k} {v['trials_per_s']:.2f} trials/s" for k, v in scaling.items() if isinstance(v, dict))
+        + f"; speed-up 2 vs 1 worker {scaling['speed-up 2 vs 1 (dask)']:.2f}×")
+    console.print(f"Peak RSS {results['peak_rss_mb']:.0f} MB; MCAP {results['mcap_bytes_per_sim_s'] / 1e6:.2f} MB "
+                  "per simulated second with --log all")
+    spots = Table(title=f"Hot spots of a trial (cProfile, quintic + RLS): own time; "
+                        f"{results['hot_spots']['calls_per_tick']:.0f} Python-level calls per tick")
+    for col in ("function", "share", "calls per tick"):
+        spots.add_column(col, justify="left" if col == "function" else "right")
+    for row in results["hot_spots"]["top"][:10]:
+        spots.add_row(row["function"], f"{100 * row['own_time_share']:.1f} %", f"{row['calls_per_tick']:.2f}")
+    console.print(spots)
+    console.print(native_profile_table(results["native_profile"]))
+    targets = Table(title="Targets")
+    for col in ("what", "target", "measured", "met"):
+        targets.add_column(col, justify="left" if col == "what" else "right")
+    for row in results["targets"]:
+        targets.add_row(row["what"], f"{row['target']:g}", f"{row['measured']:.2f}", "yes" if row["met"] else "NO")
+    console.print(targets)
+
+
+def native_profile_table(profile: dict):
+    """The py-spy table of `batbot bench`: share of a trial's samples per stage, split by the code the CPU
+    was in (or the line saying why there is no profile)."""
+    if "skipped" in profile:
+        return f"Where the time goes: not measured ({profile['skipped']})"
+    table = Table(title=f"Where the time of batbot simulate --log summary goes (py-spy --native, "
+                        f"{profile['samples']} samples): % of all samples, by stage and by the code the CPU was in")
+    table.add_column("stage")
+    for col in ("all", *CODE_GROUPS):
+        table.add_column(col, justify="right")
+
+    def cells(shares: dict) -> list[str]:
+        return [f"{100 * sum(shares.get(c, 0.0) for c in codes):.1f}" for codes in CODE_GROUPS.values()]
+
+    for stage, share in profile["by_stage"].items():
+        table.add_row(stage, f"{100 * share:.1f}", *cells(profile["by_stage_code"][stage]))
+    table.add_row("all", "100.0", *cells(profile["by_code"]), style="bold")
+    return table

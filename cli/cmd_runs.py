@@ -1,0 +1,156 @@
+"""The commands of runs: `estimate`, `simulate`, `sweep`, `export` and `report`."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from batbot.core.errors import InputError
+
+from .common import check_variant, console, print_run_summary, progress_bar, throw_set, write_parquet
+
+
+def estimate(
+    config: Annotated[Path | None, typer.Option(help="Experiment config (TOML); default: the paper's.")] = None,
+    throws: Annotated[Path | None, typer.Option(help="Throws file (.parquet/.csv); default: --n seeded throws.")]
+    = None,
+    n: Annotated[int, typer.Option(min=1, max=100_000, help="Throws to generate when no --throws.")] = 50,
+    seed: Annotated[int, typer.Option(min=0, help="Root seed of throws and vision noise.")] = 0,
+    out: Annotated[Path, typer.Option(help="Output folder: estimator_eval.png, .parquet")] = Path("reports/estimate"),
+) -> None:
+    """Evaluate the estimators: the throws through the cameras and both estimators (RLS, Kalman), with and
+    without drag and spin; hitting-point and arrival-time error against time before impact."""
+    from rich.table import Table
+
+    from batbot.core.config import load_config
+    from batbot.core.experiments.estimator_eval import evaluate, plot_evaluation, summary_table
+
+    cfg = load_config(config)
+    df = throw_set(cfg, throws, n, seed)
+    with progress_bar("estimating") as bar:
+        task = bar.add_task("throws", total=2 * len(df))
+        result = evaluate(cfg, df, seed, progress=lambda k: bar.update(task, completed=k))
+    out.mkdir(parents=True, exist_ok=True)
+    table = summary_table(result)
+    write_parquet(result.summary, out / "estimator_eval.parquet")
+    write_parquet(result.ticks, out / "estimator_eval_ticks.parquet")
+    view = Table(title=f"Estimators on {len(df)} throws (medians; errors vs the true crossing)")
+    for col in ("condition", "estimator", "point error at swing start (cm)", "arrival-time error at swing start (ms)",
+                "point error at impact (cm)", "hitting point moved during swing (cm)"):
+        view.add_column(col, justify="left" if col in ("condition", "estimator") else "right")
+    for row in table.itertuples(index=False):
+        view.add_row(row.condition, row.estimator, f"{100 * row.start_point_error:.2f}",
+                     f"{1000 * row.start_time_error:+.1f}", f"{100 * row.final_point_error:.2f}",
+                     f"{100 * row.hit_point_moved:.2f}")
+    console.print(view)
+    console.print(f"wrote {plot_evaluation(result, out / 'estimator_eval.png')} and the tables beside it")
+
+
+def simulate(
+    config: Annotated[Path | None, typer.Option(help="Experiment config (TOML); default: the paper's.")] = None,
+    variant: Annotated[str | None, typer.Option(help="quintic (the paper's), septic or ruckig; default: the "
+                                                     "config's.")] = None,
+    estimator: Annotated[str | None, typer.Option(help="rls (the paper's) or kalman; default: the config's.")]
+    = None,
+    throws: Annotated[Path | None, typer.Option(help="Throws file (.parquet/.csv); default: --n seeded throws.")]
+    = None,
+    n: Annotated[int, typer.Option(min=1, max=1_000_000, help="Throws to generate when no --throws.")] = 20,
+    seed: Annotated[int, typer.Option(min=0, help="Root seed of the throws and of every trial's noise.")] = 0,
+    out: Annotated[Path, typer.Option(help="Output folder: results.parquet, logs/*.mcap, strobe/*.png")]
+    = Path("runs/simulate"),
+    log: Annotated[str, typer.Option(help="MCAP per trial: all (every topic at 1 kHz), summary, none.")]
+    = "summary",
+    render: Annotated[bool, typer.Option("--render", help="Strobe pictures 30 ms apart (paper Fig. 10).")]
+    = False,
+) -> None:
+    """Run trials in PyBullet: vision, estimator, hybrid planner and PD servo closed at 1 kHz."""
+    from batbot.core.config import load_config
+    from batbot.core.experiments.executor import SIMULATE_LOGS, log_policy
+    from batbot.core.experiments.runs import simulate as run_simulation
+
+    cfg = load_config(config)
+    check_variant(variant)
+    if estimator is not None and estimator not in ("rls", "kalman"):
+        raise InputError("--estimator", f"{estimator!r} is not allowed; use rls or kalman")
+    log_policy(log, SIMULATE_LOGS)  # InputError (exit 2) before any work
+    cfg = cfg.with_overrides(planner={"variant": variant or cfg.planner.variant},
+                             estimator={"kind": estimator or cfg.estimator.kind},
+                             sim={"follow_through": cfg.sim.follow_through or log == "all"})
+    df = throw_set(cfg, throws, n, seed)
+    with progress_bar("trials") as bar:
+        task = bar.add_task("trials", total=len(df))
+        frame = run_simulation(cfg, df, seed, out, log=log, strobe=render,
+                               progress=lambda k: bar.update(task, completed=k))
+    print_run_summary(frame, f"{cfg.planner.variant} + {cfg.estimator.kind} on {len(df)} throws (seed {seed})")
+    console.print(f"wrote {out / 'results.parquet'}" + ("" if log == "none" else f" and {out / 'logs'}"))
+
+
+def sweep(
+    spec: Annotated[Path, typer.Argument(help="Sweep spec (TOML) or a shipped name (paper, smoke).")],
+    out: Annotated[Path, typer.Option(help="Run folder: trials/, logs/, results.parquet.")] = Path("runs/sweep"),
+    scheduler: Annotated[str | None, typer.Option(help="Dask scheduler address (tcp://host:8786); "
+                                                       "default: a local cluster on all cores.")] = None,
+    workers: Annotated[int | None, typer.Option(min=0, max=1024, help="Local worker processes (0: in this "
+                                                                      "process); default: one per core.")] = None,
+    log: Annotated[str | None, typer.Option(help="MCAP per trial: none, failures, all; default: the spec's.")] = None,
+    recompute_stale: Annotated[bool, typer.Option(
+        "--recompute-stale", help="Recompute finished trials in --out that other code computed (by default the "
+                                  "sweep refuses to mix them in).")] = False,
+) -> None:
+    """Run a grid of configurations x a throw set x a seed, in parallel; resumable; paired variants."""
+    from batbot.core.experiments.executor import SWEEP_LOGS, log_policy
+    from batbot.core.experiments.rows import condition_column
+    from batbot.core.experiments.sweep import base_config, load_spec, run_sweep
+    from batbot.core.throws.files import write_throws
+
+    if log is not None:
+        log_policy(log, SWEEP_LOGS)
+    sweep_spec = load_spec(spec)
+
+    base = base_config(sweep_spec)
+    source = sweep_spec.throws
+    df = throw_set(base, Path(source.file) if source.file else None, source.n or 0, sweep_spec.seed)
+    out.mkdir(parents=True, exist_ok=True)
+    write_throws(df, out / "throws.parquet")
+    with progress_bar("trials") as bar:
+        task = bar.add_task("trials", total=None)
+        frame = run_sweep(sweep_spec, df, out, scheduler=scheduler, workers=workers, log=log,
+                          progress=lambda done, total: bar.update(task, completed=done, total=total),
+                          recompute_stale=recompute_stale)
+    variant = condition_column("planner.variant")
+    for label, part in frame.groupby([variant, "condition"] if variant in frame else ["condition"], sort=False):
+        print_run_summary(part, f"{sweep_spec.name}: {label}")
+    console.print(f"wrote {out / 'results.parquet'} ({len(frame)} trials)")
+
+
+def export(
+    run_dir: Annotated[Path, typer.Argument(help="A run folder with logs/*.mcap (simulate or sweep).")],
+    out: Annotated[Path, typer.Option(help="The per-tick table (.parquet).")] = Path("dataset.parquet"),
+) -> None:
+    """Turn a run's MCAP logs into one tidy per-tick table (schema: batbot.core.experiments.export)."""
+    from batbot.core.experiments.export import export_run
+
+    if out.suffix != ".parquet":
+        raise InputError("--out", f"{str(out)!r} must end in .parquet")
+    path, trials = export_run(run_dir, out)
+    console.print(f"wrote {path} ({trials} trials)")
+
+
+def report(
+    run_dirs: Annotated[list[Path], typer.Argument(help="One or more run folders with results.parquet (sweep or "
+                                                         "simulate); several are reported side by side.")],
+    out: Annotated[Path, typer.Option(help="Report folder: report.md, report.html, figures.")]
+    = Path("reports/report"),
+    figures_from: Annotated[Path | None, typer.Option(help="A run with --log all for the paper's figures; "
+                                                             "default: the first RUN_DIR.")] = None,
+    include: Annotated[list[Path] | None, typer.Option(help="Folders of batbot estimate / analyze outputs "
+                                                            "to include (repeatable).")] = None,
+) -> None:
+    """Statistical report of a run: success with Wilson intervals, paired variant comparison, the paper's
+    figures and numbers beside batbot's. Markdown and a self-contained HTML page."""
+    from batbot.core.reporting.reproduction import build_report
+
+    md, html = build_report(run_dirs, out, figures_from, tuple(include or ()))
+    console.print(f"wrote {md} and {html}")

@@ -1,0 +1,94 @@
+"""One trial as `batbot simulate` and `batbot sweep` both run it: the trial, its MCAP and strobe, one error policy.
+
+Any exception of a trial (a TrialError of the physics, or anything else) becomes that trial's error row, so a
+run or a sweep always goes on to the next throw; KeyboardInterrupt still stops it. Which trials keep an MCAP
+and in how much detail is a `LogPolicy`.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from enum import StrEnum
+from pathlib import Path
+
+from ..config import ExperimentConfig
+from ..errors import InputError
+from ..provenance import versions
+from ..world.robot import Robot
+from ..world.simulation import BatWorld
+from .outcome import Outcome
+from .trial import Throw, row_header, run_trial
+from .trial_log import write_trial_log
+
+STROBE_EVERY = 0.03  # s between the frames of a strobe picture (the paper's Fig. 10)
+
+
+class LoggedTrials(StrEnum):
+    """Which trials keep an MCAP."""
+
+    NONE = "none"
+    FAILURES = "failures"  # every trial that is not a batted ball
+    ALL = "all"
+
+
+class LogDetail(StrEnum):
+    """How much of a trial its MCAP keeps (core/experiments/trial_log.py)."""
+
+    ALL = "all"  # every topic at every tick
+    SUMMARY = "summary"  # events, result, and ball, command and arm state at 100 Hz
+
+
+@dataclass(frozen=True)
+class LogPolicy:
+    trials: LoggedTrials = LoggedTrials.ALL
+    detail: LogDetail = LogDetail.ALL
+
+    @property
+    def keeps_ticks(self) -> bool:
+        """Whether a trial must record its ticks (any trial may need its log)."""
+        return self.trials is not LoggedTrials.NONE
+
+    def wants(self, row: dict) -> bool:
+        """Whether this finished trial's MCAP is written."""
+        return self.trials is LoggedTrials.ALL or (self.trials is LoggedTrials.FAILURES and not row["hit"])
+
+
+SIMULATE_LOGS = {"all": LogPolicy(), "summary": LogPolicy(detail=LogDetail.SUMMARY),
+                 "none": LogPolicy(LoggedTrials.NONE)}
+SWEEP_LOGS = {"none": LogPolicy(LoggedTrials.NONE), "failures": LogPolicy(LoggedTrials.FAILURES), "all": LogPolicy()}
+
+
+def log_policy(value: str, choices: dict[str, LogPolicy], field: str = "--log") -> LogPolicy:
+    """The policy named `value` among `choices`; InputError naming the allowed ones otherwise."""
+    if value not in choices:
+        raise InputError(field, f"{value!r} is not allowed; use {', '.join(choices)}")
+    return choices[value]
+
+
+def error_row(config: ExperimentConfig, throw: Throw, seed: int, message: str) -> dict:
+    """The row of a trial that failed: its identity, outcome "error" and the message, every figure missing."""
+    return {**row_header(config, throw, seed), "outcome": str(Outcome.ERROR), "hit": False, "contact": False,
+            "swung": False, "error": message}
+
+
+def execute_trial(config: ExperimentConfig, robot: Robot, world: BatWorld, throw: Throw, seed: int,
+                  out: Path | None, log: LogPolicy, strobe: bool = False) -> dict:
+    """Run one trial in `world`, write its MCAP (out/logs/<id>.mcap) and strobe (out/strobe/<id>.png) if asked,
+    and return its row; any failure, writing included, becomes the trial's error row "<Type>: <message>"."""
+    try:
+        outcome = run_trial(config, robot, throw, seed, keep_ticks=log.keeps_ticks, world=world,
+                            strobe_every=STROBE_EVERY if strobe else None)
+        row = outcome.row
+        if out is not None and log.wants(row):
+            meta = {"seed": seed, "throw_id": throw.throw_id, "trial_id": row["trial_id"],
+                    "versions": json.dumps(versions(), sort_keys=True)}
+            write_trial_log(Path(out) / "logs" / f"{row['trial_id']}.mcap", outcome, config, robot, meta,
+                            str(log.detail))
+        if out is not None and strobe and outcome.strobe:
+            from ..reporting.figures import strobe_sheet
+
+            strobe_sheet(outcome.strobe, row, Path(out) / "strobe" / f"{row['trial_id']}.png")
+    except Exception as exc:  # noqa: BLE001 - one trial's failure is its row; the run goes on
+        return error_row(config, throw, seed, f"{type(exc).__name__}: {exc}")
+    return row

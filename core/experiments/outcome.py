@@ -1,0 +1,145 @@
+"""What a trial's bat-ball contact was: a batted ball, a touch, a miss; typed, with the thresholds as config.
+
+A hit is a batted ball (DESIGN.md): contact during the swing near the planned impact, with a positive
+normal impulse, from a bat that is swinging, and the ball leaving back toward the pitcher's side (+x) into a
+fair wedge. Everything else that touches the ball is recorded with its kind, but it is not a success:
+
+    ERROR       the trial could not be decided (non-finite state, a ball through the bat, a joint through its stop)
+    NO_SWING    the planner never swung (its typed Refusal says why), whatever touched the ball
+    MISS        a swing without any contact that pushed on the ball (a fly-by within PyBullet's contact
+                margin reports contact points with zero force: that is no contact)
+    GRAZE       contact whose normal impulse is below `min_normal_impulse`
+    OFF_WINDOW  contact outside [planned impact - window_before, planned impact + window_after], e.g. the
+                slowing bat in the follow-through, or the ball meeting the bat before the swing is under way
+    PARKED_BAT  contact from a bat moving toward the ball slower than `min_bat_speed` along the normal
+    FOUL        batted, but the ball leaves outside the fair wedge (azimuth, elevation)
+    BATTED      the success
+
+The first contact decides (a ball touched twice is judged by the first touch). The contact's figures
+(speeds, impulse, exit direction, the effective coefficient of restitution) come from the simulation's
+states just before and just after the contact steps, not from the config.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import StrEnum
+
+import numpy as np
+from pydantic import Field, model_validator
+
+from ..validation import Frozen
+
+
+class Outcome(StrEnum):
+    BATTED = "batted"
+    FOUL = "foul"
+    GRAZE = "graze"
+    PARKED_BAT = "parked_bat"
+    OFF_WINDOW = "off_window"
+    MISS = "miss"
+    NO_SWING = "no_swing"
+    ERROR = "error"
+
+    @property
+    def is_touch(self) -> bool:
+        """Contact that is not a batted ball: a graze, a foul, a near-parked bat, or off the swing window."""
+        return self in (Outcome.FOUL, Outcome.GRAZE, Outcome.PARKED_BAT, Outcome.OFF_WINDOW)
+
+
+class OutcomeConfig(Frozen):
+    """When a contact is a batted ball (SI units, degrees for angles). Each threshold with its reason."""
+
+
+    # The paper tolerates a timing error of 48 ms (section 4.4, about 20 % of t_b): a contact farther from
+    # the planned impact is not the planned hit (a bat slowing in the follow-through, or not yet swinging).
+    window_before: float = Field(0.048, ge=0.0, le=1.0)  # s before the planned impact
+    window_after: float = Field(0.048, ge=0.0, le=1.0)  # s after it
+    # 0.02 N s changes the 9.5 g ball's velocity by 2.1 m/s; a batted ball takes ~0.2 N s (from -7 to +13 m/s).
+    min_normal_impulse: float = Field(0.02, ge=0.0, le=10.0)  # N s
+    # A third of the designed 6 m/s: slower than that the ball mostly rebounds off the bat (a 7 m/s ball off
+    # a parked bat leaves at e 7 = 4 m/s; a 2 m/s bat adds (1 + e) 2 = 3 m/s).
+    min_bat_speed: float = Field(2.0, ge=0.0, le=50.0)  # m/s, the bat's speed toward the ball along the normal
+    # Fair territory: baseball's foul lines are 90 degrees apart, so +-45 degrees about +x (toward the pitcher).
+    fair_azimuth: float = Field(45.0, gt=0.0, le=180.0)  # deg, |atan2(vy, vx)| of the exit velocity
+    # From a grounder that bounces in front of the robot (-30 deg from 1.1 m lands ~2 m out) to a high fly;
+    # steeper up is a pop-up, steeper down a ball chopped into the floor.
+    min_elevation: float = Field(-30.0, ge=-90.0, le=90.0)  # deg
+    max_elevation: float = Field(60.0, ge=-90.0, le=90.0)  # deg
+
+    @model_validator(mode="after")
+    def _ordered(self) -> OutcomeConfig:
+        if self.min_elevation >= self.max_elevation:
+            raise ValueError(f"min_elevation {self.min_elevation} must be below max_elevation {self.max_elevation}")
+        return self
+
+
+@dataclass(frozen=True)
+class Contact:
+    """The first bat-ball contact of a trial, from the simulation's states around the contact steps.
+    Vectors are world frame (m/s); `normal` is the unit contact normal from the bat toward the ball."""
+
+    t: float  # s, trial time of the first step with a positive normal force
+    q5: float  # m, where along the bat (the virtual joint's coordinate)
+    normal: np.ndarray
+    impulse: float  # N s, the normal impulse over the contact steps
+    steps: int  # physics steps with a positive normal force
+    bat_velocity: np.ndarray  # of the bat's surface point at the contact, just before
+    bat_velocity_after: np.ndarray  # the same point just after
+    ball_velocity_in: np.ndarray  # just before
+    ball_velocity_out: np.ndarray  # just after: the exit velocity
+    point: np.ndarray | None = None  # m, world: where on the bat's surface (impulse-weighted)
+    q: np.ndarray | None = None  # rad, the arm's posture just before the contact
+
+    @property
+    def bat_speed(self) -> float:
+        """m/s, |bat velocity| at the contact point before the contact."""
+        return float(np.linalg.norm(self.bat_velocity))
+
+    @property
+    def bat_normal_speed(self) -> float:
+        """m/s, the bat's velocity toward the ball along the normal (> 0: swinging into it)."""
+        return float(self.bat_velocity @ self.normal)
+
+    @property
+    def exit_speed(self) -> float:
+        return float(np.linalg.norm(self.ball_velocity_out))
+
+    @property
+    def exit_azimuth(self) -> float:
+        """deg, atan2(vy, vx) of the exit velocity: 0 straight back toward the pitcher."""
+        vx, vy, _ = self.ball_velocity_out
+        return math.degrees(math.atan2(vy, vx))
+
+    @property
+    def exit_elevation(self) -> float:
+        """deg above the horizontal of the exit velocity."""
+        vx, vy, vz = self.ball_velocity_out
+        return math.degrees(math.atan2(vz, math.hypot(vx, vy)))
+
+    @property
+    def restitution(self) -> float:
+        """The effective coefficient of restitution along the normal: -(separating speed) / (approach speed),
+        bat and ball velocities both taken at the contact point, before and after."""
+        approach = float((self.ball_velocity_in - self.bat_velocity) @ self.normal)
+        separation = float((self.ball_velocity_out - self.bat_velocity_after) @ self.normal)
+        return -separation / approach if approach < -1e-9 else math.nan
+
+
+def classify(contact: Contact | None, swung: bool, planned_impact: float, config: OutcomeConfig) -> Outcome:
+    """The outcome of a decided trial (errors are classified by whoever caught them)."""
+    if not swung:
+        return Outcome.NO_SWING
+    if contact is None:
+        return Outcome.MISS
+    if contact.impulse < config.min_normal_impulse:
+        return Outcome.GRAZE
+    dt = contact.t - planned_impact
+    if not -config.window_before <= dt <= config.window_after:
+        return Outcome.OFF_WINDOW
+    if contact.bat_normal_speed < config.min_bat_speed:
+        return Outcome.PARKED_BAT
+    fair = (abs(contact.exit_azimuth) <= config.fair_azimuth
+            and config.min_elevation <= contact.exit_elevation <= config.max_elevation)
+    return Outcome.BATTED if fair else Outcome.FOUL

@@ -1,0 +1,318 @@
+"""Sweeps (`batbot sweep`): a grid of configurations x a throw set x one root seed, run in parallel.
+
+Spec (TOML, validated; one InputError line per bad field):
+
+    name = "paper-reproduction"
+    config = "paper"                 # base experiment config: a shipped name or a path
+    seed = 1                         # root seed: the throws and every trial's noise
+    log = "failures"                 # MCAP per trial: none | failures | all
+    [throws]
+    n = 1000                         # or: file = "throws.parquet"
+    [grid]                           # "section.field" = [values]; the product of all lists
+    "planner.variant" = ["quintic", "ruckig"]
+    "estimator.kind" = ["rls", "kalman"]
+
+Paired design: every grid point sees the same throws, and a trial's noise comes from (seed,
+throw_id) alone, so the variants meet the same balls and the same camera noise.
+
+Crash safety: each finished trial is written atomically as trials/<trial_id>.json, the id a hash of
+config + throw + seed; a rerun skips the ids already there, so an interrupted sweep resumes losing
+nothing and duplicating nothing. A trial that raises becomes a row with outcome "error" and its message,
+and the sweep goes on. Rows name the code that computed them (code hash): a rerun over rows of other code
+refuses, or with `recompute_stale` recomputes them, so a results table never mixes code silently. At the
+end every trial file of the sweep's grid is gathered into results.parquet, in a fixed order.
+
+Execution: dask.distributed, the same code path everywhere: a LocalCluster of one process per core
+by default, or an existing cluster with `scheduler="tcp://host:8786"` (dask-jobqueue on SLURM gives
+such an address). Without dask installed, and for `workers=0`, trials run in this process.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import os
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, Literal
+
+import pandas as pd
+from pydantic import Field, field_validator, model_validator
+
+from ..atomic import write_text
+from ..config import ExperimentConfig, load_config
+from ..errors import InputError, load_toml_model
+from ..provenance import code_hash
+from ..validation import Frozen
+from ..world.robot import DATA_DIR
+from .rows import condition_column
+
+SWEEP_DIR = DATA_DIR / "sweeps"
+
+
+class ThrowSource(Frozen):
+
+    n: int | None = Field(None, ge=1, le=1_000_000)
+    file: str | None = None
+
+    @model_validator(mode="after")
+    def _one(self) -> ThrowSource:
+        if (self.n is None) == (self.file is None):
+            raise ValueError("give exactly one of throws.n or throws.file")
+        return self
+
+
+class ReportSpec(Frozen):
+    """How the study's report leads: its title, the question it answers, and optionally a swept field whose
+    levels are compared with each other on the same throws (the faults study: the frame-loss rate)."""
+
+
+    title: str | None = None
+    question: str | None = None
+    levels: str | None = None  # a grid key
+    paper: bool = True  # the paper-vs-batbot table and the paper's figures belong in this study's report
+
+
+class SweepSpec(Frozen):
+    """A sweep: base config, throws, seed, the grid of overrides, and how its report leads."""
+
+
+    name: str = Field(min_length=1)
+    config: str = "paper"
+    seed: int = Field(0, ge=0, lt=2**63)
+    log: Literal["none", "failures", "all"] = "failures"
+    throws: ThrowSource
+    grid: dict[str, list[Any]] = Field(min_length=1)
+    report: ReportSpec = ReportSpec()
+
+    @model_validator(mode="after")
+    def _levels_swept(self) -> SweepSpec:
+        if self.report.levels is not None and self.report.levels not in self.grid:
+            raise ValueError(f"report.levels {self.report.levels!r} must be one of the grid's keys "
+                             f"({', '.join(self.grid)})")
+        return self
+
+    @field_validator("grid")
+    @classmethod
+    def _lists(cls, grid: dict[str, list[Any]]) -> dict[str, list[Any]]:
+        for key, values in grid.items():
+            if not values:
+                raise ValueError(f"grid.{key} is empty; give at least one value")
+            if key.count(".") < 1:
+                raise ValueError(f"grid key {key!r} must name a config field as section.field")
+        return grid
+
+
+def load_spec(path: str | Path) -> SweepSpec:
+    """Read and validate a sweep spec; a shipped name (data/sweeps/NAME.toml) or a path."""
+    path = Path(path)
+    if path.suffix != ".toml":
+        path = SWEEP_DIR / f"{path}.toml"
+    spec = load_toml_model(path, SweepSpec, "spec")
+    conditions(spec, source=str(path))  # every grid point must be a valid config
+    return spec
+
+
+def base_config(spec: SweepSpec) -> ExperimentConfig:
+    name = spec.config
+    path = Path(name) if name.endswith(".toml") else DATA_DIR / "configs" / f"{name}.toml"
+    return load_config(path)
+
+
+def conditions(spec: SweepSpec, source: str = "grid") -> list[tuple[dict[str, Any], ExperimentConfig]]:
+    """Every grid point: its overrides and its validated config, in a fixed order."""
+    base = base_config(spec)
+    keys = list(spec.grid)
+    out = []
+    for values in itertools.product(*(spec.grid[k] for k in keys)):
+        overrides = dict(zip(keys, values, strict=True))
+        out.append((overrides, base.with_fields(overrides, f"{source}: grid")))
+    return out
+
+
+def condition_label(overrides: dict[str, Any], spec: SweepSpec) -> str:
+    """The grid point by the fields that vary across the grid, without the planner variant (the pairing key of
+    the variants); "all" when nothing else varies."""
+    parts = [f"{k}={v}" for k, v in overrides.items() if k != "planner.variant" and len(spec.grid[k]) > 1]
+    return ", ".join(parts) or "all"
+
+
+# ---- workers ----------------------------------------------------------------------------------------
+_WORKER_CACHE: dict = {}
+
+
+def _world(config: ExperimentConfig):
+    """One Robot and one PyBullet world per worker process and physical setup."""
+    from ..world.robot import Robot
+    from ..world.simulation import BatWorld
+
+    key = (config.robot_profile, config.sim.model_dump_json(), config.ball.model_dump_json())
+    if key not in _WORKER_CACHE:
+        robot = Robot(config.robot_profile)
+        _WORKER_CACHE[key] = (robot, BatWorld(robot, config.sim, config.ball))
+    return _WORKER_CACHE[key]
+
+
+def run_task(config_json: str, overrides: dict, throw_row: dict, seed: int, out: str, log: str,
+             sweep_name: str = "", label: str = "all") -> dict:
+    """One trial on a worker: run it (core/experiments/executor.py), add the sweep's columns, write its row."""
+    from .executor import SWEEP_LOGS, execute_trial, log_policy
+    from .trial import Throw
+
+    config = ExperimentConfig.model_validate_json(config_json)
+    throw = Throw.from_row(throw_row)
+    _injected_crash(throw.throw_id)
+    robot, world = _world(config)
+    row = execute_trial(config, robot, world, throw, seed, Path(out), log_policy(log, SWEEP_LOGS))
+    row = {**row, **sweep_columns(sweep_name, overrides, label), "speed": float(throw_row.get("speed", float("nan"))),
+           "spin": float((throw_row["spin_x"] ** 2 + throw_row["spin_y"] ** 2 + throw_row["spin_z"] ** 2) ** 0.5)}
+    write_row(Path(out) / "trials" / f"{row['trial_id']}.json", row)
+    return row
+
+
+def sweep_columns(sweep_name: str, overrides: dict, label: str) -> dict:
+    """The columns a sweep adds to a trial's row: its name, the grid values (`cond.*`) and the condition label."""
+    return {"sweep": sweep_name, **{condition_column(k): v for k, v in overrides.items()}, "condition": label}
+
+
+CRASH_ENV = "BATBOT_CRASH_THROW"  # fault injection for the crash-safety tests: a throw id whose worker dies
+
+
+def _injected_crash(throw_id: int) -> None:
+    """Kill this worker process outright (no cleanup, as a segfault would) on the throw named in $BATBOT_CRASH_THROW."""
+    if os.environ.get(CRASH_ENV) == str(throw_id):
+        os._exit(70)
+
+
+def write_row(path: Path, row: dict) -> None:
+    """Atomically: a temporary file in the same folder, then rename (so a file is whole or absent)."""
+    write_text(path, json.dumps(row, sort_keys=True, default=_json_default))
+
+
+def _json_default(value):
+    if hasattr(value, "item"):
+        return value.item()
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+
+
+# ---- the sweep --------------------------------------------------------------------------------------
+def plan_tasks(spec: SweepSpec, throws: pd.DataFrame) -> list[tuple[str, dict, ExperimentConfig, dict]]:
+    """(trial id, overrides, config, throw row) for every trial of the sweep, in a fixed order."""
+    from .trial import Throw, trial_id
+
+    tasks = []
+    rows = throws.to_dict("records")
+    for overrides, config in conditions(spec):
+        for row in rows:
+            tasks.append((trial_id(config, Throw.from_row(row), spec.seed), overrides, config, row))
+    return tasks
+
+
+def run_sweep(spec: SweepSpec, throws: pd.DataFrame, out: Path, scheduler: str | None = None,
+              workers: int | None = None, log: str | None = None,
+              progress: Callable[[int, int], None] | None = None, recompute_stale: bool = False) -> pd.DataFrame:
+    """Run every trial not done yet; gather all into out/results.parquet; return the frame.
+
+    A finished trial computed by other code (another code hash, core/provenance.py) is never reused
+    silently: the sweep stops with an InputError naming how many and which code, unless
+    `recompute_stale`, which recomputes them."""
+    log = log or spec.log
+    out.mkdir(parents=True, exist_ok=True)
+    write_text(out / "spec.json", spec.model_dump_json(indent=2))
+    tasks = plan_tasks(spec, throws)
+    done = finished_trials(out, {t[0] for t in tasks})
+    stale = {tid for tid, code in done.items() if code != code_hash()}
+    if stale and not recompute_stale:
+        codes = sorted({done[tid] for tid in stale})
+        raise InputError("--out", f"{len(stale)} of the {len(done)} finished trials in {str(out)!r} were computed by "
+                         f"other code (code hash {', '.join(codes)}; this code is {code_hash()}): rerun with "
+                         "--recompute-stale to recompute them, or choose another --out")
+    todo = [t for t in tasks if t[0] not in done or t[0] in stale]
+    total, finished = len(tasks), len(tasks) - len(todo)
+    if progress:
+        progress(finished, total)
+    args = [(t[2].model_dump_json(), t[1], t[3], spec.seed, str(out), log, spec.name, condition_label(t[1], spec))
+            for t in todo]
+    for _ in _execute(args, scheduler, workers):
+        finished += 1
+        if progress:
+            progress(finished, total)
+    return gather(out, [t[0] for t in tasks], spec)
+
+
+def finished_trials(out: Path, trial_ids: set[str]) -> dict[str, str]:
+    """{trial id: code hash} of the sweep's trials already written in out/trials (an unreadable file is not
+    finished; a row without a code hash gets "unknown")."""
+    folder = out / "trials"
+    found = {}
+    for path in folder.glob("*.json") if folder.is_dir() else ():
+        if path.stem not in trial_ids:
+            continue
+        try:
+            found[path.stem] = str(json.loads(path.read_text()).get("code_hash", "unknown"))
+        except (OSError, ValueError):
+            continue  # a damaged file: the trial runs again
+    return found
+
+
+def _execute(args: list[tuple], scheduler: str | None, workers: int | None):
+    """Yield as trials finish: in-process, on a local Dask cluster, or on the cluster at `scheduler`."""
+    if not args:
+        return
+    if workers == 0 and scheduler is None:
+        for a in args:
+            yield run_task(*a)
+        return
+    from dask.distributed import Client, as_completed
+
+    cluster = None if scheduler is not None else local_cluster(workers or os.cpu_count() or 1)
+    client = Client(scheduler or cluster)
+    try:
+        futures = [client.submit(run_task, *a, pure=False) for a in args]
+        # Rows come back through the files the workers write, not through Dask: waiting for completion
+        # without fetching each result saves the client a transfer per trial (~2 ms of its CPU, measured on 48
+        # trials; on two cores it takes that from the workers).
+        for future in as_completed(futures):
+            if future.status == "error":  # the worker died or the task could not run: its row records it
+                a = args[futures.index(future)]
+                _record_lost(a, future.exception())
+            yield future
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def local_cluster(workers: int):
+    """A Dask LocalCluster of `workers` single-threaded processes (one trial at a time each: trials are
+    CPU-bound and hold the GIL), without Dask's sampling profiler in the workers: it wakes every 10 ms
+    to walk the task's stack (measured once on 2 cores, 48 trials: 7.4 trials/s with it on one worker,
+    8.2 without)."""
+    import dask
+    from dask.distributed import LocalCluster
+
+    with dask.config.set({"distributed.worker.profile.enabled": False}):
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+
+
+def _record_lost(task_args: tuple, exc: BaseException) -> None:
+    """A trial whose worker died: an error row, so the sweep goes on and the rerun does not repeat it."""
+    from .executor import error_row
+    from .trial import Throw
+
+    config_json, overrides, throw_row, seed, out, _log, sweep_name, label = task_args
+    config = ExperimentConfig.model_validate_json(config_json)
+    row = error_row(config, Throw.from_row(throw_row), seed, f"worker lost: {type(exc).__name__}: {exc}")
+    row |= sweep_columns(sweep_name, overrides, label)
+    write_row(Path(out) / "trials" / f"{row['trial_id']}.json", row)
+
+
+def gather(out: Path, trial_ids: list[str], spec: SweepSpec) -> pd.DataFrame:
+    """The sweep's rows in task order, written to out/results.parquet (atomically)."""
+    from .runs import write_results
+
+    rows = [json.loads((out / "trials" / f"{tid}.json").read_text()) for tid in trial_ids]
+    frame = pd.DataFrame(rows)
+    write_results(frame, out / "results.parquet", {"sweep": spec.name, "seed": spec.seed,
+                                                   "spec": spec.model_dump_json()})
+    return frame

@@ -1,0 +1,414 @@
+"""One trial: one throw, one configuration, one seed -> one result row (and optionally a log).
+
+The loop closes at 1 kHz as on the real robot: physics (PyBullet) -> two cameras -> estimator ->
+hybrid planner -> PD servo -> physics. Time t is measured from the ball's release.
+
+The row's outcome (core/experiments/outcome.py) is judged from the simulation's first bat-ball contact episode
+(core/world/simulation.py): its normal impulse, the bat's velocity at the contact point just before it, and the
+ball's velocities just before and just after it. The row also records whether the throw's true crossing of
+the hitting plane lies in the planner's strike zone, so a reader can tell an estimator's refusal from a
+ball no swing could reach.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..config import ExperimentConfig
+from ..errors import BatbotError
+from ..planning.generators import TICK
+from ..planning.planner import Event, EventKind, HitEstimate, HybridPlanner, Phase
+from ..planning.refusal import Refusal
+from ..provenance import row_identity
+from ..sensing.estimation import make_estimator
+from ..sensing.vision.stereo import StereoVision
+from ..world.robot import Robot
+from ..world.simulation import BatWorld, ContactEpisode
+from .outcome import Contact, Outcome, classify
+from .rows import TAU_RATIO_COLUMNS
+
+MAX_TRIAL_TIME = 1.6  # s after release: the ball is long past the robot by then
+
+
+class TrialError(BatbotError):
+    """A trial that cannot count as a hit or a miss (NaN, tunnelling, a joint through its stop)."""
+
+
+@dataclass(frozen=True)
+class Throw:
+    """Release state of one throw (world frame, SI units), its id, and (if known) where it truly crosses the
+    hitting plane (m)."""
+
+    throw_id: int
+    position: np.ndarray  # m
+    velocity: np.ndarray  # m/s
+    spin: np.ndarray  # rad/s
+    crossing: np.ndarray | None = None  # m, the true crossing point of the hitting plane
+
+    @classmethod
+    def from_row(cls, row) -> Throw:
+        """From a row of a throws table (core/throws/files.py schema)."""
+        crossing = None
+        if all(k in row for k in ("cross_x", "cross_y", "cross_z")):
+            crossing = np.array([row["cross_x"], row["cross_y"], row["cross_z"]], float)
+        return cls(int(row["throw_id"]),
+                   np.array([row["release_x"], row["release_y"], row["release_z"]], float),
+                   np.array([row["release_vx"], row["release_vy"], row["release_vz"]], float),
+                   np.array([row["spin_x"], row["spin_y"], row["spin_z"]], float), crossing)
+
+
+@dataclass
+class TickRecord:
+    """Everything of one tick, for the log (arrays are copies)."""
+
+    t: float
+    ball_p: np.ndarray
+    ball_v: np.ndarray
+    measurement: object | None
+    prediction: object | None
+    phase: str
+    q_d: np.ndarray
+    qd_d: np.ndarray
+    qdd_d: np.ndarray
+    q5_d: float
+    q: np.ndarray
+    qd: np.ndarray
+    tau: np.ndarray
+    bat_ball_distance: float
+
+
+@dataclass
+class TrialOutcome:
+    """The result row (`row`) and, if asked, the per-tick records and events."""
+
+    row: dict
+    ticks: list[TickRecord] = field(default_factory=list)
+    events: list = field(default_factory=list)
+    strobe: list = field(default_factory=list)  # (t, RGB image) frames, if asked
+    first_plan: dict | None = None  # the swing as planned at its start from r_b(0) alone (paper Fig. 9)
+    contact: Contact | None = None
+
+
+def trial_rng(seed: int, throw_id: int) -> np.random.Generator:
+    """The noise of one trial: from the run's root seed and the throw alone, so every configuration
+    (every planner variant, both estimators) sees the same noise draws on the same throw."""
+    return np.random.default_rng(np.random.SeedSequence([int(seed), int(throw_id)]))
+
+
+def config_hash(config: ExperimentConfig) -> str:
+    """A short stable hash of a configuration (its canonical JSON)."""
+    text = json.dumps(config.model_dump(mode="json"), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+def trial_id(config: ExperimentConfig, throw: Throw, seed: int) -> str:
+    """Id of one trial: a hash of the config, the throw's release state and the seed."""
+    parts = [config_hash(config), *(repr(float(v)) for v in (*throw.position, *throw.velocity, *throw.spin)),
+             str(throw.throw_id), str(int(seed))]
+    return hashlib.sha256("|".join(parts).encode()).hexdigest()[:16]
+
+
+def row_header(config: ExperimentConfig, throw: Throw, seed: int) -> dict:
+    """The columns every row starts with: its identity and the code that computed it."""
+    return {"trial_id": trial_id(config, throw, seed), "seed": int(seed), "config_hash": config_hash(config),
+            **row_identity(), "throw_id": throw.throw_id, "variant": config.planner.variant,
+            "estimator": config.estimator.kind, "ball_restitution": config.ball.restitution}
+
+
+def run_trial(config: ExperimentConfig, robot: Robot, throw: Throw, seed: int, keep_ticks: bool = False,
+              world: BatWorld | None = None, strobe_every: float | None = None,
+              clock: Callable[[int], None] | None = None) -> TrialOutcome:
+    """Run one trial and return its result row; errors of the physics become TrialError.
+
+    `strobe_every` (s) renders PyBullet TinyRenderer frames that far apart around the swing (Fig. 10).
+    `clock` (the benchmark's) is called with the stage number as each tick passes the marks in STAGES."""
+    own_world = world is None
+    world = world or BatWorld(robot, config.sim, config.ball)
+    try:
+        outcome = _run(config, robot, throw, trial_rng(seed, throw.throw_id), world, keep_ticks, strobe_every,
+                       clock)
+    finally:
+        if own_world:
+            world.close()
+    outcome.row = {**row_header(config, throw, seed), **outcome.row}
+    return outcome
+
+
+# What happens between the clock's marks k and k + 1 of a tick (the benchmark's names). The robot's own
+# computer would run "vision", "estimator", "planner" and "pd": the controller's 1 kHz loop.
+STAGES = ("synthesis", "vision", "estimator", "planner", "pd", "physics", "bookkeeping")
+CONTROLLER_STAGES = ("vision", "estimator", "planner", "pd")
+
+
+def _no_clock(_stage: int) -> None:
+    """The clock of an unmeasured trial."""
+
+
+def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock) -> TrialOutcome:
+    planner = HybridPlanner(robot, config.planner)
+    zone_refusal = planner.zone_refusal(throw.crossing) if throw.crossing is not None else None
+    estimator = make_estimator(config.estimator, config.ball)
+    vision = StereoVision(config.vision, rng)
+    vision.reset(throw.position)
+    world.reset(planner.q_s, throw.position, throw.velocity, throw.spin)
+    mark = clock or _no_clock
+    ball_r, bat_r = config.ball.radius, robot.bat_radius
+    stats = _Stats(robot)
+    ticks: list[TickRecord] = []
+    strobe: list = []
+    first_seen = None
+    ball_p, ball_v, _ = world.ball_state()
+    for k in range(int(MAX_TRIAL_TIME / TICK)):
+        t = k * TICK
+        mark(0)
+        vision.expose(t, ball_p)
+        mark(1)
+        m = vision.process(t)
+        mark(2)
+        if m is not None:
+            first_seen = t if first_seen is None else first_seen
+            estimator.update(m.t_capture, m.position)
+        plane = planner.hit_plane_x if planner.hit_plane_x is not None else config.estimator.zone_x
+        pred = estimator.predict_crossing(t, plane)
+        mark(3)
+        estimate = None if pred is None else HitEstimate(pred.point, pred.time_to_hit, pred.confident,
+                                                         float(max(pred.sigma)))
+        cmd = planner.tick(t, estimate)
+        mark(4)
+        world.servo(cmd.q, cmd.qd)
+        mark(5)
+        state = world.advance()
+        ball_p, ball_v, _ = world.ball_state()
+        mark(6)
+        q = state.q
+        _sanity(t, q, state.qd, ball_p, robot)
+        gap = math.inf  # m; the ball is not near the arm: no contact possible, no gap worth measuring
+        if keep_ticks or world.ball_near_arm():  # (a log has the gap at every tick)
+            dist, _s = world.bat_distance(ball_p)
+            gap = dist - ball_r - bat_r
+            if world.passed_through(ball_p, dist):
+                raise TrialError(f"ball passed through the bat at t = {t:.3f} s (centre {dist * 1e3:.1f} mm from "
+                                 f"its axis, no contact)")
+        stats.update(t, cmd, state, gap, planner, robot, touched=bool(world.contacts))
+        if strobe_every and planner.swing_start is not None and _strobe_due(t, planner, strobe_every, strobe):
+            strobe.append((t, world.render()))
+        if keep_ticks:
+            ticks.append(TickRecord(t, ball_p.copy(), ball_v.copy(), m, pred, str(cmd.phase), cmd.q.copy(),
+                                    cmd.qd.copy(), cmd.qdd.copy(), cmd.q5, q.copy(), state.qd.copy(),
+                                    state.tau.copy(), gap))
+        done = _finished(planner, ball_p, world.contacts, t, config.sim.follow_through)
+        mark(7)
+        if done:
+            break
+    planner.finish(t)
+    contact = contact_of(robot, world.contacts[0]) if world.contacts else None
+    outcome = classify(contact, planner.swing_start is not None, planner.planned_impact, config.outcome)
+    row = _row(planner, stats, contact, outcome, first_seen, zone_refusal, throw.crossing is not None,
+               len(world.contacts))
+    row["sim_time"] = t + TICK  # s of simulated time this trial took
+    events = _trial_events(planner, first_seen, contact, outcome)
+    return TrialOutcome(row, ticks, events, strobe, _first_plan(planner), contact)
+
+
+def contact_of(robot: Robot, episode: ContactEpisode) -> Contact:
+    """The outcome's view of a contact episode: the velocities of the bat's surface at the contact point
+    (Pinocchio's kinematics at the measured states just before and just after) and of the ball, the normal
+    and the impulse."""
+    (q0, qd0, _, ball_v0), (q1, qd1, _, ball_v1) = episode.before, episode.after
+    point = episode.point
+    return Contact(episode.t_start, robot.q5_of_point(q0, point), episode.normal, float(episode.impulse),
+                   episode.steps, robot.bat_point_velocity(q0, qd0, point), robot.bat_point_velocity(q1, qd1, point),
+                   np.array(ball_v0, float), np.array(ball_v1, float), point, np.array(q0, float))
+
+
+def _first_plan(planner: HybridPlanner) -> dict | None:
+    """The first plan at 1 ms over the swing (trial times), with r_b(0) and q_b(0)."""
+    if planner.first_plan is None:
+        return None
+    s = np.arange(0.0, planner.duration + TICK / 2, TICK)
+    q = planner.first_plan.evaluate(s)[0]
+    return {"t": (planner.swing_start + s).tolist(), "q": q.tolist(), "r_b0": planner.hit_points[0][1].tolist(),
+            "q_b0": planner.q_b_initial.tolist(), "t_b": planner.duration}
+
+
+def _trial_events(planner: HybridPlanner, first_seen, contact: Contact | None, outcome: Outcome) -> list[Event]:
+    """The planner's events with the trial's own: first detection, contact and the outcome."""
+    events = list(planner.events)
+    if first_seen is not None:
+        events.append(Event(first_seen, EventKind.FIRST_DETECTION))
+    if contact is not None:
+        events.append(Event(contact.t, EventKind.CONTACT, f"q5 = {contact.q5:.3f} m, bat {contact.bat_speed:.2f} m/s, "
+                                                          f"impulse {contact.impulse:.4f} N s"))
+    end = max([e.t for e in events], default=0.0)
+    events.append(Event(end, EventKind.OUTCOME, str(outcome)))
+    return sorted(events, key=lambda e: e.t)
+
+
+def _strobe_due(t: float, planner, every: float, frames: list) -> bool:
+    """A frame every `every` s from swing start to 90 ms after the planned impact."""
+    s = t - planner.swing_start
+    if s > planner.duration + 0.09 + 1e-9:
+        return False
+    return abs(s / every - round(s / every)) < 1e-6 and len(frames) <= round(s / every)
+
+
+def _finished(planner, ball_p, contacts: list[ContactEpisode], t, follow_through: bool) -> bool:
+    """The trial has decided: the ball is past the robot (or its first contact is over and the swing window
+    with it), and, if `follow_through`, the arm is at rest again."""
+    if planner.phase is Phase.NO_SWING:
+        return ball_p[0] < -0.3 or t > 1.0
+    if planner.phase is Phase.DONE:
+        return True
+    if follow_through or planner.phase is not Phase.FOLLOW_THROUGH:
+        return False
+    past_impact = t >= planner.planned_impact + 0.05
+    if contacts:
+        return past_impact and not contacts[0].open
+    return past_impact and ball_p[0] < -0.3
+
+
+def _sanity(t, q, qd, ball_p, robot) -> None:
+    values = (*q.tolist(), *qd.tolist(), *ball_p.tolist())
+    if not all(map(math.isfinite, values)):
+        raise TrialError(f"non-finite state at t = {t:.3f} s")
+    limits = robot.limits
+    for j, (angle, lo, hi) in enumerate(zip(values[:4], limits.position_min, limits.position_max, strict=True)):
+        if angle < lo - 0.05 or angle > hi + 0.05:  # rad past a mechanical stop
+            raise TrialError(f"J{j + 1} at {angle:+.3f} rad, beyond its stop, at t = {t:.3f} s")
+
+
+class _Stats:
+    """Running figures of a trial (torques, jerk, tracking, distances); plain float math on the 4-joint
+    vectors (a numpy call per 4-vector costs more than the arithmetic, and this runs every tick)."""
+
+    def __init__(self, robot: Robot):
+        self.tau_max = robot.limits.torque_max
+        self._peak_tau_ratio = [0.0] * 4
+        self.peak_tau_rate = 0.0  # N m/s, max over joints of |d tau / dt| of the applied torque before contact
+        self.prev_tau: list[float] | None = None
+        self.prev_qdd: list[float] | None = None
+        self.jerk_sq = 0.0
+        self.track_sq = 0.0
+        self.swing_ticks = 0
+        self.min_gap = math.inf
+        self.peak_bat_speed = 0.0  # m/s during the swing
+        self.bat_speed_at_impact = math.nan  # m/s of the planned contact point at the planned impact
+        self._commands: deque = deque(maxlen=3)  # (t, q_d, qd_d, qdd_d) of the last three ticks
+        self.torque_rate_jump = {"start": math.nan, "impact": math.nan}  # N m/s, see _torque_rate_jump
+
+    @property
+    def peak_tau_ratio(self) -> np.ndarray:
+        """(4,) peak |tau| / tau_max per joint."""
+        return np.array(self._peak_tau_ratio)
+
+    def update(self, t, cmd, state, gap, planner: HybridPlanner, robot: Robot, touched: bool = False) -> None:
+        """One tick's figures; `touched`: the ball has hit the bat (its knock is not the controller's torque
+        rate, which is taken until then)."""
+        self.min_gap = min(self.min_gap, gap)
+        if planner.phase in (Phase.WAITING, Phase.SWING) or t <= planner.planned_impact + 1.5 * TICK:
+            self._commands.append((t, cmd.q.copy(), cmd.qd.copy(), cmd.qdd.copy()))
+        if planner.swing_start is not None:
+            for name, at in (("start", planner.swing_start), ("impact", planner.planned_impact)):
+                if abs(t - at - TICK) < TICK / 2 and len(self._commands) == 3:
+                    self.torque_rate_jump[name] = _torque_rate_jump(robot, self._commands)
+        tau = state.tau.tolist()
+        peak = self._peak_tau_ratio
+        for j in range(4):
+            peak[j] = max(peak[j], abs(tau[j]) / self.tau_max[j])
+        if self.prev_tau is not None and not touched:
+            rate = max(abs(a - b) for a, b in zip(tau, self.prev_tau, strict=True)) / TICK
+            self.peak_tau_rate = max(self.peak_tau_rate, rate)
+        self.prev_tau = tau
+        phase = planner.phase
+        at_impact = phase is Phase.FOLLOW_THROUGH and math.isnan(self.bat_speed_at_impact)
+        if phase is Phase.SWING or at_impact:  # speed of the planned contact point on the bat, measured state
+            v = robot.bat_jacobian(state.q, cmd.q5)[:, :4] @ state.qd
+            speed = math.sqrt(float(v @ v))
+            if at_impact:
+                self.bat_speed_at_impact = speed
+                return
+            self.peak_bat_speed = max(self.peak_bat_speed, speed)
+            qdd = cmd.qdd.tolist()
+            if self.prev_qdd is not None:
+                self.jerk_sq += sum(((a - b) / TICK) ** 2 for a, b in zip(qdd, self.prev_qdd, strict=True))
+            self.prev_qdd = qdd
+            self.track_sq += sum((a - b) ** 2 for a, b in zip(cmd.q.tolist(), state.q.tolist(), strict=True))
+            self.swing_ticks += 1
+
+
+def _torque_rate_jump(robot: Robot, commands) -> float:
+    """max over joints of |tau(t+1) - 2 tau(t) + tau(t-1)| / dt (N m/s): the step in the rate of the torque the
+    command asks for (eq. 17 on q_d, qd_d, qdd_d, rotor inertia included) across the middle tick of three. A
+    trajectory whose jerk jumps there (the quintic at swing start, a switch of trajectories at impact) has a
+    step of M(q) times the jerk step; one with continuous jerk (the septic) only the step's curvature, O(dt)."""
+    (_, *first), (_, *middle), (_, *last) = commands
+    tau = [robot.inverse_dynamics(*c) for c in (first, middle, last)]
+    return float(np.max(np.abs(tau[2] - 2.0 * tau[1] + tau[0]))) / TICK
+
+
+def refusal_columns(refusal: Refusal | None, prefix: str) -> dict:
+    """A typed refusal as row columns: kind ("" for none), joint (1-4, 5 = q5, 0 = the J2/J3 motors, -1 = none)
+    and the amount beyond the limit (in the kind's unit)."""
+    if refusal is None:
+        return {f"{prefix}_kind": "", f"{prefix}_joint": -1, f"{prefix}_amount": math.nan}
+    return {f"{prefix}_kind": str(refusal.kind), f"{prefix}_joint": -1 if refusal.joint is None else refusal.joint,
+            f"{prefix}_amount": refusal.amount}
+
+
+def _row(planner: HybridPlanner, stats: _Stats, contact: Contact | None, outcome: Outcome, first_seen,
+         zone_refusal: Refusal | None, crossing_known: bool, contacts: int) -> dict:
+    swung = planner.swing_start is not None
+    nan3 = np.full(3, math.nan)
+    exit_v = contact.ball_velocity_out if contact else nan3
+    moved = (float(np.linalg.norm(planner.hit_points[-1][1] - planner.hit_points[0][1]))
+             if planner.hit_points else math.nan)
+    n = max(stats.swing_ticks, 1)
+    return {
+        "outcome": str(outcome),
+        "hit": outcome is Outcome.BATTED,
+        "contact": contact is not None,
+        "swung": swung,
+        **refusal_columns(planner.refusal, "refusal"),
+        "refused_attempts": len(planner.refusals),
+        "error": "",
+        "cross_in_zone": (zone_refusal is None) if crossing_known else None,
+        **refusal_columns(zone_refusal, "cross_refusal"),
+        "first_seen_t": math.nan if first_seen is None else first_seen,
+        "swing_start_t": planner.swing_start if swung else math.nan,
+        "swing_start_delay": (planner.swing_start - first_seen) if swung and first_seen is not None else math.nan,
+        "swing_time": planner.duration if swung else math.nan,
+        "contact_t": contact.t if contact else math.nan,
+        "timing_error": (contact.t - planner.planned_impact) if contact and swung else math.nan,
+        "contact_q5": contact.q5 if contact else math.nan,
+        "planned_q5": float(planner.q_b[4]) if planner.q_b is not None else math.nan,
+        "contacts": contacts,
+        "min_bat_ball_gap": stats.min_gap if math.isfinite(stats.min_gap) else math.nan,  # nan: never near
+        "bat_speed_at_contact": contact.bat_speed if contact else math.nan,
+        "bat_normal_speed": contact.bat_normal_speed if contact else math.nan,
+        "normal_impulse": contact.impulse if contact else math.nan,
+        "contact_cor": contact.restitution if contact else math.nan,
+        "bat_speed_at_impact": stats.bat_speed_at_impact,
+        "peak_bat_speed": stats.peak_bat_speed if swung else math.nan,
+        "exit_speed": float(np.linalg.norm(exit_v)),
+        "exit_vx": float(exit_v[0]), "exit_vy": float(exit_v[1]), "exit_vz": float(exit_v[2]),
+        "exit_azimuth": contact.exit_azimuth if contact else math.nan,
+        "exit_elevation": contact.exit_elevation if contact else math.nan,
+        "hit_point_moved": moved,
+        **{c: float(ratio) for c, ratio in zip(TAU_RATIO_COLUMNS, stats.peak_tau_ratio, strict=True)},
+        "peak_tau_rate": stats.peak_tau_rate,
+        "rms_jerk_qd": math.sqrt(stats.jerk_sq / n),
+        "torque_rate_jump_start": stats.torque_rate_jump["start"],
+        "torque_rate_jump_impact": stats.torque_rate_jump["impact"],
+        "rms_tracking_error": math.sqrt(stats.track_sq / n),
+        "limit_violations": len(planner.violations),
+        "max_lateness": planner.max_lateness,  # s, of every Ruckig plan computed, taken or not
+        "kept_targets": len(planner.kept),  # HT re-plans not taken: no posture on the branch, or a late Ruckig plan
+        "bound_scale": planner.first_plan.scale if planner.first_plan is not None else math.nan,
+    }

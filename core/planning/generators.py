@@ -1,0 +1,305 @@
+"""The trajectory generators of the hybrid planner: one interface, one class per variant.
+
+A generator turns a swing request (q_s at rest, the hitting posture q_b, the terminal state c_v, c_a and
+the swing's duration) into a plan, re-plans the HT joints (q3, q4) toward a moved q_b^HT during the swing,
+and makes the follow-through to rest. The planner (core/planning/planner.py) does the rest the same way for
+every variant: l^-1, the dynamics checks, the state machine. A plan answers `evaluate(swing times)` for
+all four joints (SW and HT joined) and is immutable: a re-plan returns a new one, so the plan made at
+swing start stays available (paper Fig. 9's first plan).
+
+- quintic (the paper, eq. 11): one 4-joint quintic from (q_s, 0, 0) to (q_b, c_v, c_a); the SW columns
+  never change, an HT re-plan moves q_b^HT, and since eq. 11 is linear in q_b that is a rank-one update
+  of k3..k5 (Polynomial.retarget).
+- septic (the paper's "order 7 or more", section 4.1): the same hybrid scheme with a 7th-order polynomial
+  that also starts with zero jerk and ends with zero jerk, and a septic follow-through that starts from the
+  impact's state and jerk: jerk is continuous at swing start and at impact, so the torque's rate is too.
+- ruckig (jerk-limited, the paper's future work): SW (2 joints) from rest to (q_b^SW, c_v, c_a) with
+  minimum_duration = the swing's duration; HT re-planned each tick from the state commanded at the
+  previous tick to (q_b^HT(t), c_v, c_a) in the time left. Ruckig may need longer: that lateness is kept
+  per plan, never hidden. At swing start its acceleration and jerk bounds are scaled to the lowest that is
+  still on time (or, with bounds "full", kept full unless the plan breaks a limit); the swing keeps its scale.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from ..errors import TrajectoryError
+from .dynamics_check import Violation
+from .jerk_limited import JerkLimited, JerkLimitedPlanner
+from .polynomials import Polynomial, Quintic, Septic
+from .refusal import Refusal, RefusalKind
+
+TICK = 0.001  # s: the paper's cycle time for vision, estimation, planning and servo
+SW, HT = slice(0, 2), slice(2, 4)
+RUCKIG_SCALES = (1.0, 0.85, 0.7, 0.55, 0.4)  # acceleration/jerk bound scales tried at swing start ("full" bounds)
+ON_TIME = 1e-6  # s: a Ruckig plan at most this late counts as reaching its target in the time asked
+
+
+@dataclass(frozen=True)
+class SwingRequest:
+    """What a swing must do: from rest at q_s (4,) to q_b (4,) with velocity c_v and acceleration c_a
+    (rad, rad/s, rad/s²) after `duration` s."""
+
+    q_s: np.ndarray
+    q_b: np.ndarray
+    c_v: np.ndarray
+    c_a: np.ndarray
+    duration: float
+
+
+Check = Callable[["SwingPlan"], list[Violation]]
+
+
+class SwingPlan(Protocol):
+    """A plan of the four joints over swing time s in [0, duration]."""
+
+    duration: float  # s
+    scale: float  # the acceleration/jerk bound scale it was made with (Ruckig), 1 otherwise
+
+    @property
+    def lateness(self) -> float:
+        """s by which its latest segment ends after the planned impact (0 for a polynomial)."""
+
+    def evaluate(self, s):
+        """(q, qd, qdd) at swing time(s) s: (4,) each for a scalar, (len, 4) for an array."""
+
+    def jerk(self, s) -> np.ndarray:
+        """Jerk (rad/s^3) at swing time s, (4,)."""
+
+    def switch_times(self) -> np.ndarray:
+        """Swing times where the plan's acceleration has corners (checked besides the regular grid)."""
+
+
+@dataclass(frozen=True, eq=False)
+class PolynomialPlan:
+    """A polynomial plan (the paper's quintic, or the septic): one 4-joint Polynomial whose SW columns are fixed
+    at swing start and whose HT columns are re-planned."""
+
+    polynomial: Polynomial
+    duration: float
+    scale: float = 1.0
+    lateness: float = 0.0  # a polynomial always ends on time
+
+    def evaluate(self, s):
+        return self.polynomial.evaluate(s)
+
+    def jerk(self, s) -> np.ndarray:
+        return self.polynomial.jerk(s)
+
+    def switch_times(self) -> np.ndarray:
+        return np.empty(0)  # smooth: the regular grid suffices
+
+    def retargeted(self, q_b: np.ndarray, new_ht: np.ndarray) -> PolynomialPlan:
+        """The same plan ending at q_b^HT = new_ht (2,) instead of q_b[2:4]."""
+        shift = np.zeros(4)
+        shift[HT] = new_ht - q_b[HT]
+        return PolynomialPlan(self.polynomial.retarget(shift), self.duration)
+
+
+@dataclass(frozen=True, eq=False)
+class JerkLimitedPlan:
+    """SW and HT Ruckig segments; the HT one starts at swing time `ht_start`."""
+
+    sw: JerkLimited
+    ht: JerkLimited
+    ht_start: float
+    duration: float
+    scale: float
+    planners: dict[str, JerkLimitedPlanner] = field(repr=False)
+
+    def evaluate(self, s):
+        if np.ndim(s):  # both segments' states per time joined in one array (the 1 kHz path)
+            times = np.asarray(s, float)
+            ht_times = (times - self.ht_start).tolist()
+            rows = [[a + b for a, b in zip(sw, ht, strict=True)] for sw, ht in
+                    zip(self.sw.states(times.tolist()), self.ht.states(ht_times), strict=True)]
+            out = np.array(rows)  # (len, 3, 4)
+            return out[:, 0], out[:, 1], out[:, 2]
+        sw = self.sw.evaluate(s)
+        ht = self.ht.evaluate(s - self.ht_start)
+        return tuple(np.concatenate((a, b)) for a, b in zip(sw, ht, strict=True))
+
+    @property
+    def lateness(self) -> float:
+        return self.ht.lateness
+
+    def jerk(self, s) -> np.ndarray:
+        return np.concatenate((self.sw.jerk(s), self.ht.jerk(s - self.ht_start)))
+
+    def switch_times(self) -> np.ndarray:
+        times = np.concatenate((self.sw.switch_times(), self.ht.switch_times() + self.ht_start))
+        return times[(times > 0.0) & (times < self.duration)]
+
+
+class PolynomialGenerator:
+    """Polynomial swings and follow-throughs: the paper's quintic (eq. 11), or the septic, which also starts and
+    ends each segment with a given jerk (zero at rest; the swing's end jerk is carried into the follow-through),
+    so that the torque's rate is continuous at swing start and at impact (the paper's section 4.1)."""
+
+    def __init__(self, name: str, limits=None):
+        self.name = name
+        self.septic = name == "septic"
+        self.lateness: list[float] = []  # a polynomial always ends on time
+
+    def reset(self) -> None:
+        self.lateness.clear()
+
+    def _segment(self, q0, v0, a0, j0, qb, vb, ab, duration: float) -> Polynomial:
+        if self.septic:  # end jerk 0: the follow-through starts without a jerk step
+            return Septic.from_boundary(q0, v0, a0, j0, qb, vb, ab, 0.0, duration)
+        return Quintic.from_boundary(q0, v0, a0, qb, vb, ab, duration)
+
+    def start(self, request: SwingRequest, check: Check, t: float) -> tuple[SwingPlan | None, Refusal | None]:
+        """The first plan, or the refusal of the first limit it breaks."""
+        r = request
+        plan = PolynomialPlan(self._segment(r.q_s, 0.0, 0.0, 0.0, r.q_b, r.c_v, r.c_a, r.duration), r.duration)
+        found = check(plan)
+        return (None, Refusal.of_violation(found[0], t)) if found else (plan, None)
+
+    def retarget(self, plan: PolynomialPlan, s: float, q_b: np.ndarray, new_ht: np.ndarray,
+                 request: SwingRequest) -> PolynomialPlan:
+        """The boundary problem with the new q_b^HT: linear in q_b, so a rank-one update (no time dependence)."""
+        return plan.retargeted(q_b, new_ht)
+
+    def follow_through(self, q0, v0, a0, j0, q_rest, duration: float, scale: float = 1.0):
+        """To rest at q_rest in `duration` s from the state (and, for the septic, the jerk) at impact."""
+        return self._segment(q0, v0, a0, j0, q_rest, 0.0, 0.0, duration)
+
+
+class JerkLimitedGenerator:
+    """Ruckig segments (community edition, offline) to the same terminal state as the polynomials.
+
+    `bounds = "lowest"` (the default): the acceleration and jerk bounds are scaled uniformly (velocity bounds
+    unscaled) to the lowest scale at which both the SW and the HT segment still reach (q_b, c_v, c_a) within the
+    swing time, found at swing start by bisection on the scale (to `SCALE_TOLERANCE`). A fixed-duration Ruckig
+    profile uses its bounds fully (bang-coast-bang), so at full bounds its "jerk-limited" swing is the
+    jerkiest of the three; at the lowest feasible bounds it is the gentlest jerk-limited swing that arrives on
+    time, which is the comparison on equal terms. The re-plans keep the swing's scale.
+    `bounds = "full"`: the full bounds, scaled down in RUCKIG_SCALES steps only until the plan passes the
+    dynamics check (the behaviour before; kept to show what full bounds do)."""
+
+    name = "ruckig"
+    SCALE_MIN = 1e-3  # the lowest scale tried
+    SCALE_TOLERANCE = 2e-3  # relative resolution of the bisection
+
+    def __init__(self, limits, bounds: str = "lowest"):
+        self.v_max = np.asarray(limits.velocity_max, float)
+        self.a_max = np.asarray(limits.acceleration_max, float)
+        self.j_max = np.asarray(limits.jerk_max, float)
+        self.bounds = bounds
+        self._planners: dict[float, dict[str, JerkLimitedPlanner]] = {}  # the full-bounds steps, built on first use
+        self.lateness: list[float] = []  # s per Ruckig plan, SW first
+
+    def reset(self) -> None:
+        self.lateness.clear()
+
+    def _build(self, scale: float) -> dict[str, JerkLimitedPlanner]:
+        return {name: JerkLimitedPlanner(self.v_max[j], scale * self.a_max[j], scale * self.j_max[j])
+                for name, j in (("sw", SW), ("ht", HT), ("all", slice(0, 4)))}
+
+    def planners(self, scale: float) -> dict[str, JerkLimitedPlanner]:
+        """The SW, HT and all-joint Ruckig planners at `scale` x the acceleration and jerk bounds (cached for the
+        few scales of RUCKIG_SCALES; a bisected scale builds its own)."""
+        if scale not in RUCKIG_SCALES:
+            return self._build(scale)
+        if scale not in self._planners:
+            self._planners[scale] = self._build(scale)
+        return self._planners[scale]
+
+    def _segment(self, planner: JerkLimitedPlanner, q0, v0, a0, qb, vb, ab, duration: float,
+                 keep: bool = True) -> JerkLimited:
+        zeros = np.zeros(planner.n)
+        segment = planner.plan(q0 + zeros, v0 + zeros, a0 + zeros, qb, vb, ab, max(duration, 0.0))
+        if keep:
+            self.lateness.append(segment.lateness)
+        return segment
+
+    def _segments(self, planners, r: SwingRequest, keep: bool = True) -> tuple[JerkLimited, JerkLimited]:
+        sw = self._segment(planners["sw"], r.q_s[SW], 0.0, 0.0, r.q_b[SW], r.c_v[SW], r.c_a[SW], r.duration, keep)
+        ht = self._segment(planners["ht"], r.q_s[HT], 0.0, 0.0, r.q_b[HT], r.c_v[HT], r.c_a[HT], r.duration, keep)
+        return sw, ht
+
+    def _on_time(self, scale: float, r: SwingRequest) -> bool:
+        """Whether both segments reach the terminal state within the swing time at `scale` (a Ruckig failure
+        at that scale counts as not)."""
+        try:
+            sw, ht = self._segments(self._build(scale), r, keep=False)
+        except TrajectoryError:
+            return False
+        return max(sw.lateness, ht.lateness) <= ON_TIME
+
+    def lowest_scale(self, r: SwingRequest) -> float | None:
+        """The lowest uniform acceleration/jerk scale in [SCALE_MIN, 1] at which the swing is on time (bisection,
+        assuming later-is-lower: lower bounds never make a profile shorter); None when even full bounds are late."""
+        if not self._on_time(1.0, r):
+            return None
+        lo, hi = self.SCALE_MIN, 1.0
+        if self._on_time(lo, r):
+            return lo
+        while hi - lo > self.SCALE_TOLERANCE * hi:
+            mid = math.sqrt(lo * hi)  # the scale spans decades: bisect its logarithm
+            lo, hi = (lo, mid) if self._on_time(mid, r) else (mid, hi)
+        return hi
+
+    def start(self, request: SwingRequest, check: Check, t: float) -> tuple[SwingPlan | None, Refusal | None]:
+        """The first plan (at the lowest on-time scale, or the largest full-bounds step that passes `check`), or a
+        refusal."""
+        r = request
+        scales = RUCKIG_SCALES
+        if self.bounds == "lowest":
+            lowest = self.lowest_scale(r)
+            scales = (1.0,) if lowest is None else (lowest,)
+        found: list[Violation] = []
+        for scale in scales:
+            planners = self.planners(scale)
+            try:
+                sw, ht = self._segments(planners, r)
+            except TrajectoryError as exc:
+                return None, Refusal(RefusalKind.NO_TRAJECTORY, t, detail=str(exc))
+            late = max(sw.lateness, ht.lateness)
+            if late > TICK:  # gentler bounds only make it later: this point is out of reach in the time
+                return None, Refusal(RefusalKind.NO_TRAJECTORY, t, value=r.duration + late, limit=r.duration,
+                                     detail=f"the jerk-limited swing needs {late * 1e3:.0f} ms more than "
+                                            f"{r.duration:.3f} s")
+            plan = JerkLimitedPlan(sw, ht, 0.0, r.duration, scale, planners)
+            found = check(plan)
+            if not found:
+                return plan, None
+        return None, Refusal.of_violation(found[0], t)
+
+    def retarget(self, plan: JerkLimitedPlan, s: float, q_b: np.ndarray, new_ht: np.ndarray,
+                 request: SwingRequest) -> JerkLimitedPlan:
+        """A new HT segment from the state commanded at the previous tick, for the time left from then.
+        Raises TrajectoryError when Ruckig has none."""
+        if np.array_equal(new_ht, q_b[HT]):
+            return plan  # same target: the current plan already ends there on time
+        start = max(s - TICK, 0.0)
+        q0, v0, a0 = plan.ht.evaluate(start - plan.ht_start)
+        ht = self._segment(plan.planners["ht"], q0, v0, a0, new_ht, request.c_v[HT], request.c_a[HT],
+                           plan.duration - start)
+        return JerkLimitedPlan(plan.sw, ht, start, plan.duration, plan.scale, plan.planners)
+
+    def follow_through(self, q0, v0, a0, j0, q_rest, duration: float, scale: float = 1.0):
+        """To rest at q_rest in (at least) `duration` s at the swing's bound scale (the impact's jerk is not
+        carried: a Ruckig segment starts from a state, and jerk is not part of it)."""
+        planner = self.planners(scale)["all"]
+        return planner.plan(q0, v0, np.clip(a0, -planner.a_max, planner.a_max), q_rest, np.zeros(4), np.zeros(4),
+                            duration)
+
+
+VARIANTS = ("quintic", "septic", "ruckig")
+
+
+def make_generator(name: str, limits, ruckig_bounds: str = "lowest"):
+    """The generator of a variant name (the planner config's `variant`: one of VARIANTS)."""
+    if name == "ruckig":
+        return JerkLimitedGenerator(limits, ruckig_bounds)
+    if name in ("quintic", "septic"):
+        return PolynomialGenerator(name)
+    raise ValueError(f"no trajectory generator {name!r}; the variants are {', '.join(VARIANTS)}")

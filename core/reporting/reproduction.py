@@ -1,0 +1,193 @@
+"""`batbot report`: the statistical report of a run, with the paper's numbers beside batbot's.
+
+Inputs: a run folder (`batbot sweep` or `batbot simulate`: results.parquet), optionally a run with
+full logs for the paper's figures (Figs. 7, 8, 9, 11, and Fig. 10's strobe), the estimator evaluation
+(`batbot estimate`) and the section-4 analyses (`batbot analyze`: comparison.json).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pandas as pd
+
+from ..atomic import write_atomic
+from ..errors import InputError
+from .analyses.run import COMPARISON_FILE, ComparisonRow, read_comparison
+from .report import PaperRow
+
+
+def load_results(run_dir: Path) -> pd.DataFrame:
+    """results.parquet of a run; InputError if missing or unreadable."""
+    path = Path(run_dir) / "results.parquet"
+    if not path.is_file():
+        raise InputError("RUN_DIR", f"{str(run_dir)!r} has no results.parquet (run batbot sweep or simulate)")
+    try:
+        frame = pd.read_parquet(path)
+    except Exception as exc:  # noqa: BLE001 - a damaged file is bad input, whatever pyarrow raised
+        raise InputError(str(path), f"not a readable Parquet file ({type(exc).__name__}: {exc})") from None
+    import pyarrow.parquet as pq
+
+    meta = pq.read_schema(path).metadata or {}
+    if b"batbot" in meta:
+        frame.attrs["versions"] = json.loads(meta[b"batbot"]).get("versions", {})
+    return frame
+
+
+def load_runs(run_dirs: list[Path]) -> pd.DataFrame:
+    """The rows of one or several runs. With several, each run's condition labels are prefixed with its
+    sweep's name (or its folder's), which also goes into a `run` column, so the runs' conditions stay apart."""
+    frames = [load_results(d) for d in run_dirs]
+    if len(frames) == 1:
+        return frames[0]
+    parts = []
+    for run_dir, frame in zip(run_dirs, frames, strict=True):
+        name = (str(frame["sweep"].dropna().iloc[0]) if "sweep" in frame and frame["sweep"].notna().any()
+                else Path(run_dir).name)
+        frame = frame.copy()
+        label = frame["condition"].astype(str) if "condition" in frame else pd.Series("all", index=frame.index)
+        frame["condition"] = name + ": " + label
+        frame["run"] = name
+        parts.append(frame)
+    out = pd.concat(parts, ignore_index=True)
+    out.attrs["versions"] = [f.attrs.get("versions", {}) for f in frames]
+    return out
+
+
+def _median(series: pd.Series, scale: float = 1.0, digits: int = 2) -> str:
+    value = float(series.median()) if len(series.dropna()) else math.nan
+    return "—" if not math.isfinite(value) else f"{value * scale:.{digits}f}"
+
+
+def paper_rows_from_results(results: pd.DataFrame) -> list[PaperRow]:
+    """The paper's trial-level numbers (section 3.3) beside each group's (condition, variant, estimator)."""
+    from .batting import _groups
+
+    rows = []
+    for label, part in _groups(results):
+        swung, batted = part[part.swung.astype(bool)], part[part.hit.astype(bool)]
+        contact = part[part.contact.astype(bool)] if "contact" in part else part.iloc[:0]
+        rows += [
+            PaperRow(f"success rate ({label})", "over 90 %",
+                     f"{100 * part.hit.mean():.1f} % of {len(part)} throws batted "
+                     f"({100 * len(batted) / max(len(swung), 1):.1f} % of swings)",
+                     "a batted ball: contact near the planned impact, positive impulse, swinging bat, fair exit"),
+            PaperRow(f"bat speed near the hitting point ({label})", "about 6 m/s",
+                     f"at contact {_median(contact.bat_speed_at_contact)} m/s (along the normal "
+                     f"{_median(contact.bat_normal_speed)}), peak in the swing {_median(swung.peak_bat_speed)} m/s",
+                     "medians; at contact = the bat's surface at the contact point just before it"),
+            PaperRow(f"exit speed of batted balls ({label})", "—",
+                     f"{_median(batted.exit_speed)} m/s" if len(batted) else "—", "median"),
+            PaperRow(f"swing start after first detection ({label})", "about 0.1 s",
+                     f"{_median(swung.swing_start_delay, 1000, 0)} ms", "median"),
+            PaperRow(f"time from throw to hit ({label})", "0.3–0.4 s",
+                     f"{_median(batted.contact_t, 1, 3)} s (median; 5–95 %: "
+                     f"{batted.contact_t.quantile(0.05):.3f}–{batted.contact_t.quantile(0.95):.3f} s)"
+                     if len(batted) else "—", ""),
+            PaperRow(f"hitting point movement during one swing ({label})", "about 15 cm (one throw)",
+                     f"median {_median(swung.hit_point_moved, 100, 1)} cm, max "
+                     f"{100 * swung.hit_point_moved.max():.1f} cm" if len(swung) else "—",
+                     "the drag-heavy ball leaves the fitted parabola"),
+        ]
+    return rows
+
+
+def analysis_rows(comparison: list[ComparisonRow]) -> list[PaperRow]:
+    """The section-4 comparison (one value per variant) as report rows."""
+    return [PaperRow(r.quantity, r.paper, "; ".join(f"{v}: {value}" for v, value in r.values.items() if value), r.note)
+            for r in comparison]
+
+
+def pick_figure_trial(run_dir: Path) -> Path | None:
+    """The logged hit with the largest hitting-point movement (the paper's Fig. 8 situation)."""
+    logs = Path(run_dir) / "logs"
+    if not logs.is_dir():
+        return None
+    frame = load_results(run_dir)
+    hits = frame[frame.hit.astype(bool) & frame.trial_id.map(lambda t: (logs / f"{t}.mcap").is_file())]
+    if hits.empty:
+        return None
+    best = hits.sort_values(["hit_point_moved", "trial_id"], ascending=[False, True]).trial_id.iloc[0]
+    return logs / f"{best}.mcap"
+
+
+# Captions of the figures `batbot analyze` and `batbot estimate` write, by file name.
+CAPTIONS = {
+    "swing_torques.png": "Fig. 11 — joint velocity and torque (eq. 17) against the limits while the hitting point "
+                         "moves 10 cm up during the swing; dashed: the first plan from r_b(0) alone",
+    "swing_torques_overlay.png": "Fig. 11 with the variants overlaid: where the torque's slope steps (swing start, "
+                                 "impact) the generators differ",
+    "strike_zone.png": "Fig. 12 — the strike zone: the points of the hitting plane the planner swings at within the "
+                       "limits, per variant, coloured by what bounds it",
+    "trackable_region.png": "Fig. 13 — the trackable region: how far the hitting point may move at 2 m/s during the "
+                            "swing in each direction and still be hit, and what stops it",
+    "timing_tolerance.png": "Fig. 14 — the timing tolerance by eq. 20 against the incidence angle: both edges, with "
+                            "the paper's 48 ms and its saturation at 23°",
+    "estimator_eval.png": "The estimators against the truth: hitting-point and arrival-time error before impact, "
+                          "with and without drag and spin",
+}
+REPRODUCTION_TITLE = "batbot: reproduction of Senoo, Namiki, Ishikawa (2006)"
+
+
+def run_spec(run_dir: Path):
+    """The sweep spec a run folder was made with (its spec.json), or None (a `batbot simulate` run)."""
+    from ..experiments.sweep import SweepSpec
+
+    path = Path(run_dir) / "spec.json"
+    if not path.is_file():
+        return None
+    try:
+        return SweepSpec.model_validate_json(path.read_text())
+    except ValueError as exc:
+        raise InputError(str(path), f"not a sweep spec batbot can read ({type(exc).__name__})") from None
+
+
+def build_report(run_dirs: Path | list[Path], out: Path, figures_run: Path | None = None,
+                 extra_dirs: tuple[Path, ...] = ()) -> tuple[Path, Path]:
+    """Write out/report.md and out/report.html for one run or several (their rows side by side). The first
+    run's sweep spec gives the title, the question and the levels the report leads with; the paper's table
+    and figures come with a spec that asks for them (the reproduction) or a run without a spec."""
+    from ..config import load_config
+    from ..world.robot import Robot
+    from .figures import paper_figures
+    from .report import write_report
+
+    run_dirs = [Path(run_dirs)] if isinstance(run_dirs, str | Path) else [Path(d) for d in run_dirs]
+    results = load_runs(run_dirs)
+    spec = run_spec(run_dirs[0])
+    lead = spec.report if spec is not None else None
+    with_paper = lead is None or lead.paper
+    out.mkdir(parents=True, exist_ok=True)
+    figures: dict[str, Path] = {}
+    notes: list[str] = []
+    source = figures_run or run_dirs[0]
+    log = pick_figure_trial(source) if with_paper else None
+    if log is not None:
+        figures |= paper_figures(log, out / "figures", Robot(load_config().robot_profile))
+        strobe = Path(source) / "strobe" / f"{log.stem}.png"
+        if strobe.is_file():
+            figures["Fig. 10 — the swing, 30 ms apart (TinyRenderer)"] = _copy(strobe, out / "figures" / "fig10.png")
+        notes.append(f"Figures 7–11 are drawn from trial {log.stem} ({log}).")
+    elif figures_run is not None:
+        notes.append(f"No logged hit was found in {figures_run} for the paper's figures (run with --log all).")
+    paper_rows = paper_rows_from_results(results) if with_paper else []
+    for extra in extra_dirs:
+        comparison = Path(extra) / COMPARISON_FILE  # batbot analyze
+        if comparison.is_file():
+            paper_rows += analysis_rows(read_comparison(comparison))
+        for png in sorted(Path(extra).glob("*.png")):
+            figures[CAPTIONS.get(png.name, png.stem.replace("_", " "))] = _copy(png, out / "figures" / png.name)
+    title = (lead.title if lead is not None and lead.title else
+             REPRODUCTION_TITLE if with_paper else f"batbot: {spec.name}")
+    own = results[results["run"] == results["run"].iloc[0]] if "run" in results else results
+    return write_report(results, out, title, figures=figures, paper_rows=paper_rows, notes=notes,
+                        question=lead.question if lead is not None else None,
+                        levels=lead.levels if lead is not None else None, paired=own)
+
+
+def _copy(source: Path, target: Path) -> Path:
+    """Into the report's folder (atomically), so the report stands on its own."""
+    data = Path(source).read_bytes()
+    return write_atomic(target, lambda tmp: tmp.write_bytes(data))

@@ -1,0 +1,212 @@
+"""Throws aimed through the hitting plane under the full force model, and seeded sets of them.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+import pandas as pd
+
+from ..errors import DomainError, InputError
+from ..world.ball import GRAVITY, BallConfig, ForceModel, fly, plane_crossing
+from .distributions import DRAWS_PER_THROW, ThrowConfig, draw
+from .files import BALL_FIELDS, GROUPS, SCHEMA
+
+MAX_FLIGHT = 10.0  # s: a throw that has not reached the plane by then is refused
+AIM_TOLERANCE = 1e-6  # m: the aimed flight passes this close to its target
+AIM_ITERATIONS = 15
+
+# ----------------------------------------------------------------------------------------------- aiming
+
+
+def launch_velocity(speed: float, elevation: float, azimuth: float) -> np.ndarray:
+    """Release velocity (m/s) for a speed (m/s), an elevation above the horizontal (rad) and an azimuth
+    (rad) from -x toward +y: speed · (-cos e cos a, cos e sin a, sin e)."""
+    ce = math.cos(elevation)
+    return speed * np.array([-ce * math.cos(azimuth), ce * math.sin(azimuth), math.sin(elevation)])
+
+
+def flight_time_estimate(distance: float, speed: float, forces: ForceModel) -> float:
+    """Time (s) to cover `distance` (m) along a straight line under drag alone (gravity ignored)."""
+    k = forces.k_drag
+    return distance / speed if k * distance < 1e-9 else math.expm1(k * distance) / (k * speed)
+
+
+def crossing(p0, v0, spin, forces: ForceModel, plane_x: float, duration: float):
+    """`plane_crossing` of the flight from (p0 m, v0 m/s, spin rad/s): (t s, p m, v m/s) or None.
+
+    Integrates for `duration` s and doubles it while the ball has not reached the plane, up to MAX_FLIGHT."""
+    while True:
+        hit = plane_crossing(fly(p0, v0, spin, forces, duration), plane_x)
+        if hit is not None or duration >= MAX_FLIGHT:
+            return hit
+        duration = min(2.0 * duration, MAX_FLIGHT)
+
+
+def _initial_aim(p0: np.ndarray, speed: float, target: np.ndarray, t: float, plane_x: float):
+    """Straight line to the target raised by the gravity drop; its Jacobian d(y, z)/d(elevation, azimuth)."""
+    run = p0[0] - plane_x
+    dy, dz = target - p0[1:]
+    azim = math.atan2(dy, run)
+    elev = math.atan2(dz + 0.5 * GRAVITY * t * t, math.hypot(run, dy))
+    ca, ta, te = math.cos(azim), math.tan(azim), math.tan(elev)
+    drop = GRAVITY * t * t
+    jac = np.array([[0.0, run / ca**2],
+                    [run / (math.cos(elev) ** 2 * ca) - drop * te, run * te * ta / ca - drop * ta]])
+    return np.array([elev, azim]), jac
+
+
+def aim_throw(p0, speed: float, target, spin, forces: ForceModel, plane_x: float,
+              tolerance: float = AIM_TOLERANCE) -> tuple[float, float, tuple]:
+    """Launch elevation and azimuth (rad) that send a ball released at p0 (m) with `speed` (m/s) and
+    `spin` (rad/s) through `target` = (y, z) (m) on the plane x = plane_x, under the full force model.
+
+    Broyden (secant) iterations on (elevation, azimuth) with `fly` + `plane_crossing`, starting from a
+    straight line corrected for gravity; 3-6 flights. Returns (elevation, azimuth, crossing of the
+    aimed flight). DomainError if no direction reaches the target."""
+    p0, target = np.asarray(p0, float), np.asarray(target, float)
+    t_guess = flight_time_estimate(float(np.linalg.norm([p0[0] - plane_x, *(target - p0[1:])])), speed, forces)
+    angles, jac = _initial_aim(p0, speed, target, t_guess, plane_x)
+    duration = 1.3 * t_guess + 0.05
+    prev = None
+    for _ in range(AIM_ITERATIONS):
+        hit = crossing(p0, launch_velocity(speed, *angles), spin, forces, plane_x, duration)
+        if hit is None:
+            break
+        duration = 1.2 * hit[0] + 0.02
+        miss = hit[1][1:] - target
+        if np.linalg.norm(miss) < tolerance:
+            return float(angles[0]), float(angles[1]), hit
+        if prev is not None:  # Broyden's good update from the last step
+            step, change = angles - prev[0], miss - prev[1]
+            jac = jac + np.outer(change - jac @ step, step) / (step @ step)
+        step = -np.linalg.solve(jac, miss)
+        step *= min(1.0, 0.3 / max(np.abs(step).max(), 1e-300))  # at most 0.3 rad per iteration
+        prev = (angles, miss)
+        angles = angles + step
+    raise DomainError(f"no launch direction at {speed:.3g} m/s from {np.round(p0, 3).tolist()} m reaches the "
+                      f"target (y, z) = {np.round(target, 3).tolist()} m on x = {plane_x} m")
+
+
+def _hardest_throws(config: ThrowConfig) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
+    """The release point, target and spins of the hardest throw a config can draw: from the far, low
+    corner of the release draws to the high corner of the targets farthest off line, with no spin and
+    with the strongest topspin (the Magnus force pushes it down) if the config can draw one."""
+    ry, ty = max(((config.release_y.lo, config.target_y.hi), (config.release_y.hi, config.target_y.lo)),
+                 key=lambda pair: abs(pair[1] - pair[0]))
+    spins = [np.zeros(3)]
+    if config.spin_probability > 0 and {"topspin", "random"} & set(config.spin_axes):
+        spins.append(np.array([0.0, -config.spin_rate.hi, 0.0]))
+    return np.array([config.release_x.hi, ry, config.release_z.lo]), np.array([ty, config.target_z.hi]), spins
+
+
+def check_reachable(config: ThrowConfig, ball: BallConfig) -> None:
+    """InputError if the hardest throw the config can draw (see _hardest_throws), at the lowest speed,
+    cannot be aimed through its target under `ball`'s force model (a drag-heavy ball thrown too slowly
+    from too far away falls short of a high target)."""
+    forces = ForceModel.of(ball)
+    p0, target, spins = _hardest_throws(config)
+    for spin in spins:
+        try:
+            aim_throw(p0, config.speed.lo, target, spin, forces, config.hit_plane_x)
+        except DomainError:
+            spun = f" with {config.spin_rate.hi:g} rad/s topspin" if spin.any() else ""
+            raise InputError("throws", f"the hardest throw this config draws cannot reach its target: "
+                             f"{config.speed.lo:g} m/s{spun} from {np.round(p0, 3).tolist()} m to (y, z) = "
+                             f"{np.round(target, 3).tolist()} m on x = {config.hit_plane_x:g} m; raise speed.lo, "
+                             "or narrow the release and target draws (sd, clip)") from None
+
+
+
+def _ball_columns(ball: BallConfig) -> dict:
+    return {col: getattr(ball, name) for col, name in BALL_FIELDS.items()}
+
+
+def _crossing_columns(hit, plane_x: float) -> dict:
+    t, p, v = hit
+    return {"cross_t": float(t), "cross_x": float(plane_x), "cross_y": float(p[1]), "cross_z": float(p[2]),
+            "cross_vx": float(v[0]), "cross_vy": float(v[1]), "cross_vz": float(v[2])}
+
+
+def _throw_row(config: ThrowConfig, forces: ForceModel, child: np.random.SeedSequence) -> dict:
+    """The draws, the aim and the truth of one throw (without ids and ball columns)."""
+    d = draw(config, np.random.default_rng(child).random(DRAWS_PER_THROW))
+    elev, azim, hit = aim_throw(d.release, d.speed, d.target, d.spin, forces, config.hit_plane_x)
+    v0 = launch_velocity(d.speed, elev + d.deflection[0], azim + d.deflection[1])
+    if d.deflection.any():
+        hit = crossing(d.release, v0, d.spin, forces, config.hit_plane_x, 1.3 * hit[0] + 0.05)
+        if hit is None:  # pragma: no cover - a few degrees of scatter cannot stop the ball
+            raise DomainError(f"a scattered throw from {d.release.tolist()} m never reaches x = {config.hit_plane_x}")
+    return {"release_x": d.release[0], "release_y": d.release[1], "release_z": d.release[2],
+            "release_vx": v0[0], "release_vy": v0[1], "release_vz": v0[2], "speed": d.speed,
+            "spin_x": d.spin[0], "spin_y": d.spin[1], "spin_z": d.spin[2],
+            "target_y": d.target[0], "target_z": d.target[1], **_crossing_columns(hit, config.hit_plane_x)}
+
+
+def _typed(rows: list[dict]) -> pd.DataFrame:
+    """Rows -> a frame with SCHEMA's column order and dtypes (only the columns present)."""
+    df = pd.DataFrame(rows)
+    cols = [c for c in SCHEMA if c in df.columns]
+    return df[cols].astype({c: SCHEMA[c][0] for c in cols}).reset_index(drop=True)
+
+
+def generate_throws(config: ThrowConfig, ball: BallConfig, n: int, seed: int,
+                    progress: Callable[[int], None] | None = None) -> pd.DataFrame:
+    """`n` throws from root seed `seed`: one SCHEMA row each, throw i drawn from child i of
+    SeedSequence(seed).spawn(n) (the same throw whatever n). `progress(k)` is called after each throw.
+    InputError if the config can draw a throw that cannot reach its target (check_reachable)."""
+    if not 1 <= n <= 10_000_000:
+        raise InputError("n", f"{n} throws is outside 1-10000000")
+    if not 0 <= seed < 2**63:
+        raise InputError("seed", f"{seed} is outside 0-{2**63 - 1}")
+    check_reachable(config, ball)
+    forces = ForceModel.of(ball)
+    columns = {c: np.empty(n, SCHEMA[c][0]) for c in SCHEMA if c not in GROUPS["ball"]}
+    for i, child in enumerate(np.random.SeedSequence(seed).spawn(n)):
+        for col, value in {"throw_id": i, "seed": seed, **_throw_row(config, forces, child)}.items():
+            columns[col][i] = value
+        if progress is not None:
+            progress(i + 1)
+    df = pd.DataFrame(columns).assign(**_ball_columns(ball))
+    df = df[list(SCHEMA)].astype({c: SCHEMA[c][0] for c in SCHEMA})
+    df.attrs = {"throw_config": config.model_dump(mode="json"), "ball": ball.model_dump(mode="json"), "seed": seed}
+    return df
+
+
+def with_crossings(df: pd.DataFrame, ball: BallConfig, hit_plane_x: float = 0.33) -> pd.DataFrame:
+    """A copy of a throws frame with the truth at the plane x = hit_plane_x (m) (re)computed from the
+    release state and spin under `ball`'s force model, and the ball columns set to `ball`.
+    InputError naming the row if a throw never reaches the plane within MAX_FLIGHT."""
+    forces, rows = ForceModel.of(ball), []
+    for r, row in enumerate(df.itertuples(index=False), start=1):
+        p0 = np.array([row.release_x, row.release_y, row.release_z])
+        v0 = np.array([row.release_vx, row.release_vy, row.release_vz])
+        if p0[0] <= hit_plane_x or v0[0] >= 0.0:
+            hit = None
+        else:
+            speed = float(np.linalg.norm(v0))
+            hit = crossing(p0, v0, [row.spin_x, row.spin_y, row.spin_z], forces, hit_plane_x,
+                           1.3 * flight_time_estimate(p0[0] - hit_plane_x, speed, forces) + 0.05)
+        if hit is None:
+            raise InputError(f"row {r} (throw_id {row.throw_id})",
+                             f"the ball released at {np.round(p0, 3).tolist()} m never reaches the hitting plane "
+                             f"x = {hit_plane_x} m within {MAX_FLIGHT:g} s")
+        rows.append({**row._asdict(), **_crossing_columns(hit, hit_plane_x), **_ball_columns(ball)})
+    out = _typed(rows) if rows else df.copy()
+    out.attrs = {**df.attrs, "ball": ball.model_dump(mode="json")}
+    return out
+
+
+def summarize_throws(df: pd.DataFrame) -> dict[str, float]:
+    """Figures of a throw set: count, speed range (m/s), share with spin, crossing y/z mean and sd (m),
+    crossing time range (s)."""
+    spin = np.linalg.norm(df[["spin_x", "spin_y", "spin_z"]].to_numpy(), axis=1)
+    out = {"n": len(df), "speed_min": df.speed.min(), "speed_max": df.speed.max(),
+           "spin_share": float((spin > 0).mean())}
+    if "cross_t" in df:
+        out |= {"cross_y_mean": df.cross_y.mean(), "cross_y_sd": df.cross_y.std(ddof=1) if len(df) > 1 else 0.0,
+                "cross_z_mean": df.cross_z.mean(), "cross_z_sd": df.cross_z.std(ddof=1) if len(df) > 1 else 0.0,
+                "cross_t_min": df.cross_t.min(), "cross_t_max": df.cross_t.max()}
+    return {k: float(v) for k, v in out.items()}

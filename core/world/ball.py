@@ -1,0 +1,150 @@
+"""The ball and its flight: gravity, quadratic drag and Magnus lift (one force model for everything).
+
+The paper's ball is a 4.5 cm-radius styrofoam (expanded polystyrene) ball thrown at 6-8 m/s. It is
+light, so at 7 m/s drag is about as strong as gravity and the path bends away from the fitted
+parabola (the paper's hitting point moved ~15 cm during one swing). Defaults, with their sources:
+
+- radius 0.045 m: the paper (section 3.2).
+- mass 0.0095 kg: EPS foam of 25 kg/m³ (EPS is sold at 15-30 kg/m³) over the sphere's 3.82e-4 m³.
+  The paper gives no mass; this is the number to change for another ball.
+- drag coefficient 0.47: a smooth sphere in the subcritical regime; Re = v d / nu is about 4e4 at
+  7 m/s (nu = 1.5e-5 m²/s), well below the drag crisis near 3e5.
+- lift (Magnus) coefficient C_L = lift_slope * S with the spin ratio S = r |w| / |v|, capped at
+  `lift_max`: a linear fit that matches measured C_L of smooth and seamed balls for S < 0.3
+  (e.g. Nathan 2008, Am. J. Phys. 76:119, for baseballs: C_L ~ S at low spin). Spin is taken as
+  constant over a 0.4 s flight (spin decay times of balls are seconds).
+- air density 1.2 kg/m³ (sea level, 20 °C); gravity 9.81 m/s² along -z.
+
+    F = m g - 1/2 rho C_d A |v| v + 1/2 rho C_L A |v|² (w x v) / |w x v|,   A = pi r²
+
+`ForceModel.accel` is the single force law: the truth integration here, the simulator (as external
+forces in PyBullet) and the drag-aware Kalman filter all call it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from pydantic import Field
+from scipy.integrate import solve_ivp
+
+from ..validation import Frozen
+
+GRAVITY = 9.81  # m/s²
+
+
+class BallConfig(Frozen):
+    """Physical properties of the ball and the air (SI units)."""
+
+
+    radius: float = Field(0.045, gt=0.005, le=0.2)  # m
+    mass: float = Field(0.0095, gt=1e-4, le=1.0)  # kg
+    drag_coefficient: float = Field(0.47, ge=0.0, le=2.0)
+    lift_slope: float = Field(1.0, ge=0.0, le=3.0)  # C_L per unit spin ratio
+    lift_max: float = Field(0.35, ge=0.0, le=1.0)
+    air_density: float = Field(1.2, ge=0.0, le=2.0)  # kg/m³
+    restitution: float = Field(0.6, ge=0.0, le=1.0)  # the effective bat-ball coefficient of restitution: a
+    # foam ball on a hard bat is an assumption (the paper gives none); the reproduction varies it 0.4-0.8
+    drag: bool = True  # switch drag off (the paper's parabola model becomes exact)
+    magnus: bool = True  # switch the spin force off
+
+    @property
+    def area(self) -> float:
+        """Cross-section pi r² (m²)."""
+        return math.pi * self.radius**2
+
+
+@dataclass(frozen=True)
+class ForceModel:
+    """Precomputed constants of the force law for one BallConfig (cheap per call)."""
+
+    k_drag: float  # 1/m: a_drag = -k_drag |v| v
+    k_lift: float  # 1/m: a_lift = k_lift C_L |v|² e_(w x v)
+    radius: float
+    lift_slope: float
+    lift_max: float
+
+    @classmethod
+    def of(cls, ball: BallConfig) -> ForceModel:
+        half_rho_a_over_m = 0.5 * ball.air_density * ball.area / ball.mass
+        return cls(half_rho_a_over_m * ball.drag_coefficient if ball.drag else 0.0,
+                   half_rho_a_over_m if ball.magnus else 0.0, ball.radius, ball.lift_slope, ball.lift_max)
+
+    def accel(self, vx: float, vy: float, vz: float, wx: float = 0.0, wy: float = 0.0,
+              wz: float = 0.0) -> tuple[float, float, float]:
+        """THE force law: acceleration (m/s²) at velocity (m/s) and spin (rad/s): gravity, drag and
+        Magnus. Plain floats, because it runs inside 1 kHz loops (a numpy call per 3-vector costs
+        more than the arithmetic)."""
+        speed = math.sqrt(vx * vx + vy * vy + vz * vz)
+        d = self.k_drag * speed
+        ax, ay, az = -d * vx, -d * vy, -d * vz - GRAVITY
+        if self.k_lift and speed > 1e-9:
+            cx, cy, cz = wy * vz - wz * vy, wz * vx - wx * vz, wx * vy - wy * vx  # w x v
+            cross = math.sqrt(cx * cx + cy * cy + cz * cz)
+            if cross > 1e-12:
+                spin = math.sqrt(wx * wx + wy * wy + wz * wz)
+                c_lift = min(self.lift_slope * self.radius * spin / speed, self.lift_max)
+                f = self.k_lift * c_lift * speed * speed / cross
+                ax, ay, az = ax + f * cx, ay + f * cy, az + f * cz
+        return ax, ay, az
+
+    def acceleration(self, v, w=(0.0, 0.0, 0.0)) -> np.ndarray:
+        """`accel` for (3,) vectors, as an array."""
+        return np.array(self.accel(*map(float, v), *map(float, w)))
+
+
+@dataclass(frozen=True)
+class Flight:
+    """A ball's true flight from release (t = 0): dense states from scipy's solve_ivp."""
+
+    solution: object  # scipy OdeSolution
+    duration: float  # s, the end of the integrated interval
+    spin: np.ndarray  # rad/s, constant
+
+    def state(self, t) -> tuple[np.ndarray, np.ndarray]:
+        """Position (m) and velocity (m/s) at time(s) t (s): (3,) each, or (len(t), 3)."""
+        y = self.solution(t)
+        return (y[:3].T, y[3:].T) if np.ndim(t) else (y[:3], y[3:])
+
+    def position(self, t) -> np.ndarray:
+        return self.state(t)[0]
+
+
+def fly(p0, v0, spin, forces: ForceModel, duration: float = 1.0) -> Flight:
+    """Integrate the flight from release state (p0 m, v0 m/s, spin rad/s) for `duration` s.
+
+    solve_ivp (DOP853, rtol 1e-10) with dense output; for gravity alone the result is the parabola
+    to ~1e-9 m."""
+    w = np.asarray(spin, float)
+    wx, wy, wz = map(float, w)
+
+    def rhs(_t, y):
+        return (y[3], y[4], y[5], *forces.accel(y[3], y[4], y[5], wx, wy, wz))
+
+    y0 = np.concatenate((np.asarray(p0, float), np.asarray(v0, float)))
+    sol = solve_ivp(rhs, (0.0, duration), y0, method="DOP853", rtol=1e-10, atol=1e-12, dense_output=True)
+    if not sol.success:  # pragma: no cover - only for absurd inputs
+        raise RuntimeError(f"ball flight integration failed: {sol.message}")
+    return Flight(sol.sol, duration, w)
+
+
+def plane_crossing(flight: Flight, x_plane: float) -> tuple[float, np.ndarray, np.ndarray] | None:
+    """First time (s) the ball crosses x = x_plane moving toward -x, with its position and velocity;
+    None if it never does within the flight."""
+    t = np.linspace(0.0, flight.duration, int(flight.duration * 1000) + 1)
+    x = flight.position(t)[:, 0]
+    below = np.flatnonzero((x[:-1] >= x_plane) & (x[1:] < x_plane))
+    if not below.size:
+        return None
+    lo, hi = t[below[0]], t[below[0] + 1]
+    for _ in range(60):  # bisection to well below a nanosecond
+        mid = 0.5 * (lo + hi)
+        if flight.position(mid)[0] >= x_plane:
+            lo = mid
+        else:
+            hi = mid
+    tc = 0.5 * (lo + hi)
+    p, v = flight.state(tc)
+    return tc, p, v
