@@ -28,11 +28,13 @@ def analyze(
     quick: Annotated[bool, typer.Option("--quick", help="Coarse grids: seconds instead of about a minute.")] = False,
 ) -> None:
     """The section-4 analyses: swing torques, strike zone, trackable region, timing tolerance."""
+    from batbot.core.atomic import writable_dir
     from batbot.core.config import load_config
     from batbot.core.reporting.analyses.run import paper_comparison, parse_selection, run_analyses, write_results
 
     parse_selection(which, variant)  # InputError (exit 2) before any work
     cfg = load_config(config)
+    out = writable_dir(out)
     with _progress() as bar:
         task = bar.add_task("analyses", total=1.0, what="")
         results = run_analyses(cfg, which, variant, quick=quick,

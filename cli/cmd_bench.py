@@ -22,8 +22,10 @@ def bench(
     throughput against PyBullet alone, sweep scaling, memory; against the targets in the README."""
     from batbot.bench.bench import run_benchmarks, write_results
     from batbot.bench.tables import print_results
+    from batbot.core.atomic import writable_file
     from batbot.core.config import load_config
 
+    out = writable_file(out)
     results = run_benchmarks(load_config(config), swings, trials, config_path=config,
                              progress=lambda name: console.print(f"[dim]measuring {name} ...[/dim]"))
     print_results(results, console)

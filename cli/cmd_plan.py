@@ -7,6 +7,7 @@ from typing import Annotated
 
 import typer
 
+from batbot.core.atomic import writable_file
 from batbot.core.errors import BatbotError
 
 from .common import check_variant, console, parse_vector
@@ -55,6 +56,7 @@ def plan(
     cfg = load_config(config)
     check_variant(variant)
     planner_cfg = cfg.planner.model_copy(update={"variant": variant or cfg.planner.variant})
+    out = writable_file(out)
     start = np.array(parse_vector("--point", point, 3) if point else planner_cfg.nominal_hit_point)
     shift = np.array(parse_vector("--move", move, 3))
     robot = Robot(cfg.robot_profile)

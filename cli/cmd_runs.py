@@ -7,6 +7,7 @@ from typing import Annotated
 
 import typer
 
+from batbot.core.atomic import writable_dir, writable_file
 from batbot.core.errors import InputError
 
 from .common import check_variant, console, print_run_summary, progress_bar, throw_set, write_parquet
@@ -28,11 +29,11 @@ def estimate(
     from batbot.core.experiments.estimator_eval import evaluate, plot_evaluation, summary_table
 
     cfg = load_config(config)
+    out = writable_dir(out)
     df = throw_set(cfg, throws, n, seed)
     with progress_bar("estimating") as bar:
         task = bar.add_task("throws", total=2 * len(df))
         result = evaluate(cfg, df, seed, progress=lambda k: bar.update(task, completed=k))
-    out.mkdir(parents=True, exist_ok=True)
     table = summary_table(result)
     write_parquet(result.summary, out / "estimator_eval.parquet")
     write_parquet(result.ticks, out / "estimator_eval_ticks.parquet")
@@ -64,10 +65,12 @@ def simulate(
     = "summary",
     render: Annotated[bool, typer.Option("--render", help="Strobe pictures 30 ms apart (paper Fig. 10).")]
     = False,
+    image_rate: Annotated[float, typer.Option(help="Both cameras' images in each MCAP, per simulated second "
+                                                   "(0: none; up to 1000, every frame).")] = 100.0,
 ) -> None:
     """Run trials in PyBullet: vision, estimator, hybrid planner and PD servo closed at 1 kHz."""
     from batbot.core.config import load_config
-    from batbot.core.experiments.executor import SIMULATE_LOGS, log_policy
+    from batbot.core.experiments.executor import SIMULATE_LOGS, LogPolicy, log_policy
     from batbot.core.experiments.runs import simulate as run_simulation
 
     cfg = load_config(config)
@@ -75,6 +78,8 @@ def simulate(
     if estimator is not None and estimator not in ("rls", "kalman"):
         raise InputError("--estimator", f"{estimator!r} is not allowed; use rls or kalman")
     log_policy(log, SIMULATE_LOGS)  # InputError (exit 2) before any work
+    LogPolicy().with_images(image_rate)
+    out = writable_dir(out)
     cfg = cfg.with_overrides(planner={"variant": variant or cfg.planner.variant},
                              estimator={"kind": estimator or cfg.estimator.kind},
                              sim={"follow_through": cfg.sim.follow_through or log == "all"})
@@ -82,7 +87,7 @@ def simulate(
     with progress_bar("trials") as bar:
         task = bar.add_task("trials", total=len(df))
         frame = run_simulation(cfg, df, seed, out, log=log, strobe=render,
-                               progress=lambda k: bar.update(task, completed=k))
+                               progress=lambda k: bar.update(task, completed=k), image_rate_hz=image_rate)
     print_run_summary(frame, f"{cfg.planner.variant} + {cfg.estimator.kind} on {len(df)} throws (seed {seed})")
     console.print(f"wrote {out / 'results.parquet'}" + ("" if log == "none" else f" and {out / 'logs'}"))
 
@@ -95,30 +100,33 @@ def sweep(
     workers: Annotated[int | None, typer.Option(min=0, max=1024, help="Local worker processes (0: in this "
                                                                       "process); default: one per core.")] = None,
     log: Annotated[str | None, typer.Option(help="MCAP per trial: none, failures, all; default: the spec's.")] = None,
+    image_rate: Annotated[float | None, typer.Option(help="Both cameras' images in each MCAP kept, per simulated "
+                                                          "second (0: none); default: the spec's (0).")] = None,
     recompute_stale: Annotated[bool, typer.Option(
         "--recompute-stale", help="Recompute finished trials in --out that other code computed (by default the "
                                   "sweep refuses to mix them in).")] = False,
 ) -> None:
     """Run a grid of configurations x a throw set x a seed, in parallel; resumable; paired variants."""
-    from batbot.core.experiments.executor import SWEEP_LOGS, log_policy
+    from batbot.core.experiments.executor import SWEEP_LOGS, LogPolicy, log_policy
     from batbot.core.experiments.rows import condition_column
     from batbot.core.experiments.sweep import base_config, load_spec, run_sweep
     from batbot.core.throws.files import write_throws
 
     if log is not None:
         log_policy(log, SWEEP_LOGS)
+    if image_rate is not None:
+        LogPolicy().with_images(image_rate)
     sweep_spec = load_spec(spec)
-
+    out = writable_dir(out)  # absolute: a worker's working directory is not the client's
     base = base_config(sweep_spec)
     source = sweep_spec.throws
     df = throw_set(base, Path(source.file) if source.file else None, source.n or 0, sweep_spec.seed)
-    out.mkdir(parents=True, exist_ok=True)
     write_throws(df, out / "throws.parquet")
     with progress_bar("trials") as bar:
         task = bar.add_task("trials", total=None)
         frame = run_sweep(sweep_spec, df, out, scheduler=scheduler, workers=workers, log=log,
                           progress=lambda done, total: bar.update(task, completed=done, total=total),
-                          recompute_stale=recompute_stale)
+                          recompute_stale=recompute_stale, image_rate_hz=image_rate)
     variant = condition_column("planner.variant")
     for label, part in frame.groupby([variant, "condition"] if variant in frame else ["condition"], sort=False):
         print_run_summary(part, f"{sweep_spec.name}: {label}")
@@ -127,16 +135,30 @@ def sweep(
 
 def export(
     run_dir: Annotated[Path, typer.Argument(help="A run folder with logs/*.mcap (simulate or sweep).")],
-    out: Annotated[Path, typer.Option(help="The per-tick table (.parquet).")] = Path("dataset.parquet"),
+    out: Annotated[Path | None, typer.Option(help="parquet: the per-tick table (.parquet; default dataset.parquet); "
+                                                  "lerobot: a new folder (default dataset-lerobot).")] = None,
+    format: Annotated[str, typer.Option("--format", help="parquet (batbot's tidy per-tick table) or lerobot "
+                                                         "(a LeRobot v3.0 dataset, one episode per trial).")]
+    = "parquet",
+    images: Annotated[bool, typer.Option("--images/--no-images", help="lerobot: the cameras' images as features "
+                                                                      "(frames at the logs' image rate).")] = True,
 ) -> None:
-    """Turn a run's MCAP logs into one tidy per-tick table (schema: batbot.core.experiments.export)."""
+    """Turn a run's MCAP logs into a dataset: batbot's per-tick table or a LeRobot v3.0 dataset."""
     from batbot.core.experiments.export import export_run
+    from batbot.core.experiments.lerobot import export_lerobot
 
+    if format not in ("parquet", "lerobot"):
+        raise InputError("--format", f"{format!r} is not allowed; use parquet or lerobot")
+    if format == "lerobot":
+        path, episodes = export_lerobot(run_dir, writable_dir(out or Path("dataset-lerobot")), with_images=images)
+        console.print(f"wrote {path} (LeRobot v3.0, {episodes} episodes)")
+        return
+    out = out or Path("dataset.parquet")
     if out.suffix != ".parquet":
         raise InputError("--out", f"{str(out)!r} must end in .parquet")
+    out = writable_file(out)
     path, trials = export_run(run_dir, out)
     console.print(f"wrote {path} ({trials} trials)")
-
 
 def report(
     run_dirs: Annotated[list[Path], typer.Argument(help="One or more run folders with results.parquet (sweep or "
@@ -152,5 +174,5 @@ def report(
     figures and numbers beside batbot's. Markdown and a self-contained HTML page."""
     from batbot.core.reporting.reproduction import build_report
 
-    md, html = build_report(run_dirs, out, figures_from, tuple(include or ()))
+    md, html = build_report(run_dirs, writable_dir(out), figures_from, tuple(include or ()))
     console.print(f"wrote {md} and {html}")

@@ -24,11 +24,13 @@ def throws(
         help="Experiment config (TOML; its \\[throws] and \\[ball] tables); default: the paper's")] = None,
 ) -> None:
     """Generate seeded throws (release state, spin and the true crossing of the hitting plane) and write them."""
+    from batbot.core.atomic import writable_file
     from batbot.core.config import load_config
     from batbot.core.throws.aiming import generate_throws
     from batbot.core.throws.files import check_suffix, write_throws
 
     check_suffix(out, "--out")
+    out = writable_file(out)
     experiment = load_config(config)
     throw_config, ball = experiment.throws, experiment.ball
     if n >= PROGRESS_FROM:

@@ -27,6 +27,11 @@ class InputError(BatbotError, ValueError):
         super().__init__(f"{field}: {message}")
 
 
+class OutputError(InputError):
+    """An output path that cannot be created or written (a file in the way, no permission, a full disk). Exit 2,
+    like bad input: the user chose the path."""
+
+
 class DomainError(BatbotError, ValueError):
     """A well-formed request with no valid answer: an unreachable point, a posture beyond a limit."""
 

@@ -66,9 +66,11 @@ def test_log_is_a_valid_mcap_with_schemas(run):
     out, frame = run
     with open(out / "logs" / f"{frame.trial_id[0]}.mcap", "rb") as f:
         summary = make_reader(f).get_summary()
-    names = {s.name for s in summary.schemas.values()}
-    assert {"foxglove.FrameTransforms", "foxglove.SceneUpdate"} <= names
-    assert all(s.encoding == "jsonschema" for s in summary.schemas.values())
+    encodings = {s.name: s.encoding for s in summary.schemas.values()}
+    for name in ("foxglove.FrameTransforms", "foxglove.SceneUpdate", "foxglove.JointStates", "foxglove.RawImage",
+                 "foxglove.CameraCalibration"):
+        assert encodings[name] == "protobuf", name  # Foxglove's well-known types in the encoding viewers read best
+    assert all(e == "jsonschema" for n, e in encodings.items() if n.startswith("batbot."))  # batbot's own records
 
 
 def test_same_seed_same_rows_and_same_messages(run, throws, tmp_path):

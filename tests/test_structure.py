@@ -57,10 +57,14 @@ def test_an_error_row_and_a_sweep_row_are_declared_too(tmp_path):
     _assert_types(failed)
     overrides = {"planner.variant": "septic"}
     config = CONFIG.with_overrides(planner={"variant": "septic"})
-    row = run_task(config.model_dump_json(), overrides, _throw_row(), 3, str(tmp_path), "none", "s", "septic")
+    result = run_task(config.model_dump_json(), overrides, _throw_row(), 3, SWEEP_LOGS["all"].with_images(100.0), "s",
+                      "septic")
+    row = result.row
     assert set(row) == set(rows.TRIAL_COLUMNS) | set(rows.SWEEP) | {rows.condition_column("planner.variant")}
     assert row[rows.condition_column("planner.variant")] == "septic" and math.isfinite(row["spin"])
-    assert (tmp_path / "trials" / f"{row['trial_id']}.json").is_file()
+    assert list(result.files) == [f"logs/{row['trial_id']}.mcap"]  # the log comes back as bytes
+    assert result.files[f"logs/{row['trial_id']}.mcap"][:8] == b"\x89MCAP0\r\n"
+    assert not list(tmp_path.iterdir())  # the worker wrote nothing
 
 
 def test_importing_the_planner_imports_neither_pandas_nor_the_vision_package():

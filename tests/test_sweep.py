@@ -155,3 +155,65 @@ def test_cli_sweep_over_stale_rows_is_one_line_exit_2(reference, tmp_path):
                           capture_output=True, text=True, env=ENV, timeout=600)
     assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1
     assert "--recompute-stale" in proc.stderr and "feedfacecafe" in proc.stderr
+
+
+@pytest.fixture
+def external_cluster(tmp_path):
+    """A real `dask scheduler` and one `dask worker`, each started in its own working directory (not the
+    client's), as on a cluster without a shared file system."""
+    from dask.distributed import Client
+
+    env = {**os.environ, "DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED": "False"}
+    scheduler_file = tmp_path / "scheduler.json"
+    dirs = {name: tmp_path / name for name in ("scheduler", "worker")}
+    for d in dirs.values():
+        d.mkdir()
+    procs = [subprocess.Popen([sys.executable, "-m", "dask", "scheduler", "--host", "127.0.0.1", "--port", "0",
+                               "--no-dashboard", "--scheduler-file", str(scheduler_file)], cwd=dirs["scheduler"],
+                              env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    try:
+        deadline = time.time() + 60
+        while not scheduler_file.exists() and time.time() < deadline:
+            time.sleep(0.1)
+        procs.append(subprocess.Popen([sys.executable, "-m", "dask", "worker", "--scheduler-file", str(scheduler_file),
+                                       "--nthreads", "1", "--nworkers", "1", "--no-dashboard"], cwd=dirs["worker"],
+                                      env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        with Client(scheduler_file=str(scheduler_file), timeout=60) as client:
+            client.wait_for_workers(1, timeout=120)
+            address = client.scheduler.address
+        yield address, dirs["worker"]
+    finally:
+        for proc in reversed(procs):
+            proc.terminate()
+        for proc in procs:
+            proc.wait(timeout=30)
+
+
+def test_a_sweep_on_an_external_cluster_gives_the_in_process_rows_and_resumes_exactly(reference, tmp_path,
+                                                                                        external_cluster):
+    """Rows and logs come back through Dask: the worker, started elsewhere, writes nothing; a relative --out is
+    the client's; a client killed mid-sweep resumes to exactly the uninterrupted rows."""
+    address, worker_dir = external_cluster
+    _, expected = reference
+    client_dir = tmp_path / "client"
+    client_dir.mkdir()
+    spec_path = write_spec(tmp_path, n=6)
+    command = [*BATBOT, "sweep", str(spec_path), "--out", "rel", "--scheduler", address]
+    proc = subprocess.Popen([*command, "--log", "failures"], cwd=client_dir, env=ENV, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    trials = client_dir / "rel" / "trials"
+    deadline = time.time() + 300
+    while time.time() < deadline and len(list(trials.glob("*.json")) if trials.exists() else []) < 3:
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert 0 < len(list(trials.glob("*.json"))) < 12
+    done = subprocess.run([*command, "--log", "failures"], cwd=client_dir, env=ENV, capture_output=True, text=True,
+                          timeout=600)
+    assert done.returncode == 0, done.stderr
+    got = pd.read_parquet(client_dir / "rel" / "results.parquet")
+    pd.testing.assert_frame_equal(got, expected)
+    misses = set(got.trial_id[~got.hit.astype(bool)])
+    logs = {p.stem for p in (client_dir / "rel" / "logs").glob("*.mcap")}
+    assert misses <= logs and logs <= set(got.trial_id)  # the failures' MCAPs came back (and only trials')
+    assert not [p for p in worker_dir.rglob("*") if p.is_file() and p.suffix in (".json", ".mcap", ".parquet")]

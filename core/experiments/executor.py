@@ -8,7 +8,7 @@ and in how much detail is a `LogPolicy`.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import StrEnum
 from pathlib import Path
 
@@ -39,10 +39,27 @@ class LogDetail(StrEnum):
     SUMMARY = "summary"  # events, result, and ball, command and arm state at 100 Hz
 
 
+DEFAULT_IMAGE_RATE_HZ = 100.0  # both cameras' images in a log, per simulated second (the cameras run at 1 kHz)
+
+
 @dataclass(frozen=True)
 class LogPolicy:
     trials: LoggedTrials = LoggedTrials.ALL
     detail: LogDetail = LogDetail.ALL
+    image_rate_hz: float = 0.0  # the cameras' images in the MCAP (0: none)
+
+    def with_images(self, rate_hz: float, field: str = "--image-rate") -> LogPolicy:
+        """This policy with the cameras' images at `rate_hz` (0 to 1000 Hz, the frame rate's divisors in
+        effect: the log keeps every round(1000 / rate)-th frame)."""
+        if not (0.0 <= rate_hz <= 1000.0):  # also refuses NaN
+            raise InputError(field, f"{rate_hz} Hz is not allowed; use 0 (no images) to 1000 Hz (every frame)")
+        return replace(self, image_rate_hz=float(rate_hz))
+
+    def image_every(self, frame_rate_hz: float) -> int:
+        """Frames between two logged images (0: none), for cameras at frame_rate_hz."""
+        if self.image_rate_hz <= 0 or self.trials is LoggedTrials.NONE:
+            return 0
+        return max(1, round(frame_rate_hz / self.image_rate_hz))
 
     @property
     def keeps_ticks(self) -> bool:
@@ -78,7 +95,8 @@ def execute_trial(config: ExperimentConfig, robot: Robot, world: BatWorld, throw
     and return its row; any failure, writing included, becomes the trial's error row "<Type>: <message>"."""
     try:
         outcome = run_trial(config, robot, throw, seed, keep_ticks=log.keeps_ticks, world=world,
-                            strobe_every=STROBE_EVERY if strobe else None)
+                            strobe_every=STROBE_EVERY if strobe else None,
+                            image_every=log.image_every(config.vision.frame_rate_hz))
         row = outcome.row
         if out is not None and log.wants(row):
             meta = {"seed": seed, "throw_id": throw.throw_id, "trial_id": row["trial_id"],

@@ -27,6 +27,7 @@ from ..errors import InputError
 from .trial_log import read_log
 
 NAN = math.nan
+TOPICS = ("/ball/truth", "/vision/stereo", "/estimator/hit", "/planner/command", "/arm/state", "/events")
 
 
 def _ms(t: float) -> int:
@@ -35,7 +36,7 @@ def _ms(t: float) -> int:
 
 def trial_table(path: Path) -> pd.DataFrame:
     """The per-tick rows of one trial's MCAP."""
-    log = read_log(path)
+    log = read_log(path, TOPICS)
     trial = path.stem
     ticks: dict[int, dict] = {}
 

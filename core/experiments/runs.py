@@ -20,16 +20,18 @@ from ..config import ExperimentConfig
 from ..provenance import versions
 from ..world.robot import Robot
 from ..world.simulation import BatWorld
-from .executor import SIMULATE_LOGS, execute_trial, log_policy
+from .executor import DEFAULT_IMAGE_RATE_HZ, SIMULATE_LOGS, execute_trial, log_policy
 from .rows import units
 from .trial import Throw, config_hash
 
 
 def simulate(config: ExperimentConfig, throws: pd.DataFrame, seed: int, out: Path | None, log: str = "summary",
-             strobe: bool = False, progress: Callable[[int], None] | None = None) -> pd.DataFrame:
+             strobe: bool = False, progress: Callable[[int], None] | None = None,
+             image_rate_hz: float = DEFAULT_IMAGE_RATE_HZ) -> pd.DataFrame:
     """Every throw once with `config`; returns the result rows (and writes them to out/results.parquet).
-    `log`: which MCAPs (SIMULATE_LOGS: all, summary, none); a trial that fails is an error row."""
-    policy = log_policy(log, SIMULATE_LOGS)
+    `log`: which MCAPs (SIMULATE_LOGS: all, summary, none), with both cameras' images at `image_rate_hz`
+    (0: none); a trial that fails is an error row."""
+    policy = log_policy(log, SIMULATE_LOGS).with_images(image_rate_hz)
     robot = Robot(config.robot_profile)
     rows = []
     with BatWorld(robot, config.sim, config.ball) as world:

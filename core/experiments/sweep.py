@@ -24,7 +24,9 @@ end every trial file of the sweep's grid is gathered into results.parquet, in a 
 
 Execution: dask.distributed, the same code path everywhere: a LocalCluster of one process per core
 by default, or an existing cluster with `scheduler="tcp://host:8786"` (dask-jobqueue on SLURM gives
-such an address). Without dask installed, and for `workers=0`, trials run in this process.
+such an address). For `workers=0`, trials run in this process. Workers write nothing: each trial's row and
+MCAP come back to the client through Dask, and the client writes them atomically under its own --out (an
+absolute path), so workers need neither a shared file system nor the client's working directory.
 """
 
 from __future__ import annotations
@@ -32,19 +34,22 @@ from __future__ import annotations
 import itertools
 import json
 import os
+import tempfile
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
 import pandas as pd
 from pydantic import Field, field_validator, model_validator
 
-from ..atomic import write_text
+from ..atomic import write_atomic, write_text
 from ..config import ExperimentConfig, load_config
 from ..errors import InputError, load_toml_model
 from ..provenance import code_hash
 from ..validation import Frozen
 from ..world.robot import DATA_DIR
+from .executor import SWEEP_LOGS, LogPolicy, log_policy
 from .rows import condition_column
 
 SWEEP_DIR = DATA_DIR / "sweeps"
@@ -81,6 +86,7 @@ class SweepSpec(Frozen):
     config: str = "paper"
     seed: int = Field(0, ge=0, lt=2**63)
     log: Literal["none", "failures", "all"] = "failures"
+    image_rate_hz: float = Field(0.0, ge=0.0, le=1000.0)  # the cameras' images in each kept MCAP (0: none)
     throws: ThrowSource
     grid: dict[str, list[Any]] = Field(min_length=1)
     report: ReportSpec = ReportSpec()
@@ -153,21 +159,45 @@ def _world(config: ExperimentConfig):
     return _WORKER_CACHE[key]
 
 
-def run_task(config_json: str, overrides: dict, throw_row: dict, seed: int, out: str, log: str,
-             sweep_name: str = "", label: str = "all") -> dict:
-    """One trial on a worker: run it (core/experiments/executor.py), add the sweep's columns, write its row."""
-    from .executor import SWEEP_LOGS, execute_trial, log_policy
+@dataclass(frozen=True)
+class TaskResult:
+    """What a worker sends back for one trial: its row and its files (path under --out -> bytes: the MCAP, if
+    the log policy keeps one). Workers write nothing themselves, so a cluster needs no shared file system."""
+
+    row: dict
+    files: dict[str, bytes] = field(default_factory=dict)
+
+
+def run_task(config_json: str, overrides: dict, throw_row: dict, seed: int, policy: LogPolicy, sweep_name: str = "",
+             label: str = "all") -> TaskResult:
+    """One trial on a worker (core/experiments/executor.py) with the sweep's columns added; its MCAP is written in
+    a scratch folder of the worker and returned as bytes."""
+    from .executor import LoggedTrials, execute_trial
     from .trial import Throw
 
     config = ExperimentConfig.model_validate_json(config_json)
     throw = Throw.from_row(throw_row)
     _injected_crash(throw.throw_id)
     robot, world = _world(config)
-    row = execute_trial(config, robot, world, throw, seed, Path(out), log_policy(log, SWEEP_LOGS))
+    files: dict[str, bytes] = {}
+    if policy.trials is LoggedTrials.NONE:
+        row = execute_trial(config, robot, world, throw, seed, None, policy)
+    else:
+        with tempfile.TemporaryDirectory(prefix="batbot-trial-") as scratch:
+            row = execute_trial(config, robot, world, throw, seed, Path(scratch), policy)
+            files = {p.relative_to(scratch).as_posix(): p.read_bytes() for p in sorted(Path(scratch).rglob("*"))
+                     if p.is_file()}
     row = {**row, **sweep_columns(sweep_name, overrides, label), "speed": float(throw_row.get("speed", float("nan"))),
            "spin": float((throw_row["spin_x"] ** 2 + throw_row["spin_y"] ** 2 + throw_row["spin_z"] ** 2) ** 0.5)}
-    write_row(Path(out) / "trials" / f"{row['trial_id']}.json", row)
-    return row
+    return TaskResult(row, files)
+
+
+def store_result(out: Path, result: TaskResult) -> None:
+    """On the client: the trial's files, then its row (the row marks the trial done, so a row on disk always has
+    its log beside it), each atomically."""
+    for relative, data in result.files.items():
+        write_atomic(out / relative, lambda tmp, data=data: tmp.write_bytes(data))
+    write_row(out / "trials" / f"{result.row['trial_id']}.json", result.row)
 
 
 def sweep_columns(sweep_name: str, overrides: dict, label: str) -> dict:
@@ -210,13 +240,16 @@ def plan_tasks(spec: SweepSpec, throws: pd.DataFrame) -> list[tuple[str, dict, E
 
 def run_sweep(spec: SweepSpec, throws: pd.DataFrame, out: Path, scheduler: str | None = None,
               workers: int | None = None, log: str | None = None,
-              progress: Callable[[int, int], None] | None = None, recompute_stale: bool = False) -> pd.DataFrame:
+              progress: Callable[[int, int], None] | None = None, recompute_stale: bool = False,
+              image_rate_hz: float | None = None) -> pd.DataFrame:
     """Run every trial not done yet; gather all into out/results.parquet; return the frame.
 
     A finished trial computed by other code (another code hash, core/provenance.py) is never reused
     silently: the sweep stops with an InputError naming how many and which code, unless
     `recompute_stale`, which recomputes them."""
-    log = log or spec.log
+    policy = log_policy(log or spec.log, SWEEP_LOGS).with_images(
+        spec.image_rate_hz if image_rate_hz is None else image_rate_hz)
+    out = Path(out).expanduser().absolute()  # the client's --out, whatever the workers' working directories
     out.mkdir(parents=True, exist_ok=True)
     write_text(out / "spec.json", spec.model_dump_json(indent=2))
     tasks = plan_tasks(spec, throws)
@@ -231,9 +264,10 @@ def run_sweep(spec: SweepSpec, throws: pd.DataFrame, out: Path, scheduler: str |
     total, finished = len(tasks), len(tasks) - len(todo)
     if progress:
         progress(finished, total)
-    args = [(t[2].model_dump_json(), t[1], t[3], spec.seed, str(out), log, spec.name, condition_label(t[1], spec))
+    args = [(t[2].model_dump_json(), t[1], t[3], spec.seed, policy, spec.name, condition_label(t[1], spec))
             for t in todo]
-    for _ in _execute(args, scheduler, workers):
+    for result in _execute(args, scheduler, workers):
+        store_result(out, result)
         finished += 1
         if progress:
             progress(finished, total)
@@ -256,7 +290,8 @@ def finished_trials(out: Path, trial_ids: set[str]) -> dict[str, str]:
 
 
 def _execute(args: list[tuple], scheduler: str | None, workers: int | None):
-    """Yield as trials finish: in-process, on a local Dask cluster, or on the cluster at `scheduler`."""
+    """Yield each trial's TaskResult as it finishes: in-process, on a local Dask cluster, or on the cluster at
+    `scheduler`. A task whose worker died yields an error row for its trial."""
     if not args:
         return
     if workers == 0 and scheduler is None:
@@ -269,18 +304,29 @@ def _execute(args: list[tuple], scheduler: str | None, workers: int | None):
     client = Client(scheduler or cluster)
     try:
         futures = [client.submit(run_task, *a, pure=False) for a in args]
-        # Rows come back through the files the workers write, not through Dask: waiting for completion
-        # without fetching each result saves the client a transfer per trial (~2 ms of its CPU, measured on 48
-        # trials; on two cores it takes that from the workers).
+        index = {f.key: i for i, f in enumerate(futures)}
         for future in as_completed(futures):
-            if future.status == "error":  # the worker died or the task could not run: its row records it
-                a = args[futures.index(future)]
-                _record_lost(a, future.exception())
-            yield future
+            try:  # fetched at once: a worker that dies later (a crash on its next trial) takes no finished row along
+                result = future.result()
+            except Exception as exc:  # noqa: BLE001 - the worker died or the task could not run: its row records it
+                result = _lost(args[index[future.key]], exc)
+            yield result
+            future.release()
     finally:
         client.close()
         if cluster is not None:
-            cluster.close()
+            _close_cluster(cluster)
+
+
+def _close_cluster(cluster, timeout_s: float = 30.0) -> None:
+    """Close the local cluster, bounded: a nanny caught restarting a worker that just died can keep Dask's close
+    waiting; by then every row is written, so a close that times out is only noted."""
+    import logging
+
+    try:
+        cluster.close(timeout=timeout_s)
+    except Exception as exc:  # noqa: BLE001 - the rows are safe; the processes end with this one
+        logging.getLogger("batbot.sweep").warning("the local Dask cluster did not close cleanly: %s", exc)
 
 
 def local_cluster(workers: int):
@@ -291,20 +337,24 @@ def local_cluster(workers: int):
     import dask
     from dask.distributed import LocalCluster
 
-    with dask.config.set({"distributed.worker.profile.enabled": False}):
+    # worker-saturation 1.0: a worker holds only the trial it runs, so a worker that dies (a segfault) is blamed for
+    # that trial alone, not for the next one queued on it as well; allowed-failures 1: such a trial is retried once
+    # (a worker may die of something else), then recorded as lost, so a trial that kills every worker it meets
+    # costs two restarts, not four.
+    with dask.config.set({"distributed.worker.profile.enabled": False, "distributed.scheduler.worker-saturation": 1.0,
+                          "distributed.scheduler.allowed-failures": 1}):
         return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
 
 
-def _record_lost(task_args: tuple, exc: BaseException) -> None:
+def _lost(task_args: tuple, exc: BaseException) -> TaskResult:
     """A trial whose worker died: an error row, so the sweep goes on and the rerun does not repeat it."""
     from .executor import error_row
     from .trial import Throw
 
-    config_json, overrides, throw_row, seed, out, _log, sweep_name, label = task_args
+    config_json, overrides, throw_row, seed, _policy, sweep_name, label = task_args
     config = ExperimentConfig.model_validate_json(config_json)
     row = error_row(config, Throw.from_row(throw_row), seed, f"worker lost: {type(exc).__name__}: {exc}")
-    row |= sweep_columns(sweep_name, overrides, label)
-    write_row(Path(out) / "trials" / f"{row['trial_id']}.json", row)
+    return TaskResult(row | sweep_columns(sweep_name, overrides, label))
 
 
 def gather(out: Path, trial_ids: list[str], spec: SweepSpec) -> pd.DataFrame:

@@ -82,6 +82,8 @@ class TickRecord:
     qd: np.ndarray
     tau: np.ndarray
     bat_ball_distance: float
+    heads: np.ndarray | None = None  # (2, 2) true (pan, tilt) rad of the camera heads at this tick's exposure
+    images: tuple[np.ndarray, np.ndarray] | None = None  # both cameras' 8-bit images, at the image rate only
 
 
 @dataclass
@@ -124,16 +126,17 @@ def row_header(config: ExperimentConfig, throw: Throw, seed: int) -> dict:
 
 def run_trial(config: ExperimentConfig, robot: Robot, throw: Throw, seed: int, keep_ticks: bool = False,
               world: BatWorld | None = None, strobe_every: float | None = None,
-              clock: Callable[[int], None] | None = None) -> TrialOutcome:
+              clock: Callable[[int], None] | None = None, image_every: int = 0) -> TrialOutcome:
     """Run one trial and return its result row; errors of the physics become TrialError.
 
     `strobe_every` (s) renders PyBullet TinyRenderer frames that far apart around the swing (Fig. 10).
+    `image_every` (frames; 0: never) keeps both cameras' images in the tick records that often (with keep_ticks).
     `clock` (the benchmark's) is called with the stage number as each tick passes the marks in STAGES."""
     own_world = world is None
     world = world or BatWorld(robot, config.sim, config.ball)
     try:
         outcome = _run(config, robot, throw, trial_rng(seed, throw.throw_id), world, keep_ticks, strobe_every,
-                       clock)
+                       clock, image_every)
     finally:
         if own_world:
             world.close()
@@ -151,7 +154,7 @@ def _no_clock(_stage: int) -> None:
     """The clock of an unmeasured trial."""
 
 
-def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock) -> TrialOutcome:
+def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, image_every) -> TrialOutcome:
     planner = HybridPlanner(robot, config.planner)
     zone_refusal = planner.zone_refusal(throw.crossing) if throw.crossing is not None else None
     estimator = make_estimator(config.estimator, config.ball)
@@ -169,6 +172,7 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock) -> T
         t = k * TICK
         mark(0)
         vision.expose(t, ball_p)
+        heads = vision.pan_tilt() if keep_ticks else None  # the angles of this exposure, before the servo step
         mark(1)
         m = vision.process(t)
         mark(2)
@@ -202,7 +206,8 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock) -> T
         if keep_ticks:
             ticks.append(TickRecord(t, ball_p.copy(), ball_v.copy(), m, pred, str(cmd.phase), cmd.q.copy(),
                                     cmd.qd.copy(), cmd.qdd.copy(), cmd.q5, q.copy(), state.qd.copy(),
-                                    state.tau.copy(), gap))
+                                    state.tau.copy(), gap, heads,
+                                    vision.last_images() if image_every and k % image_every == 0 else None))
         done = _finished(planner, ball_p, world.contacts, t, config.sim.follow_through)
         mark(7)
         if done:

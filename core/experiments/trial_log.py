@@ -1,4 +1,9 @@
-"""MCAP logs of trials: everything at 1 kHz, JSON messages with JSON schemas, viewable in Foxglove.
+"""MCAP logs of trials: everything at 1 kHz, viewable in Foxglove and Rerun.
+
+Two encodings, by who defines the message. Foxglove's well-known types are protobuf with their schemas
+(core/experiments/foxglove.py), as viewers read them best; batbot's own records stay JSON with JSON schemas:
+readable in any viewer's raw-message panel and by any MCAP reader without compiled schemas, and read back by
+`batbot export` and the report's figures.
 
 Topics (log time = trial time since release, in ns):
 - /ball/truth             ball position and velocity (world, m, m/s)
@@ -7,9 +12,12 @@ Topics (log time = trial time since release, in ns):
 - /planner/command        phase, q_d, qd_d, qdd_d (q1..q4), q5_d
 - /arm/state              measured q, qd and applied tau
 - /arm/limits             margins: rad to each stop, |qd| / omega_max, |tau| / tau_max
-- /arm/joint_states       name/position/velocity/effort (for Foxglove's plots)
-- /tf                     foxglove.FrameTransforms: world -> each link and the bat (Pinocchio FK of q)
-- /scene                  foxglove.SceneUpdate: the ball, the predicted hitting point, the bat
+- /arm/joint_states       foxglove.JointStates (protobuf): position, velocity, effort per joint
+- /tf                     foxglove.FrameTransforms (protobuf): world -> each link and the bat (Pinocchio FK of q),
+                          world -> camera0, camera1 (each head's optical frame at its true pan/tilt)
+- /scene                  foxglove.SceneUpdate (protobuf): the ball, the predicted hitting point, the bat
+- /camera{0,1}/image      foxglove.RawImage (protobuf, mono8, 128 x 128) at the log's image rate
+- /camera{0,1}/calibration foxglove.CameraCalibration (protobuf), with each image
 - /events                 the planner's events (swing start, impact, refusals, late plans)
 - /result                 the trial's result row (once, at the end)
 - /planner/first_plan     the swing as planned at its start from r_b(0) alone (once)
@@ -28,12 +36,14 @@ import warnings
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
+from google.protobuf.json_format import MessageToDict
 from mcap.reader import NonSeekingReader
 from mcap.writer import Writer
+from mcap_protobuf.decoder import DecoderFactory
+from mcap_protobuf.schema import register_schema
 
 from ..world.robot import Robot
-from ..world.robot_urdf import BAT_LINK, LINK_NAMES
+from . import foxglove
 
 CHUNK_BYTES = 64 * 1024  # small chunks: a file cut short (a power cut) keeps all but its last chunk
 
@@ -44,11 +54,6 @@ def _object(properties: dict, title: str) -> dict:
 
 NUM = {"type": "number"}
 VEC = {"type": "array", "items": NUM}
-TIME = _object({"sec": {"type": "integer"}, "nsec": {"type": "integer"}}, "foxglove.Time")
-XYZ = _object({k: NUM for k in "xyz"}, "foxglove.Vector3")
-QUAT = _object({k: NUM for k in "xyzw"}, "foxglove.Quaternion")
-POSE = _object({"position": XYZ, "orientation": QUAT}, "foxglove.Pose")
-COLOR = _object({k: NUM for k in "rgba"}, "foxglove.Color")
 SCHEMAS = {
     "batbot.BallTruth": _object({"t": NUM, "position": VEC, "velocity": VEC}, "batbot.BallTruth"),
     "batbot.Stereo": _object({"t_capture": NUM, "position": VEC, "ray_gap": NUM, "cameras": {"type": "array"}},
@@ -60,35 +65,23 @@ SCHEMAS = {
     "batbot.ArmState": _object({"q": VEC, "qd": VEC, "tau": VEC, "bat_ball_gap": NUM}, "batbot.ArmState"),
     "batbot.LimitMargins": _object({"position_margin": VEC, "velocity_use": VEC, "torque_use": VEC},
                                    "batbot.LimitMargins"),
-    "batbot.JointStates": _object({"name": {"type": "array"}, "position": VEC, "velocity": VEC, "effort": VEC},
-                                  "batbot.JointStates"),
     "batbot.Event": _object({"name": {"type": "string"}, "detail": {"type": "string"}}, "batbot.Event"),
     "batbot.FirstPlan": _object({"t": VEC, "q": {"type": "array"}, "r_b0": VEC, "q_b0": VEC, "t_b": NUM},
                                 "batbot.FirstPlan"),
     "batbot.Result": {"type": "object", "title": "batbot.Result"},
-    "foxglove.FrameTransforms": _object({"transforms": {"type": "array", "items": _object({
-        "timestamp": TIME, "parent_frame_id": {"type": "string"}, "child_frame_id": {"type": "string"},
-        "translation": XYZ, "rotation": QUAT}, "foxglove.FrameTransform")}}, "foxglove.FrameTransforms"),
-    "foxglove.SceneUpdate": _object({"deletions": {"type": "array"}, "entities": {"type": "array"}},
-                                    "foxglove.SceneUpdate"),
 }
-TOPICS = {
+TOPICS = {  # the JSON topics and their schema names; the protobuf topics take their message's type
     "/ball/truth": "batbot.BallTruth", "/vision/stereo": "batbot.Stereo", "/estimator/hit": "batbot.HitEstimate",
     "/planner/command": "batbot.Command", "/arm/state": "batbot.ArmState", "/arm/limits": "batbot.LimitMargins",
-    "/arm/joint_states": "batbot.JointStates",
-    "/tf": "foxglove.FrameTransforms", "/scene": "foxglove.SceneUpdate", "/events": "batbot.Event",
-    "/result": "batbot.Result", "/planner/first_plan": "batbot.FirstPlan",
+    "/events": "batbot.Event", "/result": "batbot.Result", "/planner/first_plan": "batbot.FirstPlan",
 }
 TICK_TOPICS = ("/ball/truth", "/planner/command", "/arm/state", "/arm/limits", "/arm/joint_states", "/tf", "/scene")
+IMAGE_TOPICS = ("/camera0/image", "/camera1/image")
+CALIBRATION_TOPICS = ("/camera0/calibration", "/camera1/calibration")
 
 
 def _ns(t: float) -> int:
     return int(round(t * 1e9))
-
-
-def _time(t: float) -> dict:
-    ns = _ns(t)
-    return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
 
 
 def _vec(a) -> list[float]:
@@ -128,11 +121,23 @@ class TrialLogWriter:
             self._channels[topic] = self._writer.register_channel(topic, "json", schema)
         return self._channels[topic]
 
+    def _proto_channel(self, topic: str, message) -> int:
+        if topic not in self._channels:
+            schema = register_schema(self._writer, type(message))  # its FileDescriptorSet, dependencies included
+            self._channels[topic] = self._writer.register_channel(topic, "protobuf", schema)
+        return self._channels[topic]
+
     def write(self, topic: str, t: float, payload: dict) -> None:
-        """One message at trial time t (s)."""
+        """One JSON message (a batbot record) at trial time t (s)."""
         self._sequence += 1
         data = json.dumps(_clean(payload), separators=(",", ":"), sort_keys=True).encode()
         self._writer.add_message(self._channel(topic), _ns(t), data, _ns(t), self._sequence)
+
+    def write_proto(self, topic: str, t: float, message) -> None:
+        """One protobuf message (a Foxglove well-known type) at trial time t (s)."""
+        self._sequence += 1
+        self._writer.add_message(self._proto_channel(topic, message), _ns(t), message.SerializeToString(), _ns(t),
+                                 self._sequence)
 
     def metadata(self, name: str, data: dict) -> None:
         self._writer.add_metadata(name, {k: str(v) for k, v in data.items()})
@@ -150,51 +155,29 @@ class TrialLogWriter:
         self.tmp.unlink(missing_ok=True)
 
 
-def frame_transforms(robot: Robot, q: np.ndarray, t: float) -> dict:
-    """foxglove.FrameTransforms of the links and the bat at posture q."""
-    pin.framesForwardKinematics(robot.model, robot.data, q)
-    out = []
-    for name in (*LINK_NAMES, BAT_LINK):
-        m = robot.data.oMf[robot.model.getFrameId(name)]
-        x, y, z, w = pin.Quaternion(m.rotation).coeffs()
-        out.append({"timestamp": _time(t), "parent_frame_id": "world", "child_frame_id": name,
-                    "translation": dict(zip("xyz", _vec(m.translation), strict=True)),
-                    "rotation": {"x": float(x), "y": float(y), "z": float(z), "w": float(w)}})
-    return {"transforms": out}
+def _decoder(decoders: DecoderFactory, channel, schema):
+    """How to decode a message of this channel: JSON, or protobuf by the schema stored in the file (not by
+    batbot's compiled classes: a reader needs nothing but the file)."""
+    if channel.message_encoding == "protobuf":
+        decode = decoders.decoder_for(channel.message_encoding, schema)
+        return lambda data: MessageToDict(decode(data), preserving_proto_field_name=True,
+                                          always_print_fields_with_no_presence=True)
+    return json.loads
 
 
-IDENTITY = {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}
-
-
-def _sphere(pos, diameter: float, rgba) -> dict:
-    return {"pose": {"position": dict(zip("xyz", _vec(pos), strict=True)), "orientation": IDENTITY},
-            "size": {"x": diameter, "y": diameter, "z": diameter}, "color": dict(zip("rgba", rgba, strict=True))}
-
-
-def scene_update(robot: Robot, t: float, ball_p, ball_r: float, predicted) -> dict:
-    """foxglove.SceneUpdate: the ball and the predicted hitting point in the world, the bat on its link."""
-    spheres = [_sphere(ball_p, 2 * ball_r, (1.0, 1.0, 1.0, 1.0))]
-    if predicted is not None:
-        spheres.append(_sphere(predicted, 0.03, (1.0, 0.2, 0.2, 0.8)))
-    bat = {"pose": {"position": {"x": 0, "y": 0, "z": robot.bat_length / 2}, "orientation": IDENTITY},
-           "size": {"x": 2 * robot.bat_radius, "y": 2 * robot.bat_radius, "z": robot.bat_length},
-           "bottom_scale": 1.0, "top_scale": 1.0, "color": {"r": 0.85, "g": 0.55, "b": 0.2, "a": 1.0}}
-    base = {"timestamp": _time(t), "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": True, "metadata": [],
-            "arrows": [], "cubes": [], "lines": [], "triangles": [], "texts": [], "models": []}
-    return {"deletions": [], "entities": [
-        {**base, "frame_id": "world", "id": "ball", "spheres": spheres, "cylinders": []},
-        {**base, "frame_id": BAT_LINK, "id": "bat", "spheres": [], "cylinders": [bat]},
-    ]}
-
-
-def read_log(path: Path) -> dict[str, list[tuple[float, dict]]]:
-    """Every message by topic as (trial time s, payload), in file order; metadata records under the
-    key '@metadata'. A truncated file (a power cut) gives what was complete, with a warning."""
+def read_log(path: Path, topics: tuple[str, ...] | None = None) -> dict[str, list[tuple[float, dict]]]:
+    """Every message by topic (or those of `topics`) as (trial time s, payload dict), in file order; protobuf
+    messages as their proto3 JSON mapping (field names kept, bytes base64); metadata records under the key
+    '@metadata'. A truncated file (a power cut) gives what was complete, with a warning."""
     out: dict[str, list] = {}
+    decoders, by_channel = DecoderFactory(), {}
     with open(path, "rb") as f:
         try:
-            for _schema, channel, message in NonSeekingReader(f).iter_messages(log_time_order=False):
-                out.setdefault(channel.topic, []).append((message.log_time * 1e-9, json.loads(message.data)))
+            for schema, channel, message in NonSeekingReader(f).iter_messages(topics=topics, log_time_order=False):
+                if channel.id not in by_channel:
+                    by_channel[channel.id] = _decoder(decoders, channel, schema)
+                payload = by_channel[channel.id](message.data)
+                out.setdefault(channel.topic, []).append((message.log_time * 1e-9, payload))
         except Exception as exc:  # noqa: BLE001 - whatever the damage, keep what was read before it
             warnings.warn(f"{path}: truncated or corrupt MCAP; kept the {sum(map(len, out.values()))} "
                           f"messages before the damage ({type(exc).__name__}: {exc})", stacklevel=2)
@@ -212,9 +195,17 @@ def _stereo_payload(m) -> dict:
             "cameras": [{"u": c.u, "v": c.v, "pan": c.pan, "tilt": c.tilt, "pixels": c.pixel_count} for c in m.cameras]}
 
 
+def _write_images(writer: TrialLogWriter, vision, images, t: float) -> None:
+    """Both cameras' images exposed at t (s), each with its calibration."""
+    for i, image in enumerate(images):
+        writer.write_proto(IMAGE_TOPICS[i], t, foxglove.raw_image(image, i, t))
+        writer.write_proto(CALIBRATION_TOPICS[i], t, foxglove.camera_calibration(vision, i, t))
+
+
 def write_trial_log(path: Path, outcome, config, robot: Robot, metadata: dict, level: str = "all") -> Path:
     """The MCAP of one trial from its per-tick records. `level`: "all" (every topic every tick) or
-    "summary" (events and result, and ball, command and arm state at 100 Hz)."""
+    "summary" (events and result, and ball, command and arm state at 100 Hz). The cameras' images go in at
+    whichever ticks recorded them (the trial's image rate), at either level."""
     writer = TrialLogWriter(path)
     try:
         writer.metadata("trial", {**metadata, "config": json.dumps(config.model_dump(mode="json"), sort_keys=True)})
@@ -222,6 +213,7 @@ def write_trial_log(path: Path, outcome, config, robot: Robot, metadata: dict, l
         ball_r = config.ball.radius
         v_max = np.asarray(robot.limits.velocity_max)
         tau_max = np.asarray(robot.limits.torque_max)
+        mounts = [cam.position for cam in config.vision.cameras]
         for k, tick in enumerate(outcome.ticks):
             t = tick.t
             if tick.measurement is not None and level == "all":
@@ -231,6 +223,8 @@ def write_trial_log(path: Path, outcome, config, robot: Robot, metadata: dict, l
             if pred is not None and level == "all":
                 writer.write("/estimator/hit", t, {"t": t, "point": _vec(point), "time_to_hit": pred.time_to_hit,
                                                    "sigma": _vec(pred.sigma), "confident": bool(pred.confident)})
+            if tick.images is not None:
+                _write_images(writer, config.vision, tick.images, t)
             if k % every:
                 continue
             writer.write("/ball/truth", t, {"t": t, "position": _vec(tick.ball_p), "velocity": _vec(tick.ball_v)})
@@ -242,10 +236,9 @@ def write_trial_log(path: Path, outcome, config, robot: Robot, metadata: dict, l
                 writer.write("/arm/limits", t, {
                     "position_margin": _vec(np.minimum(tick.q - robot.q_min, robot.q_max - tick.q)),  # rad
                     "velocity_use": _vec(np.abs(tick.qd) / v_max), "torque_use": _vec(np.abs(tick.tau) / tau_max)})
-                writer.write("/arm/joint_states", t, {"name": list(robot.joint_names), "position": _vec(tick.q),
-                                                      "velocity": _vec(tick.qd), "effort": _vec(tick.tau)})
-                writer.write("/tf", t, frame_transforms(robot, tick.q, t))
-                writer.write("/scene", t, scene_update(robot, t, tick.ball_p, ball_r, point))
+                writer.write_proto("/arm/joint_states", t, foxglove.joint_states(robot, t, tick.q, tick.qd, tick.tau))
+                writer.write_proto("/tf", t, foxglove.frame_transforms(robot, tick.q, t, mounts, tick.heads))
+                writer.write_proto("/scene", t, foxglove.scene_update(robot, t, tick.ball_p, ball_r, point))
         if outcome.first_plan is not None:
             writer.write("/planner/first_plan", outcome.first_plan["t"][0], outcome.first_plan)
         for event in outcome.events:

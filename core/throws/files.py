@@ -166,10 +166,7 @@ def write_throws(df: pd.DataFrame, path: str | Path) -> Path:
             handle.flush()
             os.fsync(handle.fileno())
 
-    try:
-        return write_atomic(path, write)
-    except OSError as exc:
-        raise InputError(str(path), f"cannot write there ({exc.strerror})") from None
+    return write_atomic(path, write)
 
 
 def _load(path: Path, suffix: str) -> tuple[pd.DataFrame, dict]:

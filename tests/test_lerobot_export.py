@@ -1,0 +1,100 @@
+"""`batbot export --format lerobot`: a LeRobot v3.0 dataset that Hugging Face `datasets` loads with the features
+info.json declares, whose frames are the logged trial's."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from batbot.core.config import load_config
+from batbot.core.experiments.lerobot import export_lerobot
+from batbot.core.experiments.runs import simulate
+from batbot.core.experiments.trial_log import read_log
+from batbot.core.throws.aiming import generate_throws
+
+CONFIG = load_config()
+NUMPY = {"float32": np.float32, "int64": np.int64, "bool": np.bool_}
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    frame = simulate(CONFIG, generate_throws(CONFIG.throws, CONFIG.ball, 2, seed=9), seed=9, out=out, log="all",
+                     image_rate_hz=100.0)
+    return out, frame
+
+
+@pytest.fixture(scope="module")
+def dataset(run, tmp_path_factory):
+    out = tmp_path_factory.mktemp("lerobot") / "ds"
+    export_lerobot(run[0], out)
+    return out
+
+
+def test_datasets_loads_every_feature_with_the_shape_and_dtype_of_info_json(dataset):
+    datasets = pytest.importorskip("datasets")
+    info = json.loads((dataset / "meta" / "info.json").read_text())
+    assert info["codebase_version"] == "v3.0" and info["fps"] == 100
+    files = sorted(str(p) for p in (dataset / "data").rglob("*.parquet"))
+    assert files == [str(dataset / info["data_path"].format(chunk_index=0, file_index=0))]
+    ds = datasets.load_dataset("parquet", data_files=files, split="train")
+    assert set(ds.column_names) == set(info["features"]) and len(ds) == info["total_frames"]
+    for name, feature in info["features"].items():
+        for value in ds.select([0, len(ds) - 1])[name]:
+            if feature["dtype"] == "image":
+                pixels = np.asarray(value)
+                assert value.mode == "L" and (*pixels.shape, 1) == tuple(feature["shape"]), name
+                continue
+            array = np.asarray(value, dtype=NUMPY[feature["dtype"]])
+            assert array.shape == (() if feature["shape"] == [1] else tuple(feature["shape"])), name
+            assert np.asarray(value).dtype.kind == np.dtype(NUMPY[feature["dtype"]]).kind, name
+        if feature["dtype"] != "image":
+            assert str(ds.features[name]).count(feature["dtype"]) >= 1, (name, ds.features[name])
+
+
+def test_frames_are_the_logged_trial_and_episodes_index_them(run, dataset):
+    out, frame = run
+    data = pd.read_parquet(dataset / "data" / "chunk-000" / "file-000.parquet", columns=[
+        "observation.state", "action", "timestamp", "frame_index", "episode_index", "index", "next.done",
+        "next.success"])
+    episodes = pd.read_parquet(dataset / "meta" / "episodes" / "chunk-000" / "file-000.parquet")
+    assert list(data["index"]) == list(range(len(data)))
+    for ep in episodes.itertuples():
+        part = data.iloc[ep.dataset_from_index:ep.dataset_to_index]
+        assert (part.episode_index == ep.episode_index).all() and len(part) == ep.length
+        assert list(part.frame_index) == list(range(ep.length)) and part["next.done"].tolist()[-1]
+        np.testing.assert_allclose(np.diff(part.timestamp), 0.01, atol=1e-6)  # the image rate
+        row = frame.set_index("trial_id").loc[ep.trial_id]
+        assert ep.outcome == row.outcome and part["next.success"].iloc[-1] == bool(row.hit)
+        log = read_log(out / "logs" / f"{ep.trial_id}.mcap", ("/arm/state",))["/arm/state"]
+        q0 = np.array([*log[0][1]["q"], *log[0][1]["qd"]], np.float32)
+        np.testing.assert_array_equal(np.asarray(part["observation.state"].iloc[0]), q0)
+    stats = json.loads((dataset / "meta" / "stats.json").read_text())
+    assert stats["observation.state"]["count"] == [len(data)]
+    state = np.stack(data["observation.state"].to_numpy())
+    np.testing.assert_allclose(stats["observation.state"]["mean"], state.mean(axis=0), rtol=1e-5)
+
+
+def test_cli_lerobot_export_refuses_a_non_empty_folder_and_a_bad_format(run, tmp_path):
+    base = [sys.executable, "-c", "from batbot.cli.main import app; app()", "export", str(run[0])]
+    env = {"COLUMNS": "200", "PATH": "/usr/bin:/bin"}
+    (tmp_path / "full").mkdir()
+    (tmp_path / "full" / "keep.txt").write_text("mine")
+    for args, fragment in ((["--format", "lerobot", "--out", str(tmp_path / "full")], "not empty"),
+                           (["--format", "rosbag"], "--format")):
+        proc = subprocess.run([*base, *args], capture_output=True, text=True, timeout=300, env=env)
+        assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1 and fragment in proc.stderr
+    assert (tmp_path / "full" / "keep.txt").read_text() == "mine"
+
+
+def test_lerobot_itself_loads_the_dataset(dataset):
+    """Only where lerobot is installed (it pulls in torch, so it is not a dependency)."""
+    pytest.importorskip("lerobot")
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    ds = LeRobotDataset("batbot/local", root=dataset)
+    info = json.loads((dataset / "meta" / "info.json").read_text())
+    assert len(ds) == info["total_frames"] and ds.num_episodes == info["total_episodes"]
