@@ -51,8 +51,14 @@ def test_datasets_loads_every_feature_with_the_shape_and_dtype_of_info_json(data
             array = np.asarray(value, dtype=NUMPY[feature["dtype"]])
             assert array.shape == (() if feature["shape"] == [1] else tuple(feature["shape"])), name
             assert np.asarray(value).dtype.kind == np.dtype(NUMPY[feature["dtype"]]).kind, name
-        if feature["dtype"] != "image":
-            assert str(ds.features[name]).count(feature["dtype"]) >= 1, (name, ds.features[name])
+        declared = ds.features[name]  # the column's type as `datasets` reads it from the file
+        if feature["dtype"] == "image":
+            assert isinstance(declared, datasets.Image), name
+        elif feature["shape"] == [1]:
+            assert isinstance(declared, datasets.Value) and declared.dtype == feature["dtype"], (name, declared)
+        else:
+            assert isinstance(declared, datasets.List) and declared.length == feature["shape"][0], (name, declared)
+            assert declared.feature.dtype == feature["dtype"], (name, declared)
 
 
 def test_frames_are_the_logged_trial_and_episodes_index_them(run, dataset):

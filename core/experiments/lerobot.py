@@ -21,8 +21,11 @@ timestamp, frame_index, episode_index, index, task_index. The outcome is in the 
 from __future__ import annotations
 
 import base64
+import functools
 import io
 import json
+import operator
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -86,13 +89,18 @@ def _hf_features(feats: dict) -> dict:
     return out
 
 
-def _png(data_b64: str, size: int) -> bytes:
+def _pixels(data_b64: str, size: int) -> np.ndarray:
+    """A logged mono8 image (its RawImage data, base64 in read_log's mapping) as (size, size) uint8."""
+    return np.frombuffer(base64.b64decode(data_b64), np.uint8).reshape(size, size)
+
+
+def _png(pixels: np.ndarray) -> dict:
+    """One image cell as `datasets` stores an Image: PNG bytes, no path."""
     from PIL import Image
 
-    pixels = np.frombuffer(base64.b64decode(data_b64), np.uint8).reshape(size, size)
     buffer = io.BytesIO()
     Image.fromarray(pixels, mode="L").save(buffer, format="PNG")
-    return buffer.getvalue()
+    return {"bytes": buffer.getvalue(), "path": None}
 
 
 def _ms(t: float) -> int:
@@ -100,7 +108,8 @@ def _ms(t: float) -> int:
 
 
 def episode_frames(path: Path, with_images: bool, image_size: int) -> tuple[dict, str, str, float]:
-    """One trial's frames as columns (without LeRobot's index columns), its trial id, outcome and fps."""
+    """One trial's frames as columns (without LeRobot's index columns; an image column is (frames, h, w) uint8),
+    its trial id, outcome and fps."""
     log = read_log(path, (*LOG_TOPICS, *(IMAGE_TOPICS if with_images else ())))
     states = log.get("/arm/state", [])
     if len(states) < 2 or not log.get("/result"):
@@ -127,8 +136,8 @@ def episode_frames(path: Path, with_images: bool, image_size: int) -> tuple[dict
         columns["observation.ball_estimate_valid"].append(bool(valid))
         columns["timestamp"].append((ms - ticks[0][0]) / 1000.0)
     for i, camera in enumerate(images):
-        columns[f"observation.images.camera{i}"] = [{"bytes": _png(camera[ms]["data"], image_size), "path": None}
-                                                    for ms, _ in ticks]
+        columns[f"observation.images.camera{i}"] = np.stack([_pixels(camera[ms]["data"], image_size)
+                                                             for ms, _ in ticks])
     result = log["/result"][0][1]
     n = len(ticks)
     columns["next.done"] = [k == n - 1 for k in range(n)]
@@ -136,26 +145,49 @@ def episode_frames(path: Path, with_images: bool, image_size: int) -> tuple[dict
     return columns, str(result["trial_id"]), str(result.get("outcome")), 1000.0 / step_ms
 
 
-def _stats(values: np.ndarray) -> dict:
-    """LeRobot's per-feature stats over frames (axis 0), NaN ignored; images per channel in [0, 1]."""
-    v = values.astype(np.float64)
-    axes = tuple(range(v.ndim - 1)) if v.ndim == 4 else 0  # images (frames, h, w, c): per channel
-    stats = {"min": np.nanmin(v, axis=axes), "max": np.nanmax(v, axis=axes), "mean": np.nanmean(v, axis=axes),
-             "std": np.nanstd(v, axis=axes)}
-    if v.ndim == 4:
-        stats = {k: s.reshape(-1, 1, 1) for k, s in stats.items()}
-    out = {k: np.atleast_1d(s).tolist() for k, s in stats.items()}
-    out["count"] = [int(len(values))]
-    return out
+@dataclass(frozen=True)
+class _Moments:
+    """A feature's per-element sums over frames (NaN skipped): its stats derive from them, and they add across
+    episodes, so the whole dataset's stats need no second pass over its frames."""
 
+    frames: int
+    n: np.ndarray  # valid values per element
+    total: np.ndarray
+    squares: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
+    image: bool
 
-def _feature_values(name: str, column: list, feature: dict) -> np.ndarray | None:
-    if feature["dtype"] == "image":
-        from PIL import Image
+    @classmethod
+    def of(cls, column, feature: dict) -> _Moments:
+        """Of one episode's column; images per channel, in [0, 1]."""
+        image = feature["dtype"] == "image"
+        stored = np.uint8 if image else {"float32": np.float32, "int64": np.int64, "bool": np.bool_}[feature["dtype"]]
+        v = np.asarray(column, dtype=stored).astype(np.float64)  # the values as the data file stores them
+        v = v.reshape(len(v), -1, 1) / 255.0 if image else v.reshape(len(v), -1)  # (frames, pixels, 1 channel)
+        axes = (0, 1) if image else 0
+        ok = ~np.isnan(v)
+        zeroed = np.where(ok, v, 0.0)
+        return cls(len(v), ok.sum(axis=axes), zeroed.sum(axis=axes), (zeroed * zeroed).sum(axis=axes),
+                   np.where(ok, v, np.inf).min(axis=axes), np.where(ok, v, -np.inf).max(axis=axes), image)
 
-        frames = [np.asarray(Image.open(io.BytesIO(c["bytes"]))) for c in column]
-        return np.stack(frames)[..., None] / 255.0
-    return np.asarray(column, dtype=np.float64).reshape(len(column), -1)
+    def __add__(self, other: _Moments) -> _Moments:
+        return _Moments(self.frames + other.frames, self.n + other.n, self.total + other.total,
+                        self.squares + other.squares, np.minimum(self.low, other.low),
+                        np.maximum(self.high, other.high), self.image)
+
+    def stats(self) -> dict:
+        """LeRobot's min, max, mean, std (population) and count; NaN where an element never had a value; images
+        shaped (channels, 1, 1)."""
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean = self.total / self.n
+            std = np.sqrt(np.maximum(self.squares / self.n - mean * mean, 0.0))
+        none = self.n == 0
+        values = {"min": np.where(none, np.nan, self.low), "max": np.where(none, np.nan, self.high), "mean": mean,
+                  "std": std}
+        if self.image:
+            values = {k: v.reshape(-1, 1, 1) for k, v in values.items()}
+        return {**{k: v.tolist() for k, v in values.items()}, "count": [self.frames]}
 
 
 def export_lerobot(run_dir: Path, out: Path, with_images: bool = True, image_size: int = 128) -> tuple[Path, int]:
@@ -173,12 +205,14 @@ def export_lerobot(run_dir: Path, out: Path, with_images: bool = True, image_siz
         columns |= {"frame_index": list(range(n)), "episode_index": [e] * n, "index": list(range(start, start + n)),
                     "task_index": [0] * n}
         fps_seen.add(fps)
-        tables.append(pa.table({k: pa.array(columns[k], type=_arrow_type(f)) for k, f in feats.items()}))
-        stats = {k: _stats(_feature_values(k, columns[k], f)) for k, f in feats.items()}
+        moments = {k: _Moments.of(columns[k], f) for k, f in feats.items()}
+        cells = {k: [_png(img) for img in columns[k]] if f["dtype"] == "image" else columns[k]
+                 for k, f in feats.items()}
+        tables.append(pa.table({k: pa.array(cells[k], type=_arrow_type(f)) for k, f in feats.items()}))
         episodes.append({"episode_index": e, "tasks": [TASK], "length": n, "data/chunk_index": e // CHUNK_SIZE,
                          "data/file_index": 0, "dataset_from_index": start, "dataset_to_index": start + n,
                          "meta/episodes/chunk_index": 0, "meta/episodes/file_index": 0, "trial_id": trial,
-                         "outcome": outcome, "_stats": stats})
+                         "outcome": outcome, "_moments": moments})
         start += n
     if len(fps_seen) != 1:
         raise InputError("RUN_DIR", f"the logs in {str(run_dir)!r} have different frame rates ({sorted(fps_seen)} Hz): "
@@ -198,14 +232,13 @@ def export_lerobot(run_dir: Path, out: Path, with_images: bool = True, image_siz
 def _write_meta(out: Path, feats: dict, episodes: list[dict], tables: list[pa.Table], fps: float) -> None:
     """info.json, stats.json (over the whole dataset), tasks and the episodes table."""
     total = sum(len(t) for t in tables)
-    whole = pa.concat_tables(tables)
-    stats = {k: _stats(_feature_values(k, whole.column(k).to_pylist(), f)) for k, f in feats.items()}
+    stats = {k: functools.reduce(operator.add, (ep["_moments"][k] for ep in episodes)).stats() for k in feats}
     rows = []
     for ep in episodes:
-        row = {k: v for k, v in ep.items() if k != "_stats"}
-        for name, s in ep["_stats"].items():
-            if feats[name]["dtype"] != "image":  # images' per-episode stats stay in stats.json's whole-set figure
-                row |= {f"stats/{name}/{k}": v for k, v in s.items()}
+        row = {k: v for k, v in ep.items() if k != "_moments"}
+        for name, m in ep["_moments"].items():
+            if not m.image:  # images' per-episode stats stay in stats.json's whole-set figure
+                row |= {f"stats/{name}/{k}": v for k, v in m.stats().items()}
         rows.append(row)
     write_atomic(out / "meta" / "episodes" / "chunk-000" / "file-000.parquet",
                  lambda tmp: pq.write_table(pa.Table.from_pylist(rows), tmp))

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import logging
 import os
 import tempfile
 from collections.abc import Callable
@@ -48,9 +49,12 @@ from ..config import ExperimentConfig, load_config
 from ..errors import InputError, load_toml_model
 from ..provenance import code_hash
 from ..validation import Frozen
-from ..world.robot import DATA_DIR
-from .executor import SWEEP_LOGS, LogPolicy, log_policy
+from ..world.robot import DATA_DIR, Robot
+from ..world.simulation import BatWorld
+from .executor import SWEEP_LOGS, LoggedTrials, LogPolicy, error_row, execute_trial, log_policy
 from .rows import condition_column
+from .runs import write_results
+from .trial import Throw, trial_id
 
 SWEEP_DIR = DATA_DIR / "sweeps"
 
@@ -149,9 +153,6 @@ _WORKER_CACHE: dict = {}
 
 def _world(config: ExperimentConfig):
     """One Robot and one PyBullet world per worker process and physical setup."""
-    from ..world.robot import Robot
-    from ..world.simulation import BatWorld
-
     key = (config.robot_profile, config.sim.model_dump_json(), config.ball.model_dump_json())
     if key not in _WORKER_CACHE:
         robot = Robot(config.robot_profile)
@@ -172,9 +173,6 @@ def run_task(config_json: str, overrides: dict, throw_row: dict, seed: int, poli
              label: str = "all") -> TaskResult:
     """One trial on a worker (core/experiments/executor.py) with the sweep's columns added; its MCAP is written in
     a scratch folder of the worker and returned as bytes."""
-    from .executor import LoggedTrials, execute_trial
-    from .trial import Throw
-
     config = ExperimentConfig.model_validate_json(config_json)
     throw = Throw.from_row(throw_row)
     _injected_crash(throw.throw_id)
@@ -228,8 +226,6 @@ def _json_default(value):
 # ---- the sweep --------------------------------------------------------------------------------------
 def plan_tasks(spec: SweepSpec, throws: pd.DataFrame) -> list[tuple[str, dict, ExperimentConfig, dict]]:
     """(trial id, overrides, config, throw row) for every trial of the sweep, in a fixed order."""
-    from .trial import Throw, trial_id
-
     tasks = []
     rows = throws.to_dict("records")
     for overrides, config in conditions(spec):
@@ -321,8 +317,6 @@ def _execute(args: list[tuple], scheduler: str | None, workers: int | None):
 def _close_cluster(cluster, timeout_s: float = 30.0) -> None:
     """Close the local cluster, bounded: a nanny caught restarting a worker that just died can keep Dask's close
     waiting; by then every row is written, so a close that times out is only noted."""
-    import logging
-
     try:
         cluster.close(timeout=timeout_s)
     except Exception as exc:  # noqa: BLE001 - the rows are safe; the processes end with this one
@@ -348,9 +342,6 @@ def local_cluster(workers: int):
 
 def _lost(task_args: tuple, exc: BaseException) -> TaskResult:
     """A trial whose worker died: an error row, so the sweep goes on and the rerun does not repeat it."""
-    from .executor import error_row
-    from .trial import Throw
-
     config_json, overrides, throw_row, seed, _policy, sweep_name, label = task_args
     config = ExperimentConfig.model_validate_json(config_json)
     row = error_row(config, Throw.from_row(throw_row), seed, f"worker lost: {type(exc).__name__}: {exc}")
@@ -359,8 +350,6 @@ def _lost(task_args: tuple, exc: BaseException) -> TaskResult:
 
 def gather(out: Path, trial_ids: list[str], spec: SweepSpec) -> pd.DataFrame:
     """The sweep's rows in task order, written to out/results.parquet (atomically)."""
-    from .runs import write_results
-
     rows = [json.loads((out / "trials" / f"{tid}.json").read_text()) for tid in trial_ids]
     frame = pd.DataFrame(rows)
     write_results(frame, out / "results.parquet", {"sweep": spec.name, "seed": spec.seed,
