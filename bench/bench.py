@@ -34,6 +34,7 @@ import numpy as np
 from batbot.core import __version__
 from batbot.core.atomic import write_text
 from batbot.core.config import ExperimentConfig
+from batbot.core.experiments.executor import DEFAULT_IMAGE_RATE_HZ
 from batbot.core.planning.generators import TICK
 from batbot.core.planning.planner import HitEstimate, HybridPlanner
 from batbot.core.planning.swing_design import design_swing
@@ -155,13 +156,31 @@ def trial_throughput(config: ExperimentConfig, trials: int, log: str, tmp: Path,
     factors, simulated, walls = [], 0.0, []
     for rep in range(repeats):
         t0 = time.perf_counter()
-        frame = simulate(config, throws, seed=123, out=tmp / f"{log}-{rep}", log=log)
+        frame = simulate(config, throws, seed=123, out=tmp / f"{log}-{rep}", log=log,
+                         image_rate_hz=DEFAULT_IMAGE_RATE_HZ)  # as `batbot simulate` logs by default
         walls.append(time.perf_counter() - t0)
         simulated = float(np.nansum(frame.get("sim_time", np.full(len(frame), np.nan))))
         factors.append(simulated / walls[-1])
     return {"trials": trials, "sim_s": simulated, "wall_s": float(np.median(walls)),
             "realtime_factor": float(np.median(factors)), "realtime_factor_range": [min(factors), max(factors)],
             "repeats": repeats}
+
+
+def mcap_bytes_per_sim_s(config: ExperimentConfig, trials: int, tmp: Path,
+                         image_rates_hz: tuple[float, ...] = (0.0, DEFAULT_IMAGE_RATE_HZ, 1000.0)) -> dict:
+    """Bytes of `--log all` MCAPs per simulated second, by the cameras' image rate (Hz; 0: no images)."""
+    from batbot.core.experiments.runs import simulate
+    from batbot.core.throws.aiming import generate_throws
+
+    throws = generate_throws(config.throws, config.ball, trials, seed=123)
+    config = config.with_overrides(sim={"follow_through": True})  # as `batbot simulate --log all` does
+    out = {}
+    for rate in image_rates_hz:
+        folder = tmp / f"bytes-{rate:g}"
+        frame = simulate(config, throws, seed=123, out=folder, log="all", image_rate_hz=rate)
+        size = sum(f.stat().st_size for f in (folder / "logs").glob("*.mcap"))
+        out[f"images {rate:g} Hz"] = size / float(np.nansum(frame["sim_time"]))
+    return out
 
 
 def hot_spots(config: ExperimentConfig, trials: int = 4, top: int = 15) -> dict:
@@ -391,9 +410,7 @@ def run_benchmarks(config: ExperimentConfig, swings: int = 30, trials: int = 10,
     with tempfile.TemporaryDirectory(dir=tmp) as scratch:
         for log in ("none", "summary", "all"):
             results["trial_throughput"][f"log {log}"] = trial_throughput(config, trials, log, Path(scratch))
-        logs = list((Path(scratch) / "all-0" / "logs").glob("*.mcap"))
-        sim_s = results["trial_throughput"]["log all"]["sim_s"]
-        results["mcap_bytes_per_sim_s"] = sum(f.stat().st_size for f in logs) / sim_s if sim_s else float("nan")
+        results["mcap_bytes_per_sim_s"] = mcap_bytes_per_sim_s(config, trials, Path(scratch))
     results["trial_throughput"]["pybullet alone"] = pybullet_ceiling(config)
     say("hot spots (cProfile)")
     results["hot_spots"] = hot_spots(config)

@@ -46,8 +46,8 @@ def print_results(results: dict, console: Console) -> None:
     console.print("Sweep scaling, steady state: " + ", ".join(
         f"{k} {v['trials_per_s']:.2f} trials/s" for k, v in scaling.items() if isinstance(v, dict))
         + f"; speed-up 2 vs 1 worker {scaling['speed-up 2 vs 1 (dask)']:.2f}×")
-    console.print(f"Peak RSS {results['peak_rss_mb']:.0f} MB; MCAP {results['mcap_bytes_per_sim_s'] / 1e6:.2f} MB "
-                  "per simulated second with --log all")
+    console.print(f"Peak RSS {results['peak_rss_mb']:.0f} MB; MCAP per simulated second with --log all: " + ", ".join(
+        f"{v / 1e6:.2f} MB ({k})" for k, v in results["mcap_bytes_per_sim_s"].items()))
     spots = Table(title=f"Hot spots of a trial (cProfile, quintic + RLS): own time; "
                         f"{results['hot_spots']['calls_per_tick']:.0f} Python-level calls per tick")
     for col in ("function", "share", "calls per tick"):
