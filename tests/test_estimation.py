@@ -2,10 +2,11 @@
 
 import numpy as np
 import pytest
+from estimation_reference import RecursiveLeastSquares
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from batbot.core.sensing.estimation import EstimatorConfig, RecursiveLeastSquares, make_estimator
+from batbot.core.sensing.estimation import EstimatorConfig, make_estimator
 from batbot.core.world.ball import BallConfig, ForceModel, fly, plane_crossing
 
 BALL = BallConfig()
@@ -114,9 +115,12 @@ def test_outliers_are_gated(kind):
        vy=st.floats(-0.6, 0.6), vz=st.floats(-1.5, 2.5), b=st.tuples(*[st.floats(-4.0, 4.0)] * 3),
        guess_error=st.one_of(st.none(), st.floats(-0.05, 0.05)))
 def test_flight_to_plane_matches_a_fine_reference(x, y, z, vx, vy, vz, b, guess_error):
-    """The Kalman's crossing (a few long RK4 steps, Newton on the arrival time, warm or cold) against
-    0.1 ms RK4 steps to the plane: within 0.05 mm and 10 us."""
-    from batbot.core.sensing.estimation import flight_to_plane, rk4_tuple
+    """The Kalman's crossing (a few long RK4 steps, Newton on the arrival time, warm or cold; the compiled kernel)
+    against 0.1 ms RK4 steps to the plane: within 0.05 mm and 10 us; and equal to the reference's to rounding."""
+    from estimation_reference import flight_to_plane as reference_flight
+    from estimation_reference import rk4_tuple
+
+    from batbot.core.sensing.estimator_kernels import flight_to_plane
 
     forces = ForceModel.of(BALL.model_copy(update={"magnus": False}))
     state = (x, y, z, vx, vy, vz, *b)
@@ -129,12 +133,18 @@ def test_flight_to_plane_matches_a_fine_reference(x, y, z, vx, vy, vz, b, guess_
             break
         ref, t = nxt, t + h
     else:
-        assert flight_to_plane(forces, state, 0.33, EstimatorConfig().predict_step) is None
+        assert flight_to_plane(forces.k_drag, np.array(state), 0.33, EstimatorConfig().predict_step, -1.0, 1.0,
+                               np.zeros(9)) < 0.0
+        assert reference_flight(forces, state, 0.33, EstimatorConfig().predict_step) is None
         return
     guess = None if guess_error is None else max(t_ref + guess_error, 1e-3)
-    t_hit, end = flight_to_plane(forces, state, 0.33, EstimatorConfig().predict_step, guess)
+    end = np.zeros(9)
+    t_hit = flight_to_plane(forces.k_drag, np.array(state), 0.33, EstimatorConfig().predict_step,
+                            -1.0 if guess is None else guess, 1.0, end)
     assert abs(t_hit - t_ref) < 1e-5
     assert np.hypot(end[1] - ref[1], end[2] - ref[2]) < 5e-5
+    t_py, end_py = reference_flight(forces, state, 0.33, EstimatorConfig().predict_step, guess)
+    assert t_hit == pytest.approx(t_py, rel=1e-12) and end == pytest.approx(np.array(end_py), rel=1e-12, abs=1e-15)
 
 
 def test_kalman_update_equals_filterpys_general_update():
@@ -148,14 +158,14 @@ def test_kalman_update_equals_filterpys_general_update():
     est.update(0.0, np.array([2.0, -0.9, 0.3]))
     est.update(0.001, np.array([1.993, -0.9, 0.301]))
     a = rng.normal(size=(9, 9))
-    est.ekf.P = a @ a.T * 1e-4 + np.eye(9) * 1e-6
+    est.P[:] = a @ a.T * 1e-4 + np.eye(9) * 1e-6
     reference = ExtendedKalmanFilter(dim_x=9, dim_z=3)
     est._propagate(0.002)
-    reference.x, reference.P, reference.R = est.ekf.x.copy(), est.ekf.P.copy(), est.ekf.R.copy()
+    reference.x, reference.P, reference.R = est.x.copy(), est.P.copy(), est.R.copy()
     est.t_last = 0.002  # already propagated: the update below only corrects
-    z = est.ekf.x[:3] + rng.normal(0.0, 0.003, 3)
+    z = est.x[:3] + rng.normal(0.0, 0.003, 3)
     assert est._update(0.002, z)
     h = np.hstack((np.eye(3), np.zeros((3, 6))))
     reference.update(z, HJacobian=lambda _x: h, Hx=lambda x: x[:3])
-    np.testing.assert_allclose(est.ekf.x, reference.x, rtol=1e-10, atol=1e-12)
-    np.testing.assert_allclose(est.ekf.P, reference.P, rtol=1e-7, atol=1e-12)
+    np.testing.assert_allclose(est.x, reference.x, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(est.P, reference.P, rtol=1e-7, atol=1e-12)

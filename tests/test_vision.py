@@ -11,13 +11,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from pydantic import ValidationError
-from vision_reference import blob_moments, render_window
+from vision_reference import blob_moments, render_stack, render_window, stack_moments
 
 from batbot.core.errors import InputError
 from batbot.core.sensing.vision.config import CameraLoss, ServoConfig, VisionConfig, aim_angles
 from batbot.core.sensing.vision.geometry import back_project, camera_rotation, project, triangulate
-from batbot.core.sensing.vision.moments import stack_moments
-from batbot.core.sensing.vision.render import render_stack
 from batbot.core.sensing.vision.stereo import Status, StereoVision
 
 GRAVITY = np.array([0.0, 0.0, -9.81])

@@ -8,6 +8,7 @@ and in how much detail is a `LogPolicy`.
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, replace
 from enum import StrEnum
 from pathlib import Path
@@ -18,7 +19,7 @@ from ..provenance import versions
 from ..world.robot import Robot
 from ..world.simulation import BatWorld
 from .outcome import Outcome
-from .trial import Throw, row_header, run_trial
+from .trial import Throw, TrialError, row_header, run_trial
 from .trial_log import write_trial_log
 
 STROBE_EVERY = 0.03  # s between the frames of a strobe picture (the paper's Fig. 10)
@@ -63,8 +64,9 @@ class LogPolicy:
 
     @property
     def keeps_ticks(self) -> bool:
-        """Whether a trial must record its ticks (any trial may need its log)."""
-        return self.trials is not LoggedTrials.NONE
+        """Whether a trial records its ticks as it runs: only when every trial keeps its log. A trial that keeps
+        its log only as a failure runs unrecorded and, if it fails, again recorded (`execute_trial`)."""
+        return self.trials is LoggedTrials.ALL
 
     def wants(self, row: dict) -> bool:
         """Whether this finished trial's MCAP is written."""
@@ -98,6 +100,8 @@ def execute_trial(config: ExperimentConfig, robot: Robot, world: BatWorld, throw
                             strobe_every=STROBE_EVERY if strobe else None,
                             image_every=log.image_every(config.vision.frame_rate_hz))
         row = outcome.row
+        if out is not None and log.wants(row) and not log.keeps_ticks:
+            outcome = _recorded_rerun(config, robot, world, throw, seed, log, row)
         if out is not None and log.wants(row):
             meta = {"seed": seed, "throw_id": throw.throw_id, "trial_id": row["trial_id"],
                     "versions": json.dumps(versions(), sort_keys=True)}
@@ -110,3 +114,25 @@ def execute_trial(config: ExperimentConfig, robot: Robot, world: BatWorld, throw
     except Exception as exc:  # noqa: BLE001 - one trial's failure is its row; the run goes on
         return error_row(config, throw, seed, f"{type(exc).__name__}: {exc}")
     return row
+
+
+class RerunMismatch(TrialError):
+    """A trial run again to record its log did not repeat itself (a determinism bug: its log would not be its own)."""
+
+
+def _recorded_rerun(config: ExperimentConfig, robot: Robot, world: BatWorld, throw: Throw, seed: int, log: LogPolicy,
+                    row: dict):
+    """The same trial again with its ticks recorded, for its log. A trial is a function of its config, throw and
+    seed (its noise from (seed, throw id) alone), and recording does not change the trial, so it repeats: the row
+    is checked to be the same, column by column (NaN equal to NaN)."""
+    outcome = run_trial(config, robot, throw, seed, keep_ticks=True, world=world,
+                        image_every=log.image_every(config.vision.frame_rate_hz))
+    differing = [k for k, v in row.items() if not _same(v, outcome.row.get(k))]
+    if differing:
+        raise RerunMismatch(f"the recorded rerun of trial {row['trial_id']} differs in {', '.join(differing)}")
+    return outcome
+
+
+def _same(a, b) -> bool:
+    """Equal, NaN equal to NaN."""
+    return a == b or (isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b))

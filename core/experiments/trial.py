@@ -15,7 +15,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -33,6 +32,22 @@ from ..world.robot import Robot
 from ..world.simulation import BatWorld, ContactEpisode
 from .outcome import Contact, Outcome, classify
 from .rows import TAU_RATIO_COLUMNS
+from .tick_kernels import (
+    ACCUMULATORS,
+    BAT_SPEED_AT_IMPACT,
+    COMMANDS,
+    JERK_SQ,
+    MIN_GAP,
+    NOT_FINITE,
+    PEAK_BAT_SPEED,
+    PEAK_TAU_RATE,
+    STOP,
+    SWING_TICKS,
+    TRACK_SQ,
+    new_accumulators,
+    sanity,
+    tick_statistics,
+)
 
 MAX_TRIAL_TIME = 1.6  # s after release: the ball is long past the robot by then
 
@@ -164,6 +179,7 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, imag
     mark = clock or _no_clock
     ball_r, bat_r = config.ball.radius, robot.bat_radius
     stats = _Stats(robot)
+    q_min, q_max = np.asarray(robot.limits.position_min, float), np.asarray(robot.limits.position_max, float)
     ticks: list[TickRecord] = []
     strobe: list = []
     first_seen = None
@@ -192,15 +208,16 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, imag
         ball_p, ball_v, _ = world.ball_state()
         mark(6)
         q = state.q
-        _sanity(t, q, state.qd, ball_p, robot)
+        _sanity(t, q, state.qd, ball_p, q_min, q_max)
         gap = math.inf  # m; the ball is not near the arm: no contact possible, no gap worth measuring
-        if keep_ticks or world.ball_near_arm():  # (a log has the gap at every tick)
+        near = world.ball_near_arm()
+        if keep_ticks or near:  # (a log has the gap at every tick; the row takes it only when near, log or not)
             dist, _s = world.bat_distance(ball_p)
             gap = dist - ball_r - bat_r
             if world.passed_through(ball_p, dist):
                 raise TrialError(f"ball passed through the bat at t = {t:.3f} s (centre {dist * 1e3:.1f} mm from "
                                  f"its axis, no contact)")
-        stats.update(t, cmd, state, gap, planner, robot, touched=bool(world.contacts))
+        stats.update(t, cmd, state, gap if near else math.inf, planner, robot, touched=bool(world.contacts))
         if strobe_every and planner.swing_start is not None and _strobe_due(t, planner, strobe_every, strobe):
             strobe.append((t, world.render()))
         if keep_ticks:
@@ -279,73 +296,66 @@ def _finished(planner, ball_p, contacts: list[ContactEpisode], t, follow_through
     return past_impact and ball_p[0] < -0.3
 
 
-def _sanity(t, q, qd, ball_p, robot) -> None:
-    values = (*q.tolist(), *qd.tolist(), *ball_p.tolist())
-    if not all(map(math.isfinite, values)):
+def _sanity(t, q, qd, ball_p, q_min, q_max) -> None:
+    """TrialError for a non-finite state or a joint more than 0.05 rad past a mechanical stop (q_min, q_max rad;
+    the compiled check)."""
+    code = sanity(q, qd, ball_p, q_min, q_max, 0.05)
+    if code == NOT_FINITE:
         raise TrialError(f"non-finite state at t = {t:.3f} s")
-    limits = robot.limits
-    for j, (angle, lo, hi) in enumerate(zip(values[:4], limits.position_min, limits.position_max, strict=True)):
-        if angle < lo - 0.05 or angle > hi + 0.05:  # rad past a mechanical stop
-            raise TrialError(f"J{j + 1} at {angle:+.3f} rad, beyond its stop, at t = {t:.3f} s")
+    if code >= STOP:
+        j = code - STOP
+        raise TrialError(f"J{j + 1} at {float(q[j]):+.3f} rad, beyond its stop, at t = {t:.3f} s")
 
 
 class _Stats:
-    """Running figures of a trial (torques, jerk, tracking, distances); plain float math on the 4-joint
-    vectors (a numpy call per 4-vector costs more than the arithmetic, and this runs every tick)."""
+    """Running figures of a trial (torques, jerk, tracking, distances), kept by the compiled `tick_statistics` on
+    arrays allocated once per trial (tick_kernels.py)."""
 
     def __init__(self, robot: Robot):
-        self.tau_max = robot.limits.torque_max
-        self._peak_tau_ratio = [0.0] * 4
-        self.peak_tau_rate = 0.0  # N m/s, max over joints of |d tau / dt| of the applied torque before contact
-        self.prev_tau: list[float] | None = None
-        self.prev_qdd: list[float] | None = None
-        self.jerk_sq = 0.0
-        self.track_sq = 0.0
-        self.swing_ticks = 0
-        self.min_gap = math.inf
-        self.peak_bat_speed = 0.0  # m/s during the swing
-        self.bat_speed_at_impact = math.nan  # m/s of the planned contact point at the planned impact
-        self._commands: deque = deque(maxlen=3)  # (t, q_d, qd_d, qdd_d) of the last three ticks
+        self.tau_max = np.asarray(robot.limits.torque_max, float)
+        self._acc = np.zeros(ACCUMULATORS)
+        new_accumulators(self._acc)
+        self._peak_tau_ratio, self._prev_tau, self._prev_qdd = np.zeros(4), np.zeros(4), np.zeros(4)
+        self._ring, self._ring_t = np.zeros((3, 3, 4)), np.zeros(3)  # (t, q_d, qd_d, qdd_d) of the last three ticks
         self.torque_rate_jump = {"start": math.nan, "impact": math.nan}  # N m/s, see _torque_rate_jump
 
     @property
     def peak_tau_ratio(self) -> np.ndarray:
         """(4,) peak |tau| / tau_max per joint."""
-        return np.array(self._peak_tau_ratio)
+        return self._peak_tau_ratio.copy()
+
+    min_gap = property(lambda self: float(self._acc[MIN_GAP]), doc="m, the smallest bat-ball gap while near")
+    peak_tau_rate = property(lambda self: float(self._acc[PEAK_TAU_RATE]),
+                             doc="N m/s, max over joints of |d tau / dt| of the applied torque before contact")
+    jerk_sq = property(lambda self: float(self._acc[JERK_SQ]), doc="sum of squared command jerks over the swing")
+    track_sq = property(lambda self: float(self._acc[TRACK_SQ]), doc="sum of squared tracking errors over the swing")
+    swing_ticks = property(lambda self: int(self._acc[SWING_TICKS]), doc="ticks of the swing")
+    peak_bat_speed = property(lambda self: float(self._acc[PEAK_BAT_SPEED]), doc="m/s during the swing")
+    bat_speed_at_impact = property(lambda self: float(self._acc[BAT_SPEED_AT_IMPACT]),
+                                   doc="m/s of the planned contact point at the planned impact")
 
     def update(self, t, cmd, state, gap, planner: HybridPlanner, robot: Robot, touched: bool = False) -> None:
         """One tick's figures; `touched`: the ball has hit the bat (its knock is not the controller's torque
         rate, which is taken until then)."""
-        self.min_gap = min(self.min_gap, gap)
-        if planner.phase in (Phase.WAITING, Phase.SWING) or t <= planner.planned_impact + 1.5 * TICK:
-            self._commands.append((t, cmd.q.copy(), cmd.qd.copy(), cmd.qdd.copy()))
-        if planner.swing_start is not None:
-            for name, at in (("start", planner.swing_start), ("impact", planner.planned_impact)):
-                if abs(t - at - TICK) < TICK / 2 and len(self._commands) == 3:
-                    self.torque_rate_jump[name] = _torque_rate_jump(robot, self._commands)
-        tau = state.tau.tolist()
-        peak = self._peak_tau_ratio
-        for j in range(4):
-            peak[j] = max(peak[j], abs(tau[j]) / self.tau_max[j])
-        if self.prev_tau is not None and not touched:
-            rate = max(abs(a - b) for a, b in zip(tau, self.prev_tau, strict=True)) / TICK
-            self.peak_tau_rate = max(self.peak_tau_rate, rate)
-        self.prev_tau = tau
         phase = planner.phase
-        at_impact = phase is Phase.FOLLOW_THROUGH and math.isnan(self.bat_speed_at_impact)
-        if phase is Phase.SWING or at_impact:  # speed of the planned contact point on the bat, measured state
+        keep = phase in (Phase.WAITING, Phase.SWING) or t <= planner.planned_impact + 1.5 * TICK
+        at_impact = phase is Phase.FOLLOW_THROUGH and math.isnan(self._acc[BAT_SPEED_AT_IMPACT])
+        swing = phase is Phase.SWING
+        speed = math.nan
+        if swing or at_impact:  # speed of the planned contact point on the bat, measured state
             v = robot.bat_jacobian(state.q, cmd.q5)[:, :4] @ state.qd
             speed = math.sqrt(float(v @ v))
-            if at_impact:
-                self.bat_speed_at_impact = speed
-                return
-            self.peak_bat_speed = max(self.peak_bat_speed, speed)
-            qdd = cmd.qdd.tolist()
-            if self.prev_qdd is not None:
-                self.jerk_sq += sum(((a - b) / TICK) ** 2 for a, b in zip(qdd, self.prev_qdd, strict=True))
-            self.prev_qdd = qdd
-            self.track_sq += sum((a - b) ** 2 for a, b in zip(cmd.q.tolist(), state.q.tolist(), strict=True))
-            self.swing_ticks += 1
+        tick_statistics(self._acc, self._peak_tau_ratio, self._prev_tau, self._prev_qdd, self.tau_max, self._ring,
+                        self._ring_t, t, TICK, gap, cmd.q, cmd.qd, cmd.qdd, state.q, state.tau, keep, touched, swing,
+                        at_impact, speed)
+        if planner.swing_start is not None and self._acc[COMMANDS] == 3:
+            for name, at in (("start", planner.swing_start), ("impact", planner.planned_impact)):
+                if abs(t - at - TICK) < TICK / 2:
+                    self.torque_rate_jump[name] = _torque_rate_jump(robot, self._commands())
+
+    def _commands(self) -> list[tuple]:
+        """The ring's three commands, oldest first: (t, q_d, qd_d, qdd_d)."""
+        return [(float(self._ring_t[k]), *(self._ring[k, i].copy() for i in range(3))) for k in range(3)]
 
 
 def _torque_rate_jump(robot: Robot, commands) -> float:

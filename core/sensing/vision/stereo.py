@@ -18,8 +18,17 @@ from .geometry import (
     midpoint,
     world_to_camera,
 )
-from .moments import stack_moments
-from .render import render_stack
+from .kernels import (
+    BLOB_COLUMNS,
+    LAYOUT_COLUMNS,
+    SEES,
+    U0,
+    V0,
+    layout_windows,
+    render_windows,
+    unit_rays,
+    window_moments,
+)
 
 TWO_PI = 2.0 * math.pi
 
@@ -90,7 +99,7 @@ class _Exposure:
 
     t: float  # s, exposure time
     blind: tuple[bool, bool]  # per camera: no image at all (camera loss)
-    stack: np.ndarray | None  # (k, H, W) grey levels of the k windows that see the ball (see render_stack)
+    stack: np.ndarray | None  # (k, H, W) grey levels of the k windows that see the ball (a view of the buffer)
     origins: list[tuple[int, int] | None]  # per camera: its window's (u0, v0) px in the stack, or None
 
 
@@ -190,6 +199,15 @@ class StereoVision:
         self._latency_ticks = config.latency_ticks
         self._spike_ticks = round(config.latency_spike_ms * config.frame_rate_hz / 1000.0)
         self._pipe: deque[tuple[float, tuple | None, Status]] = deque()
+        # The compiled kernels' buffers (core/sensing/vision/kernels.py), allocated once: nothing per tick.
+        n = config.image_size
+        self._rays = unit_rays(n, self._f)
+        self._cams, self._sees = np.zeros((2, 3)), np.zeros(2, bool)
+        self._layout, self._blobs = np.zeros((2, LAYOUT_COLUMNS)), np.zeros((2, BLOB_COLUMNS))
+        self._pixels, self._noise = np.zeros(2 * n * n), np.zeros(2 * n * n)
+        self._mask, self._grown = np.zeros(n * n, bool), np.zeros(n * n, bool)
+        self._levels = (float(config.background_level), float(config.ball_level), float(2**config.bit_depth - 1),
+                        float(config.threshold))
         self._frame: _Exposure | None = None  # the last exposure (kept for last_images)
         self._unprocessed = False  # whether `_frame` still waits for `process`
         self.last_status: Status = Status.PENDING
@@ -247,11 +265,51 @@ class StereoVision:
         blind = (False, False) if loss is None else (
             loss.camera == 0 and loss.t_start <= t < loss.t_end, loss.camera == 1 and loss.t_start <= t < loss.t_end)
         hidden = ball[0] > cfg.visible_from_x  # not yet in the vision system's field
-        p_cams = [None if hidden or blind[i] else world_to_camera(head.mount, head.pan, head.tilt, ball)
-                  for i, head in enumerate(self._heads)]
-        stack, origins = render_stack(cfg, p_cams, self._rng_pixels)
+        cams, sees = self._cams, self._sees
+        for i, head in enumerate(self._heads):
+            sees[i] = not (hidden or blind[i])
+            if sees[i]:
+                cams[i] = world_to_camera(head.mount, head.pan, head.tilt, ball)
+        self._frame, self._unprocessed = self._render(t, blind), True
         self._draws.refill()  # here, so that the host's step never pays for a refill
-        self._frame, self._unprocessed = _Exposure(t, blind, stack, origins), True
+
+    def _render(self, t: float, blind: tuple[bool, bool]) -> _Exposure:
+        """Both windows into the preallocated buffers: layout, one pixel-noise draw for both, render (no pixel
+        math and no draw while neither camera can see the ball)."""
+        cfg, layout = self.config, self._layout
+        bg, ball, top, _ = self._levels
+        k, h, w = layout_windows(self._cams, self._sees, self._f, self._c, cfg.image_size, cfg.ball_radius, bg,
+                                 ball - bg, layout)
+        if k == 0:
+            return _Exposure(t, blind, None, [None, None])
+        size = k * h * w
+        stack = self._pixels[:size].reshape(k, h, w)
+        noise = self._noise[:size]
+        noise_sd = cfg.pixel_noise_sd
+        if noise_sd > 0:
+            self._rng_pixels.standard_normal(out=noise)  # one draw for both cameras, as the (k, h, w) stack
+        render_windows(layout, h, w, self._rays, noise.reshape(k, h, w), noise_sd, bg, ball, top, True, stack)
+        origins = [(int(layout[i, U0]), int(layout[i, V0])) if layout[i, SEES] else None for i in range(2)]
+        return _Exposure(t, blind, stack, origins)
+
+    def _blobs_of(self, exposure: _Exposure) -> list[tuple[int, float, float, bool] | None]:
+        """Threshold and first moments of both windows (compiled): per camera (pixel count, u px, v px, partial)
+        or None (no window, fewer than min_pixels above threshold, or no weight)."""
+        if exposure.stack is None:
+            return [None, None]
+        cfg, blobs = self.config, self._blobs
+        bg, _, _, threshold = self._levels
+        _, h, w = exposure.stack.shape
+        window_moments(self._layout, h, w, exposure.stack, threshold, cfg.moments == "grey", bg, cfg.image_size,
+                       self._mask[:h * w].reshape(h, w), self._grown[:h * w].reshape(h, w), blobs)
+        out: list[tuple[int, float, float, bool] | None] = []
+        for i, origin in enumerate(exposure.origins):
+            count, m00, m10, m01, partial, found = blobs[i].tolist()  # the kernels' BLOB columns
+            if origin is None or not found or count < cfg.min_pixels or m00 <= 0.0:
+                out.append(None)
+            else:
+                out.append((int(count), origin[0] + m10 / m00, origin[1] + m01 / m00, bool(partial)))
+        return out
 
     def process(self, t: float) -> StereoMeasurement | None:
         """What the host computes from the frame pair exposed at t (s) by `expose`, and returns.
@@ -266,7 +324,7 @@ class StereoVision:
         if not self._unprocessed or exposure.t != t:
             raise InputError("vision.process", f"needs the frame exposed at t = {t} s: call expose(t, ...) first")
         self._unprocessed = False
-        blobs = [None, None] if exposure.stack is None else stack_moments(self.config, exposure.stack, exposure.origins)
+        blobs = self._blobs_of(exposure)
         enc, outliers, drop_draw, spike_draw = self._draws.take()
         f, c = self._f, self._c
         views = []
