@@ -270,3 +270,13 @@ def test_ball_velocity_comes_down_for_positive_alpha():
     v = timings.ball_velocity(math.radians(30.0))
     assert np.linalg.norm(v) == pytest.approx(6.0)
     assert v[0] < 0 and v[2] < 0 and v[1] == 0
+
+
+def test_analyses_side_by_side_give_the_results_of_one_process():
+    """Two worker processes (spawned) against this process alone, on quick grids: the same tables, in the same
+    order."""
+    one = run.run_analyses(CONFIG, "zone,timing", "quintic", quick=True, workers=1)
+    two = run.run_analyses(CONFIG, "zone,timing", "quintic", quick=True, workers=2)
+    assert list(one.zone) == list(two.zone) == ["quintic"] and list(two.timing) == ["quintic"]
+    pd.testing.assert_frame_equal(one.zone["quintic"].points, two.zone["quintic"].points)
+    pd.testing.assert_frame_equal(one.timing["quintic"].table, two.timing["quintic"].table)

@@ -1,10 +1,15 @@
 """The compiled per-tick kernels against their numpy / Python oracles: the same numbers, not merely close ones.
 
 Vision: core/sensing/vision/kernels.py against tests/vision_reference.py (render_stack + stack_moments, the numpy
-path the 1 kHz loop ran before it was compiled), with pixel noise and quantisation as in a trial.
+path the 1 kHz loop ran before it was compiled), with pixel noise and quantisation as in a trial. Estimators:
+core/sensing/estimator_kernels.py against tests/estimation_reference.py. The trial's statistics
+(core/experiments/tick_kernels.py) against their plain-Python version, kept below.
 """
 
 from __future__ import annotations
+
+import math
+from collections import deque
 
 import numpy as np
 import pytest
@@ -12,6 +17,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from vision_reference import render_stack, stack_moments
 
+from batbot.core.experiments import trial
+from batbot.core.planning.generators import TICK
+from batbot.core.planning.planner import Phase
 from batbot.core.sensing.vision.config import VisionConfig
 from batbot.core.sensing.vision.kernels import (
     BLOB_COLUMNS,
@@ -178,3 +186,146 @@ def test_the_compiled_kalman_is_the_filterpy_kalman_to_rounding(seed, n, outlier
             np.testing.assert_allclose(a.sigma, b.sigma, rtol=1e-9, atol=1e-15)
             assert a.time_to_hit == pytest.approx(b.time_to_hit, rel=1e-9)
             assert (a.samples, a.confident) == (b.samples, b.confident)
+
+
+# ---- the trial's running statistics ---------------------------------------------------------------------------
+
+class ReferenceStats:
+    """The trial's running figures in plain Python (batbot.core.experiments.trial._Stats before it was compiled)."""
+
+    def __init__(self, robot):
+        self.tau_max = robot.limits.torque_max
+        self._peak_tau_ratio = [0.0] * 4
+        self.peak_tau_rate = 0.0  # N m/s, max over joints of |d tau / dt| of the applied torque before contact
+        self.prev_tau: list[float] | None = None
+        self.prev_qdd: list[float] | None = None
+        self.jerk_sq = 0.0
+        self.track_sq = 0.0
+        self.swing_ticks = 0
+        self.min_gap = math.inf
+        self.peak_bat_speed = 0.0  # m/s during the swing
+        self.bat_speed_at_impact = math.nan  # m/s of the planned contact point at the planned impact
+        self._commands: deque = deque(maxlen=3)  # (t, q_d, qd_d, qdd_d) of the last three ticks
+        self.torque_rate_jump = {"start": math.nan, "impact": math.nan}  # N m/s, see _torque_rate_jump
+
+    @property
+    def peak_tau_ratio(self) -> np.ndarray:
+        """(4,) peak |tau| / tau_max per joint."""
+        return np.array(self._peak_tau_ratio)
+
+    def update(self, t, cmd, state, gap, planner, robot, touched: bool = False) -> None:
+        """One tick's figures; `touched`: the ball has hit the bat (its knock is not the controller's torque
+        rate, which is taken until then)."""
+        self.min_gap = min(self.min_gap, gap)
+        if planner.phase in (Phase.WAITING, Phase.SWING) or t <= planner.planned_impact + 1.5 * TICK:
+            self._commands.append((t, cmd.q.copy(), cmd.qd.copy(), cmd.qdd.copy()))
+        if planner.swing_start is not None:
+            for name, at in (("start", planner.swing_start), ("impact", planner.planned_impact)):
+                if abs(t - at - TICK) < TICK / 2 and len(self._commands) == 3:
+                    self.torque_rate_jump[name] = trial._torque_rate_jump(robot, self._commands)
+        tau = state.tau.tolist()
+        peak = self._peak_tau_ratio
+        for j in range(4):
+            peak[j] = max(peak[j], abs(tau[j]) / self.tau_max[j])
+        if self.prev_tau is not None and not touched:
+            rate = max(abs(a - b) for a, b in zip(tau, self.prev_tau, strict=True)) / TICK
+            self.peak_tau_rate = max(self.peak_tau_rate, rate)
+        self.prev_tau = tau
+        phase = planner.phase
+        at_impact = phase is Phase.FOLLOW_THROUGH and math.isnan(self.bat_speed_at_impact)
+        if phase is Phase.SWING or at_impact:  # speed of the planned contact point on the bat, measured state
+            v = robot.bat_jacobian(state.q, cmd.q5)[:, :4] @ state.qd
+            speed = math.sqrt(float(v @ v))
+            if at_impact:
+                self.bat_speed_at_impact = speed
+                return
+            self.peak_bat_speed = max(self.peak_bat_speed, speed)
+            qdd = cmd.qdd.tolist()
+            if self.prev_qdd is not None:
+                self.jerk_sq += sum(((a - b) / TICK) ** 2 for a, b in zip(qdd, self.prev_qdd, strict=True))
+            self.prev_qdd = qdd
+            self.track_sq += sum((a - b) ** 2 for a, b in zip(cmd.q.tolist(), state.q.tolist(), strict=True))
+            self.swing_ticks += 1
+
+
+COMPILED_STATS = trial._Stats
+
+
+class _BothStats:
+    """The compiled statistics and the reference fed the same ticks of a real trial."""
+
+    instances: list = []
+
+    def __init__(self, robot):
+        self.compiled, self.reference = COMPILED_STATS(robot), ReferenceStats(robot)
+        _BothStats.instances.append(self)
+
+    def update(self, *args, **kwargs):
+        self.compiled.update(*args, **kwargs)
+        self.reference.update(*args, **kwargs)
+
+    def __getattr__(self, name):
+        return getattr(self.compiled, name)
+
+
+@pytest.mark.parametrize(("variant", "estimator"), [("quintic", "rls"), ("septic", "kalman"), ("ruckig", "rls")])
+def test_the_compiled_trial_statistics_are_the_plain_python_ones_bit_for_bit(monkeypatch, variant, estimator):
+    """Real trials (a batted ball and others) with both bookkeepings side by side: every figure equal."""
+    from batbot.core.config import load_config
+    from batbot.core.throws.aiming import generate_throws
+    from batbot.core.world.robot import Robot
+
+    config = load_config().with_fields({"planner.variant": variant, "estimator.kind": estimator})
+    robot = Robot(config.robot_profile)
+    monkeypatch.setattr(_BothStats, "instances", [])
+    monkeypatch.setattr(trial, "_Stats", _BothStats)
+    for row in generate_throws(config.throws, config.ball, 3, 11).to_dict("records"):
+        trial.run_trial(config, robot, trial.Throw.from_row(row), 11)
+    assert len(_BothStats.instances) == 3
+    for both in _BothStats.instances:
+        c, r = both.compiled, both.reference
+        assert c.swing_ticks == r.swing_ticks > 0
+        for name in ("min_gap", "peak_tau_rate", "jerk_sq", "track_sq", "peak_bat_speed"):
+            assert getattr(c, name) == getattr(r, name), name
+        assert np.array_equal(c.bat_speed_at_impact, r.bat_speed_at_impact, equal_nan=True)
+        assert np.array_equal(c.peak_tau_ratio, r.peak_tau_ratio)
+        assert c.torque_rate_jump == r.torque_rate_jump
+
+
+# ---- the planner's per-tick dynamics check ----------------------------------------------------------------------
+
+@settings(max_examples=200, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), k=st.integers(1, 12), spread=st.sampled_from([0.1, 1.0, 3.0]),
+       with_step=st.booleans())
+def test_the_compiled_usage_rows_are_the_numpy_ones_bit_for_bit(seed, k, spread, with_step):
+    """The usage rows, margins, running peaks and the verdict of DynamicsChecker.check_many's common case, against
+    the numpy lines it ran before (|qd| / omega_max, |tau| / tau_max, rows @ J2/J3 weights, np.minimum margins):
+    equal, but for the J2/J3 share within 1 ulp (numpy's matrix product fuses the multiply-add; the loop rounds
+    the product)."""
+    from batbot.core.planning.kernels import usage_rows
+
+    rng = np.random.default_rng(seed)
+    q_min, q_max = np.array([-2.6, -2.0, -2.8, -0.9]), np.array([2.6, 2.0, 2.8, 3.1])
+    q, qd, tau = rng.normal(0, spread, (k, 4)), rng.normal(0, 4 * spread, (k, 4)), rng.normal(0, 30 * spread, (k, 4))
+    scale = 1.0 / np.array([2.0, 2.0, 4.0, 4.0, 60.0, 60.0, 45.0, 30.0])
+    weights = np.zeros(8)
+    weights[5:7] = (0.9, 1.1)
+    q_prev = q[0] + rng.normal(0, 0.004, 4) if with_step else q[0]
+    v_step, dt, fraction = 0.9 * np.array([2.0, 2.0, 4.0, 4.0]), 0.001, 0.9
+    peaks, mins = rng.uniform(0, 1, 9), rng.uniform(0, 1, 4)
+    rows, margin = np.zeros((k, 9)), np.zeros((k, 4))
+    new_peaks, new_mins = peaks.copy(), mins.copy()
+    fine = usage_rows(q, qd, tau, scale, weights, q_min, q_max, fraction, q_prev, v_step, dt, True, rows, margin,
+                      new_peaks, new_mins)
+    ref = np.empty((k, 9))
+    ref[:, :4], ref[:, 4:8] = qd, tau
+    np.abs(ref[:, :8], out=ref[:, :8])
+    ref[:, :8] *= scale
+    ref[:, 8] = ref[:, :8] @ weights
+    ref_margin = np.minimum(q - q_min, q_max - q)
+    step_fine = all(abs(a - b) <= 0.9 * v * dt for a, b, v in zip(q[0], q_prev, [2.0, 2.0, 4.0, 4.0], strict=True))
+    assert np.array_equal(rows[:, :8], ref[:, :8]) and np.array_equal(margin, ref_margin)
+    np.testing.assert_array_max_ulp(rows[:, 8], ref[:, 8], maxulp=1)
+    np.testing.assert_array_max_ulp(new_peaks, np.maximum(peaks, ref.max(axis=0)), maxulp=1)
+    assert np.array_equal(new_mins, np.minimum(mins, ref_margin.min(axis=0)))
+    assert fine == (step_fine and rows.max() <= fraction and ref_margin.min() >= 0.0)

@@ -173,7 +173,24 @@ def run_task(config_json: str, overrides: dict, throw_row: dict, seed: int, poli
              label: str = "all") -> TaskResult:
     """One trial on a worker (core/experiments/executor.py) with the sweep's columns added; its MCAP is written in
     a scratch folder of the worker and returned as bytes."""
-    config = ExperimentConfig.model_validate_json(config_json)
+    return run_batch([(config_json, overrides, throw_row, seed, policy, sweep_name, label)])[0]
+
+
+def run_batch(batch: list[tuple]) -> list[TaskResult]:
+    """Several trials (each `run_task`'s arguments) on a worker, in order: one Dask task, so that the scheduler's and
+    the client's per-task cost is paid once per batch; each configuration is validated once per batch."""
+    configs: dict[str, ExperimentConfig] = {}
+    results = []
+    for config_json, overrides, throw_row, seed, policy, sweep_name, label in batch:
+        config = configs.get(config_json)
+        if config is None:
+            config = configs[config_json] = ExperimentConfig.model_validate_json(config_json)
+        results.append(_one_trial(config, overrides, throw_row, seed, policy, sweep_name, label))
+    return results
+
+
+def _one_trial(config: ExperimentConfig, overrides: dict, throw_row: dict, seed: int, policy: LogPolicy,
+               sweep_name: str, label: str) -> TaskResult:
     throw = Throw.from_row(throw_row)
     _injected_crash(throw.throw_id)
     robot, world = _world(config)
@@ -285,9 +302,19 @@ def finished_trials(out: Path, trial_ids: set[str]) -> dict[str, str]:
     return found
 
 
+MAX_BATCH = 16  # trials per Dask task at most
+BATCHES_PER_WORKER = 8  # at least this many tasks per worker: the sweep's tail stays a small share of it
+
+
+def batch_size(trials: int, workers: int) -> int:
+    """Trials per task: as many as keep BATCHES_PER_WORKER tasks per worker, 1 to MAX_BATCH."""
+    return max(1, min(MAX_BATCH, trials // max(1, workers * BATCHES_PER_WORKER)))
+
+
 def _execute(args: list[tuple], scheduler: str | None, workers: int | None):
     """Yield each trial's TaskResult as it finishes: in-process, on a local Dask cluster, or on the cluster at
-    `scheduler`. A task whose worker died yields an error row for its trial."""
+    `scheduler`, in batches of consecutive trials. A batch whose worker died is run again trial by trial, so that
+    only a trial that kills its worker (twice: allowed-failures) becomes an error row."""
     if not args:
         return
     if workers == 0 and scheduler is None:
@@ -299,14 +326,25 @@ def _execute(args: list[tuple], scheduler: str | None, workers: int | None):
     cluster = None if scheduler is not None else local_cluster(workers or os.cpu_count() or 1)
     client = Client(scheduler or cluster)
     try:
-        futures = [client.submit(run_task, *a, pure=False) for a in args]
-        index = {f.key: i for i, f in enumerate(futures)}
-        for future in as_completed(futures):
+        size = batch_size(len(args), max(1, len(client.nthreads())))
+        batches = [args[i:i + size] for i in range(0, len(args), size)]
+        futures = [client.submit(run_batch, b, pure=False) for b in batches]
+        index = {f.key: b for f, b in zip(futures, batches, strict=True)}
+        pending = as_completed(futures)
+        for future in pending:
+            batch = index.pop(future.key)
             try:  # fetched at once: a worker that dies later (a crash on its next trial) takes no finished row along
-                result = future.result()
-            except Exception as exc:  # noqa: BLE001 - the worker died or the task could not run: its row records it
-                result = _lost(args[index[future.key]], exc)
-            yield result
+                results = future.result()
+            except Exception as exc:  # noqa: BLE001 - the worker died or the task could not run
+                if len(batch) > 1:  # again one by one: the trials that did not kill it still get their rows
+                    for a in batch:
+                        single = client.submit(run_batch, [a], pure=False)
+                        index[single.key] = [a]
+                        pending.add(single)
+                    future.release()
+                    continue
+                results = [_lost(batch[0], exc)]
+            yield from results
             future.release()
     finally:
         client.close()

@@ -18,6 +18,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..world.robot import Robot
+from .kernels import usage_rows
 
 # J2/J3 joint-to-motor torque coefficients of the cable differential (facts §4: btclient j2mt).
 J2_MOTOR_RATIO = 56.5
@@ -82,7 +83,6 @@ class DynamicsChecker:
         self.q_min = np.asarray(lim.position_min, float)
         self.q_max = np.asarray(lim.position_max, float)
         self.v_max = np.asarray(lim.velocity_max, float)
-        self._v_max_list = self.v_max.tolist()
         self.tau_max = np.asarray(lim.torque_max, float)
         self.j23_max = lim.j23_motor_torque_max
         # One row of usage per sample: |qd| / omega_max (4), |tau| / tau_max (4), J2/J3 motor share (1).
@@ -93,20 +93,25 @@ class DynamicsChecker:
         self._j23_weights[5:7] = j23  # applied to the usage row: tau2, tau3 columns
         self.reset()
 
+        # Scratch of the per-tick check (allocated once): usage rows, torques and stop margins of up to 64 samples.
+        self._rows_buf, self._tau_buf, self._margin_buf = np.zeros((64, 9)), np.zeros((64, 4)), np.zeros((64, 4))
+        self._v_step = self.limit_fraction * self.v_max  # rad/s the command may step at
+        self.reset()
+
     def reset(self) -> None:
         """Forget peaks and violations (a new trial)."""
         self.violations: list[Violation] = []
-        self._rows: list[np.ndarray] = []  # (k, 9) usage rows
-        self._margins: list[np.ndarray] = []  # (k, 4) rad to the nearest stop
+        self._peak_rows = np.zeros(9)  # the largest usage row entries recorded
+        self._min_margin = np.full(4, np.inf)  # rad, the smallest margins recorded
+        self._recorded = 0
 
     @property
     def usage(self) -> Usage:
         """Peak usages over every sample checked since reset."""
-        if not self._rows:
+        if not self._recorded:
             zeros = np.zeros(4)
             return Usage(zeros, zeros.copy(), zeros.copy(), np.full(4, np.inf), 0.0)
-        rows = np.concatenate(self._rows).max(axis=0)
-        margin = np.concatenate(self._margins).min(axis=0)
+        rows, margin = self._peak_rows.copy(), self._min_margin.copy()
         return Usage(rows[:4], rows[4:8], rows[4:8] * self.tau_max, margin, float(rows[8]))
 
     def check_many(self, times: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
@@ -120,26 +125,22 @@ class DynamicsChecker:
         """
         model, data = self.robot.model, self.robot.data
         k = q.shape[0]
-        rows = np.empty((k, 9))  # usage per sample: |qd| / omega_max, |tau| / tau_max, J2/J3 motor share
-        rows[:, :4] = qd
+        buffers = k <= self._rows_buf.shape[0]
+        rows = self._rows_buf[:k] if buffers else np.zeros((k, 9))  # |qd| / omega_max, |tau| / tau_max, J2/J3 share
+        tau = self._tau_buf[:k] if buffers else np.zeros((k, 4))
+        margin = self._margin_buf[:k] if buffers else np.zeros((k, 4))  # rad, < 0 beyond a stop
         for i in range(k):
-            rows[i, 4:8] = pin.rnea(model, data, q[i], qd[i], qdd[i])  # eq. 17 with rotor inertia
-        np.abs(rows[:, :8], out=rows[:, :8])
-        rows[:, :8] *= self._scale
-        rows[:, 8] = rows[:, :8] @ self._j23_weights
-        margin = np.minimum(q - self.q_min, self.q_max - q)  # rad, < 0 beyond a stop
+            tau[i] = pin.rnea(model, data, q[i], qd[i], qdd[i])  # eq. 17 with rotor inertia
+        fine = usage_rows(q, qd, tau, self._scale, self._j23_weights, self.q_min, self.q_max, self.limit_fraction,
+                          q_prev if q_prev is not None else q[0], self._v_step, dt, record, rows, margin,
+                          self._peak_rows, self._min_margin)
         if record:  # a plan only looked at (and maybe refused) leaves no trace in the peaks
-            self._rows.append(rows)
-            self._margins.append(margin)
-        f = self.limit_fraction
-        step_fine = q_prev is None or all(abs(a - b) <= f * v * dt for a, b, v in
-                                          zip(q[0].tolist(), q_prev.tolist(), self._v_max_list, strict=True))
-        if step_fine and rows.max() <= f and margin.min() >= 0.0:
+            self._recorded += k
+        if fine:
             return []  # the common case: nothing to report
-        # the rare case: the signed torques again (the rows hold magnitudes), for the report
-        tau = np.array([pin.rnea(model, data, q[i], qd[i], qdd[i]).copy() for i in range(k)])
+        # the rare case, for the report
         step = None if q_prev is None else (q[0] - q_prev) / dt
-        found = self._violations(times, q, qd, tau, margin, rows, step)
+        found = self._violations(times, q, qd, tau.copy(), margin.copy(), rows.copy(), step)
         if record:
             self.violations.extend(found)
         return found

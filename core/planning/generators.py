@@ -199,9 +199,10 @@ class JerkLimitedGenerator:
     def reset(self) -> None:
         self.lateness.clear()
 
-    def _build(self, scale: float) -> dict[str, JerkLimitedPlanner]:
-        return {name: JerkLimitedPlanner(self.v_max[j], scale * self.a_max[j], scale * self.j_max[j])
-                for name, j in (("sw", SW), ("ht", HT), ("all", slice(0, 4)))}
+    def _build(self, scale: float, names: tuple[str, ...] = ("sw", "ht", "all")) -> dict[str, JerkLimitedPlanner]:
+        joints = {"sw": SW, "ht": HT, "all": slice(0, 4)}
+        return {name: JerkLimitedPlanner(self.v_max[joints[name]], scale * self.a_max[joints[name]],
+                                         scale * self.j_max[joints[name]]) for name in names}
 
     def planners(self, scale: float) -> dict[str, JerkLimitedPlanner]:
         """The SW, HT and all-joint Ruckig planners at `scale` x the acceleration and jerk bounds (cached for the
@@ -229,7 +230,7 @@ class JerkLimitedGenerator:
         """Whether both segments reach the terminal state within the swing time at `scale` (a Ruckig failure
         at that scale counts as not)."""
         try:
-            sw, ht = self._segments(self._build(scale), r, keep=False)
+            sw, ht = self._segments(self._build(scale, ("sw", "ht")), r, keep=False)  # (no "all": not needed)
         except TrajectoryError:
             return False
         return max(sw.lateness, ht.lateness) <= ON_TIME

@@ -4,7 +4,10 @@
 from __future__ import annotations
 
 import json
+import multiprocessing
+import os
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -66,32 +69,54 @@ def parse_selection(which: str, variant: str) -> tuple[list[str], list[str]]:
 
 
 def run_analyses(config: ExperimentConfig, which: str = "all", variant: str = "all", quick: bool = False,
-                 progress: Callable[[str, float], None] | None = None) -> AnalysisResults:
-    """Run the selected analyses for the selected variants on `config`'s robot and planner."""
+                 progress: Callable[[str, float], None] | None = None, workers: int | None = None) -> AnalysisResults:
+    """Run the selected analyses for the selected variants on `config`'s robot and planner: each (analysis, variant)
+    is independent, so they run side by side on `workers` processes (default: one per core; 1: in this process),
+    the longest first. The results are the same either way (each is a function of the config alone)."""
     names, variants = parse_selection(which, variant)
-    res = Resolution.quick() if quick else Resolution()
     robot = Robot(config.robot_profile)
-    pc = config.planner
     out = AnalysisResults(config.name, robot.limits.name, quick, robot=robot)
-
-    def tell(label: str) -> Callable[[float], None] | None:
-        if progress is None:
-            return None
-        progress(label, 0.0)
-        return lambda f: progress(label, f)
-
-    for v in variants:
-        if "swing" in names:
-            tell(f"swing {v}")
-            out.swing[v] = swing_torques(robot, pc, v)
-        if "zone" in names:
-            out.zone[v] = strike_zone(robot, pc, v, res, progress=tell(f"zone {v}"))
-        if "track" in names:
-            out.track[v] = trackable_region(robot, pc, v, res, progress=tell(f"track {v}"))
-        if "timing" in names:
-            tell(f"timing {v}")
-            out.timing[v] = timing_tolerance(robot, pc, v, res, margin=config.outcome.window_after)
+    jobs = [(name, v) for v in variants for name in names]  # the results' order, whatever order they finish in
+    workers = min(len(jobs), workers or os.cpu_count() or 1)
+    config_json = config.model_dump_json()
+    done: dict[tuple[str, str], object] = {}
+    if workers <= 1:
+        for k, (name, v) in enumerate(jobs):
+            if progress:
+                progress(f"{name} {v}", k / len(jobs))
+            done[(name, v)] = run_analysis(config_json, name, v, quick, robot)
+    else:
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+            futures = {pool.submit(run_analysis, config_json, name, v, quick): (name, v)
+                       for name, v in sorted(jobs, key=_expected_cost, reverse=True)}
+            for k, future in enumerate(as_completed(futures)):
+                done[futures[future]] = future.result()
+                if progress:
+                    progress(f"{' '.join(futures[future])} done", (k + 1) / len(jobs))
+    for name, v in jobs:
+        getattr(out, name)[v] = done[(name, v)]
     return out
+
+
+def run_analysis(config_json: str, name: str, variant: str, quick: bool, robot: Robot | None = None):
+    """One analysis (swing, zone, track or timing) of one variant, for `config_json` (a process pool's job)."""
+    config = ExperimentConfig.model_validate_json(config_json)
+    robot = robot or Robot(config.robot_profile)
+    res = Resolution.quick() if quick else Resolution()
+    pc = config.planner
+    if name == "swing":
+        return swing_torques(robot, pc, variant)
+    if name == "zone":
+        return strike_zone(robot, pc, variant, res)
+    if name == "track":
+        return trackable_region(robot, pc, variant, res)
+    return timing_tolerance(robot, pc, variant, res, margin=config.outcome.window_after)
+
+
+def _expected_cost(job: tuple[str, str]) -> tuple[int, int]:
+    """Rough order of the analyses' cost (the strike zone and the trackable region dominate; Ruckig's most)."""
+    name, variant = job
+    return {"zone": 3, "track": 2, "timing": 1, "swing": 0}[name], int(variant == "ruckig")
 
 
 def _edge(w: pd.Series, side: str) -> str:
