@@ -30,6 +30,7 @@ bench: $(STAMP)
 REPRO_RUN := runs/paper-reproduction
 REPRO_OUT := reports/paper-reproduction
 reproduce: $(STAMP)
+	@date +%s > .reproduce-started
 	$(BIN)/batbot sweep paper --out $(REPRO_RUN) --recompute-stale
 	$(BIN)/batbot sweep paper-printed --out $(REPRO_RUN)-printed --recompute-stale
 	$(BIN)/batbot sweep restitution --out $(REPRO_RUN)-restitution --recompute-stale
@@ -42,6 +43,7 @@ reproduce: $(STAMP)
 		--out $(REPRO_OUT)
 	$(BIN)/batbot sweep faults --out $(REPRO_RUN)-faults --recompute-stale
 	$(BIN)/batbot report $(REPRO_RUN)-faults --out $(REPRO_OUT)/faults
+	$(BIN)/python -m batbot.bench.reproduce_time $$(cat .reproduce-started) benchmarks/reproduce.json
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

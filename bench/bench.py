@@ -35,7 +35,7 @@ from batbot.core import __version__
 from batbot.core.atomic import write_text
 from batbot.core.config import ExperimentConfig
 from batbot.core.experiments.executor import DEFAULT_IMAGE_RATE_HZ
-from batbot.core.planning.generators import TICK
+from batbot.core.planning.generators import TICK, VARIANTS
 from batbot.core.planning.planner import HitEstimate, HybridPlanner
 from batbot.core.planning.swing_design import design_swing
 from batbot.core.world.robot import Robot
@@ -121,7 +121,7 @@ def controller_loop(config: ExperimentConfig, trials: int, seed: int = 7) -> dic
     columns = [STAGES.index(s) for s in CONTROLLER_STAGES]
     out = {}
     with BatWorld(robot, config.sim, config.ball) as world:
-        for variant in ("quintic", "ruckig"):
+        for variant in VARIANTS:
             for kind in ("rls", "kalman"):
                 cfg = config.with_fields({"planner.variant": variant, "estimator.kind": kind})
                 run_trial(cfg, robot, throws[0], seed, world=world)  # warm caches (Ruckig planners, imports)
@@ -336,6 +336,40 @@ def sweep_scaling(config_name: str, throws: int, tmp: Path, repeats: int = 3) ->
     return out
 
 
+def compile_cost(tmp: Path) -> dict:
+    """The compiled kernels' first-run cost on this machine: a fresh process runs one trial with an empty numba
+    cache (every kernel compiled, then written to the cache) and another with that cache (loaded); their
+    difference is what `cache=True` saves every later process."""
+    import subprocess
+    import sys
+
+    code = ("import time; t0 = time.perf_counter()\n"
+            "from batbot.core.config import load_config\n"
+            "from batbot.core.experiments.trial import Throw, run_trial\n"
+            "from batbot.core.throws.aiming import generate_throws\n"
+            "from batbot.core.world.robot import Robot\n"
+            "for kind in ('rls', 'kalman'):\n"
+            "    c = load_config().with_fields({'estimator.kind': kind})\n"
+            "    row = generate_throws(c.throws, c.ball, 1, 5).to_dict('records')[0]\n"
+            "    run_trial(c, Robot(c.robot_profile), Throw.from_row(row), 5)\n"
+            "print(time.perf_counter() - t0)\n")
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp / "numba-cache")}
+    runs = [float(subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                                 check=True).stdout.split()[-1]) for _ in range(2)]
+    return {"first_process_s": runs[0], "cached_process_s": runs[1], "compile_s": runs[0] - runs[1]}
+
+
+REPRODUCE_RECORD = Path("benchmarks/reproduce.json")  # written by `make reproduce` (bench/reproduce_time.py)
+
+
+def reproduce_wall_time(path: Path = REPRODUCE_RECORD) -> dict | None:
+    """`make reproduce`'s wall time as it last recorded it on this machine (with its commit), or None."""
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
 def peak_rss_mb() -> float:
     """Peak resident memory of this process (MB)."""
     import resource
@@ -399,7 +433,7 @@ def run_benchmarks(config: ExperimentConfig, swings: int = 30, trials: int = 10,
     results["controller_loop"] = controller_loop(config, trials)
     robot = Robot(config.robot_profile)
     say("planner ticks")
-    for variant in ("quintic", "ruckig"):
+    for variant in VARIANTS:
         results["planner_tick"][variant] = summary(planner_tick_times(robot, config, variant, swings))
         results["swing_start"][variant] = summary(swing_start_times(robot, config, variant))
     say("floors")
@@ -414,6 +448,10 @@ def run_benchmarks(config: ExperimentConfig, swings: int = 30, trials: int = 10,
     results["trial_throughput"]["pybullet alone"] = pybullet_ceiling(config)
     say("hot spots (cProfile)")
     results["hot_spots"] = hot_spots(config)
+    say("the kernels' compile cost (fresh processes)")
+    with tempfile.TemporaryDirectory(dir=tmp) as scratch:
+        results["compile_cost"] = compile_cost(Path(scratch))
+    results["reproduce"] = reproduce_wall_time()
     results["peak_rss_mb"] = peak_rss_mb()
     results["targets"] = target_rows(results)
     if all_cores:

@@ -56,6 +56,15 @@ def print_results(results: dict, console: Console) -> None:
         spots.add_row(row["function"], f"{100 * row['own_time_share']:.1f} %", f"{row['calls_per_tick']:.2f}")
     console.print(spots)
     console.print(native_profile_table(results["native_profile"]))
+    cost = results["compile_cost"]
+    console.print(f"Compiled kernels (numba, cache=True): a first process on this machine takes "
+                  f"{cost['first_process_s']:.1f} s to run its first two trials, a later one "
+                  f"{cost['cached_process_s']:.1f} s: "
+                  f"the one-off compile costs {cost['compile_s']:.1f} s")
+    repro = results.get("reproduce")
+    console.print("make reproduce: " + ("not recorded on this machine yet" if repro is None else
+                                        f"{repro['wall_s'] / 60:.1f} min wall at {repro['git_commit'][:7]} "
+                                        f"({repro['finished_utc']}, {repro['cpu_count']} cores)"))
     targets = Table(title="Targets")
     for col in ("what", "target", "measured", "met"):
         targets.add_column(col, justify="left" if col == "what" else "right")

@@ -329,3 +329,40 @@ def test_the_compiled_usage_rows_are_the_numpy_ones_bit_for_bit(seed, k, spread,
     np.testing.assert_array_max_ulp(new_peaks, np.maximum(peaks, ref.max(axis=0)), maxulp=1)
     assert np.array_equal(new_mins, np.minimum(mins, ref_margin.min(axis=0)))
     assert fine == (step_fine and rows.max() <= fraction and ref_margin.min() >= 0.0)
+
+
+# ---- the host's vision step ---------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("faults", [{}, {"outlier_probability": 0.05, "frame_drop_probability": 0.05,
+                                         "latency_ms": 3, "calibration_position_sd": 0.002,
+                                         "latency_spike_probability": 0.01}])
+def test_the_compiled_host_step_measures_what_the_plain_python_one_does(faults):
+    """Two StereoVision, the compiled and tests/stereo_reference.py's (servo, rays, outliers, stereo in Python),
+    with the same generator on a 7 m/s ball: the same status every frame, the same measurements (the servo's
+    hypot may round differently in the last bit: positions within 1e-12 m), the same head angles."""
+    from stereo_reference import StereoVision as ReferenceVision
+
+    from batbot.core.sensing.vision.stereo import StereoVision
+
+    cfg = VisionConfig(**faults)
+    a, b = StereoVision(cfg, np.random.default_rng(7)), ReferenceVision(cfg, np.random.default_rng(7))
+    start = np.array([2.6, -0.9, 0.4])
+    a.reset(start)
+    b.reset(start)
+    measured = 0
+    for k in range(400):
+        t = k * 0.001
+        ball = start + np.array([-7.0, 0.1, 1.0]) * t + np.array([0.0, 0.0, -4.9]) * t * t
+        ma, mb = a.tick(t, ball), b.tick(t, ball)
+        assert a.last_status == b.last_status
+        assert (ma is None) == (mb is None)
+        np.testing.assert_allclose(a.pan_tilt(), b.pan_tilt(), rtol=0.0, atol=1e-12)
+        if ma is not None:
+            measured += 1
+            assert (ma.t_capture, ma.t_available, ma.partial, ma.outlier) == (mb.t_capture, mb.t_available,
+                                                                              mb.partial, mb.outlier)
+            np.testing.assert_allclose(ma.position, mb.position, rtol=0.0, atol=1e-12)
+            for ca, cb in zip(ma.cameras, mb.cameras, strict=True):
+                assert (ca.pixel_count, ca.partial, ca.outlier) == (cb.pixel_count, cb.partial, cb.outlier)
+                np.testing.assert_allclose([ca.u, ca.v, ca.pan, ca.tilt], [cb.u, cb.v, cb.pan, cb.tilt], atol=1e-9)
+    assert measured > 150

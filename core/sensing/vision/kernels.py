@@ -191,3 +191,124 @@ def window_moments(layout, h, w, pixels, threshold, grey, bg, n, mask, grown, bl
         blobs[i, COUNT], blobs[i, M00], blobs[i, M10], blobs[i, M01] = count, m00, m10, m01
         blobs[i, PARTIAL] = 1.0 if partial else 0.0
         blobs[i, FOUND] = 1.0
+
+
+# ---- the host's step: servo, rays, outliers, stereo --------------------------------------------------------------
+# Columns of a head's state row
+PAN, TILT, PAN_RATE, TILT_RATE, TARGET_PAN, TARGET_TILT, TARGET_RATE_PAN, TARGET_RATE_TILT, FRAMES_SINCE = range(9)
+HEAD_COLUMNS = 9  # TARGET_PAN is NaN until a target was seen
+# Columns of a camera's measurement row
+CAM_U, CAM_V, CAM_PAN, CAM_TILT, CAM_COUNT, CAM_PARTIAL, CAM_OUTLIER = range(7)
+CAM_COLUMNS = 7
+# What the host step found
+MEASURED, NOT_IN_VIEW, CAMERA_LOST = range(3)
+TWO_PI = 2.0 * math.pi
+
+
+@njit(cache=True)
+def _wrap(a):
+    return (a + math.pi) % TWO_PI - math.pi
+
+
+@njit(cache=True)
+def _to_world(pan, tilt, x, y, z):
+    """geometry.camera_to_world_dir."""
+    cp, sp, ct, st = math.cos(pan), math.sin(pan), math.cos(tilt), math.sin(tilt)
+    return (sp * x + cp * st * y + cp * ct * z, -cp * x + sp * st * y + sp * ct * z, -ct * y + st * z)
+
+
+@njit(cache=True)
+def _motor_step(angle, rate, rate_cmd, dv, max_speed, lo, hi, dt):
+    """stereo._motor_step: one frame of a DD motor following a rate command within its limits."""
+    change = rate_cmd - rate
+    new_rate = rate + (dv if change > dv else -dv if change < -dv else change)
+    new_rate = max_speed if new_rate > max_speed else -max_speed if new_rate < -max_speed else new_rate
+    new_angle = angle + 0.5 * (rate + new_rate) * dt
+    if new_angle <= lo:
+        return lo, 0.0
+    if new_angle >= hi:
+        return hi, 0.0
+    return new_angle, new_rate
+
+
+@njit(cache=True)
+def _servo(head, seen, dx, dy, dz, pan_m, tilt_m, servo):
+    """StereoVision._servo on a head's state row: servo = (dt, rate gain, dv, kp, kff, max speed, pan lo, pan hi,
+    tilt lo, tilt hi)."""
+    dt, gain, dv, kp, kff, vmax = servo[0], servo[1], servo[2], servo[3], servo[4], servo[5]
+    head[FRAMES_SINCE] += 1.0
+    err_pan = err_tilt = 0.0
+    if seen:
+        tp, tt = math.atan2(dy, dx), math.atan2(dz, math.hypot(dx, dy))
+        if not math.isnan(head[TARGET_PAN]):
+            span = head[FRAMES_SINCE] * dt
+            head[TARGET_RATE_PAN] += gain * (_wrap(tp - head[TARGET_PAN]) / span - head[TARGET_RATE_PAN])
+            head[TARGET_RATE_TILT] += gain * ((tt - head[TARGET_TILT]) / span - head[TARGET_RATE_TILT])
+        head[TARGET_PAN], head[TARGET_TILT], head[FRAMES_SINCE] = tp, tt, 0.0
+        err_pan, err_tilt = _wrap(tp - pan_m), tt - tilt_m
+    head[PAN], head[PAN_RATE] = _motor_step(head[PAN], head[PAN_RATE], kff * head[TARGET_RATE_PAN] + kp * err_pan,
+                                            dv, vmax, servo[6], servo[7], dt)
+    head[TILT], head[TILT_RATE] = _motor_step(head[TILT], head[TILT_RATE],
+                                              kff * head[TARGET_RATE_TILT] + kp * err_tilt, dv, vmax, servo[8],
+                                              servo[9], dt)
+
+
+@njit(cache=True)
+def host_step(heads, layout, blobs, min_pixels, enc, outliers, p_outlier, top, f, c, servo, lost, mounts, cams,
+              found):
+    """The host's part of a frame after the moments: per camera the encoder readings at capture (true + enc), the
+    blob's centroid and its world direction, the servo step of the head; then, unless `lost` or a camera has no
+    blob, the outliers (outliers: this tick's uniforms [is, u, v] x 2) and the midpoint of the two rays from the
+    believed `mounts`. Fills cams (2, CAM_COLUMNS) and found = (x, y, z, ray gap); returns MEASURED, NOT_IN_VIEW
+    or CAMERA_LOST."""
+    seen = [False, False]
+    dirs = [(0.0, 0.0, 0.0), (0.0, 0.0, 0.0)]
+    for i in range(2):
+        pan_m, tilt_m = heads[i, PAN] + enc[2 * i], heads[i, TILT] + enc[2 * i + 1]
+        count, m00 = blobs[i, COUNT], blobs[i, M00]
+        seen[i] = layout[i, SEES] != 0.0 and blobs[i, FOUND] != 0.0 and count >= min_pixels and m00 > 0.0
+        dx = dy = dz = 0.0
+        if seen[i]:
+            u, v = layout[i, U0] + blobs[i, M10] / m00, layout[i, V0] + blobs[i, M01] / m00
+            dx, dy, dz = _to_world(pan_m, tilt_m, (u - c) / f, (v - c) / f, 1.0)
+            cams[i, CAM_U], cams[i, CAM_V], cams[i, CAM_COUNT] = u, v, count
+            cams[i, CAM_PARTIAL] = blobs[i, PARTIAL]
+        dirs[i] = (dx, dy, dz)
+        _servo(heads[i], seen[i], dx, dy, dz, pan_m, tilt_m, servo)
+        cams[i, CAM_PAN], cams[i, CAM_TILT] = pan_m, tilt_m
+    if lost:
+        return CAMERA_LOST
+    if not (seen[0] and seen[1]):
+        return NOT_IN_VIEW
+    for i in range(2):
+        outlier = outliers[3 * i] < p_outlier
+        cams[i, CAM_OUTLIER] = 1.0 if outlier else 0.0
+        if outlier:
+            u, v = outliers[3 * i + 1] * top, outliers[3 * i + 2] * top
+            cams[i, CAM_U], cams[i, CAM_V] = u, v
+            dirs[i] = _to_world(cams[i, CAM_PAN], cams[i, CAM_TILT], (u - c) / f, (v - c) / f, 1.0)
+    _midpoint(mounts, dirs[0], dirs[1], found)
+    return MEASURED
+
+
+@njit(cache=True)
+def _midpoint(mounts, d1, d2, found):
+    """geometry.midpoint: the midpoint of the common perpendicular of the rays from mounts[0] along d1 and from
+    mounts[1] along d2 (not unit) into found[:3], its length into found[3]."""
+    n1 = math.sqrt(d1[0] * d1[0] + d1[1] * d1[1] + d1[2] * d1[2])
+    n2 = math.sqrt(d2[0] * d2[0] + d2[1] * d2[1] + d2[2] * d2[2])
+    ax, ay, az = d1[0] / n1, d1[1] / n1, d1[2] / n1
+    bx, by, bz = d2[0] / n2, d2[1] / n2, d2[2] / n2
+    wx, wy, wz = mounts[0, 0] - mounts[1, 0], mounts[0, 1] - mounts[1, 1], mounts[0, 2] - mounts[1, 2]
+    b = ax * bx + ay * by + az * bz
+    d = ax * wx + ay * wy + az * wz
+    e = bx * wx + by * wy + bz * wz
+    den = 1.0 - b * b
+    if den < 1e-12:
+        s, t = 0.0, e
+    else:
+        s, t = (b * e - d) / den, (e - b * d) / den
+    p1x, p1y, p1z = mounts[0, 0] + s * ax, mounts[0, 1] + s * ay, mounts[0, 2] + s * az
+    p2x, p2y, p2z = mounts[1, 0] + t * bx, mounts[1, 1] + t * by, mounts[1, 2] + t * bz
+    found[3] = math.sqrt((p1x - p2x) ** 2 + (p1y - p2y) ** 2 + (p1z - p2z) ** 2)
+    found[0], found[1], found[2] = 0.5 * (p1x + p2x), 0.5 * (p1y + p2y), 0.5 * (p1z + p2z)

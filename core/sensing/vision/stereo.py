@@ -13,24 +13,28 @@ import numpy as np
 
 from ...errors import InputError
 from .config import VisionConfig, aim_angles
-from .geometry import (
-    camera_to_world_dir,
-    midpoint,
-    world_to_camera,
-)
+from .geometry import world_to_camera
 from .kernels import (
     BLOB_COLUMNS,
+    CAM_COLUMNS,
+    CAMERA_LOST,
+    FOUND,
+    HEAD_COLUMNS,
     LAYOUT_COLUMNS,
+    MEASURED,
+    NOT_IN_VIEW,
+    PAN,
     SEES,
+    TARGET_PAN,
+    TILT,
     U0,
     V0,
+    host_step,
     layout_windows,
     render_windows,
     unit_rays,
     window_moments,
 )
-
-TWO_PI = 2.0 * math.pi
 
 # --- measurements ---------------------------------------------------------------------------------------------
 
@@ -75,23 +79,9 @@ class StereoMeasurement:
     outlier: bool  # truth for analysis: some centroid is an injected outlier
 
 
+_STATUS_OF = {MEASURED: Status.OK, NOT_IN_VIEW: Status.NOT_IN_VIEW, CAMERA_LOST: Status.CAMERA_LOST}
+
 # --- state ----------------------------------------------------------------------------------------------------
-
-@dataclass(slots=True)
-class _Head:
-    """Mutable state of one camera head."""
-
-    mount: tuple[float, float, float]
-    pan: float = 0.0  # rad, true
-    tilt: float = 0.0
-    pan_rate: float = 0.0  # rad/s, true
-    tilt_rate: float = 0.0
-    target_pan: float | None = None  # rad, last theta* seen in an image
-    target_tilt: float = 0.0
-    target_rate_pan: float = 0.0  # rad/s, omega_hat
-    target_rate_tilt: float = 0.0
-    frames_since_target: int = 0
-
 
 @dataclass(slots=True)
 class _Exposure:
@@ -108,7 +98,7 @@ class _Draws:
 
     A Generator's draws are sequential, so a block of B rows is exactly the next B per-tick draws of each
     stream (same values as drawing them tick by tick): every stream is still drawn a fixed number of times
-    per tick, the streams stay independent and aligned, and the 1 kHz loop reads plain floats instead of
+    per tick, the streams stay independent and aligned, and the 1 kHz loop reads rows of arrays instead of
     making four small Generator calls (~0.5 us each) per tick.
     """
 
@@ -117,48 +107,27 @@ class _Draws:
         self._streams = encoder, outlier, drop, spike
         self._encoder_sd, self._encoder_offsets = encoder_sd, encoder_offsets.ravel()  # rad
         self._ticks = ticks
-        self._rows: list[tuple[list[float], list[float], float, float]] = []
-        self._next = 0
+        self._next = self._size = 0
 
     def refill(self) -> None:
         """Draw the next block (when the current one is used up; a no-op otherwise)."""
-        if self._next < len(self._rows):
+        if self._next < self._size:
             return
         encoder, outlier, drop, spike = self._streams
         b = self._ticks
-        readings = self._encoder_sd * encoder.standard_normal((b, 4)) + self._encoder_offsets
-        self._rows = list(zip(readings.tolist(), outlier.random((b, 6)).tolist(), drop.random(b).tolist(),
-                              spike.random(b).tolist(), strict=True))
-        self._next = 0
+        self.encoder = self._encoder_sd * encoder.standard_normal((b, 4)) + self._encoder_offsets
+        self.outlier = outlier.random((b, 6))
+        self.drop, self.spike = drop.random(b).tolist(), spike.random(b).tolist()
+        self._next, self._size = 0, b
 
-    def take(self) -> tuple[list[float], list[float], float, float]:
-        """This tick's (encoder offset + noise rad [pan0, tilt0, pan1, tilt1], outlier uniforms [is, u, v] x 2,
-        drop uniform, spike uniform)."""
-        if self._next >= len(self._rows):
+    def take(self) -> int:
+        """This tick's row of the blocks: encoder[row] (offset + noise rad [pan0, tilt0, pan1, tilt1]), outlier[row]
+        (uniforms [is, u, v] x 2), drop[row], spike[row] (uniforms)."""
+        if self._next >= self._size:
             self.refill()
-        row = self._rows[self._next]
+        row = self._next
         self._next += 1
         return row
-
-
-def _wrap(a: float) -> float:
-    """Angle wrapped to [-pi, pi)."""
-    return (a + math.pi) % TWO_PI - math.pi
-
-
-def _motor_step(angle: float, rate: float, rate_cmd: float, dv: float, max_speed: float, lo: float, hi: float,
-                dt: float) -> tuple[float, float]:
-    """One frame of a DD motor that follows a rate command within its acceleration (dv = rad/s per frame),
-    speed (rad/s) and travel (lo, hi rad) limits. (Conditional expressions, not min/max: this runs 4x a frame.)"""
-    change = rate_cmd - rate
-    new_rate = rate + (dv if change > dv else -dv if change < -dv else change)
-    new_rate = max_speed if new_rate > max_speed else -max_speed if new_rate < -max_speed else new_rate
-    new_angle = angle + 0.5 * (rate + new_rate) * dt
-    if new_angle <= lo:
-        return lo, 0.0
-    if new_angle >= hi:
-        return hi, 0.0
-    return new_angle, new_rate
 
 
 class StereoVision:
@@ -179,11 +148,12 @@ class StereoVision:
         self.config = config
         (self._rng_pixels, rng_encoder, rng_drop, rng_outlier, rng_calib,
          rng_spike) = rng.spawn(6)  # the first five as before: adding a stream changes no draw
-        self._heads = [_Head(tuple(map(float, cam.position))) for cam in config.cameras]
+        self._mounts = [tuple(map(float, cam.position)) for cam in config.cameras]  # m, true
+        self._heads = np.zeros((2, HEAD_COLUMNS))  # per head: pan, tilt (rad, true), rates, servo memory (kernels)
         pos_err = config.calibration_position_sd * rng_calib.standard_normal((2, 3))
         ang_err = config.calibration_angle_sd * rng_calib.standard_normal((2, 2))
-        self._believed_mounts = [tuple(float(a + e) for a, e in zip(h.mount, pos_err[i], strict=True))
-                                 for i, h in enumerate(self._heads)]  # m, the host's calibration
+        self._believed_mounts = np.array([[float(a + e) for a, e in zip(m, pos_err[i], strict=True)]
+                                          for i, m in enumerate(self._mounts)])  # m, the host's calibration
         # reading = true + offset + noise, rad, per (camera, pan/tilt)
         self._draws = _Draws(rng_encoder, rng_outlier, rng_drop, rng_spike, config.encoder_noise_sd, ang_err)
         p, burst = config.frame_drop_probability, config.frame_drop_mean_burst
@@ -192,10 +162,11 @@ class StereoVision:
         # Constants of the 1 kHz loop, read once (the config's properties recompute them).
         servo = config.servo
         self._f, self._c, self._dt = config.focal_px, config.principal_point, config.dt
-        self._rate_gain = self._dt / (servo.rate_filter_tau + self._dt)  # low-pass of the target rate, per frame
-        self._dv = servo.max_acceleration * self._dt  # rad/s per frame
-        self._kp, self._kff, self._max_speed = servo.kp, servo.kff, servo.max_speed
-        self._pan_range, self._tilt_range = servo.pan_range, servo.tilt_range
+        # dt, the rate gain (low-pass of the target rate per frame), dv (rad/s per frame), kp, kff, max speed, ranges
+        self._servo = np.array([self._dt, self._dt / (servo.rate_filter_tau + self._dt),
+                                servo.max_acceleration * self._dt, servo.kp, servo.kff, servo.max_speed,
+                                *servo.pan_range, *servo.tilt_range], float)
+        self._cam_rows, self._found = np.zeros((2, CAM_COLUMNS)), np.zeros(4)
         self._latency_ticks = config.latency_ticks
         self._spike_ticks = round(config.latency_spike_ms * config.frame_rate_hz / 1000.0)
         self._pipe: deque[tuple[float, tuple | None, Status]] = deque()
@@ -222,14 +193,12 @@ class StereoVision:
             aim = np.asarray(aim_at, float)
             if aim.shape != (3,) or not np.all(np.isfinite(aim)):
                 raise InputError("vision.aim_at", f"needs 3 finite values (m), got {aim_at!r}")
-        for head, cam in zip(self._heads, self.config.cameras, strict=True):
-            head.pan, head.tilt = aim_angles(head.mount, aim) if aim_at is not None else (cam.pan, cam.tilt)
-            head.pan = min(max(head.pan, self.config.servo.pan_range[0]), self.config.servo.pan_range[1])
-            head.tilt = min(max(head.tilt, self.config.servo.tilt_range[0]), self.config.servo.tilt_range[1])
-            head.pan_rate = head.tilt_rate = 0.0
-            head.target_pan, head.target_tilt = None, 0.0
-            head.target_rate_pan = head.target_rate_tilt = 0.0
-            head.frames_since_target = 0
+        for head, mount, cam in zip(self._heads, self._mounts, self.config.cameras, strict=True):
+            pan, tilt = aim_angles(mount, aim) if aim_at is not None else (cam.pan, cam.tilt)
+            head[:] = 0.0
+            head[PAN] = min(max(pan, self.config.servo.pan_range[0]), self.config.servo.pan_range[1])
+            head[TILT] = min(max(tilt, self.config.servo.tilt_range[0]), self.config.servo.tilt_range[1])
+            head[TARGET_PAN] = math.nan  # no target seen yet
         self._pipe.clear()
         self._frame, self._unprocessed = None, False
         self._stall_ticks = 0  # frames left in the current latency spike
@@ -238,7 +207,7 @@ class StereoVision:
 
     def pan_tilt(self) -> np.ndarray:
         """True (pan, tilt) rad of both heads, shape (2, 2), for logging."""
-        return np.array([[h.pan, h.tilt] for h in self._heads])
+        return self._heads[:, [PAN, TILT]]
 
     # -- the frame --
 
@@ -266,10 +235,10 @@ class StereoVision:
             loss.camera == 0 and loss.t_start <= t < loss.t_end, loss.camera == 1 and loss.t_start <= t < loss.t_end)
         hidden = ball[0] > cfg.visible_from_x  # not yet in the vision system's field
         cams, sees = self._cams, self._sees
-        for i, head in enumerate(self._heads):
+        for i, (head, mount) in enumerate(zip(self._heads.tolist(), self._mounts, strict=True)):
             sees[i] = not (hidden or blind[i])
             if sees[i]:
-                cams[i] = world_to_camera(head.mount, head.pan, head.tilt, ball)
+                cams[i] = world_to_camera(mount, head[PAN], head[TILT], ball)
         self._frame, self._unprocessed = self._render(t, blind), True
         self._draws.refill()  # here, so that the host's step never pays for a refill
 
@@ -292,25 +261,6 @@ class StereoVision:
         origins = [(int(layout[i, U0]), int(layout[i, V0])) if layout[i, SEES] else None for i in range(2)]
         return _Exposure(t, blind, stack, origins)
 
-    def _blobs_of(self, exposure: _Exposure) -> list[tuple[int, float, float, bool] | None]:
-        """Threshold and first moments of both windows (compiled): per camera (pixel count, u px, v px, partial)
-        or None (no window, fewer than min_pixels above threshold, or no weight)."""
-        if exposure.stack is None:
-            return [None, None]
-        cfg, blobs = self.config, self._blobs
-        bg, _, _, threshold = self._levels
-        _, h, w = exposure.stack.shape
-        window_moments(self._layout, h, w, exposure.stack, threshold, cfg.moments == "grey", bg, cfg.image_size,
-                       self._mask[:h * w].reshape(h, w), self._grown[:h * w].reshape(h, w), blobs)
-        out: list[tuple[int, float, float, bool] | None] = []
-        for i, origin in enumerate(exposure.origins):
-            count, m00, m10, m01, partial, found = blobs[i].tolist()  # the kernels' BLOB columns
-            if origin is None or not found or count < cfg.min_pixels or m00 <= 0.0:
-                out.append(None)
-            else:
-                out.append((int(count), origin[0] + m10 / m00, origin[1] + m01 / m00, bool(partial)))
-        return out
-
     def process(self, t: float) -> StereoMeasurement | None:
         """What the host computes from the frame pair exposed at t (s) by `expose`, and returns.
 
@@ -324,72 +274,29 @@ class StereoVision:
         if not self._unprocessed or exposure.t != t:
             raise InputError("vision.process", f"needs the frame exposed at t = {t} s: call expose(t, ...) first")
         self._unprocessed = False
-        blobs = self._blobs_of(exposure)
-        enc, outliers, drop_draw, spike_draw = self._draws.take()
-        f, c = self._f, self._c
-        views = []
-        for i, head in enumerate(self._heads):
-            pan_m, tilt_m = head.pan + enc[2 * i], head.tilt + enc[2 * i + 1]  # encoders at capture, before the servo
-            blob = blobs[i]
-            direction = None if blob is None else camera_to_world_dir(
-                pan_m, tilt_m, ((blob[1] - c) / f, (blob[2] - c) / f, 1.0))  # world direction of the centroid
-            self._servo(head, direction, pan_m, tilt_m)
-            views.append((blob, pan_m, tilt_m, direction))
-        captured, status = self._measure(t, views, exposure.blind[0] or exposure.blind[1], outliers)
-        if self._drop_frame(drop_draw) and captured is not None:
+        if exposure.stack is not None:  # the moments of both windows (into self._blobs)
+            _, h, w = exposure.stack.shape
+            window_moments(self._layout, h, w, exposure.stack, self._levels[3], self.config.moments == "grey",
+                           self._levels[0], self.config.image_size, self._mask[:h * w].reshape(h, w),
+                           self._grown[:h * w].reshape(h, w), self._blobs)
+        else:
+            self._blobs[:, FOUND] = 0.0
+        draws = self._draws
+        row = draws.take()
+        cfg = self.config
+        found = host_step(self._heads, self._layout, self._blobs, cfg.min_pixels, draws.encoder[row],
+                          draws.outlier[row], cfg.outlier_probability, cfg.image_size - 1, self._f, self._c,
+                          self._servo, exposure.blind[0] or exposure.blind[1], self._believed_mounts,
+                          self._cam_rows, self._found)
+        captured, status = None, _STATUS_OF[found]
+        if found == MEASURED:
+            (u0, v0, pan0, tilt0, n0, part0, out0), (u1, v1, pan1, tilt1, n1, part1, out1) = self._cam_rows.tolist()
+            x, y, z, gap = self._found.tolist()
+            captured = (t, (x, y, z), gap, (u0, v0, pan0, tilt0, int(n0), bool(part0), bool(out0)),
+                        (u1, v1, pan1, tilt1, int(n1), bool(part1), bool(out1)))
+        if self._drop_frame(draws.drop[row]) and captured is not None:
             captured, status = None, Status.DROPPED
-        return self._deliver(t, captured, status, spike_draw)
-
-    def _direction(self, pan_m: float, tilt_m: float, u: float, v: float) -> tuple[float, float, float]:
-        """World direction (not unit) of image point (u, v) px, by the encoder readings pan_m, tilt_m (rad)."""
-        f, c = self._f, self._c
-        return camera_to_world_dir(pan_m, tilt_m, ((u - c) / f, (v - c) / f, 1.0))
-
-    def _servo(self, head: _Head, direction: tuple[float, float, float] | None, pan_m: float, tilt_m: float,
-               ) -> None:
-        """Advance one head by one frame toward centring its blob, seen in world `direction` (or coasting
-        without one)."""
-        dt = self._dt
-        head.frames_since_target += 1
-        err_pan = err_tilt = 0.0
-        if direction is not None:
-            dx, dy, dz = direction
-            tp, tt = math.atan2(dy, dx), math.atan2(dz, math.hypot(dx, dy))
-            if head.target_pan is not None:
-                a = self._rate_gain
-                span = head.frames_since_target * dt
-                head.target_rate_pan += a * (_wrap(tp - head.target_pan) / span - head.target_rate_pan)
-                head.target_rate_tilt += a * ((tt - head.target_tilt) / span - head.target_rate_tilt)
-            head.target_pan, head.target_tilt, head.frames_since_target = tp, tt, 0
-            err_pan, err_tilt = _wrap(tp - pan_m), tt - tilt_m
-        kp, kff, dv, vmax = self._kp, self._kff, self._dv, self._max_speed
-        (pan_lo, pan_hi), (tilt_lo, tilt_hi) = self._pan_range, self._tilt_range
-        head.pan, head.pan_rate = _motor_step(head.pan, head.pan_rate, kff * head.target_rate_pan + kp * err_pan,
-                                              dv, vmax, pan_lo, pan_hi, dt)
-        head.tilt, head.tilt_rate = _motor_step(head.tilt, head.tilt_rate,
-                                                kff * head.target_rate_tilt + kp * err_tilt, dv, vmax, tilt_lo,
-                                                tilt_hi, dt)
-
-    def _measure(self, t: float, views: list[tuple], lost: bool, draws: list[float]) -> tuple[tuple | None, Status]:
-        """Outliers, rays and triangulation of the captured pair. views: per camera (blob or None, encoder pan
-        and tilt rad, world direction of the blob or None); draws: this tick's outlier uniforms. Returns the
-        capture (t_capture, position, ray gap, the two cameras' CameraMeasurement fields) or None, and the
-        status."""
-        if lost:
-            return None, Status.CAMERA_LOST
-        if views[0][0] is None or views[1][0] is None:
-            return None, Status.NOT_IN_VIEW
-        p_outlier, top = self.config.outlier_probability, self.config.image_size - 1
-        cams, rays = [], []
-        for i, ((count, u, v, partial), pan_m, tilt_m, direction) in enumerate(views):
-            outlier = draws[3 * i] < p_outlier
-            if outlier:
-                u, v = draws[3 * i + 1] * top, draws[3 * i + 2] * top
-                direction = self._direction(pan_m, tilt_m, u, v)
-            cams.append((u, v, pan_m, tilt_m, count, partial, outlier))
-            rays.append((self._believed_mounts[i], direction))
-        p, gap = midpoint(*rays[0], *rays[1])
-        return (t, p, gap, cams[0], cams[1]), Status.OK
+        return self._deliver(t, captured, status, draws.spike[row])
 
     def _drop_frame(self, draw: float) -> bool:
         """Advance the Gilbert-Elliott drop chain by one frame with this tick's uniform `draw`; True when this
