@@ -184,7 +184,7 @@ def test_the_compiled_kalman_is_the_filterpy_kalman_to_rounding(seed, n, outlier
         if a is not None:
             np.testing.assert_allclose(a.point, b.point, rtol=1e-9)
             np.testing.assert_allclose(a.sigma, b.sigma, rtol=1e-9, atol=1e-15)
-            assert a.time_to_hit == pytest.approx(b.time_to_hit, rel=1e-9)
+            np.testing.assert_allclose(a.time_to_hit, b.time_to_hit, rtol=1e-9)  # (NaN equal to NaN: a diverged filter)
             assert (a.samples, a.confident) == (b.samples, b.confident)
 
 
@@ -366,3 +366,28 @@ def test_the_compiled_host_step_measures_what_the_plain_python_one_does(faults):
                 assert (ca.pixel_count, ca.partial, ca.outlier) == (cb.pixel_count, cb.partial, cb.outlier)
                 np.testing.assert_allclose([ca.u, ca.v, ca.pan, ca.tilt], [cb.u, cb.v, cb.pan, cb.tilt], atol=1e-9)
     assert measured > 150
+
+
+# ---- the world's PD law -------------------------------------------------------------------------------------------
+
+@settings(max_examples=200, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), gravity=st.booleans())
+def test_the_compiled_pd_law_and_rotor_share_are_the_numpy_lines_bit_for_bit(seed, gravity):
+    from batbot.core.world.kernels import minus_rotor_share, pd_law
+
+    rng = np.random.default_rng(seed)
+    q, qd, q_d, qd_d, g, qdd = (rng.normal(0, 2, 4) for _ in range(6))
+    kp, kd = rng.uniform(10, 900, 4), rng.uniform(1, 30, 4)
+    tau_max, armature = rng.uniform(5, 60, 4), rng.uniform(0, 2, 4)
+    g = g if gravity else np.zeros(4)
+    tau = np.zeros(4)
+    pd_law(q, qd, q_d, qd_d, kp, kd, g, -tau_max, tau_max, tau)
+    ref = (q_d - q) * kp
+    ref += (qd_d - qd) * kd
+    if gravity:
+        ref += g
+    ref = np.minimum(np.maximum(ref, -tau_max), tau_max)
+    assert np.array_equal(tau, ref)
+    applied = np.zeros(4)
+    minus_rotor_share(tau, armature, qdd, applied)
+    assert np.array_equal(applied, tau - armature * qdd)

@@ -40,6 +40,7 @@ from pydantic import Field, field_validator
 
 from ..validation import Frozen, finite_vector
 from .ball import BallConfig, ForceModel
+from .kernels import minus_rotor_share, pd_law
 from .quiet_pybullet import pybullet as p
 from .robot import URDF_PATH, Robot
 from .robot_urdf import BAT_LINK
@@ -142,6 +143,7 @@ class BatWorld:
         self._model.armature = self.armature.copy()
         self._data = self._model.createData()
         self._has_armature = bool(self.armature.any())
+        self._no_gravity, self._applied = np.zeros(4), np.zeros(4)
         self._near_sq = (robot.reach + ball.radius + robot.bat_radius + 0.2) ** 2  # m², see ball_near_arm
         self.reset(np.zeros(4), [3.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
 
@@ -198,16 +200,12 @@ class BatWorld:
 
     # ---- one control tick ---------------------------------------------------------------------
     def pd_torque(self, q, qd, q_d, qd_d) -> np.ndarray:
-        """The paper's PD law, saturated at the torque limits (N m)."""
-        tau = q_d - q
-        tau *= self.kp
-        damping = qd_d - qd
-        damping *= self.kd
-        tau += damping
-        if self.sim.gravity_compensation:
-            tau += pin.computeGeneralizedGravity(self._model, self._data, q)
-        np.maximum(tau, self._tau_min, out=tau)  # (np.clip's wrapper costs more than these two)
-        return np.minimum(tau, self.tau_max, out=tau)
+        """The paper's PD law, saturated at the torque limits (N m; a new array: the caller keeps it)."""
+        gravity = (pin.computeGeneralizedGravity(self._model, self._data, q) if self.sim.gravity_compensation
+                   else self._no_gravity)
+        tau = np.empty(4)
+        pd_law(q, qd, q_d, qd_d, self.kp, self.kd, gravity, self._tau_min, self.tau_max, tau)
+        return tau
 
     def servo(self, q_d: np.ndarray, qd_d: np.ndarray) -> np.ndarray:
         """The controller's part of a tick: the PD torque (N m) toward (q_d, qd_d) from the state measured
@@ -223,7 +221,11 @@ class BatWorld:
         for sub in range(self.sim.substeps):
             if sub:
                 self.tau = self.pd_torque(self.q, self.qd, self._q_d, self._qd_d)
-            applied = self.tau - self._rotor_reaction(self.q, self.qd, self.tau)
+            applied = self.tau
+            if self._has_armature:  # less what the rotors absorb, I_a qdd*
+                minus_rotor_share(self.tau, self.armature, pin.aba(self._model, self._data, self.q, self.qd, self.tau),
+                                  self._applied)
+                applied = self._applied
             p.setJointMotorControlArray(self.body, self.joints, p.TORQUE_CONTROL, forces=applied.tolist(),
                                         physicsClientId=c)
             self._apply_air_forces()
@@ -263,13 +265,6 @@ class BatWorld:
         """Advance one 1 ms tick under PD control toward (q_d, qd_d): `servo`, then `advance`."""
         self.servo(q_d, qd_d)
         return self.advance()
-
-    def _rotor_reaction(self, q, qd, tau) -> np.ndarray:
-        """I_a qdd*: what the rotors would absorb of tau (N m); zero for a rotor-less plant."""
-        if not self._has_armature:
-            return np.zeros(4)
-        qdd = pin.aba(self._model, self._data, q, qd, tau)
-        return self.armature * qdd
 
     def _apply_air_forces(self) -> None:
         """Drag and Magnus on the ball (its state as read at the end of the last substep)."""
