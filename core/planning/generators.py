@@ -194,6 +194,7 @@ class JerkLimitedGenerator:
         self.j_max = np.asarray(limits.jerk_max, float)
         self.bounds = bounds
         self._planners: dict[float, dict[str, JerkLimitedPlanner]] = {}  # the full-bounds steps, built on first use
+        self._probes: dict[str, JerkLimitedPlanner] | None = None  # the bisection's SW and HT planners
         self.lateness: list[float] = []  # s per Ruckig plan, SW first
 
     def reset(self) -> None:
@@ -228,9 +229,13 @@ class JerkLimitedGenerator:
 
     def _on_time(self, scale: float, r: SwingRequest) -> bool:
         """Whether both segments reach the terminal state within the swing time at `scale` (a Ruckig failure
-        at that scale counts as not)."""
+        at that scale counts as not), planned by two probe planners re-bounded to the scale."""
+        if self._probes is None:
+            self._probes = self._build(1.0, ("sw", "ht"))
+        for name, joints in (("sw", SW), ("ht", HT)):
+            self._probes[name].rebound(scale * self.a_max[joints], scale * self.j_max[joints])
         try:
-            sw, ht = self._segments(self._build(scale, ("sw", "ht")), r, keep=False)  # (no "all": not needed)
+            sw, ht = self._segments(self._probes, r, keep=False)
         except TrajectoryError:
             return False
         return max(sw.lateness, ht.lateness) <= ON_TIME

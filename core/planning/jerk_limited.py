@@ -191,6 +191,17 @@ class JerkLimitedPlanner:
         self._inp = ruckig.InputParameter(self.n)
         self._inp.max_velocity, self._inp.max_acceleration, self._inp.max_jerk = self.v_max, self.a_max, self.j_max
 
+    def rebound(self, a_max: np.ndarray, j_max: np.ndarray) -> None:
+        """Plan with new acceleration and jerk bounds ((n,) rad/s^2, rad/s^3, each finite and > 0) from now on, with
+        the same Ruckig instance: a bisection over the bounds' scale builds no planner per step."""
+        a, j = np.asarray(a_max, float), np.asarray(j_max, float)
+        if a.shape != (self.n,) or j.shape != (self.n,) or not (np.all(a > 0.0) and np.all(j > 0.0)
+                                                                and np.isfinite(a.sum() + j.sum())):
+            raise TrajectoryError(f"new bounds must be {self.n} finite values > 0, got {a!r} and {j!r}")
+        self.a_max, self.j_max = a, j
+        self._a_max_list = a.tolist()
+        self._inp.max_acceleration, self._inp.max_jerk = a, j
+
     def _validated(self, q0, v0, a0, qb, vb, ab) -> dict[str, list[float]]:
         """The six inputs as float lists (what ruckig's input takes fastest), validated: one cheap test of the
         common case; the detailed checks (and their messages) otherwise."""
