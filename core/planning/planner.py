@@ -124,8 +124,7 @@ class HybridPlanner:
         self.checker = DynamicsChecker(robot, config.limit_fraction)
         self.v_max = np.asarray(robot.limits.velocity_max, float)
         self.command = Command()
-        self._grid = np.arange(config.check_samples_per_tick, dtype=float)
-        self._check_times = np.empty(config.check_samples_per_tick + 1)
+        self._grid = [float(k) for k in range(config.check_samples_per_tick)]
         self._q_prev = np.zeros(4)  # rad, the previous tick's command (for the command-step check)
         self.reset()
 
@@ -346,14 +345,13 @@ class HybridPlanner:
         stride = max(ticks_left // n, 1)
         offset = self._grid_offset % stride
         self._grid_offset += 1
-        times = self._check_times
-        times[0] = s
-        times[1:] = s + TICK * (1 + offset + stride * self._grid)
-        m = 1 + int(np.count_nonzero(times[1:] <= self.duration + 1e-12))
-        q, qd, qdd = self.plan.evaluate(times[:m])
+        end = self.duration + 1e-12
+        ahead = (s + TICK * (1 + offset + stride * k) for k in self._grid)  # increasing: those <= end are a prefix
+        times = [s, *(x for x in ahead if x <= end)]  # plain floats: a numpy call per 3 values costs more
+        q, qd, qdd = self.plan.evaluate(np.array(times))
         c = self.command
         c.q[:], c.qd[:], c.qdd[:] = q[0], qd[0], qdd[0]
-        self.checker.check_many(times[:m] + self.swing_start, q, qd, qdd, q_prev=self._q_prev, dt=TICK)
+        self.checker.check_many(np.array(times) + self.swing_start, q, qd, qdd, q_prev=self._q_prev, dt=TICK)
 
     # ---- impact and follow-through ------------------------------------------------------------
     def _impact(self, t: float) -> None:
