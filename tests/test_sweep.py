@@ -122,6 +122,34 @@ def test_a_dying_worker_takes_only_its_trial_with_it(reference, tmp_path, monkey
     pd.testing.assert_frame_equal(alive[want.columns], want, check_dtype=False)  # NaN rows widen ints
 
 
+def test_a_dying_worker_in_a_batch_of_trials_takes_only_its_trial_with_it(reference, tmp_path, monkeypatch):
+    """Trials batched six per task: the batch whose worker dies on one throw is run again trial by trial, so only
+    that throw's trials are error rows and every other trial, of that batch too, is as in the uninterrupted run."""
+    from batbot.core.experiments import sweep
+    from batbot.core.experiments.sweep import CRASH_ENV
+
+    spec, expected = reference
+    monkeypatch.setattr(sweep, "BATCHES_PER_WORKER", 1)
+    assert sweep.batch_size(len(expected), 2) == 6  # two batches of six trials, one per worker
+    monkeypatch.setenv(CRASH_ENV, "2")
+    frame = run_sweep(spec, throws_for(spec), tmp_path / "crash", workers=2)
+    dead = frame[frame.throw_id == 2]
+    assert len(dead) == 2 and (dead.outcome == "error").all() and dead.error.str.startswith("worker lost").all()
+    alive = frame[frame.throw_id != 2].reset_index(drop=True)
+    want = expected[expected.throw_id != 2].reset_index(drop=True)
+    pd.testing.assert_frame_equal(alive[want.columns], want, check_dtype=False)
+
+
+def test_batch_sizes_keep_the_tail_short():
+    from batbot.core.experiments.sweep import BATCHES_PER_WORKER, MAX_BATCH, batch_size
+
+    assert batch_size(12, 2) == 1 and batch_size(0, 2) == 1
+    assert batch_size(6000, 2) == MAX_BATCH
+    for trials in (40, 200, 1000):
+        size = batch_size(trials, 2)
+        assert trials / size >= BATCHES_PER_WORKER * 2 or size == 1  # at least 8 tasks per worker
+
+
 def test_resuming_over_rows_of_other_code_refuses_then_recomputes_them(reference, tmp_path):
     """A finished trial whose row names another code hash is never mixed in silently: the sweep refuses with one
     line naming how many and which code; with recompute_stale it recomputes exactly those rows."""
