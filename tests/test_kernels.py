@@ -270,7 +270,8 @@ class _BothStats:
 
 @pytest.mark.parametrize(("variant", "estimator"), [("quintic", "rls"), ("septic", "kalman"), ("ruckig", "rls")])
 def test_the_compiled_trial_statistics_are_the_plain_python_ones_bit_for_bit(monkeypatch, variant, estimator):
-    """Real trials (a batted ball and others) with both bookkeepings side by side: every figure equal."""
+    """Real trials (a batted ball and others) with both bookkeepings side by side: every figure equal (the bat speed,
+    from Robot.bat_point_speed's compiled product against the reference's numpy Jacobian, to rounding)."""
     from batbot.core.config import load_config
     from batbot.core.throws.aiming import generate_throws
     from batbot.core.world.robot import Robot
@@ -285,9 +286,11 @@ def test_the_compiled_trial_statistics_are_the_plain_python_ones_bit_for_bit(mon
     for both in _BothStats.instances:
         c, r = both.compiled, both.reference
         assert c.swing_ticks == r.swing_ticks > 0
-        for name in ("min_gap", "peak_tau_rate", "jerk_sq", "track_sq", "peak_bat_speed"):
+        for name in ("min_gap", "peak_tau_rate", "jerk_sq", "track_sq"):
             assert getattr(c, name) == getattr(r, name), name
-        assert np.array_equal(c.bat_speed_at_impact, r.bat_speed_at_impact, equal_nan=True)
+        # the bat speed comes from the compiled Jacobian product (Robot.bat_point_speed): equal to rounding
+        assert c.peak_bat_speed == pytest.approx(r.peak_bat_speed, rel=1e-13)
+        np.testing.assert_allclose(c.bat_speed_at_impact, r.bat_speed_at_impact, rtol=1e-13)
         assert np.array_equal(c.peak_tau_ratio, r.peak_tau_ratio)
         assert c.torque_rate_jump == r.torque_rate_jump
 
@@ -391,3 +394,13 @@ def test_the_compiled_pd_law_and_rotor_share_are_the_numpy_lines_bit_for_bit(see
     applied = np.zeros(4)
     minus_rotor_share(tau, armature, qdd, applied)
     assert np.array_equal(applied, tau - armature * qdd)
+
+
+def test_the_compiled_bat_point_speed_is_the_jacobians_to_rounding(robot):
+    """Robot.bat_point_speed (Pinocchio's frame Jacobian, then the compiled product) against |bat_jacobian[:, :4] qd|
+    (numpy) over random postures and rates."""
+    rng = np.random.default_rng(4)
+    for _ in range(200):
+        q, qd, q5 = rng.uniform(-1.5, 1.5, 4), rng.normal(0, 5, 4), rng.uniform(0.3, 0.9)
+        v = robot.bat_jacobian(q, q5)[:, :4] @ qd
+        assert robot.bat_point_speed(q, qd, q5) == pytest.approx(math.sqrt(float(v @ v)), rel=1e-13)

@@ -2,7 +2,8 @@
 row and the state's sanity check, on arrays a trial allocates once.
 
 The same float operations in the same order as the plain-Python statistics they replaced (tests/test_kernels.py
-keeps that version as the oracle), so the row's figures are the same bit for bit.
+keeps that version as the oracle), so the row's figures are the same bit for bit (the bat speed they are handed
+comes from Robot.bat_point_speed, equal to the numpy Jacobian product to rounding).
 """
 
 from __future__ import annotations
@@ -88,3 +89,4 @@ def sanity(q, qd, ball_p, q_min, q_max, slack):
         if q[j] < q_min[j] - slack or q[j] > q_max[j] + slack:
             return STOP + j
     return SANE
+

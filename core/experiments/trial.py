@@ -343,8 +343,7 @@ class _Stats:
         swing = phase is Phase.SWING
         speed = math.nan
         if swing or at_impact:  # speed of the planned contact point on the bat, measured state
-            v = robot.bat_jacobian(state.q, cmd.q5)[:, :4] @ state.qd
-            speed = math.sqrt(float(v @ v))
+            speed = robot.bat_point_speed(state.q, state.qd, cmd.q5)
         tick_statistics(self._acc, self._peak_tau_ratio, self._prev_tau, self._prev_qdd, self.tau_max, self._ring,
                         self._ring_t, t, TICK, gap, cmd.q, cmd.qd, cmd.qdd, state.q, state.tau, keep, touched, swing,
                         at_impact, speed)

@@ -35,6 +35,7 @@ from pydantic import field_validator, model_validator
 
 from ..errors import DomainError, InputError, load_toml_model
 from ..validation import Frozen, finite_vector
+from .kernels import bat_point_speed
 from .robot_urdf import BAT_LINK, JOINT_NAMES, LINK_NAMES
 
 N_JOINTS = 4
@@ -247,6 +248,14 @@ class Robot:
         jac[:, :4] = j6[:3] - pin.skew(offset) @ j6[3:]  # v_p = v_o + w x r
         jac[:, 4] = m.rotation[:, 2]
         return jac
+
+    def bat_point_speed(self, q: np.ndarray, qd: np.ndarray, q5: float) -> float:
+        """|d bat_point / dt| (m/s) at joint rates qd (rad/s), q5 fixed: |bat_jacobian(q, q5)[:, :4] qd|, compiled
+        (it runs every tick of a swing)."""
+        j6 = pin.computeFrameJacobian(self.model, self.data, np.asarray(q, float), self.bat_frame,
+                                      pin.LOCAL_WORLD_ALIGNED)
+        offset = (q5 - self.tool_d) * self.data.oMf[self.bat_frame].rotation[:, 2]
+        return bat_point_speed(j6, offset, np.asarray(qd, float))
 
     def bat_point_velocity(self, q: np.ndarray, qd: np.ndarray, world_p: np.ndarray) -> np.ndarray:
         """World velocity (m/s) of the bat-fixed point that is at `world_p` (m) at posture q, joint rates qd:
