@@ -36,7 +36,7 @@ def test_the_clock_sees_every_stage_of_every_tick_and_changes_nothing(robot):
 
 def test_controller_loop_sums_the_controllers_stages():
     result = controller_loop(CONFIG, trials=1)
-    assert set(result) == {"quintic+rls", "quintic+kalman", "ruckig+rls", "ruckig+kalman"}
+    assert set(result) == {f"{v}+{k}" for v in ("quintic", "septic", "ruckig") for k in ("rls", "kalman")}
     for r in result.values():
         assert set(r["stages"]) == set(STAGES)
         medians = [r["stages"][s]["median_us"] for s in CONTROLLER_STAGES]
