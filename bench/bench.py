@@ -409,7 +409,7 @@ def target_rows(results: dict) -> list[dict]:
 
 def run_benchmarks(config: ExperimentConfig, swings: int = 30, trials: int = 10, tmp: Path | None = None,
                    sweep_throws: int = 24, progress: Callable[[str], None] | None = None,
-                   config_path: Path | None = None, profile_trials: int = 20) -> dict:
+                   config_path: Path | None = None, profile_trials: int = 6) -> dict:
     """All benchmarks as one JSON-able record; `progress` is told the name of each part as it starts.
     `config_path` is where `config` came from (None: the default config), for the sampled `batbot simulate`."""
     import tempfile

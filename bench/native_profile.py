@@ -98,9 +98,12 @@ def classify_samples(raw_lines) -> dict:
     return {"samples": total, "by_stage": order(by_stage), "by_code": order(by_code), "by_stage_code": crossed}
 
 
-def native_profile(config_path: Path | None, trials: int, tmp: Path, rate_hz: int = 250) -> dict:
+def native_profile(config_path: Path | None, trials: int, tmp: Path, rate_hz: int = 25,
+                   timeout_s: float = 300.0) -> dict:
     """Where the time of `batbot simulate --log summary` goes, by py-spy sampling the real command with native
-    frames (`classify_samples`); {"skipped": why} when py-spy is missing or may not read the process."""
+    frames (`classify_samples`); {"skipped": why} when py-spy is missing, may not read the process, or takes longer
+    than `timeout_s`. 25 Hz: each native sample stops the process while py-spy unwinds its stack, which through
+    numba's compiled frames takes milliseconds (at 250 Hz the sampled run hardly advanced)."""
     import shutil
     import subprocess
     import sys
@@ -116,7 +119,11 @@ def native_profile(config_path: Path | None, trials: int, tmp: Path, rate_hz: in
                "--out", str(tmp / "run")]
     if config_path is not None:
         command += ["--config", str(config_path)]
-    done = subprocess.run(command, capture_output=True, text=True)
+    try:
+        done = subprocess.run(command, capture_output=True, text=True, timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        return {"skipped": f"py-spy did not finish in {timeout_s:.0f} s (its native unwinding of the numba-compiled "
+                           "frames stops the sampled process for long)"}
     if done.returncode != 0 or not raw.exists():
         last = (done.stderr.strip().splitlines() or ["no output"])[-1]
         return {"skipped": f"py-spy failed (exit {done.returncode}): {last}"}
