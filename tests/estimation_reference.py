@@ -1,7 +1,7 @@
 """The estimators as they were before the compiled path (pure Python, numpy and filterpy's ExtendedKalmanFilter),
 kept here as the tests' oracles: batbot.core.sensing.estimation's PaperRLS and DragKalman (compiled kernels,
 core/sensing/estimator_kernels.py) must reproduce them (RLS bit for bit; the Kalman to float rounding, its matrix
-products summed in another order than BLAS's)."""
+products summed in another order than BLAS's). The outlier gate's reacquisition (GatedEstimator) is the core's."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from operator import mul
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
-from batbot.core.sensing.estimation import EstimatorConfig, HitPrediction
+from batbot.core.sensing.estimation import EstimatorConfig, GatedEstimator, HitPrediction
 from batbot.core.world.ball import BallConfig, ForceModel
 
 
@@ -88,33 +88,6 @@ class RecursiveLeastSquares:
         phi = self.basis(tau)
         quad = sum(map(mul, phi, [sum(map(mul, row, phi)) for row in self._p]))
         return quad * max(self.noise_variance(output), 0.0)
-
-
-class GatedEstimator:
-    """Outlier gating that cannot lock itself out: when `reacquire_after` measurements in a row fail
-    the gate, it is the estimate that is wrong (an outlier slipped in before the gate was armed, or
-    the ball changed course), so the estimator starts again from those measurements."""
-
-    config: EstimatorConfig
-
-    def _init_gate(self) -> None:
-        self._streak: list[tuple[float, np.ndarray]] = []
-        self.reacquired = 0
-
-    def update(self, t: float, position: np.ndarray) -> bool:
-        """Add the position (m) captured at time t (s); False if the gate rejected it."""
-        position = np.asarray(position, float)
-        if self._update(t, position):
-            self._streak.clear()
-            return True
-        self._streak.append((t, position))
-        if len(self._streak) >= self.config.reacquire_after:
-            streak, rejected, reacquired = self._streak, self.rejected, self.reacquired + 1
-            self.reset()
-            self.rejected, self.reacquired = rejected, reacquired
-            for ts, ps in streak:
-                self._update(ts, ps)
-        return False
 
 
 class PaperRLS(GatedEstimator):
@@ -422,8 +395,3 @@ class DragKalman(GatedEstimator):
         sy = math.sqrt(var[1] + (v[1] * sigma_t) ** 2)
         sz = math.sqrt(var[2] + (v[2] * sigma_t) ** 2)
         return np.array([0.0, sy, sz]), sigma_t
-
-
-def make_reference_estimator(config: EstimatorConfig, ball: BallConfig) -> PaperRLS | DragKalman:
-    """The reference estimator `config.kind` names."""
-    return PaperRLS(config) if config.kind == "rls" else DragKalman(config, ball)

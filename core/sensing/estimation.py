@@ -132,11 +132,6 @@ class PaperRLS(GatedEstimator):
     def samples(self) -> int:
         return int(self._counts[0])
 
-    @property
-    def theta(self) -> tuple[np.ndarray, np.ndarray]:
-        """The fits' parameters (copies): (2, 2) rows x, y on [1, tau/SCALE]; (3,) z on [1, tau/SCALE, (tau/SCALE)²]."""
-        return self._lin_theta.copy(), self._quad_theta[0].copy()
-
     def _update(self, t: float, position: np.ndarray) -> bool:
         """One measurement through the residual gate (armed after gate_after samples)."""
         if self.t0 is None:

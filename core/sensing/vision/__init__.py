@@ -62,14 +62,8 @@ one draw per tick for both cameras' windows.
 A tick is two steps (`StereoVision.tick` = `expose` then `process`): `expose` is the camera hardware, image
 synthesis (simulation cost only); `process` is what is computed from the images (threshold, moments, the
 servo step, rays, stereo, faults, delivery), the part that counts in the controller's 1 kHz budget. Both run on
-the two cameras at once: the windows are rendered as one stack padded to a common size (`render_stack`) and
-their moments taken in one pass (`stack_moments`); `render_window` and `blob_moments` are the one-camera
-reference of the same model.
-
-Cost (2 cameras, paper config, the benchmark's 7 m/s throw, CPython 3.11, numpy 2, a 2-core VM, GC off,
-median / 99th percentile over 10 throws of 330 ticks, each call timed with perf_counter_ns):
-`expose` ~52 / ~110-130 us (window geometry ~8 us, Gaussian pixel noise ~15 us: ~11 ns per sample, the
-rest of the pixel math ~25 us); `process` ~34 / ~75-80 us (moments of both windows ~19 us; servo, rays,
-triangulation, delivery ~15 us); a tick ~88 / ~165-190 us, against ~137 / ~235-330 us for the former
-one-camera-at-a-time tick (of which ~66 us rendering).
+the two cameras at once and are compiled (`kernels.py`: the windows laid out in one stack padded to a common
+size, one pixel-noise draw for both, rendering, moments, and the host's step on the heads' state array); the
+numpy and plain-Python versions they reproduce are the tests' oracles (tests/vision_reference.py,
+tests/stereo_reference.py). `make bench` times both steps (README, "Speed").
 """
