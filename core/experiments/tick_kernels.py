@@ -2,8 +2,9 @@
 row and the state's sanity check, on arrays a trial allocates once.
 
 The same float operations in the same order as the plain-Python statistics they replaced (tests/test_kernels.py
-keeps that version as the oracle), so the row's figures are the same bit for bit (the bat speed they are handed
-comes from Robot.bat_point_speed, equal to the numpy Jacobian product to rounding).
+keeps that version as the oracle), but for squares: x * x here, libm's pow(x, 2.0) for the reference's x ** 2, one
+ulp apart now and then in the jerk and tracking sums (equal on the test's real trials). The bat speed they are
+handed comes from Robot.bat_point_speed, equal to the numpy Jacobian product to rounding.
 """
 
 from __future__ import annotations

@@ -2,7 +2,9 @@
 one call per measurement and one per crossing prediction, on state arrays the estimator allocates once.
 
 RLS: the same float operations in the same order as the plain-Python reference (tests/estimation_reference.py:
-sums from the left, Sherman-Morrison as written there), so the fits are the same bit for bit. Kalman: filterpy's
+sums from the left, Sherman-Morrison as written there), so the fits and predicted points are the same bit for bit;
+the prediction's sigmas square by x * x where the reference's x ** 2 is libm's pow(x, 2.0), which rounds apart
+from it by one ulp now and then. Kalman: filterpy's
 predict (P = F P F^T + Q) and the position-only update, written as loops; the matrix products are summed in
 another order than BLAS's, so they agree with the reference to float rounding (~1e-16 relative per step).
 """
