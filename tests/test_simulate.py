@@ -1,5 +1,6 @@
 """Closed-loop trials: result rows, MCAP logs read back, determinism, and the CLI."""
 
+import math
 import subprocess
 import sys
 
@@ -122,3 +123,22 @@ def test_truncated_log_is_read_up_to_the_damage_with_a_warning(run, tmp_path):
     complete = read_log(out / "logs" / f"{frame.trial_id[0]}.mcap")
     assert 0 < len(partial.get("/ball/truth", [])) < len(complete["/ball/truth"])
     assert partial["/ball/truth"] == complete["/ball/truth"][: len(partial["/ball/truth"])]
+
+
+def test_a_json_record_keeps_every_float_and_writes_non_finite_as_null(tmp_path):
+    """The writer's JSON (orjson) against the standard library's reading: finite floats come back the same float64
+    (shortest round-trip text), NaN and inf as null (JSON has neither), numpy arrays and scalars as numbers."""
+    from batbot.core.experiments.trial_log import TrialLogWriter
+
+    rng = np.random.default_rng(3)
+    values = (rng.standard_normal(200) * 10.0 ** rng.integers(-12, 12, 200)).tolist()
+    payload = {"t": 0.001, "position": np.array([1.5, np.nan, -np.inf]), "velocity": values,
+               "scalar": np.float64(2.0) / 3.0, "count": np.int64(7), "flag": np.bool_(True), "gap": math.inf}
+    writer = TrialLogWriter(tmp_path / "x.mcap")
+    writer.write("/ball/truth", 0.001, payload)
+    writer.close()
+    (t, got), = read_log(tmp_path / "x.mcap")["/ball/truth"]
+    assert t == 0.001
+    assert got == {"count": 7, "flag": True, "gap": None, "position": [1.5, None, None], "scalar": 2.0 / 3.0,
+                   "t": 0.001, "velocity": values}
+    assert all(a == b for a, b in zip(got["velocity"], values, strict=True))  # bit for bit, not approximately

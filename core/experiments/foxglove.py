@@ -46,9 +46,8 @@ def timestamp(t: float) -> Timestamp:
     return Timestamp(seconds=ns // 1_000_000_000, nanos=ns % 1_000_000_000)
 
 
-def _quaternion(rotation: np.ndarray) -> Quaternion:
-    x, y, z, w = pin.Quaternion(np.asarray(rotation, float)).coeffs()
-    return Quaternion(x=float(x), y=float(y), z=float(z), w=float(w))
+def _quaternion(x: float, y: float, z: float, w: float) -> Quaternion:
+    return Quaternion(x=x, y=y, z=z, w=w)
 
 
 def _vector(p) -> Vector3:
@@ -62,15 +61,15 @@ def frame_transforms(robot: Robot, q: np.ndarray, t: float, mounts=(), heads: np
     pin.framesForwardKinematics(robot.model, robot.data, q)
     stamp = timestamp(t)
     out = []
-    for name in (*LINK_NAMES, BAT_LINK):
-        m = robot.data.oMf[robot.model.getFrameId(name)]
+    for name, frame in zip((*LINK_NAMES, BAT_LINK), (*robot.link_frames, robot.bat_frame), strict=True):
+        x, y, z, *quaternion = pin.SE3ToXYZQUAT(robot.data.oMf[frame]).tolist()  # (qx, qy, qz, qw)
         out.append(FrameTransform(timestamp=stamp, parent_frame_id=WORLD, child_frame_id=name,
-                                  translation=_vector(m.translation), rotation=_quaternion(m.rotation)))
+                                  translation=Vector3(x=x, y=y, z=z), rotation=_quaternion(*quaternion)))
     if heads is not None:
         for i, (mount, (pan, tilt)) in enumerate(zip(mounts, heads, strict=True)):
+            quaternion = pin.Quaternion(camera_rotation(float(pan), float(tilt))).coeffs().tolist()
             out.append(FrameTransform(timestamp=stamp, parent_frame_id=WORLD, child_frame_id=camera_frame(i),
-                                      translation=_vector(mount),
-                                      rotation=_quaternion(camera_rotation(float(pan), float(tilt)))))
+                                      translation=_vector(mount), rotation=_quaternion(*quaternion)))
     return FrameTransforms(transforms=out)
 
 

@@ -30,12 +30,12 @@ file (a power cut): it returns what was complete, with a warning.
 from __future__ import annotations
 
 import json
-import math
 import os
 import warnings
 from pathlib import Path
 
 import numpy as np
+import orjson
 from google.protobuf.json_format import MessageToDict
 from mcap.reader import NonSeekingReader
 from mcap.writer import Writer
@@ -45,6 +45,9 @@ from mcap_protobuf.schema import register_schema
 from ..world.robot import Robot
 from . import foxglove
 
+# orjson: compact, keys sorted, numpy arrays and scalars as numbers, NaN and inf as null (JSON has neither); its
+# shortest round-trip floats read back as the same float64 (json.dumps's text costs ~15x more: a log's main cost)
+JSON_OPTIONS = orjson.OPT_SORT_KEYS | orjson.OPT_SERIALIZE_NUMPY
 CHUNK_BYTES = 64 * 1024  # small chunks: a file cut short (a power cut) keeps all but its last chunk
 
 
@@ -84,21 +87,9 @@ def _ns(t: float) -> int:
     return int(round(t * 1e9))
 
 
-def _vec(a) -> list[float]:
-    return [float(x) for x in a]
-
-
-def _clean(value):
-    """JSON-safe: NaN/inf become None, numpy scalars plain numbers."""
-    if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_clean(v) for v in value]
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
+def _vec(a) -> np.ndarray:
+    """A vector as float64 (the encoder writes arrays as lists, non-finite entries as null)."""
+    return np.asarray(a, dtype=float)
 
 
 class TrialLogWriter:
@@ -128,9 +119,10 @@ class TrialLogWriter:
         return self._channels[topic]
 
     def write(self, topic: str, t: float, payload: dict) -> None:
-        """One JSON message (a batbot record) at trial time t (s)."""
+        """One JSON message (a batbot record: str keys; numbers, strings, lists and numpy arrays) at trial time
+        t (s)."""
         self._sequence += 1
-        data = json.dumps(_clean(payload), separators=(",", ":"), sort_keys=True).encode()
+        data = orjson.dumps(payload, option=JSON_OPTIONS)
         self._writer.add_message(self._channel(topic), _ns(t), data, _ns(t), self._sequence)
 
     def write_proto(self, topic: str, t: float, message) -> None:
