@@ -5,6 +5,7 @@ A plain function: the main app registers it with `app.command("throws")(throws)`
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Annotated
 
@@ -36,7 +37,7 @@ def throws(
     if n >= PROGRESS_FROM:
         df = _generate_with_progress(throw_config, ball, n, seed)
     else:
-        df = generate_throws(throw_config, ball, n, seed)
+        df = generate_throws(throw_config, ball, n, seed, workers=os.cpu_count() or 1)
     path = write_throws(df, out)
     _print_summary(df)
     console.print(f"wrote {path}")
@@ -51,7 +52,8 @@ def _generate_with_progress(throw_config, ball, n: int, seed: int):
     columns = (TextColumn("aiming throws"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
     with Progress(*columns, console=Console(stderr=True), transient=True) as bar:
         task = bar.add_task("throws", total=n)
-        return generate_throws(throw_config, ball, n, seed, progress=lambda k: bar.update(task, completed=k))
+        return generate_throws(throw_config, ball, n, seed, progress=lambda k: bar.update(task, completed=k),
+                               workers=os.cpu_count() or 1)
 
 
 def _print_summary(df) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 
 from rich.console import Console
@@ -41,7 +42,7 @@ def throw_set(cfg, throws: Path | None, n: int, seed: int):
     if throws is not None:
         df = read_throws(throws)
         return df if "cross_t" in df else with_crossings(df, cfg.ball, cfg.throws.hit_plane_x)
-    return generate_throws(cfg.throws, cfg.ball, n, seed)
+    return generate_throws(cfg.throws, cfg.ball, n, seed, workers=os.cpu_count() or 1)
 
 
 def progress_bar(label: str):

@@ -65,6 +65,22 @@ def test_throw_i_does_not_depend_on_n():
 # ------------------------------------------------------------------------------------------ physics and aim
 
 
+def test_throws_aimed_on_several_processes_are_the_same_rows(monkeypatch):
+    """Blocks of throws on two spawned processes (the threshold lowered so that 12 throws use them) give the
+    frame of one process, every column bit for bit, with the progress reaching n."""
+    from batbot.core.throws import aiming
+
+    cfg = load_config()
+    monkeypatch.setattr(aiming, "PARALLEL_FROM", 4)
+    seen: list[int] = []
+    pooled = generate_throws(cfg.throws, cfg.ball, 12, seed=8, workers=2, progress=seen.append)
+    monkeypatch.setattr(aiming, "PARALLEL_FROM", 10**9)
+    alone = generate_throws(cfg.throws, cfg.ball, 12, seed=8, workers=2)
+    pd.testing.assert_frame_equal(pooled, alone, check_exact=True)
+    assert pooled.attrs == alone.attrs
+    assert seen and seen[-1] == 12 and seen == sorted(seen)
+
+
 def test_stored_crossing_is_the_integrated_flight(throws):
     forces = ForceModel.of(BALL)
     for row in throws.itertuples():

@@ -152,27 +152,66 @@ def _typed(rows: list[dict]) -> pd.DataFrame:
     return df[cols].astype({c: SCHEMA[c][0] for c in cols}).reset_index(drop=True)
 
 
+PARALLEL_FROM = 200  # throws: fewer are aimed in this process (a spawned process's start costs ~100 throws)
+
+
 def generate_throws(config: ThrowConfig, ball: BallConfig, n: int, seed: int,
-                    progress: Callable[[int], None] | None = None) -> pd.DataFrame:
+                    progress: Callable[[int], None] | None = None, workers: int = 1) -> pd.DataFrame:
     """`n` throws from root seed `seed`: one SCHEMA row each, throw i drawn from child i of
-    SeedSequence(seed).spawn(n) (the same throw whatever n). `progress(k)` is called after each throw.
+    SeedSequence(seed).spawn(n) (the same throw whatever n). `progress(k)` is called as throws are done (k of n).
+    With `workers` > 1 and at least PARALLEL_FROM throws, blocks of throws are aimed on that many spawned
+    processes: each throw depends only on (config, ball, seed, i), so the rows are the same as in one process.
     InputError if the config can draw a throw that cannot reach its target (check_reachable)."""
     if not 1 <= n <= 10_000_000:
         raise InputError("n", f"{n} throws is outside 1-10000000")
     if not 0 <= seed < 2**63:
         raise InputError("seed", f"{seed} is outside 0-{2**63 - 1}")
     check_reachable(config, ball)
-    forces = ForceModel.of(ball)
+    if workers > 1 and n >= PARALLEL_FROM:
+        rows = _rows_on_processes(config, ball, seed, n, workers, progress)
+    else:
+        rows = _throw_rows(config, ball, seed, 0, n, progress)
     columns = {c: np.empty(n, SCHEMA[c][0]) for c in SCHEMA if c not in GROUPS["ball"]}
-    for i, child in enumerate(np.random.SeedSequence(seed).spawn(n)):
-        for col, value in {"throw_id": i, "seed": seed, **_throw_row(config, forces, child)}.items():
+    for i, row in enumerate(rows):
+        for col, value in row.items():
             columns[col][i] = value
-        if progress is not None:
-            progress(i + 1)
     df = pd.DataFrame(columns).assign(**_ball_columns(ball))
     df = df[list(SCHEMA)].astype({c: SCHEMA[c][0] for c in SCHEMA})
     df.attrs = {"throw_config": config.model_dump(mode="json"), "ball": ball.model_dump(mode="json"), "seed": seed}
     return df
+
+
+def _throw_rows(config: ThrowConfig, ball: BallConfig, seed: int, start: int, stop: int,
+                progress: Callable[[int], None] | None = None) -> list[dict]:
+    """The rows of throws start .. stop - 1 (without ball columns). Child i of SeedSequence(seed).spawn(n) is
+    SeedSequence(seed, spawn_key=(i,)), whatever n, so any block can be aimed anywhere."""
+    forces, rows = ForceModel.of(ball), []
+    for i in range(start, stop):
+        child = np.random.SeedSequence(seed, spawn_key=(i,))
+        rows.append({"throw_id": i, "seed": seed, **_throw_row(config, forces, child)})
+        if progress is not None:
+            progress(i + 1)
+    return rows
+
+
+def _rows_on_processes(config: ThrowConfig, ball: BallConfig, seed: int, n: int, workers: int,
+                       progress: Callable[[int], None] | None) -> list[dict]:
+    """`_throw_rows` of 0 .. n - 1 in blocks (16 per worker, for the progress) on `workers` spawned processes."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    size = max(1, -(-n // (16 * workers)))
+    blocks: dict = {}
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = {pool.submit(_throw_rows, config, ball, seed, start, min(start + size, n)): start
+                   for start in range(0, n, size)}
+        done = 0
+        for future in as_completed(futures):
+            blocks[futures[future]] = future.result()
+            done += len(blocks[futures[future]])
+            if progress is not None:
+                progress(done)
+    return [row for start in sorted(blocks) for row in blocks[start]]
 
 
 def with_crossings(df: pd.DataFrame, ball: BallConfig, hit_plane_x: float = 0.33) -> pd.DataFrame:

@@ -141,6 +141,8 @@ def plane_crossing(flight: Flight, x_plane: float) -> tuple[float, np.ndarray, n
     lo, hi = t[below[0]], t[below[0] + 1]
     for _ in range(60):  # bisection to well below a nanosecond
         mid = 0.5 * (lo + hi)
+        if mid == lo or mid == hi:  # adjacent floats (~45 halvings of 1 ms): every further step keeps tc = mid
+            break
         if flight.position(mid)[0] >= x_plane:
             lo = mid
         else:
