@@ -35,9 +35,14 @@ reproduce: $(STAMP)
 	$(BIN)/batbot sweep paper-printed --out $(REPRO_RUN)-printed --recompute-stale
 	$(BIN)/batbot sweep restitution --out $(REPRO_RUN)-restitution --recompute-stale
 	$(BIN)/batbot sweep pareto --out $(REPRO_RUN)-pareto --recompute-stale
-	$(BIN)/batbot simulate --n 6 --seed 2006 --log all --render --out $(REPRO_RUN)/figures
-	$(BIN)/batbot estimate --n 100 --seed 2006 --out $(REPRO_RUN)/estimate
-	$(BIN)/batbot analyze --out $(REPRO_RUN)/analyses
+	@# The figures' trials and the estimator evaluation (one process each) beside the analyses (one per core, whose
+	@# tail leaves a core idle); their output is printed when all three are done.
+	$(BIN)/batbot simulate --n 6 --seed 2006 --log all --render --out $(REPRO_RUN)/figures \
+		> $(REPRO_RUN)/simulate.log 2>&1 & sim=$$!; \
+	$(BIN)/batbot estimate --n 100 --seed 2006 --out $(REPRO_RUN)/estimate > $(REPRO_RUN)/estimate.log 2>&1 & est=$$!; \
+	$(BIN)/batbot analyze --out $(REPRO_RUN)/analyses; an=$$?; \
+	wait $$sim; s=$$?; wait $$est; e=$$?; cat $(REPRO_RUN)/simulate.log $(REPRO_RUN)/estimate.log; \
+	test $$an -eq 0 && test $$s -eq 0 && test $$e -eq 0
 	$(BIN)/batbot report $(REPRO_RUN) $(REPRO_RUN)-printed $(REPRO_RUN)-restitution $(REPRO_RUN)-pareto \
 		--figures-from $(REPRO_RUN)/figures --include $(REPRO_RUN)/estimate --include $(REPRO_RUN)/analyses \
 		--out $(REPRO_OUT)
