@@ -43,10 +43,13 @@ reproduce: $(STAMP)
 	$(BIN)/batbot analyze --out $(REPRO_RUN)/analyses; an=$$?; \
 	wait $$sim; s=$$?; wait $$est; e=$$?; cat $(REPRO_RUN)/simulate.log $(REPRO_RUN)/estimate.log; \
 	test $$an -eq 0 && test $$s -eq 0 && test $$e -eq 0
+	@# The main report (one process) beside the sensor-fault sweep; the faults report, which goes into the main
+	@# report's folder, after both.
 	$(BIN)/batbot report $(REPRO_RUN) $(REPRO_RUN)-printed $(REPRO_RUN)-restitution $(REPRO_RUN)-pareto \
 		--figures-from $(REPRO_RUN)/figures --include $(REPRO_RUN)/estimate --include $(REPRO_RUN)/analyses \
-		--out $(REPRO_OUT)
-	$(BIN)/batbot sweep faults --out $(REPRO_RUN)-faults --recompute-stale
+		--out $(REPRO_OUT) > $(REPRO_RUN)/report.log 2>&1 & rep=$$!; \
+	$(BIN)/batbot sweep faults --out $(REPRO_RUN)-faults --recompute-stale; sw=$$?; \
+	wait $$rep; r=$$?; cat $(REPRO_RUN)/report.log; test $$sw -eq 0 && test $$r -eq 0
 	$(BIN)/batbot report $(REPRO_RUN)-faults --out $(REPRO_OUT)/faults
 	$(BIN)/python -m batbot.bench.reproduce_time $$(cat .reproduce-started) benchmarks/reproduce.json
 
