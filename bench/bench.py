@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import gc
 import json
+import math
 import os
 import platform
 import time
@@ -36,7 +37,7 @@ from batbot.core.atomic import write_text
 from batbot.core.config import ExperimentConfig
 from batbot.core.experiments.executor import DEFAULT_IMAGE_RATE_HZ
 from batbot.core.planning.generators import TICK, VARIANTS
-from batbot.core.planning.planner import HitEstimate, HybridPlanner
+from batbot.core.planning.planner import EventKind, HitEstimate, HybridPlanner
 from batbot.core.planning.swing_design import design_swing
 from batbot.core.world.robot import Robot
 
@@ -109,6 +110,36 @@ class StageClock:
         return np.diff(marks, axis=1) * 1e-9
 
 
+# A tick's phase, as the planner's command of that tick has it, and whether the ball has been seen yet
+PHASES = ("before first detection", "tracking", "swing", "follow-through", "not swung")
+
+
+def tick_phases(events, ticks: int) -> np.ndarray:
+    """The PHASES index of each of a trial's first `ticks` ticks, from the trial's events: swing from the tick
+    that starts it to the one before the planned impact, follow-through from the impact on, "not swung" from the
+    decision on, and before a swing "tracking" from the first detection on."""
+    at = {}
+    for event in events:
+        at.setdefault(event.name, event.t)
+    t = np.arange(ticks) * TICK + TICK / 2  # between the tick's time and the next: no rounding at the edges
+    phase = np.where(t > at.get(EventKind.FIRST_DETECTION, np.inf), 1, 0)
+    if EventKind.SWING_START in at:
+        phase[t > at[EventKind.SWING_START]] = 2
+        phase[t > at[EventKind.PLANNED_IMPACT]] = 3
+    if EventKind.NO_SWING in at:
+        phase[t > at[EventKind.NO_SWING]] = 4
+    return phase
+
+
+def _by_phase(ticks: np.ndarray, phases: np.ndarray, trials: int) -> dict:
+    """Per phase: ticks per trial, the median tick (all stages), and the phase's share of the trials' time."""
+    total = ticks.sum(axis=1)
+    return {name: {"ticks per trial": float((phases == k).sum() / trials),
+                   "median_us": float(np.median(total[phases == k]) * 1e6) if (phases == k).any() else math.nan,
+                   "share of time": float(total[phases == k].sum() / total.sum())}
+            for k, name in enumerate(PHASES)}
+
+
 def controller_loop(config: ExperimentConfig, trials: int, seed: int = 7) -> dict:
     """Per-stage and whole-controller-loop cost per tick over `trials` closed-loop trials, for every
     planner variant x estimator: {"quintic+rls": {"stages": {...}, "controller loop": {...}}, ...}."""
@@ -125,14 +156,15 @@ def controller_loop(config: ExperimentConfig, trials: int, seed: int = 7) -> dic
             for kind in ("rls", "kalman"):
                 cfg = config.with_fields({"planner.variant": variant, "estimator.kind": kind})
                 run_trial(cfg, robot, throws[0], seed, world=world)  # warm caches (Ruckig planners, imports)
-                per_tick = []
+                per_tick, phases = [], []
                 gc.collect()
                 gc.disable()
                 try:
                     for throw in throws:
                         clock = StageClock()
-                        run_trial(cfg, robot, throw, seed, world=world, clock=clock)
+                        events = run_trial(cfg, robot, throw, seed, world=world, clock=clock).events
                         per_tick.append(clock.stage_seconds())
+                        phases.append(tick_phases(events, len(per_tick[-1])))
                 finally:
                     gc.enable()
                 ticks = np.concatenate(per_tick)
@@ -141,7 +173,8 @@ def controller_loop(config: ExperimentConfig, trials: int, seed: int = 7) -> dic
                     "stages": {name: summary(ticks[:, i]) for i, name in enumerate(STAGES)},
                     "controller loop": summary(loop),
                     "p99 share of 1 ms": float(np.percentile(loop, 99) / TICK),
-                    "ticks": int(loop.size)}
+                    "ticks": int(loop.size),
+                    "by phase": _by_phase(ticks, np.concatenate(phases), len(throws))}
     return out
 
 

@@ -8,6 +8,10 @@ from rich.table import Table
 from .native_profile import CODE_GROUPS
 
 
+def _phase_cell(p: dict) -> str:
+    return f"{p['median_us']:.0f} / {p['ticks per trial']:.0f} / {100 * p['share of time']:.0f} %"
+
+
 def print_results(results: dict, console: Console) -> None:
     """Every table of a benchmark run, in the order of the README's "Speed" section."""
     loop = Table(title="The 1 kHz loop in closed-loop trials: µs per tick, median / p99 (controller = "
@@ -23,6 +27,14 @@ def print_results(results: dict, console: Console) -> None:
                                  for r in combos.values()), style="bold")
     loop.add_row("p99 / 1 ms", *(f"{100 * r['p99 share of 1 ms']:.0f} %" for r in combos.values()))
     console.print(loop)
+    phases = Table(title="The same ticks by phase: median µs of a whole tick (all stages) / ticks per trial / "
+                         "share of the trials' time")
+    phases.add_column("phase")
+    for name in combos:
+        phases.add_column(name, justify="right")
+    for phase in next(iter(combos.values()))["by phase"]:
+        phases.add_row(phase, *(_phase_cell(r["by phase"][phase]) for r in combos.values()))
+    console.print(phases)
     table = Table(title=f"Isolated ticks and floors, µs (pinned core: {results['pinned_core']})")
     for col in ("what", "variant", "median", "p99", "max", "samples"):
         table.add_column(col, justify="right" if col not in ("what", "variant") else "left")

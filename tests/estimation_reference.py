@@ -11,6 +11,7 @@ from operator import mul
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
+from batbot.core.sensing import estimation as core
 from batbot.core.sensing.estimation import EstimatorConfig, GatedEstimator, HitPrediction
 from batbot.core.world.ball import BallConfig, ForceModel
 
@@ -276,56 +277,17 @@ def flight_to_plane(forces: ForceModel, x: tuple, plane_x: float, max_step: floa
     return None
 
 
-PER_AXIS = np.kron(np.ones((2, 2)), np.eye(3))  # couples p_i with v_i only
-
-
-class DragKalman(GatedEstimator):
-    """Drag-aware EKF estimator (filterpy), same interface as PaperRLS."""
+class DragKalman(core.DragKalman):
+    """The drag-aware EKF with filterpy doing its predict (and numpy its update and crossing), on the core
+    filter's start, process noise and bookkeeping: what the compiled kernels replace, and nothing else."""
 
     def __init__(self, config: EstimatorConfig, ball: BallConfig):
-        self.config = config
-        self.forces = ForceModel.of(ball.model_copy(update={"magnus": False}))  # spin is not observed
+        super().__init__(config, ball)
         self.ekf = DragEKF(self.forces)
-        self._q_by_dt: dict[float, np.ndarray] = {}  # process noise per step length (nearly always 1 ms)
-        self.reset()
-
-    def reset(self) -> None:
-        self.t_last: float | None = None
-        self.first: tuple[float, np.ndarray] | None = None
-        self.count = 0
-        self.rejected = 0
-        self.started = False
-        self._arrival: tuple[float, float, float] | None = None  # (t_last, T, plane_x): Newton's warm start
-        self._init_gate()
-
-    @property
-    def samples(self) -> int:
-        return self.count
 
     def _start(self, t: float, position: np.ndarray) -> None:
-        """Initialise from the first two measurements (finite-difference velocity)."""
-        t0, p0 = self.first
-        dt = max(t - t0, 1e-3)
-        ekf = self.ekf
-        ekf.x = np.concatenate((position, (position - p0) / dt, np.zeros(3)))
-        r = self.config.measurement_sigma ** 2
-        bias0 = 3.0**2  # m/s^4: Magnus of a 25 rad/s ball at 7 m/s is ~3 m/s² (C_L ~ 0.16)
-        ekf.P = np.diag([r] * 3 + [4 * r / dt**2] * 3 + [bias0] * 3)
-        ekf.R = np.eye(3) * r
-        self.t_last = t
-        self.started = True
-
-    def _process_noise(self, dt: float) -> np.ndarray:
-        """Q of one step of dt s: white acceleration on (p, v) per axis, a random walk of b."""
-        q = self._q_by_dt.get(dt)
-        if q is None:
-            g = np.concatenate((np.full(3, 0.5 * dt * dt), np.full(3, dt)))
-            q = np.zeros((9, 9))
-            q[:6, :6] = np.outer(g, g) * self.config.process_accel_sigma ** 2 * PER_AXIS
-            q[6:, 6:] = np.eye(3) * self.config.bias_accel_sigma**2 * dt
-            if len(self._q_by_dt) < 64:  # irregular gaps (drops) would grow it without end
-                self._q_by_dt[dt] = q
-        return q
+        super()._start(t, position)
+        self.ekf.x, self.ekf.P, self.ekf.R = self.x.copy(), self.P.copy(), self.R.copy()
 
     def _propagate(self, t: float) -> None:
         dt = t - self.t_last

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from batbot.bench.bench import TARGETS, StageClock, controller_loop, machine_jitter, target_rows
+from batbot.bench.bench import PHASES, TARGETS, StageClock, controller_loop, machine_jitter, target_rows, tick_phases
 from batbot.bench.native_profile import (
     CODE_GROUPS,
     EXECUTOR,
@@ -17,6 +17,7 @@ from batbot.bench.native_profile import (
 from batbot.core.config import load_config
 from batbot.core.experiments.trial import CONTROLLER_STAGES, STAGES, Throw, run_trial
 from batbot.core.throws.aiming import generate_throws
+from batbot.core.world.robot import Robot
 from batbot.core.world.simulation import BatWorld
 
 CONFIG = load_config()
@@ -45,6 +46,28 @@ def test_controller_loop_sums_the_controllers_stages():
         assert max(medians) <= loop["median_us"] <= sum(r["stages"][s]["max_us"] for s in CONTROLLER_STAGES)
         assert loop["p99_us"] <= loop["max_us"]
         assert r["p99 share of 1 ms"] == pytest.approx(loop["p99_us"] / 1000.0)
+        phases = r["by phase"]
+        assert set(phases) == set(PHASES)
+        assert sum(p["ticks per trial"] for p in phases.values()) == r["ticks"]  # one trial: every tick has a phase
+        assert sum(p["share of time"] for p in phases.values()) == pytest.approx(1.0)
+        assert phases["swing"]["ticks per trial"] > 0  # the paper config's first throw is swung at
+
+
+@pytest.mark.parametrize(("seed", "swung"), [(7, True), (2006, False)])
+def test_tick_phases_follow_the_planners_events(seed, swung):
+    """A trial's phases from its events, against its per-tick records (the command's phase of each tick): a swung
+    throw and one not swung at."""
+    throw = Throw.from_row(generate_throws(CONFIG.throws, CONFIG.ball, 1, seed).to_dict("records")[0])
+    outcome = run_trial(CONFIG, Robot(CONFIG.robot_profile), throw, seed, keep_ticks=True)
+    assert outcome.row["swung"] is swung
+    phases = [PHASES[k] for k in tick_phases(outcome.events, len(outcome.ticks))]
+    command = {"waiting": None, "swing": "swing", "follow_through": "follow-through", "done": "follow-through",
+               "no_swing": "not swung"}
+    for tick, phase in zip(outcome.ticks, phases, strict=True):
+        if command[tick.phase] is None:
+            assert phase == ("tracking" if tick.t >= outcome.row["first_seen_t"] else "before first detection")
+        else:
+            assert phase == command[tick.phase], tick.t
 
 
 def test_targets_are_judged_in_the_right_direction():
