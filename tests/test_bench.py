@@ -98,19 +98,24 @@ def test_samples_are_classified_by_stage_and_by_the_code_the_cpu_was_in():
         f"{run};_run (core/trial.py:159);HybridPlanner.tick (core/planner.py:170);"
         "ufunc_generic_fastcall (numpy/_core/_multiarray_umath.cpython-311-x86_64-linux-gnu.so) 2",
         f"{run};_run (core/trial.py:177);_Stats.update (core/trial.py:294);rnea (pinocchio_pywrap_default.so) 1",
+        f"{run};_run (core/trial.py:153);StereoVision.process (core/vision.py:900);"
+        "centroid (core/vision.py:610) 2",
+        f"{run};_run (core/trial.py:156);GatedEstimator.update (core/estimation.py:300);"
+        "DragKalman.update (core/estimation.py:200) 1",
         f"<module> (batbot:8);simulate (core/experiments/runs.py:50);{EXECUTOR} (core/experiments/executor.py:86);"
         "write_trial_log (core/trial_log.py:40);malloc (libc.so.6) 4",
         f"{run};trial_rng (core/trial.py:81);malloc (libc.so.6) 2",  # run_trial around _run: setup
         "<module> (batbot:8);load_config (core/config.py:90) 50",  # outside the executor: not counted
     ]
     out = classify_samples(raw)
-    assert out["samples"] == 18
-    assert out["by_stage"] == pytest.approx({"physics": 6 / 18, "log and row": 4 / 18, "synthesis": 3 / 18,
-                                             "planner": 2 / 18, "trial setup": 2 / 18, "bookkeeping": 1 / 18})
-    assert out["by_code"] == pytest.approx({"PyBullet / Bullet physics": 6 / 18, "libc, libm (malloc, math)": 6 / 18,
-                                            PYTHON_CODE: 3 / 18, "numpy (call machinery and array work)": 2 / 18,
-                                            "Pinocchio (with eigenpy, Boost.Python)": 1 / 18})
-    assert out["by_stage_code"]["physics"] == pytest.approx({"PyBullet / Bullet physics": 6 / 18})
+    assert out["samples"] == 21
+    assert out["by_stage"] == pytest.approx({"physics": 6 / 21, "log and row": 4 / 21, "synthesis": 3 / 21,
+                                             "planner": 2 / 21, "trial setup": 2 / 21, "vision": 2 / 21,
+                                             "bookkeeping": 1 / 21, "estimator": 1 / 21})
+    assert out["by_code"] == pytest.approx({"PyBullet / Bullet physics": 6 / 21, "libc, libm (malloc, math)": 6 / 21,
+                                            PYTHON_CODE: 6 / 21, "numpy (call machinery and array work)": 2 / 21,
+                                            "Pinocchio (with eigenpy, Boost.Python)": 1 / 21})
+    assert out["by_stage_code"]["physics"] == pytest.approx({"PyBullet / Bullet physics": 6 / 21})
     assert classify_samples([])["samples"] == 0
 
 
@@ -141,7 +146,10 @@ def test_py_spy_samples_a_real_simulate_run(tmp_path):
     assert sum(out["by_stage"].values()) == pytest.approx(1.0)
     assert sum(out["by_code"].values()) == pytest.approx(1.0)
     assert out["by_stage_code"]["physics"].get("PyBullet / Bullet physics", 0.0) > 0.0  # Bullet's C++ is seen
-    assert {"synthesis", "vision", "estimator", "planner", "physics"} <= set(out["by_stage"])
+    # Only the stages with a tenth or more of a trial's time are sure to be sampled at ~60 samples; the compiled
+    # estimator (~3 %) and vision (~2 %) may get none. Their frames' stages are checked on a made-up stack in
+    # test_samples_are_classified_by_stage_and_by_the_code_the_cpu_was_in.
+    assert {"planner", "physics"} <= set(out["by_stage"])
     assert set(out["by_stage"]) <= {*STAGES, "trial setup", "log and row"}
 
 
