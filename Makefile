@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-dev
 
-.PHONY: test lint bench reproduce install clean
+.PHONY: test lint bench reproduce reproduce-baseline install clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -52,6 +52,17 @@ reproduce: $(STAMP)
 	wait $$rep; r=$$?; cat $(REPRO_RUN)/report.log; test $$sw -eq 0 && test $$r -eq 0
 	$(BIN)/batbot report $(REPRO_RUN)-faults --out $(REPRO_OUT)/faults
 	$(BIN)/python -m batbot.bench.reproduce_time $$(cat .reproduce-started) benchmarks/reproduce.json
+
+# The same reproduction by older code, for the speed-up: BASELINE (a commit, by default the last one before the
+# compiled kernels) is cloned into a temporary folder, installed there, and its `make reproduce` timed from its first
+# step into benchmarks/reproduce_baseline.json, which `make bench` sets beside benchmarks/reproduce.json. Run both on
+# the same machine in the same session (each takes the machine's two cores; about 50 and 25 min here).
+BASELINE ?= 6547a2f
+reproduce-baseline: $(STAMP)
+	d=$$(mktemp -d) && git clone --quiet . $$d && git -C $$d checkout --quiet $(BASELINE) && \
+	$(MAKE) -C $$d install && s=$$(date +%s) && $(MAKE) -C $$d reproduce && \
+	$(BIN)/python -m batbot.bench.reproduce_time $$s benchmarks/reproduce_baseline.json \
+		$$(git -C $$d rev-parse HEAD) && rm -rf $$d
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

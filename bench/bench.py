@@ -21,6 +21,7 @@ mid-swing) on one pinned core where the OS allows it.
 
 from __future__ import annotations
 
+import calendar
 import gc
 import json
 import math
@@ -393,6 +394,8 @@ def compile_cost(tmp: Path) -> dict:
 
 
 REPRODUCE_RECORD = Path("benchmarks/reproduce.json")  # written by `make reproduce` (bench/reproduce_time.py)
+BASELINE_RECORD = Path("benchmarks/reproduce_baseline.json")  # written by `make reproduce-baseline`
+SAME_SESSION_H = 12.0  # h between the two reproductions' ends within which their ratio counts as one session's
 
 
 def reproduce_wall_time(path: Path = REPRODUCE_RECORD) -> dict | None:
@@ -401,6 +404,21 @@ def reproduce_wall_time(path: Path = REPRODUCE_RECORD) -> dict | None:
         return json.loads(path.read_text())
     except (OSError, ValueError):
         return None
+
+
+def reproduce_speedup(now: dict | None, baseline: dict | None) -> dict | None:
+    """The baseline reproduction's wall time over this code's (both from their first step), with whether the two
+    ended within SAME_SESSION_H of each other (on this noisy shared machine, runs days apart differ by 20 % and more);
+    None unless both were recorded."""
+    if now is None or baseline is None:
+        return None
+
+    def ended(record: dict) -> float:
+        return calendar.timegm(time.strptime(record["finished_utc"], "%Y-%m-%dT%H:%M:%SZ"))
+
+    apart_h = abs(ended(now) - ended(baseline)) / 3600.0
+    return {"speed-up": baseline["wall_s"] / now["wall_s"], "baseline_commit": baseline["git_commit"],
+            "commit": now["git_commit"], "hours_apart": apart_h, "same_session": apart_h <= SAME_SESSION_H}
 
 
 def peak_rss_mb() -> float:
@@ -416,6 +434,7 @@ TARGETS = {  # on one core of a 2-core machine like CI's
     "trial throughput, log summary (x real time)": 20.0,
     "trial throughput, log summary / PyBullet alone": 0.5,
     "sweep speed-up, 2 vs 1 worker": 1.8,
+    "make reproduce speed-up vs the baseline, same session": 3.0,
 }
 
 
@@ -432,8 +451,13 @@ def target_rows(results: dict) -> list[dict]:
         / throughput["pybullet alone"]["realtime_factor"],
         "sweep speed-up, 2 vs 1 worker": results["sweep_scaling"]["speed-up 2 vs 1 (dask)"],
     }
+    speedup = results.get("reproduce_speedup")
+    if speedup is not None and speedup["same_session"]:  # else not measured: two sessions' machines differ
+        measured["make reproduce speed-up vs the baseline, same session"] = speedup["speed-up"]
     rows = []
     for name, target in TARGETS.items():
+        if name not in measured:
+            continue
         value = measured[name]
         met = value < target if "(us)" in name else value >= target
         rows.append({"what": name, "target": target, "measured": value, "met": bool(met)})
@@ -485,6 +509,8 @@ def run_benchmarks(config: ExperimentConfig, swings: int = 30, trials: int = 10,
     with tempfile.TemporaryDirectory(dir=tmp) as scratch:
         results["compile_cost"] = compile_cost(Path(scratch))
     results["reproduce"] = reproduce_wall_time()
+    results["reproduce_baseline"] = reproduce_wall_time(BASELINE_RECORD)
+    results["reproduce_speedup"] = reproduce_speedup(results["reproduce"], results["reproduce_baseline"])
     results["peak_rss_mb"] = peak_rss_mb()
     results["targets"] = target_rows(results)
     if all_cores:

@@ -77,6 +77,14 @@ def print_results(results: dict, console: Console) -> None:
     console.print("make reproduce: " + ("not recorded on this machine yet" if repro is None else
                                         f"{repro['wall_s'] / 60:.1f} min wall at {repro['git_commit'][:7]} "
                                         f"({repro['finished_utc']}, {repro['cpu_count']} cores)"))
+    base, speedup = results.get("reproduce_baseline"), results.get("reproduce_speedup")
+    if base is not None:
+        console.print(f"make reproduce-baseline: {base['wall_s'] / 60:.1f} min wall at {base['git_commit'][:7]} "
+                      f"({base['finished_utc']})")
+    if speedup is not None:
+        console.print(f"make reproduce speed-up: {speedup['speed-up']:.2f}x, the two runs ended "
+                      f"{speedup['hours_apart']:.1f} h apart" + ("" if speedup["same_session"] else
+                                                                  " (not one session: not judged)"))
     targets = Table(title="Targets")
     for col in ("what", "target", "measured", "met"):
         targets.add_column(col, justify="left" if col == "what" else "right")

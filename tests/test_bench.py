@@ -3,7 +3,16 @@
 import numpy as np
 import pytest
 
-from batbot.bench.bench import PHASES, TARGETS, StageClock, controller_loop, machine_jitter, target_rows, tick_phases
+from batbot.bench.bench import (
+    PHASES,
+    TARGETS,
+    StageClock,
+    controller_loop,
+    machine_jitter,
+    reproduce_speedup,
+    target_rows,
+    tick_phases,
+)
 from batbot.bench.native_profile import (
     CODE_GROUPS,
     EXECUTOR,
@@ -77,13 +86,40 @@ def test_targets_are_judged_in_the_right_direction():
                                     "pybullet alone": {"realtime_factor": 100.0}},
                "sweep_scaling": {"speed-up 2 vs 1 (dask)": 1.9}}
     rows = {r["what"]: r for r in target_rows(results)}
-    assert set(rows) == set(TARGETS)
+    assert set(rows) == set(TARGETS) - {REPRO_TARGET}  # no reproduction timed against the baseline: not judged
     assert rows["controller loop p99 (us), quintic+rls"]["met"]
     assert not rows["controller loop p99 (us), worst variant+estimator"]["met"]
     assert rows["trial throughput, log summary (x real time)"]["met"]
     assert not rows["trial throughput, log summary / PyBullet alone"]["met"]  # 0.25 < 0.5
     assert rows["sweep speed-up, 2 vs 1 worker"]["met"]
     assert np.isclose(rows["trial throughput, log summary / PyBullet alone"]["measured"], 0.25)
+
+
+REPRO_TARGET = "make reproduce speed-up vs the baseline, same session"
+
+
+@pytest.mark.parametrize("baseline_end, speedup, judged, met", [
+    ("2026-12-15T16:37:18Z", 2864.0 / 1586.0, True, False),
+    ("2026-12-15T09:05:00Z", 2864.0 / 1586.0, True, False),  # 8 h before: the same session
+    ("2026-12-14T09:05:00Z", 2864.0 / 1586.0, False, False),  # the day before: not compared
+])
+def test_the_reproduction_is_compared_with_its_baseline_only_within_a_session(baseline_end, speedup, judged, met):
+    now = {"wall_s": 1586.0, "finished_utc": "2026-12-15T17:05:33Z", "git_commit": "f84d68a", "cpu_count": 2}
+    baseline = {"wall_s": 2864.0, "finished_utc": baseline_end, "git_commit": "6547a2f", "cpu_count": 2}
+    ratio = reproduce_speedup(now, baseline)
+    assert ratio["speed-up"] == pytest.approx(speedup)
+    assert ratio["same_session"] is judged
+    assert reproduce_speedup(None, baseline) is None and reproduce_speedup(now, None) is None
+    results = {"controller_loop": {"quintic+rls": {"controller loop": {"p99_us": 80.0}}},
+               "trial_throughput": {"log summary": {"realtime_factor": 25.0},
+                                    "pybullet alone": {"realtime_factor": 100.0}},
+               "sweep_scaling": {"speed-up 2 vs 1 (dask)": 1.9}, "reproduce_speedup": ratio}
+    rows = {r["what"]: r for r in target_rows(results)}
+    assert (REPRO_TARGET in rows) is judged
+    if judged:
+        assert rows[REPRO_TARGET]["met"] is met and rows[REPRO_TARGET]["measured"] == pytest.approx(speedup)
+    results["reproduce_speedup"] = dict(ratio, **{"speed-up": 3.2})
+    assert not judged or {r["what"]: r for r in target_rows(results)}[REPRO_TARGET]["met"]
 
 
 def test_samples_are_classified_by_stage_and_by_the_code_the_cpu_was_in():
