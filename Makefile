@@ -59,10 +59,7 @@ reproduce: $(STAMP)
 # the same machine in the same session (each takes the machine's two cores; about 50 and 25 min here).
 BASELINE ?= 6547a2f
 reproduce-baseline: $(STAMP)
-	d=$$(mktemp -d) && git clone --quiet . $$d && git -C $$d checkout --quiet $(BASELINE) && \
-	$(MAKE) -C $$d install && s=$$(date +%s) && $(MAKE) -C $$d reproduce && \
-	$(BIN)/python -m batbot.bench.reproduce_time $$s benchmarks/reproduce_baseline.json \
-		$$(git -C $$d rev-parse HEAD) && rm -rf $$d
+	$(BIN)/python -m batbot.bench.reproduce_baseline $(BASELINE) benchmarks/reproduce_baseline.json
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

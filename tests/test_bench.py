@@ -217,3 +217,30 @@ def test_machine_jitter_reports_a_consistent_spread():
     assert 0.0 < out["median_us"] <= out["p99_us"] <= out["max_us"]
     assert out["p99 / median"] == pytest.approx(out["p99_us"] / out["median_us"])
     assert out["p99 / median"] >= 1.0
+
+
+def test_the_baseline_is_the_named_commit_s_reproduction_timed_from_its_first_step(tmp_path):
+    """A made-up repository whose older commit's reproduction sleeps 0.3 s after a 2 s install."""
+    import json
+    import subprocess
+
+    from batbot.bench.reproduce_baseline import time_baseline
+
+    repo = tmp_path / "repo"
+    repo.mkdir()
+    git = ["git", "-C", str(repo), "-c", "user.name=t", "-c", "user.email=t@t"]
+    subprocess.run(["git", "init", "--quiet", str(repo)], check=True)
+    (repo / "Makefile").write_text("install:\n\tsleep 2\nreproduce:\n\tsleep 0.3\n\ttouch reproduced\n")
+    subprocess.run([*git, "add", "Makefile"], check=True)
+    subprocess.run([*git, "commit", "--quiet", "-m", "old"], check=True)
+    old = subprocess.run([*git, "rev-parse", "HEAD"], check=True, capture_output=True, text=True).stdout.strip()
+    (repo / "Makefile").write_text("install:\n\ttrue\nreproduce:\n\tfalse\n")  # the newer commit fails
+    subprocess.run([*git, "commit", "--quiet", "-am", "new"], check=True)
+    out = tmp_path / "baseline.json"
+    done = time_baseline(old[:7], out, repo)
+    assert done["git_commit"] == old and json.loads(out.read_text()) == done
+    assert 0.3 <= done["wall_s"] < 2.0  # the reproduction, not the install
+    assert not (repo / "reproduced").exists()  # it ran in a clone
+    with pytest.raises(subprocess.CalledProcessError):
+        time_baseline("HEAD", tmp_path / "failed.json", repo)
+    assert not (tmp_path / "failed.json").exists()
