@@ -14,8 +14,23 @@ from pathlib import Path
 from batbot.bench.reproduce_time import record
 
 
+class NotACommit(ValueError):
+    """BASELINE names no commit of the repository."""
+
+
+def full_commit(commit: str, repo: Path = Path(".")) -> str:
+    """The 40-hex name of `commit` in `repo`; NotACommit if it names none."""
+    found = subprocess.run(["git", "-C", str(repo), "rev-parse", "--verify", "--quiet", f"{commit}^{{commit}}"],
+                           capture_output=True, text=True)
+    if found.returncode != 0:
+        raise NotACommit(f"BASELINE {commit!r} is not a commit of {repo.resolve()} (allowed: a commit name, a branch "
+                         "or a tag that `git rev-parse` knows there)")
+    return found.stdout.strip()
+
+
 def time_baseline(commit: str, out: Path, repo: Path = Path(".")) -> dict:
     """Clone `commit` of `repo`, install it, run its `make reproduce` and record the wall time in `out`."""
+    full_commit(commit, repo)
     with tempfile.TemporaryDirectory(prefix="batbot-baseline-") as clone:
         subprocess.run(["git", "clone", "--quiet", str(repo), clone], check=True)
         subprocess.run(["git", "-C", clone, "checkout", "--quiet", commit], check=True)
@@ -30,6 +45,9 @@ def time_baseline(commit: str, out: Path, repo: Path = Path(".")) -> dict:
 if __name__ == "__main__":
     try:
         done = time_baseline(sys.argv[1], Path(sys.argv[2]))
+    except NotACommit as exc:
+        print(f"make reproduce-baseline: {exc}", file=sys.stderr)
+        sys.exit(2)
     except subprocess.CalledProcessError as exc:
         print(f"make reproduce-baseline: `{' '.join(exc.cmd)}` failed with exit code {exc.returncode}; "
               f"{sys.argv[2]} is unchanged", file=sys.stderr)

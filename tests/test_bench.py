@@ -224,7 +224,7 @@ def test_the_baseline_is_the_named_commit_s_reproduction_timed_from_its_first_st
     import json
     import subprocess
 
-    from batbot.bench.reproduce_baseline import time_baseline
+    from batbot.bench.reproduce_baseline import NotACommit, time_baseline
 
     repo = tmp_path / "repo"
     repo.mkdir()
@@ -244,3 +244,5 @@ def test_the_baseline_is_the_named_commit_s_reproduction_timed_from_its_first_st
     with pytest.raises(subprocess.CalledProcessError):
         time_baseline("HEAD", tmp_path / "failed.json", repo)
     assert not (tmp_path / "failed.json").exists()
+    with pytest.raises(NotACommit, match="BASELINE 'no-such' is not a commit"):
+        time_baseline("no-such", tmp_path / "failed.json", repo)
