@@ -21,7 +21,6 @@ mid-swing) on one pinned core where the OS allows it.
 
 from __future__ import annotations
 
-import calendar
 import gc
 import json
 import math
@@ -29,6 +28,7 @@ import os
 import platform
 import time
 from collections.abc import Callable
+from datetime import datetime
 from pathlib import Path
 
 import numpy as np
@@ -126,7 +126,7 @@ def tick_phases(events, ticks: int) -> np.ndarray:
     phase = np.where(t > at.get(EventKind.FIRST_DETECTION, np.inf), 1, 0)
     if EventKind.SWING_START in at:
         phase[t > at[EventKind.SWING_START]] = 2
-        phase[t > at[EventKind.PLANNED_IMPACT]] = 3
+        phase[t > at.get(EventKind.PLANNED_IMPACT, np.inf)] = 3  # none: the trial ended mid-swing
     if EventKind.NO_SWING in at:
         phase[t > at[EventKind.NO_SWING]] = 4
     return phase
@@ -412,11 +412,8 @@ def reproduce_speedup(now: dict | None, baseline: dict | None) -> dict | None:
     None unless both were recorded."""
     if now is None or baseline is None:
         return None
-
-    def ended(record: dict) -> float:
-        return calendar.timegm(time.strptime(record["finished_utc"], "%Y-%m-%dT%H:%M:%SZ"))
-
-    apart_h = abs(ended(now) - ended(baseline)) / 3600.0
+    apart = datetime.fromisoformat(now["finished_utc"]) - datetime.fromisoformat(baseline["finished_utc"])
+    apart_h = abs(apart.total_seconds()) / 3600.0
     return {"speed-up": baseline["wall_s"] / now["wall_s"], "baseline_commit": baseline["git_commit"],
             "commit": now["git_commit"], "hours_apart": apart_h, "same_session": apart_h <= SAME_SESSION_H}
 

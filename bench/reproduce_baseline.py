@@ -30,12 +30,10 @@ def full_commit(commit: str, repo: Path = Path(".")) -> str:
 
 def time_baseline(commit: str, out: Path, repo: Path = Path(".")) -> dict:
     """Clone `commit` of `repo`, install it, run its `make reproduce` and record the wall time in `out`."""
-    full_commit(commit, repo)
+    full = full_commit(commit, repo)
     with tempfile.TemporaryDirectory(prefix="batbot-baseline-") as clone:
         subprocess.run(["git", "clone", "--quiet", str(repo), clone], check=True)
-        subprocess.run(["git", "-C", clone, "checkout", "--quiet", commit], check=True)
-        full = subprocess.run(["git", "-C", clone, "rev-parse", "HEAD"], check=True, capture_output=True,
-                              text=True).stdout.strip()
+        subprocess.run(["git", "-C", clone, "checkout", "--quiet", full], check=True)
         subprocess.run(["make", "-C", clone, "install"], check=True)
         started = time.time()
         subprocess.run(["make", "-C", clone, "reproduce"], check=True)

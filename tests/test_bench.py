@@ -98,14 +98,15 @@ def test_targets_are_judged_in_the_right_direction():
 REPRO_TARGET = "make reproduce speed-up vs the baseline, same session"
 
 
-@pytest.mark.parametrize("baseline_end, speedup, judged, met", [
-    ("2026-12-15T16:37:18Z", 2864.0 / 1586.0, True, False),
-    ("2026-12-15T09:05:00Z", 2864.0 / 1586.0, True, False),  # 8 h before: the same session
-    ("2026-12-14T09:05:00Z", 2864.0 / 1586.0, False, False),  # the day before: not compared
+@pytest.mark.parametrize("baseline_end, judged", [
+    ("2026-12-15T16:37:18Z", True),
+    ("2026-12-15T09:05:00Z", True),  # 8 h before: the same session
+    ("2026-12-14T09:05:00Z", False),  # the day before: not compared
 ])
-def test_the_reproduction_is_compared_with_its_baseline_only_within_a_session(baseline_end, speedup, judged, met):
+def test_the_reproduction_is_compared_with_its_baseline_only_within_a_session(baseline_end, judged):
     now = {"wall_s": 1586.0, "finished_utc": "2026-12-15T17:05:33Z", "git_commit": "f84d68a", "cpu_count": 2}
     baseline = {"wall_s": 2864.0, "finished_utc": baseline_end, "git_commit": "6547a2f", "cpu_count": 2}
+    speedup = 2864.0 / 1586.0  # 1.81: below the 3x target
     ratio = reproduce_speedup(now, baseline)
     assert ratio["speed-up"] == pytest.approx(speedup)
     assert ratio["same_session"] is judged
@@ -117,7 +118,7 @@ def test_the_reproduction_is_compared_with_its_baseline_only_within_a_session(ba
     rows = {r["what"]: r for r in target_rows(results)}
     assert (REPRO_TARGET in rows) is judged
     if judged:
-        assert rows[REPRO_TARGET]["met"] is met and rows[REPRO_TARGET]["measured"] == pytest.approx(speedup)
+        assert rows[REPRO_TARGET]["met"] is False and rows[REPRO_TARGET]["measured"] == pytest.approx(speedup)
     results["reproduce_speedup"] = dict(ratio, **{"speed-up": 3.2})
     assert not judged or {r["what"]: r for r in target_rows(results)}[REPRO_TARGET]["met"]
 
