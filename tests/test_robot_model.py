@@ -1,6 +1,7 @@
 """The WAM model: one URDF, Pinocchio and PyBullet agree on it, and it matches the DH facts."""
 
 import math
+import re
 
 import numpy as np
 import pinocchio as pin
@@ -28,9 +29,22 @@ def random_states(robot, rng, n):
         yield (rng.uniform(robot.q_min, robot.q_max), rng.uniform(-5, 5, 4), rng.uniform(-60, 60, 4))
 
 
+NUMBER = re.compile(r"-?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?")
+
+
 def test_shipped_urdf_is_the_generated_one():
+    """The shipped URDF is what wam4.toml generates: the same text between the numbers, and the same numbers to 1e-12
+    relative. (The inertias are rotated with numpy's and scipy's floating point, whose last bit can depend on the
+    machine: on a 2-core AVX2 host the generated file differed from the shipped one, generated on another machine
+    with the same library versions, in the 16th digit of a few inertia entries. Any edit of the parameters moves
+    them by far more.)"""
+    shipped = URDF_PATH.read_text()
     expected = build_urdf(load_params(), urdf_limits(load_limits("stock")))
-    assert URDF_PATH.read_text() == expected, "run `batbot robot --write-urdf` after editing wam4.toml"
+    hint = "run `batbot robot --write-urdf` after editing wam4.toml"
+    assert NUMBER.split(shipped) == NUMBER.split(expected), hint
+    got, want = (np.array(NUMBER.findall(text), float) for text in (shipped, expected))
+    assert got.shape == want.shape and want.size > 100
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-15, err_msg=hint)
 
 
 def dh_transform(theta, row):
