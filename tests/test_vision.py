@@ -436,6 +436,48 @@ def test_a_fault_switched_on_leaves_the_other_streams_draws_alone():
     assert replaced > 50
 
 
+def _frame_records(vision: StereoVision, ticks: range, path, duration: float) -> list:
+    """`throw_records` over the ticks given (the ball held where the throw ends after `duration`)."""
+    rows = []
+    for k in ticks:
+        t = k * 1e-3
+        vision.expose(t, path(min(t, duration)))
+        m = vision.process(t)
+        rows.append((vision.last_status, vision.pan_tilt().tobytes(),
+                     None if m is None else (m.t_capture, m.t_available, m.position.tobytes(), m.ray_gap, m.cameras,
+                                             m.partial, m.outlier)))
+    return rows
+
+
+@pytest.mark.parametrize("at", [0, 117, 600])
+def test_cameras_restored_to_a_snapshot_go_on_exactly_as_the_ones_that_took_it(at):
+    """Cameras of the same config and seed, restored to another's snapshot after frame `at`, deliver the same frames
+    from there on, bit for bit, with every fault on and across the refill of the pre-drawn numbers (512 frames):
+    the snapshot holds all the state a frame depends on (what a replayed trial of a sweep relies on)."""
+    cfg = VisionConfig(**FAULTS, **SEE_ALL)
+    path, duration = ballistic_path()
+    first = StereoVision(cfg, np.random.default_rng(11))
+    first.reset(RELEASE)
+    _frame_records(first, range(at + 1), path, duration)
+    state = first.snapshot()
+    after = _frame_records(first, range(at + 1, 800), path, duration)
+    second = StereoVision(cfg, np.random.default_rng(11))
+    second.reset(RELEASE)
+    second.restore(state)
+    assert _frame_records(second, range(at + 1, 800), path, duration) == after
+    assert {status for status, *_ in after} >= {Status.OK, Status.PENDING}
+    fresh = StereoVision(cfg, np.random.default_rng(11))  # not restored: its frames from there on are others
+    fresh.reset(RELEASE)
+    assert _frame_records(fresh, range(at + 1, 800), path, duration) != after
+
+
+def test_a_snapshot_between_expose_and_process_is_refused():
+    vision = StereoVision(VisionConfig(), np.random.default_rng(0))
+    vision.expose(0.0, RELEASE)
+    with pytest.raises(InputError, match="process"):
+        vision.snapshot()
+
+
 def test_bad_config_is_one_input_error_naming_the_field():
     with pytest.raises(ValidationError):
         VisionConfig(fov_deg=-3)

@@ -48,6 +48,7 @@ from ..atomic import write_atomic, write_text
 from ..config import ExperimentConfig, load_config
 from ..errors import InputError, load_toml_model
 from ..provenance import code_hash
+from ..sensing.vision.replay import SharedFrames
 from ..validation import Frozen
 from ..world.robot import DATA_DIR, Robot
 from ..world.simulation import BatWorld
@@ -178,28 +179,33 @@ def run_task(config_json: str, overrides: dict, throw_row: dict, seed: int, poli
 
 def run_batch(batch: list[tuple]) -> list[TaskResult]:
     """Several trials (each `run_task`'s arguments) on a worker, in order: one Dask task, so that the scheduler's and
-    the client's per-task cost is paid once per batch; each configuration is validated once per batch."""
+    the client's per-task cost is paid once per batch (`batch_results`)."""
+    return list(batch_results(batch))
+
+
+def batch_results(batch: list[tuple]):
+    """Yield the TaskResult of each trial of `batch` in order as it finishes. Each configuration is validated once
+    per batch, and consecutive trials of the same throw share their camera frames (core/sensing/vision/replay.py)."""
     configs: dict[str, ExperimentConfig] = {}
-    results = []
+    frames = SharedFrames()
     for config_json, overrides, throw_row, seed, policy, sweep_name, label in batch:
         config = configs.get(config_json)
         if config is None:
             config = configs[config_json] = ExperimentConfig.model_validate_json(config_json)
-        results.append(_one_trial(config, overrides, throw_row, seed, policy, sweep_name, label))
-    return results
+        yield _one_trial(config, overrides, throw_row, seed, policy, sweep_name, label, frames)
 
 
 def _one_trial(config: ExperimentConfig, overrides: dict, throw_row: dict, seed: int, policy: LogPolicy,
-               sweep_name: str, label: str) -> TaskResult:
+               sweep_name: str, label: str, frames: SharedFrames | None = None) -> TaskResult:
     throw = Throw.from_row(throw_row)
     _injected_crash(throw.throw_id)
     robot, world = _world(config)
     files: dict[str, bytes] = {}
     if policy.trials is LoggedTrials.NONE:
-        row = execute_trial(config, robot, world, throw, seed, None, policy)
+        row = execute_trial(config, robot, world, throw, seed, None, policy, frames=frames)
     else:
         with tempfile.TemporaryDirectory(prefix="batbot-trial-") as scratch:
-            row = execute_trial(config, robot, world, throw, seed, Path(scratch), policy)
+            row = execute_trial(config, robot, world, throw, seed, Path(scratch), policy, frames=frames)
             files = {p.relative_to(scratch).as_posix(): p.read_bytes() for p in sorted(Path(scratch).rglob("*"))
                      if p.is_file()}
     row = {**row, **sweep_columns(sweep_name, overrides, label), "speed": float(throw_row.get("speed", float("nan"))),
@@ -273,7 +279,7 @@ def run_sweep(spec: SweepSpec, throws: pd.DataFrame, out: Path, scheduler: str |
         raise InputError("--out", f"{len(stale)} of the {len(done)} finished trials in {str(out)!r} were computed by "
                          f"other code (code hash {', '.join(codes)}; this code is {code_hash()}): rerun with "
                          "--recompute-stale to recompute them, or choose another --out")
-    todo = [t for t in tasks if t[0] not in done or t[0] in stale]
+    todo = throw_major([t for t in tasks if t[0] not in done or t[0] in stale])
     total, finished = len(tasks), len(tasks) - len(todo)
     if progress:
         progress(finished, total)
@@ -285,6 +291,15 @@ def run_sweep(spec: SweepSpec, throws: pd.DataFrame, out: Path, scheduler: str |
         if progress:
             progress(finished, total)
     return gather(out, [t[0] for t in tasks], spec)
+
+
+def throw_major(tasks: list[tuple]) -> list[tuple]:
+    """The tasks (`plan_tasks`' tuples) throw by throw, in the order the throws first appear, each throw's in the grid's
+    order: the trials of one throw are consecutive, so that a batch's trials share their camera frames."""
+    first: dict[int, int] = {}
+    for task in tasks:
+        first.setdefault(task[3]["throw_id"], len(first))
+    return sorted(tasks, key=lambda task: first[task[3]["throw_id"]])
 
 
 def finished_trials(out: Path, trial_ids: set[str]) -> dict[str, str]:
@@ -311,6 +326,25 @@ def batch_size(trials: int, workers: int) -> int:
     return max(1, min(MAX_BATCH, trials // max(1, workers * BATCHES_PER_WORKER)))
 
 
+def batches_of(args: list[tuple], size: int) -> list[list[tuple]]:
+    """`args` (run_task's tuples, throw-major) cut into batches of about `size` consecutive trials, between two throws
+    where a throw's trials fit in one batch (they share their frames only within it), else every `size` trials."""
+    batches: list[list[tuple]] = []
+    current: list[tuple] = []
+    for _, group in itertools.groupby(args, key=lambda a: a[2]["throw_id"]):
+        group = list(group)
+        if current and len(current) + len(group) > size:
+            batches.append(current)
+            current = []
+        while len(group) > size:  # a throw with more trials than a batch: whole batches of it
+            batches.append(group[:size])
+            group = group[size:]
+        current.extend(group)
+    if current:
+        batches.append(current)
+    return batches
+
+
 def _execute(args: list[tuple], scheduler: str | None, workers: int | None):
     """Yield each trial's TaskResult as it finishes: in-process, on a local Dask cluster, or on the cluster at
     `scheduler`, in batches of consecutive trials. A batch whose worker died is run again trial by trial, so that
@@ -318,16 +352,15 @@ def _execute(args: list[tuple], scheduler: str | None, workers: int | None):
     if not args:
         return
     if workers == 0 and scheduler is None:
-        for a in args:
-            yield run_task(*a)
+        for batch in batches_of(args, MAX_BATCH):
+            yield from batch_results(batch)
         return
     from dask.distributed import Client, as_completed
 
     cluster = None if scheduler is not None else local_cluster(workers or os.cpu_count() or 1)
     client = Client(scheduler or cluster)
     try:
-        size = batch_size(len(args), max(1, len(client.nthreads())))
-        batches = [args[i:i + size] for i in range(0, len(args), size)]
+        batches = batches_of(args, batch_size(len(args), max(1, len(client.nthreads()))))
         futures = [client.submit(run_batch, b, pure=False) for b in batches]
         index = {f.key: b for f, b in zip(futures, batches, strict=True)}
         pending = as_completed(futures)

@@ -27,6 +27,7 @@ from ..planning.planner import Event, EventKind, HitEstimate, HybridPlanner, Pha
 from ..planning.refusal import Refusal
 from ..provenance import row_identity
 from ..sensing.estimation import make_estimator
+from ..sensing.vision.replay import SharedFrames
 from ..sensing.vision.stereo import StereoVision
 from ..world.robot import Robot
 from ..world.simulation import BatWorld, ContactEpisode
@@ -141,17 +142,20 @@ def row_header(config: ExperimentConfig, throw: Throw, seed: int) -> dict:
 
 def run_trial(config: ExperimentConfig, robot: Robot, throw: Throw, seed: int, keep_ticks: bool = False,
               world: BatWorld | None = None, strobe_every: float | None = None,
-              clock: Callable[[int], None] | None = None, image_every: int = 0) -> TrialOutcome:
+              clock: Callable[[int], None] | None = None, image_every: int = 0,
+              frames: SharedFrames | None = None) -> TrialOutcome:
     """Run one trial and return its result row; errors of the physics become TrialError.
 
     `strobe_every` (s) renders PyBullet TinyRenderer frames that far apart around the swing (Fig. 10).
     `image_every` (frames; 0: never) keeps both cameras' images in the tick records that often (with keep_ticks).
-    `clock` (the benchmark's) is called with the stage number as each tick passes the marks in STAGES."""
+    `clock` (the benchmark's) is called with the stage number as each tick passes the marks in STAGES.
+    `frames` shares the cameras' frames with the other trials of the same throw run with it (a sweep's batch:
+    core/sensing/vision/replay.py); the row is the same with or without."""
     own_world = world is None
     world = world or BatWorld(robot, config.sim, config.ball)
     try:
         outcome = _run(config, robot, throw, trial_rng(seed, throw.throw_id), world, keep_ticks, strobe_every,
-                       clock, image_every)
+                       clock, image_every, None if frames is None else (frames, *frames_keys(config, throw, seed)))
     finally:
         if own_world:
             world.close()
@@ -169,12 +173,20 @@ def _no_clock(_stage: int) -> None:
     """The clock of an unmeasured trial."""
 
 
-def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, image_every) -> TrialOutcome:
+def frames_keys(config: ExperimentConfig, throw: Throw, seed: int) -> tuple[tuple, str]:
+    """What a trial's camera frames depend on besides the ball's path: the throw (its noise streams come from the
+    seed and the throw id; the cameras start aimed at its release point) and the vision config."""
+    return (int(seed), throw.throw_id, *map(float, throw.position)), config.vision.model_dump_json()
+
+
+def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, image_every, shared) -> TrialOutcome:
     planner = HybridPlanner(robot, config.planner)
     zone_refusal = planner.zone_refusal(throw.crossing) if throw.crossing is not None else None
     estimator = make_estimator(config.estimator, config.ball)
     vision = StereoVision(config.vision, rng)
     vision.reset(throw.position)
+    if shared is not None and not keep_ticks:  # (a log reads every frame's heads and images: its own cameras)
+        vision = shared[0].cameras(vision, shared[1], shared[2])
     world.reset(planner.q_s, throw.position, throw.velocity, throw.spin)
     mark = clock or _no_clock
     ball_r, bat_r = config.ball.radius, robot.bat_radius
@@ -187,16 +199,24 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, imag
     for k in range(int(MAX_TRIAL_TIME / TICK)):
         t = k * TICK
         mark(0)
-        vision.expose(t, ball_p)
-        heads = vision.pan_tilt() if keep_ticks else None  # the angles of this exposure, before the servo step
+        # Once the planner no longer reads estimates (and the ball has been seen), nothing of the row depends on the
+        # cameras or the estimator any more: an unrecorded trial stops running them (a recorded one keeps them for
+        # its log; `execute_trial`'s recorded rerun checks that the two rows agree).
+        sensing = keep_ticks or first_seen is None or planner.reads_estimates
+        m = pred = heads = None
+        if sensing:
+            vision.expose(t, ball_p)
+            heads = vision.pan_tilt() if keep_ticks else None  # the angles of this exposure, before the servo step
         mark(1)
-        m = vision.process(t)
+        if sensing:
+            m = vision.process(t)
         mark(2)
         if m is not None:
             first_seen = t if first_seen is None else first_seen
             estimator.update(m.t_capture, m.position)
-        plane = planner.hit_plane_x if planner.hit_plane_x is not None else config.estimator.zone_x
-        pred = estimator.predict_crossing(t, plane)
+        if sensing:
+            plane = planner.hit_plane_x if planner.hit_plane_x is not None else config.estimator.zone_x
+            pred = estimator.predict_crossing(t, plane)
         mark(3)
         estimate = None if pred is None else HitEstimate(pred.point, pred.time_to_hit, pred.confident,
                                                          float(max(pred.sigma)))

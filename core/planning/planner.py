@@ -179,6 +179,12 @@ class HybridPlanner:
         """Trial time of the planned impact (s); nan before a swing starts."""
         return math.nan if self.swing_start is None else self.swing_start + self.duration
 
+    @property
+    def reads_estimates(self) -> bool:
+        """Whether `tick` still uses its estimates: while waiting to swing and during the swing (the follow-through,
+        the end and a swing not taken never read them again)."""
+        return self.phase is Phase.WAITING or self.phase is Phase.SWING
+
     # ---- the tick -----------------------------------------------------------------------------
     def tick(self, t: float, estimate: HitEstimate | None) -> Command:
         """Advance to trial time t (s) with the newest estimate (None: nothing seen this tick)."""

@@ -93,6 +93,20 @@ class _Exposure:
     origins: list[tuple[int, int] | None]  # per camera: its window's (u0, v0) px in the stack, or None
 
 
+@dataclass(frozen=True, slots=True)
+class VisionState:
+    """`StereoVision.snapshot`: the heads (true angles, rates, servo memory), the delivery pipe, the pre-drawn
+    per-tick numbers, the pixel-noise stream, the latency spike and the drop chain."""
+
+    heads: np.ndarray
+    pipe: tuple
+    draws: tuple
+    pixel_noise: dict
+    stall_ticks: int
+    dropping: bool
+    last_status: Status
+
+
 class _Draws:
     """The per-tick random numbers of the encoder, outlier, drop and spike streams, drawn `ticks` frames ahead.
 
@@ -119,6 +133,18 @@ class _Draws:
         self.outlier = outlier.random((b, 6))
         self.drop, self.spike = drop.random(b).tolist(), spike.random(b).tolist()
         self._next, self._size = 0, b
+        self._after_refill = tuple(g.bit_generator.state for g in self._streams)  # (every `ticks` frames only)
+
+    def snapshot(self) -> tuple:
+        """The blocks, the position in them and the four streams' states after drawing them (the blocks are
+        never written in place, so they are shared, not copied)."""
+        return (self.encoder, self.outlier, self.drop, self.spike, self._next, self._size, self._after_refill)
+
+    def restore(self, state: tuple) -> None:
+        """Back to a `snapshot`: the same blocks, row and stream states."""
+        self.encoder, self.outlier, self.drop, self.spike, self._next, self._size, self._after_refill = state
+        for stream, stream_state in zip(self._streams, self._after_refill, strict=True):
+            stream.bit_generator.state = stream_state
 
     def take(self) -> int:
         """This tick's row of the blocks: encoder[row] (offset + noise rad [pan0, tilt0, pan1, tilt1]), outlier[row]
@@ -204,6 +230,25 @@ class StereoVision:
         self._stall_ticks = 0  # frames left in the current latency spike
         self._dropping = False
         self.last_status = Status.PENDING
+
+    def snapshot(self) -> VisionState:
+        """Everything a later frame depends on, after the last `process` (`restore` goes back to it; both
+        cameras' scratch buffers are rewritten every frame and are not part of it)."""
+        if self._unprocessed:
+            raise InputError("vision.snapshot", "a frame is exposed and not processed yet: call process(t) first")
+        return VisionState(self._heads.copy(), tuple(self._pipe), self._draws.snapshot(),
+                           self._rng_pixels.bit_generator.state, self._stall_ticks, self._dropping, self.last_status)
+
+    def restore(self, state: VisionState) -> None:
+        """Back to the state of a `snapshot` of this trial's cameras (same config and noise streams): the next
+        frames are then the ones that followed the snapshot."""
+        self._heads[:] = state.heads
+        self._pipe.clear()
+        self._pipe.extend(state.pipe)
+        self._draws.restore(state.draws)
+        self._rng_pixels.bit_generator.state = state.pixel_noise
+        self._stall_ticks, self._dropping, self.last_status = state.stall_ticks, state.dropping, state.last_status
+        self._frame, self._unprocessed = None, False
 
     def pan_tilt(self) -> np.ndarray:
         """True (pan, tilt) rad of both heads, shape (2, 2), for logging."""

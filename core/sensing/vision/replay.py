@@ -1,0 +1,123 @@
+"""The cameras' frames of one throw computed once for every trial that sees the same ball.
+
+The cameras (core/sensing/vision/stereo.py) look at the ball and at nothing else: their frames are a function of
+the vision config, the trial's noise streams (from the seed and the throw id alone, `trial_rng`) and the ball's
+path. The trials of one throw under several planner variants or estimators meet the same ball until the bat
+touches it, so they would render, moment and triangulate the same frames. `SharedFrames` lets the first of them
+(the recording) keep each frame's delivered measurement with the cameras' state after it; a later trial of the
+same throw and cameras (a replay) takes the recorded measurement as long as its ball is exactly where the
+recording's was at that tick, and from the first tick it is not (its bat touched the ball, or the recording's
+did) it restores the state after the tick before and computes its own frames from there. Every trial thus gets
+the frames it would have computed alone, bit for bit (tested against trials run alone).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .stereo import Status, StereoMeasurement, StereoVision, VisionState
+
+
+@dataclass(frozen=True, slots=True)
+class RecordedFrame:
+    """One tick of a recording: its time (s), the ball centre the cameras were exposed on (m), what `process`
+    delivered (the measurement or None, and its status), and the cameras' state after it."""
+
+    t: float
+    ball: tuple[float, float, float]
+    measurement: StereoMeasurement | None
+    status: Status
+    state: VisionState
+
+
+def _ball_tuple(world_p_ball: np.ndarray) -> tuple[float, float, float]:
+    return float(world_p_ball[0]), float(world_p_ball[1]), float(world_p_ball[2])
+
+
+class _Recording:
+    """A trial's own cameras, each frame recorded (what the first trial of a throw drives)."""
+
+    def __init__(self, vision: StereoVision, frames: list[RecordedFrame]):
+        self._vision, self._frames = vision, frames
+        self._ball: tuple[float, float, float] | None = None
+
+    def expose(self, t: float, world_p_ball: np.ndarray) -> None:
+        self._ball = _ball_tuple(world_p_ball)
+        self._vision.expose(t, world_p_ball)
+
+    def process(self, t: float) -> StereoMeasurement | None:
+        vision = self._vision
+        m = vision.process(t)
+        self._frames.append(RecordedFrame(t, self._ball, m, vision.last_status, vision.snapshot()))
+        return m
+
+
+class _Replay:
+    """A later trial of the same throw and cameras: the recording's frames while its ball is the recording's, its
+    own cameras (restored to the recording's state after the last shared tick) from the first tick it is not."""
+
+    def __init__(self, vision: StereoVision, frames: list[RecordedFrame], counts: FrameCounts):
+        self._vision, self._frames, self._counts = vision, frames, counts
+        self._k = 0  # frames exposed so far (a trial's sensing is a prefix of its ticks: frame k is at tick k)
+        self._live = False
+        self._pending: RecordedFrame | None = None
+
+    def expose(self, t: float, world_p_ball: np.ndarray) -> None:
+        k, frames = self._k, self._frames
+        self._k += 1
+        if not self._live:
+            if k < len(frames) and frames[k].t == t and frames[k].ball == _ball_tuple(world_p_ball):
+                self._pending = frames[k]
+                self._counts.replayed += 1
+                return
+            if k > 0:  # (at k = 0 the trial's own cameras are already where the recording started)
+                self._vision.restore(frames[k - 1].state)
+            self._live = True
+            self._counts.forked += 1
+        self._vision.expose(t, world_p_ball)
+
+    def process(self, t: float) -> StereoMeasurement | None:
+        if self._live:
+            return self._vision.process(t)
+        frame, self._pending = self._pending, None
+        if frame is None or frame.t != t:
+            raise RuntimeError(f"replayed cameras: process({t}) without the matching expose")
+        self._vision.last_status = frame.status
+        return frame.measurement
+
+
+@dataclass
+class FrameCounts:
+    """How much was shared: frames taken from a recording, and replays that went on with their own cameras."""
+
+    recorded: int = 0  # trials that recorded
+    replayed: int = 0  # frames
+    forked: int = 0  # replays that computed their own frames from some tick on
+
+
+class SharedFrames:
+    """The recordings of the throw being run, one per vision config, handed to the trials of a batch one after the
+    other (`cameras`).
+
+    A trial of the same throw (seed, throw id, release point) and vision config as a recording replays it; the first
+    trial of a vision config records; a trial of another throw drops the recordings of the last one. Trials that
+    keep their ticks for a log get their own cameras (the log reads the heads and images of every frame)."""
+
+    def __init__(self):
+        self._throw: tuple | None = None
+        self._recordings: dict[str, list[RecordedFrame]] = {}
+        self.counts = FrameCounts()
+
+    def cameras(self, vision: StereoVision, throw_key: tuple, vision_key: str) -> _Recording | _Replay:
+        """What the trial of this throw and vision config drives in place of `vision` (its own cameras, just
+        reset on the throw)."""
+        if throw_key != self._throw:
+            self._throw, self._recordings = throw_key, {}
+        frames = self._recordings.get(vision_key)
+        if frames:
+            return _Replay(vision, frames, self.counts)
+        frames = self._recordings[vision_key] = []
+        self.counts.recorded += 1
+        return _Recording(vision, frames)
