@@ -370,6 +370,36 @@ def sweep_scaling(config_name: str, throws: int, tmp: Path, repeats: int = 3) ->
     return out
 
 
+def shared_frames_gain(config: ExperimentConfig, throws: int, seed: int = 11) -> dict:
+    """The paper sweep's grid (three generators x both estimators) on `throws` throws in this process: every trial
+    with its own camera frames (grid by grid, as before the frames were shared), then throw by throw with the frames
+    shared (core/sensing/vision/replay.py, as a sweep's batches run them): trials per second of each, the frames
+    replayed and the replays that went on alone, and whether every row came out the same."""
+    from batbot.core.experiments.executor import SWEEP_LOGS, execute_trial
+    from batbot.core.experiments.trial import Throw
+    from batbot.core.sensing.vision.replay import SharedFrames
+    from batbot.core.throws.aiming import generate_throws
+    from batbot.core.world.simulation import BatWorld
+
+    configs = [config.with_fields({"planner.variant": v, "estimator.kind": e}) for v in VARIANTS
+               for e in ("rls", "kalman")]
+    balls = [Throw.from_row(r) for r in generate_throws(config.throws, config.ball, throws, seed).to_dict("records")]
+    robot, policy, frames = Robot(config.robot_profile), SWEEP_LOGS["none"], SharedFrames()
+    with BatWorld(robot, config.sim, config.ball) as world:
+        execute_trial(configs[0], robot, world, balls[0], seed, None, policy)  # warm
+        t0 = time.perf_counter()
+        alone = [execute_trial(c, robot, world, b, seed, None, policy) for c in configs for b in balls]
+        t1 = time.perf_counter()
+        shared = [execute_trial(c, robot, world, b, seed, None, policy, frames=frames) for b in balls for c in configs]
+        t2 = time.perf_counter()
+    by_id = {row["trial_id"]: json.dumps(row, sort_keys=True) for row in shared}
+    return {"trials": len(alone), "alone_trials_per_s": len(alone) / (t1 - t0),
+            "shared_trials_per_s": len(shared) / (t2 - t1), "speed-up": (t1 - t0) / (t2 - t1),
+            "frames_replayed": frames.counts.replayed, "recordings": frames.counts.recorded,
+            "replays_gone_alone": frames.counts.forked,
+            "rows_identical": all(by_id[row["trial_id"]] == json.dumps(row, sort_keys=True) for row in alone)}
+
+
 def compile_cost(tmp: Path) -> dict:
     """The compiled kernels' first-run cost on this machine: a fresh process runs one trial with an empty numba
     cache (every kernel compiled, then written to the cache) and another with that cache (loaded); their
@@ -463,7 +493,7 @@ def target_rows(results: dict) -> list[dict]:
 
 def run_benchmarks(config: ExperimentConfig, swings: int = 30, trials: int = 10, tmp: Path | None = None,
                    sweep_throws: int = 24, progress: Callable[[str], None] | None = None,
-                   config_path: Path | None = None, profile_trials: int = 6) -> dict:
+                   config_path: Path | None = None, profile_trials: int = 6, shared_throws: int = 8) -> dict:
     """All benchmarks as one JSON-able record; `progress` is told the name of each part as it starts.
     `config_path` is where `config` came from (None: the default config), for the sampled `batbot simulate`."""
     import tempfile
@@ -500,6 +530,8 @@ def run_benchmarks(config: ExperimentConfig, swings: int = 30, trials: int = 10,
             results["trial_throughput"][f"log {log}"] = trial_throughput(config, trials, log, Path(scratch))
         results["mcap_bytes_per_sim_s"] = mcap_bytes_per_sim_s(config, trials, Path(scratch))
     results["trial_throughput"]["pybullet alone"] = pybullet_ceiling(config)
+    say("shared camera frames (the paper grid, one core)")
+    results["shared_frames"] = shared_frames_gain(config, shared_throws)
     say("hot spots (cProfile)")
     results["hot_spots"] = hot_spots(config)
     say("the kernels' compile cost (fresh processes)")

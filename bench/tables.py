@@ -54,6 +54,13 @@ def print_results(results: dict, console: Console) -> None:
         lo, hi = r["realtime_factor_range"]
         speed.add_row(name, f"{r['sim_s']:.2f}", f"{r['realtime_factor']:.1f}", f"{lo:.1f}–{hi:.1f}")
     console.print(speed)
+    shared = results.get("shared_frames")
+    if shared is not None:
+        console.print(f"Shared camera frames (the paper grid, {shared['trials']} trials, one core): "
+                      f"{shared['alone_trials_per_s']:.2f} trials/s each alone, {shared['shared_trials_per_s']:.2f} "
+                      f"throw by throw ({shared['speed-up']:.2f}×); {shared['frames_replayed']} frames replayed from "
+                      f"{shared['recordings']} recordings, {shared['replays_gone_alone']} replays went on alone; "
+                      f"rows identical: {'yes' if shared['rows_identical'] else 'NO'}")
     scaling = results["sweep_scaling"]
     console.print("Sweep scaling, steady state: " + ", ".join(
         f"{k} {v['trials_per_s']:.2f} trials/s" for k, v in scaling.items() if isinstance(v, dict))

@@ -10,6 +10,7 @@ from batbot.bench.bench import (
     controller_loop,
     machine_jitter,
     reproduce_speedup,
+    shared_frames_gain,
     target_rows,
     tick_phases,
 )
@@ -210,6 +211,14 @@ def test_the_stage_map_names_functions_that_exist():
     assert set(STAGE_OF_CALL.values()) <= set(STAGES)
     missing = [name for name in (*STAGE_OF_CALL, *TRIAL_SETUP) if not exists(name)]
     assert not missing
+
+
+def test_the_shared_frames_figure_runs_the_paper_grid_both_ways_and_compares_the_rows():
+    out = shared_frames_gain(CONFIG, throws=1)
+    assert out["trials"] == 6 and out["rows_identical"]
+    assert out["recordings"] == 1 and out["frames_replayed"] > 5 * 200  # five trials replayed most of their frames
+    assert out["alone_trials_per_s"] > 0 and out["shared_trials_per_s"] > 0
+    assert out["speed-up"] == pytest.approx(out["shared_trials_per_s"] / out["alone_trials_per_s"])
 
 
 def test_machine_jitter_reports_a_consistent_spread():
