@@ -449,11 +449,11 @@ def _frame_records(vision: StereoVision, ticks: range, path, duration: float) ->
     return rows
 
 
-@pytest.mark.parametrize("at", [0, 117, 600])
+@pytest.mark.parametrize("at", [-1, 0, 117, 600])
 def test_cameras_restored_to_a_snapshot_go_on_exactly_as_the_ones_that_took_it(at):
-    """Cameras of the same config and seed, restored to another's snapshot after frame `at`, deliver the same frames
-    from there on, bit for bit, with every fault on and across the refill of the pre-drawn numbers (512 frames):
-    the snapshot holds all the state a frame depends on (what a replayed trial of a sweep relies on)."""
+    """Cameras of the same config and seed, restored to another's snapshot after frame `at` (-1: before any), deliver
+    the same frames from there on, bit for bit, with every fault on and across the refill of the pre-drawn numbers
+    (512 frames): the snapshot holds all the state a frame depends on (what a replayed trial of a sweep relies on)."""
     cfg = VisionConfig(**FAULTS, **SEE_ALL)
     path, duration = ballistic_path()
     first = StereoVision(cfg, np.random.default_rng(11))
@@ -466,9 +466,10 @@ def test_cameras_restored_to_a_snapshot_go_on_exactly_as_the_ones_that_took_it(a
     second.restore(state)
     assert _frame_records(second, range(at + 1, 800), path, duration) == after
     assert {status for status, *_ in after} >= {Status.OK, Status.PENDING}
-    fresh = StereoVision(cfg, np.random.default_rng(11))  # not restored: its frames from there on are others
-    fresh.reset(RELEASE)
-    assert _frame_records(fresh, range(at + 1, 800), path, duration) != after
+    if at >= 0:  # not restored: its frames from there on are others
+        fresh = StereoVision(cfg, np.random.default_rng(11))
+        fresh.reset(RELEASE)
+        assert _frame_records(fresh, range(at + 1, 800), path, duration) != after
 
 
 def test_a_snapshot_between_expose_and_process_is_refused():

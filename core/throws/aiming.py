@@ -152,7 +152,7 @@ def _typed(rows: list[dict]) -> pd.DataFrame:
     return df[cols].astype({c: SCHEMA[c][0] for c in cols}).reset_index(drop=True)
 
 
-PARALLEL_FROM = 200  # throws: fewer are aimed in this process (a spawned process's start costs ~100 throws)
+PARALLEL_FROM = 200  # throws: fewer are aimed in this process (a spawned process's start costs ~60 throws' aiming)
 
 
 def generate_throws(config: ThrowConfig, ball: BallConfig, n: int, seed: int,

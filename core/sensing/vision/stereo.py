@@ -122,6 +122,9 @@ class _Draws:
         self._encoder_sd, self._encoder_offsets = encoder_sd, encoder_offsets.ravel()  # rad
         self._ticks = ticks
         self._next = self._size = 0
+        # No block yet (the first `refill` draws one): empty blocks and the streams' states as given.
+        self.encoder, self.outlier, self.drop, self.spike = np.empty((0, 4)), np.empty((0, 6)), [], []
+        self._after_refill = tuple(g.bit_generator.state for g in self._streams)
 
     def refill(self) -> None:
         """Draw the next block (when the current one is used up; a no-op otherwise)."""
