@@ -155,7 +155,7 @@ def run_trial(config: ExperimentConfig, robot: Robot, throw: Throw, seed: int, k
     world = world or BatWorld(robot, config.sim, config.ball)
     try:
         outcome = _run(config, robot, throw, trial_rng(seed, throw.throw_id), world, keep_ticks, strobe_every,
-                       clock, image_every, None if frames is None else (frames, *frames_keys(config, throw, seed)))
+                       clock, image_every, frames, seed)
     finally:
         if own_world:
             world.close()
@@ -179,14 +179,14 @@ def frames_keys(config: ExperimentConfig, throw: Throw, seed: int) -> tuple[tupl
     return (int(seed), throw.throw_id, *map(float, throw.position)), config.vision.model_dump_json()
 
 
-def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, image_every, shared) -> TrialOutcome:
+def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, image_every, frames, seed) -> TrialOutcome:
     planner = HybridPlanner(robot, config.planner)
     zone_refusal = planner.zone_refusal(throw.crossing) if throw.crossing is not None else None
     estimator = make_estimator(config.estimator, config.ball)
     vision = StereoVision(config.vision, rng)
     vision.reset(throw.position)
-    if shared is not None and not keep_ticks:  # (a log reads every frame's heads and images: its own cameras)
-        vision = shared[0].cameras(vision, shared[1], shared[2])
+    if frames is not None and not keep_ticks:  # (a log reads every frame's heads and images: its own cameras)
+        vision = frames.cameras(vision, *frames_keys(config, throw, seed))
     world.reset(planner.q_s, throw.position, throw.velocity, throw.spin)
     mark = clock or _no_clock
     ball_r, bat_r = config.ball.radius, robot.bat_radius
@@ -203,20 +203,18 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, imag
         # cameras or the estimator any more: an unrecorded trial stops running them (a recorded one keeps them for
         # its log; `execute_trial`'s recorded rerun checks that the two rows agree).
         sensing = keep_ticks or first_seen is None or planner.reads_estimates
-        m = pred = heads = None
+        heads = None
         if sensing:
             vision.expose(t, ball_p)
             heads = vision.pan_tilt() if keep_ticks else None  # the angles of this exposure, before the servo step
         mark(1)
-        if sensing:
-            m = vision.process(t)
+        m = vision.process(t) if sensing else None
         mark(2)
         if m is not None:
             first_seen = t if first_seen is None else first_seen
             estimator.update(m.t_capture, m.position)
-        if sensing:
-            plane = planner.hit_plane_x if planner.hit_plane_x is not None else config.estimator.zone_x
-            pred = estimator.predict_crossing(t, plane)
+        plane = planner.hit_plane_x if planner.hit_plane_x is not None else config.estimator.zone_x
+        pred = estimator.predict_crossing(t, plane) if sensing else None
         mark(3)
         estimate = None if pred is None else HitEstimate(pred.point, pred.time_to_hit, pred.confident,
                                                          float(max(pred.sigma)))
