@@ -42,64 +42,113 @@ def camera_frame(i: int) -> str:
 
 def timestamp(t: float) -> Timestamp:
     """Trial time t (s since release) as a protobuf Timestamp."""
-    ns = int(round(t * 1e9))
-    return Timestamp(seconds=ns // 1_000_000_000, nanos=ns % 1_000_000_000)
-
-
-def _quaternion(x: float, y: float, z: float, w: float) -> Quaternion:
-    return Quaternion(x=x, y=y, z=z, w=w)
+    seconds, nanos = _stamp(t)
+    return Timestamp(seconds=seconds, nanos=nanos)
 
 
 def _vector(p) -> Vector3:
     return Vector3(x=float(p[0]), y=float(p[1]), z=float(p[2]))
 
 
-def frame_transforms(robot: Robot, q: np.ndarray, t: float, mounts=(), heads: np.ndarray | None = None,
-                     ) -> FrameTransforms:
-    """world -> each link and the bat at posture q (Pinocchio FK), and world -> each camera's optical frame at its
-    mount (m) with its true (pan, tilt) (rad, rows of `heads`), when given."""
-    pin.framesForwardKinematics(robot.model, robot.data, q)
-    stamp = timestamp(t)
-    out = []
-    for name, frame in zip((*LINK_NAMES, BAT_LINK), (*robot.link_frames, robot.bat_frame), strict=True):
-        x, y, z, *quaternion = pin.SE3ToXYZQUAT(robot.data.oMf[frame]).tolist()  # (qx, qy, qz, qw)
-        out.append(FrameTransform(timestamp=stamp, parent_frame_id=WORLD, child_frame_id=name,
-                                  translation=Vector3(x=x, y=y, z=z), rotation=_quaternion(*quaternion)))
-    if heads is not None:
-        for i, (mount, (pan, tilt)) in enumerate(zip(mounts, heads, strict=True)):
-            quaternion = pin.Quaternion(camera_rotation(float(pan), float(tilt))).coeffs().tolist()
-            out.append(FrameTransform(timestamp=stamp, parent_frame_id=WORLD, child_frame_id=camera_frame(i),
-                                      translation=_vector(mount), rotation=_quaternion(*quaternion)))
-    return FrameTransforms(transforms=out)
+class TickMessages:
+    """The per-tick Foxglove messages of one log, built once and refilled every tick (a protobuf message built from
+    its parts costs ~100 µs a tick, a log's largest cost; refilled, a quarter of that). Each method returns the same
+    message object every call, valid until its next call: serialize it before asking again.
+
+    - `frame_transforms`: world -> each link and the bat at posture q (Pinocchio FK), and world -> each camera's
+      optical frame at its mount (m) with its true (pan, tilt) (rad, rows of `heads`), when given;
+    - `scene_update`: the ball (white) and the predicted hitting point (red) in the world, the bat (a cylinder) on
+      its link;
+    - `joint_states`: measured position (rad), velocity (rad/s) and applied torque (N m) of each joint."""
+
+    def __init__(self, robot: Robot, mounts=(), ball_radius: float = 0.0):
+        self.robot = robot
+        self._frames = (*robot.link_frames, robot.bat_frame)
+        self._tf, self._tf_cameras = self._transforms((*LINK_NAMES, BAT_LINK)), None
+        if mounts:
+            names = (*LINK_NAMES, BAT_LINK, *(camera_frame(i) for i in range(len(mounts))))
+            self._tf_cameras = self._transforms(names)
+            for transform, mount in zip(self._tf_cameras.transforms[len(self._frames):], mounts, strict=True):
+                transform.translation.CopyFrom(_vector(mount))
+        self._scenes = {False: self._scene(robot, ball_radius, False), True: self._scene(robot, ball_radius, True)}
+        self._joints = JointStates(timestamp=timestamp(0.0), joints=[JointState(name=n) for n in robot.joint_names])
+
+    @staticmethod
+    def _transforms(names) -> FrameTransforms:
+        out = FrameTransforms()
+        for name in names:
+            out.transforms.add(timestamp=Timestamp(), parent_frame_id=WORLD, child_frame_id=name,
+                               translation=Vector3(), rotation=Quaternion())
+        return out
+
+    @staticmethod
+    def _scene(robot: Robot, ball_radius: float, predicted: bool) -> SceneUpdate:
+        spheres = [_sphere((0.0, 0.0, 0.0), 2 * ball_radius, (1.0, 1.0, 1.0, 1.0))]
+        if predicted:
+            spheres.append(_sphere((0.0, 0.0, 0.0), 0.03, (1.0, 0.2, 0.2, 0.8)))
+        d = 2 * robot.bat_radius
+        bat = CylinderPrimitive(pose=Pose(position=Vector3(z=robot.bat_length / 2), orientation=Quaternion(w=1.0)),
+                                size=Vector3(x=d, y=d, z=robot.bat_length), bottom_scale=1.0, top_scale=1.0,
+                                color=Color(r=0.85, g=0.55, b=0.2, a=1.0))
+        return SceneUpdate(entities=[
+            SceneEntity(timestamp=timestamp(0.0), frame_id=WORLD, id="ball", frame_locked=True, spheres=spheres),
+            SceneEntity(timestamp=timestamp(0.0), frame_id=BAT_LINK, id="bat", frame_locked=True, cylinders=[bat]),
+        ])
+
+    def frame_transforms(self, q: np.ndarray, t: float, heads: np.ndarray | None = None) -> FrameTransforms:
+        robot = self.robot
+        out = self._tf if heads is None or self._tf_cameras is None else self._tf_cameras
+        pin.framesForwardKinematics(robot.model, robot.data, q)
+        seconds, nanos = _stamp(t)
+        transforms = out.transforms
+        for transform, frame in zip(transforms, self._frames, strict=False):  # (the cameras follow the links)
+            x, y, z, qx, qy, qz, qw = pin.SE3ToXYZQUAT(robot.data.oMf[frame]).tolist()
+            _set_transform(transform, seconds, nanos, x, y, z, qx, qy, qz, qw)
+        if out is self._tf_cameras:
+            for transform, (pan, tilt) in zip(transforms[len(self._frames):], heads, strict=True):
+                qx, qy, qz, qw = pin.Quaternion(camera_rotation(float(pan), float(tilt))).coeffs().tolist()
+                stamp, rotation = transform.timestamp, transform.rotation
+                stamp.seconds, stamp.nanos = seconds, nanos
+                rotation.x, rotation.y, rotation.z, rotation.w = qx, qy, qz, qw
+        return out
+
+    def scene_update(self, t: float, ball_p, predicted) -> SceneUpdate:
+        out = self._scenes[predicted is not None]
+        seconds, nanos = _stamp(t)
+        ball, bat = out.entities
+        for entity in (ball, bat):
+            entity.timestamp.seconds, entity.timestamp.nanos = seconds, nanos
+        for sphere, p in zip(ball.spheres, (ball_p, predicted), strict=False):  # (no predicted point: one sphere)
+            position = sphere.pose.position
+            position.x, position.y, position.z = float(p[0]), float(p[1]), float(p[2])
+        return out
+
+    def joint_states(self, t: float, q, qd, tau) -> JointStates:
+        out = self._joints
+        out.timestamp.seconds, out.timestamp.nanos = _stamp(t)
+        for j, joint in enumerate(out.joints):
+            joint.position, joint.velocity, joint.effort = float(q[j]), float(qd[j]), float(tau[j])
+        return out
+
+
+def _stamp(t: float) -> tuple[int, int]:
+    """Trial time t (s) as a Timestamp's (seconds, nanos)."""
+    ns = int(round(t * 1e9))
+    return ns // 1_000_000_000, ns % 1_000_000_000
+
+
+def _set_transform(transform: FrameTransform, seconds: int, nanos: int, x: float, y: float, z: float, qx: float,
+                   qy: float, qz: float, qw: float) -> None:
+    stamp, translation, rotation = transform.timestamp, transform.translation, transform.rotation
+    stamp.seconds, stamp.nanos = seconds, nanos
+    translation.x, translation.y, translation.z = x, y, z
+    rotation.x, rotation.y, rotation.z, rotation.w = qx, qy, qz, qw
 
 
 def _sphere(p, diameter: float, rgba) -> SpherePrimitive:
     return SpherePrimitive(pose=Pose(position=_vector(p), orientation=Quaternion(w=1.0)),
                            size=Vector3(x=diameter, y=diameter, z=diameter), color=Color(r=rgba[0], g=rgba[1],
                                                                                          b=rgba[2], a=rgba[3]))
-
-
-def scene_update(robot: Robot, t: float, ball_p, ball_r: float, predicted) -> SceneUpdate:
-    """The ball (white) and the predicted hitting point (red) in the world, the bat (a cylinder) on its link."""
-    stamp = timestamp(t)
-    spheres = [_sphere(ball_p, 2 * ball_r, (1.0, 1.0, 1.0, 1.0))]
-    if predicted is not None:
-        spheres.append(_sphere(predicted, 0.03, (1.0, 0.2, 0.2, 0.8)))
-    d = 2 * robot.bat_radius
-    bat = CylinderPrimitive(pose=Pose(position=Vector3(z=robot.bat_length / 2), orientation=Quaternion(w=1.0)),
-                            size=Vector3(x=d, y=d, z=robot.bat_length), bottom_scale=1.0, top_scale=1.0,
-                            color=Color(r=0.85, g=0.55, b=0.2, a=1.0))
-    return SceneUpdate(entities=[
-        SceneEntity(timestamp=stamp, frame_id=WORLD, id="ball", frame_locked=True, spheres=spheres),
-        SceneEntity(timestamp=stamp, frame_id=BAT_LINK, id="bat", frame_locked=True, cylinders=[bat]),
-    ])
-
-
-def joint_states(robot: Robot, t: float, q, qd, tau) -> JointStates:
-    """Measured position (rad), velocity (rad/s) and applied torque (N m) of each joint."""
-    return JointStates(timestamp=timestamp(t), joints=[
-        JointState(name=name, position=float(q[j]), velocity=float(qd[j]), effort=float(tau[j]))
-        for j, name in enumerate(robot.joint_names)])
 
 
 def raw_image(image: np.ndarray, i: int, t: float) -> RawImage:

@@ -205,7 +205,7 @@ def write_trial_log(path: Path, outcome, config, robot: Robot, metadata: dict, l
         ball_r = config.ball.radius
         v_max = np.asarray(robot.limits.velocity_max)
         tau_max = np.asarray(robot.limits.torque_max)
-        mounts = [cam.position for cam in config.vision.cameras]
+        messages = foxglove.TickMessages(robot, [cam.position for cam in config.vision.cameras], ball_r)
         for k, tick in enumerate(outcome.ticks):
             t = tick.t
             if tick.measurement is not None and level == "all":
@@ -228,9 +228,9 @@ def write_trial_log(path: Path, outcome, config, robot: Robot, metadata: dict, l
                 writer.write("/arm/limits", t, {
                     "position_margin": _vec(np.minimum(tick.q - robot.q_min, robot.q_max - tick.q)),  # rad
                     "velocity_use": _vec(np.abs(tick.qd) / v_max), "torque_use": _vec(np.abs(tick.tau) / tau_max)})
-                writer.write_proto("/arm/joint_states", t, foxglove.joint_states(robot, t, tick.q, tick.qd, tick.tau))
-                writer.write_proto("/tf", t, foxglove.frame_transforms(robot, tick.q, t, mounts, tick.heads))
-                writer.write_proto("/scene", t, foxglove.scene_update(robot, t, tick.ball_p, ball_r, point))
+                writer.write_proto("/arm/joint_states", t, messages.joint_states(t, tick.q, tick.qd, tick.tau))
+                writer.write_proto("/tf", t, messages.frame_transforms(tick.q, t, tick.heads))
+                writer.write_proto("/scene", t, messages.scene_update(t, tick.ball_p, point))
         if outcome.first_plan is not None:
             writer.write("/planner/first_plan", outcome.first_plan["t"][0], outcome.first_plan)
         for event in outcome.events:
