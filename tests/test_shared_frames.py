@@ -151,3 +151,33 @@ def test_a_batch_shares_the_frames_of_its_throws(paper, throw_rows, monkeypatch)
     assert len(results) == 4 and len(made) == 1
     assert made[0].counts.recorded == 2 and made[0].counts.replayed > 200
     assert all(r.row["error"] == "" for r in results)
+
+
+def _messages(path) -> list[tuple]:
+    """(topic, log time ns, bytes) of every message of an MCAP, in file order."""
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        return [(c.topic, m.log_time, m.data) for _, c, m in make_reader(f).iter_messages(log_time_order=False)]
+
+
+def test_a_recorded_trial_replaying_the_frames_of_its_throw_writes_the_log_it_writes_alone(paper, throws, tmp_path):
+    """A recorded trial (a failure's rerun for its log) replays the frames its throw's first trial recorded, and takes
+    each replayed frame's head angles from the recording: its MCAP is the one it writes with its own cameras, message
+    for message, byte for byte (heads in /tf, measurements in /vision/stereo, estimates, arm and ball)."""
+    from batbot.core.experiments.trial_log import write_trial_log
+
+    configs = [paper.with_fields({"planner.variant": v, **FAULTS}) for v in ("quintic", "ruckig")]
+    robot = Robot(paper.robot_profile)
+    with BatWorld(robot, paper.sim, paper.ball) as world:
+        for throw in throws[:2]:
+            shared = SharedFrames()
+            run_trial(configs[0], robot, throw, SEED, world=world, frames=shared)  # the recording (unrecorded trial)
+            for config in configs:
+                logs = []
+                for frames in (None, shared):
+                    outcome = run_trial(config, robot, throw, SEED, world=world, keep_ticks=True, frames=frames)
+                    logs.append(write_trial_log(tmp_path / f"{len(logs)}.mcap", outcome, config, robot, {}))
+                alone, replayed = (_messages(p) for p in logs)
+                assert len(alone) > 2000 and alone == replayed, (throw.throw_id, config.planner.variant)
+            assert shared.counts.replayed > 300  # the two recorded trials took most of their frames from the recording

@@ -103,7 +103,7 @@ def execute_trial(config: ExperimentConfig, robot: Robot, world: BatWorld, throw
                             image_every=log.image_every(config.vision.frame_rate_hz), frames=frames)
         row = outcome.row
         if out is not None and log.wants(row) and not log.keeps_ticks:
-            outcome = _recorded_rerun(config, robot, world, throw, seed, log, row)
+            outcome = _recorded_rerun(config, robot, world, throw, seed, log, row, frames)
         if out is not None and log.wants(row):
             meta = {"seed": seed, "throw_id": throw.throw_id, "trial_id": row["trial_id"],
                     "versions": json.dumps(versions(), sort_keys=True)}
@@ -123,12 +123,13 @@ class RerunMismatch(TrialError):
 
 
 def _recorded_rerun(config: ExperimentConfig, robot: Robot, world: BatWorld, throw: Throw, seed: int, log: LogPolicy,
-                    row: dict):
-    """The same trial again with its ticks recorded, for its log. A trial is a function of its config, throw and
-    seed (its noise from (seed, throw id) alone), and recording does not change the trial, so it repeats: the row
-    is checked to be the same, column by column (NaN equal to NaN)."""
+                    row: dict, frames: SharedFrames | None = None):
+    """The same trial again with its ticks recorded, for its log (replaying the frames its throw's trials share,
+    `frames`, as far as its ball is theirs). A trial is a function of its config, throw and seed (its noise from
+    (seed, throw id) alone), and recording does not change the trial, so it repeats: the row is checked to be the
+    same, column by column (NaN equal to NaN)."""
     outcome = run_trial(config, robot, throw, seed, keep_ticks=True, world=world,
-                        image_every=log.image_every(config.vision.frame_rate_hz))
+                        image_every=log.image_every(config.vision.frame_rate_hz), frames=frames)
     differing = [k for k, v in row.items() if not _same(v, outcome.row.get(k))]
     if differing:
         raise RerunMismatch(f"the recorded rerun of trial {row['trial_id']} differs in {', '.join(differing)}")

@@ -150,7 +150,8 @@ def run_trial(config: ExperimentConfig, robot: Robot, throw: Throw, seed: int, k
     `image_every` (frames; 0: never) keeps both cameras' images in the tick records that often (with keep_ticks).
     `clock` (the benchmark's) is called with the stage number as each tick passes the marks in STAGES.
     `frames` shares the cameras' frames with the other trials of the same throw run with it (a sweep's batch:
-    core/sensing/vision/replay.py); the row is the same with or without."""
+    core/sensing/vision/replay.py); the row, and a recorded trial's ticks, are the same with or without (a trial that
+    keeps images uses its own cameras)."""
     own_world = world is None
     world = world or BatWorld(robot, config.sim, config.ball)
     try:
@@ -185,7 +186,7 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, imag
     estimator = make_estimator(config.estimator, config.ball)
     vision = StereoVision(config.vision, rng)
     vision.reset(throw.position)
-    if frames is not None and not keep_ticks:  # (a log reads every frame's heads and images: its own cameras)
+    if frames is not None and not image_every:  # (a log with images reads every frame's images: its own cameras)
         vision = frames.cameras(vision, *frames_keys(config, throw, seed))
     world.reset(planner.q_s, throw.position, throw.velocity, throw.spin)
     mark = clock or _no_clock

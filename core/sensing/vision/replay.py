@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .kernels import PAN, TILT
 from .stereo import Status, StereoMeasurement, StereoVision, VisionState
 
 
@@ -53,6 +54,10 @@ class _Recording:
         self._frames.append(RecordedFrame(t, self._ball, m, vision.last_status, vision.snapshot()))
         return m
 
+    def pan_tilt(self) -> np.ndarray:
+        """The heads' true (pan, tilt) of the last exposure (StereoVision.pan_tilt)."""
+        return self._vision.pan_tilt()
+
 
 class _Replay:
     """A later trial of the same throw and cameras: the recording's frames while its ball is the recording's, its
@@ -87,6 +92,14 @@ class _Replay:
         self._vision.last_status = frame.status
         return frame.measurement
 
+    def pan_tilt(self) -> np.ndarray:
+        """The heads' true (pan, tilt) of the last exposure (StereoVision.pan_tilt): a replayed frame k was exposed
+        at the heads the recording's state after frame k - 1 holds (frame 0 at the trial's own, just reset)."""
+        k = self._k - 1
+        if self._live or k == 0:
+            return self._vision.pan_tilt()
+        return self._frames[k - 1].state.heads[:, [PAN, TILT]]
+
 
 @dataclass
 class FrameCounts:
@@ -103,7 +116,7 @@ class SharedFrames:
 
     A trial of the same throw (seed, throw id, release point) and vision config as a recording replays it; the first
     trial of a vision config records; a trial of another throw drops the recordings of the last one. Trials that
-    keep their ticks for a log get their own cameras (the log reads the heads and images of every frame)."""
+    keep camera images for a log get their own cameras (a replay has each frame's heads, not its images)."""
 
     def __init__(self):
         self._throw: tuple | None = None
