@@ -442,3 +442,33 @@ def test_retarget_equals_planning_afresh(n, tb, data):
     for a, b in zip(moved.evaluate(t), fresh.evaluate(t), strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9 * (1 + np.abs(b).max()) / tb**2)
     np.testing.assert_allclose(moved.coeffs, fresh.coeffs, rtol=1e-9, atol=1e-9 / tb**5)
+
+
+def test_ruckig_array_evaluation_is_the_scalar_one_at_every_time_and_joint():
+    """`evaluate` over an array (the segments' states flattened in one pass) gives each time's scalar evaluation,
+    joint by joint, clamped times included."""
+    seg = plan_jerk_limited(q0=[0.0, 1.0, -0.5], v0=[0.0, 0.5, 0.0], a0=0.0, qb=[1.0, 0.2, 0.4], vb=[0.5, 0.0, -1.0],
+                            ab=0.0, v_max=3.0, a_max=[5.0, 8.0, 6.0], j_max=60.0, min_duration=0.7)
+    t = np.array([-0.2, 0.0, 0.013, 0.35, 0.6999, seg.duration, seg.duration + 0.5])
+    arrays = seg.evaluate(t)
+    for i, ti in enumerate(t):
+        for got, want in zip((a[i] for a in arrays), seg.evaluate(float(ti)), strict=True):
+            np.testing.assert_array_equal(got, want)
+    assert [a.shape for a in arrays] == [(7, 3)] * 3
+
+
+def test_rebound_plans_as_a_planner_built_with_the_new_bounds_and_refuses_bad_ones():
+    from batbot.core.planning.jerk_limited import JerkLimitedPlanner
+
+    args = ([0.0, 0.5], [0.0, 0.0], [0.0, 0.0], [1.0, 1.2], [2.0, 1.0], [0.0, 0.0], 0.25)
+    reused = JerkLimitedPlanner([4.0, 4.0], [40.0, 40.0], [900.0, 900.0])
+    reused.rebound(np.array([25.0, 30.0]), np.array([500.0, 700.0]))
+    fresh = JerkLimitedPlanner([4.0, 4.0], [25.0, 30.0], [500.0, 700.0])
+    a, b = reused.plan(*args), fresh.plan(*args)
+    assert a.duration == b.duration
+    times = np.linspace(0.0, a.duration, 11)
+    for got, want in zip(a.evaluate(times), b.evaluate(times), strict=True):
+        np.testing.assert_array_equal(got, want)
+    for bad in ([0.0, 30.0], [-1.0, 30.0], [np.nan, 30.0], [np.inf, 30.0], [25.0, 30.0, 1.0], [[25.0, 30.0]]):
+        with pytest.raises(TrajectoryError, match="finite values > 0"):
+            reused.rebound(np.array(bad), np.array([500.0, 700.0]))

@@ -114,12 +114,9 @@ class JerkLimitedPlan:
     planners: dict[str, JerkLimitedPlanner] = field(repr=False)
 
     def evaluate(self, s):
-        if np.ndim(s):  # both segments' states per time joined in one array (the 1 kHz path)
+        if np.ndim(s):  # both segments' states per time, (len, 3, 2) each, joined joint-wise (the 1 kHz path)
             times = np.asarray(s, float)
-            ht_times = (times - self.ht_start).tolist()
-            rows = [[a + b for a, b in zip(sw, ht, strict=True)] for sw, ht in
-                    zip(self.sw.states(times.tolist()), self.ht.states(ht_times), strict=True)]
-            out = np.array(rows)  # (len, 3, 4)
+            out = np.concatenate((self.sw.states(times), self.ht.states(times - self.ht_start)), axis=2)
             return out[:, 0], out[:, 1], out[:, 2]
         sw = self.sw.evaluate(s)
         ht = self.ht.evaluate(s - self.ht_start)

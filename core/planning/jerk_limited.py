@@ -31,6 +31,7 @@ edition, offline: no control cycle). Its duration can be longer than the one ask
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -102,13 +103,16 @@ class JerkLimited:
         if scalar:
             q, qd, qdd = self._traj.at_time(self._clamp(tt))
             return np.array(q), np.array(qd), np.array(qdd)
-        out = np.array(self.states(tt.tolist())).reshape(tt.shape[0], 3, self.n)
+        out = self.states(tt)
         return out[:, 0], out[:, 1], out[:, 2]
 
-    def states(self, times: list[float]) -> list[tuple[list[float], list[float], list[float]]]:
-        """(q, qd, qdd) as lists per time (s, clamped to [0, duration]), for callers that join segments."""
-        at_time, end = self._traj.at_time, self.duration
-        return [at_time(min(max(t, 0.0), end)) for t in times]
+    def states(self, times: np.ndarray) -> np.ndarray:
+        """(len(times), 3, n): (q, qd, qdd) per time (s, a 1-D array, clamped to [0, duration]), for callers that
+        join segments. Ruckig evaluates one time per call; its tuples of lists are flattened in one pass (a nested
+        list through np.array costs 2.5x more)."""
+        at_time, flat = self._traj.at_time, itertools.chain.from_iterable
+        states = [at_time(t) for t in np.clip(times, 0.0, self.duration).tolist()]
+        return np.fromiter(flat(flat(states)), float, 3 * self.n * len(states)).reshape(len(states), 3, self.n)
 
     def jerk(self, t: npt.ArrayLike) -> np.ndarray:
         """Exact jerk (rad/s^3) at time(s) t in s, clamped to [0, duration]; 0 after the profile ends.
@@ -195,12 +199,12 @@ class JerkLimitedPlanner:
         """Plan with new acceleration and jerk bounds ((n,) rad/s^2, rad/s^3, each finite and > 0) from now on, with
         the same Ruckig instance: a bisection over the bounds' scale builds no planner per step."""
         a, j = np.asarray(a_max, float), np.asarray(j_max, float)
-        if a.shape != (self.n,) or j.shape != (self.n,) or not (np.all(a > 0.0) and np.all(j > 0.0)
-                                                                and np.isfinite(a.sum() + j.sum())):
+        a_list, j_list = a.ravel().tolist(), j.ravel().tolist()  # plain floats: this runs per bisection step
+        if a.shape != (self.n,) or j.shape != (self.n,) or not all(0.0 < x < math.inf for x in a_list + j_list):
             raise TrajectoryError(f"new bounds must be {self.n} finite values > 0, got {a!r} and {j!r}")
         self.a_max, self.j_max = a, j
-        self._a_max_list = a.tolist()
-        self._inp.max_acceleration, self._inp.max_jerk = a, j
+        self._a_max_list = a_list
+        self._inp.max_acceleration, self._inp.max_jerk = a_list, j_list
 
     def _validated(self, q0, v0, a0, qb, vb, ab) -> dict[str, list[float]]:
         """The six inputs as float lists (what ruckig's input takes fastest), validated: one cheap test of the
