@@ -181,3 +181,17 @@ def test_a_recorded_trial_replaying_the_frames_of_its_throw_writes_the_log_it_wr
                 alone, replayed = (_messages(p) for p in logs)
                 assert len(alone) > 2000 and alone == replayed, (throw.throw_id, config.planner.variant)
             assert shared.counts.replayed > 300  # the two recorded trials took most of their frames from the recording
+
+
+def test_only_a_trial_that_keeps_camera_images_runs_its_own_cameras(paper, throws):
+    """Images are its own exposures' pixels, which a replay does not have: a recorded trial with images runs its own
+    cameras (and logs images); one without images, or an unrecorded one whatever its image rate, replays."""
+    robot = Robot(paper.robot_profile)
+    shared = SharedFrames()
+    with BatWorld(robot, paper.sim, paper.ball) as world:
+        run_trial(paper, robot, throws[0], SEED, world=world, frames=shared)  # the recording
+        replayed = shared.counts.replayed
+        imaged = run_trial(paper, robot, throws[0], SEED, world=world, keep_ticks=True, image_every=10, frames=shared)
+        assert shared.counts.replayed == replayed and any(t.images is not None for t in imaged.ticks)
+        run_trial(paper, robot, throws[0], SEED, world=world, image_every=10, frames=shared)
+        assert shared.counts.replayed > replayed + 150  # (the recording spans the first trial's sensing, ~180 frames)

@@ -186,7 +186,7 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, imag
     estimator = make_estimator(config.estimator, config.ball)
     vision = StereoVision(config.vision, rng)
     vision.reset(throw.position)
-    if frames is not None and not image_every:  # (a log with images reads every frame's images: its own cameras)
+    if frames is not None and not (keep_ticks and image_every):  # (a log's images are its own cameras' exposures)
         vision = frames.cameras(vision, *frames_keys(config, throw, seed))
     world.reset(planner.q_s, throw.position, throw.velocity, throw.spin)
     mark = clock or _no_clock
