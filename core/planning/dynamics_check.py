@@ -129,8 +129,8 @@ class DynamicsChecker:
         rows = self._rows_buf[:k] if buffers else np.zeros((k, 9))  # |qd| / omega_max, |tau| / tau_max, J2/J3 share
         tau = self._tau_buf[:k] if buffers else np.zeros((k, 4))
         margin = self._margin_buf[:k] if buffers else np.zeros((k, 4))  # rad, < 0 beyond a stop
-        rnea = pin.rnea  # eq. 17 with rotor inertia, one sample a call (one list of them: 15 % less than row writes)
-        tau[:] = [rnea(model, data, qi, qdi, qddi) for qi, qdi, qddi in zip(q, qd, qdd, strict=True)]
+        for i in range(k):
+            tau[i] = pin.rnea(model, data, q[i], qd[i], qdd[i])  # eq. 17 with rotor inertia
         fine = usage_rows(q, qd, tau, self._scale, self._j23_weights, self.q_min, self.q_max, self.limit_fraction,
                           q_prev if q_prev is not None else q[0], self._v_step, dt, record, rows, margin,
                           self._peak_rows, self._min_margin)
