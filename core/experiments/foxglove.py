@@ -53,13 +53,7 @@ def _vector(p) -> Vector3:
 class TickMessages:
     """The per-tick Foxglove messages of one log, built once and refilled every tick (a protobuf message built from
     its parts costs ~100 µs a tick, a log's largest cost; refilled, a quarter of that). Each method returns the same
-    message object every call, valid until its next call: serialize it before asking again.
-
-    - `frame_transforms`: world -> each link and the bat at posture q (Pinocchio FK), and world -> each camera's
-      optical frame at its mount (m) with its true (pan, tilt) (rad, rows of `heads`), when given;
-    - `scene_update`: the ball (white) and the predicted hitting point (red) in the world, the bat (a cylinder) on
-      its link;
-    - `joint_states`: measured position (rad), velocity (rad/s) and applied torque (N m) of each joint."""
+    message object every call, valid until its next call: serialize it before asking again."""
 
     def __init__(self, robot: Robot, mounts=(), ball_radius: float = 0.0):
         self.robot = robot
@@ -96,6 +90,8 @@ class TickMessages:
         ])
 
     def frame_transforms(self, q: np.ndarray, t: float, heads: np.ndarray | None = None) -> FrameTransforms:
+        """world -> each link and the bat at posture q (Pinocchio FK), and world -> each camera's optical frame at its
+        mount (m) with its true (pan, tilt) (rad, rows of `heads`), when given; stamped t (s)."""
         robot = self.robot
         out = self._tf if heads is None or self._tf_cameras is None else self._tf_cameras
         pin.framesForwardKinematics(robot.model, robot.data, q)
@@ -113,6 +109,8 @@ class TickMessages:
         return out
 
     def scene_update(self, t: float, ball_p, predicted) -> SceneUpdate:
+        """The ball (white) at ball_p and the predicted hitting point (red; None: none yet) in the world (m), the bat
+        (a cylinder) on its link; stamped t (s)."""
         out = self._scenes[predicted is not None]
         seconds, nanos = _stamp(t)
         ball, bat = out.entities
@@ -124,6 +122,7 @@ class TickMessages:
         return out
 
     def joint_states(self, t: float, q, qd, tau) -> JointStates:
+        """Measured position (rad), velocity (rad/s) and applied torque (N m) of each joint at t (s)."""
         out = self._joints
         out.timestamp.seconds, out.timestamp.nanos = _stamp(t)
         for j, joint in enumerate(out.joints):
