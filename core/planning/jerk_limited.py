@@ -110,8 +110,8 @@ class JerkLimited:
         """(len(times), 3, n): (q, qd, qdd) per time (s, a 1-D array, clamped to [0, duration]), for callers that
         join segments. Ruckig evaluates one time per call; its tuples of lists are flattened in one pass (a nested
         list through np.array costs 2.5x more)."""
-        at_time, flat = self._traj.at_time, itertools.chain.from_iterable
-        states = [at_time(t) for t in np.clip(times, 0.0, self.duration).tolist()]
+        at_time, end, flat = self._traj.at_time, self.duration, itertools.chain.from_iterable
+        states = [at_time(min(max(t, 0.0), end)) for t in times.tolist()]  # (plain floats: np.clip costs more here)
         return np.fromiter(flat(flat(states)), float, 3 * self.n * len(states)).reshape(len(states), 3, self.n)
 
     def jerk(self, t: npt.ArrayLike) -> np.ndarray:
