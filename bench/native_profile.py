@@ -37,9 +37,10 @@ CODE_GROUPS["libc, libm, other"].append(OTHER_CODE)
 STAGE_OF_CALL = {"StereoVision.expose": "synthesis", "StereoVision.process": "vision",
                  "GatedEstimator.update": "estimator", "PaperRLS.predict_crossing": "estimator",
                  "DragKalman.predict_crossing": "estimator", "HybridPlanner.tick": "planner",
-                 "BatWorld.servo": "pd", "BatWorld.advance": "physics", "BatWorld.ball_state": "physics"}
+                 "BatWorld.servo": "pd", "BatWorld.advance": "physics", "BatWorld.ball_state": "physics",
+                 "StereoVision.pan_tilt": "synthesis"}  # (a recorded trial's head angles: before the clock's mark 1)
 TRIAL_SETUP = ("StereoVision.__init__", "StereoVision.reset", "HybridPlanner.__init__", "BatWorld.reset",
-               "make_estimator")
+               "make_estimator", "HybridPlanner.zone_refusal")  # (the row's strike-zone label, before the loop)
 
 
 def frame_library(frame: str) -> str:

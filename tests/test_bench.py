@@ -175,19 +175,33 @@ def test_each_library_s_frames_land_in_its_column(frame, column):
     assert frame_library(frame) in CODE_GROUPS[column]
 
 
+def test_the_strike_zone_label_is_setup_and_a_recorded_trial_s_head_angles_are_synthesis():
+    """_run's calls outside the clock's stage calls go where the clock puts them: the zone label before the loop
+    is setup; the head angles, read between marks 0 and 1, are synthesis."""
+    run = f"{EXECUTOR} (core/experiments/executor.py:80);run_trial (core/experiments/trial.py:110);_run (t.py:1)"
+    raw = [f"{run};HybridPlanner.zone_refusal (core/planner.py:223);HybridPlanner._start_swing (p.py:284) 3",
+           f"{run};StereoVision.pan_tilt (core/sensing/vision/stereo.py:258);array_subscript (numpy/x.so) 1"]
+    assert classify_samples(raw)["by_stage"] == pytest.approx({"trial setup": 0.75, "synthesis": 0.25})
+
+
 def test_py_spy_samples_a_real_simulate_run(tmp_path):
     out = native_profile(None, trials=2, tmp=tmp_path, rate_hz=50)  # native unwinding is slow on small machines
     if "Permission" in out.get("skipped", "") or "ptrace" in out.get("skipped", ""):
         pytest.skip(f"this machine does not let py-spy read a process: {out['skipped']}")
     assert "skipped" not in out, out.get("skipped")
-    assert out["samples"] > 50
+    assert out["samples"] > 20  # (~35-80 here: py-spy's native unwinding stops the run for milliseconds a sample)
     assert sum(out["by_stage"].values()) == pytest.approx(1.0)
     assert sum(out["by_code"].values()) == pytest.approx(1.0)
-    assert out["by_stage_code"]["physics"].get("PyBullet / Bullet physics", 0.0) > 0.0  # Bullet's C++ is seen
-    # Only the stages with a tenth or more of a trial's time are sure to be sampled at ~60 samples; the compiled
-    # estimator (~3 %) and vision (~2 %) may get none. Their frames' stages are checked on a made-up stack in
-    # test_samples_are_classified_by_stage_and_by_the_code_the_cpu_was_in.
-    assert {"planner", "physics"} <= set(out["by_stage"])
+    # Native unwinding works: some samples end in a library's compiled code. Which library is left to chance
+    # (at ~60 samples the physics stage gets a handful, and Bullet's share of them may be none: CI once saw
+    # Pinocchio and libc there and no Bullet), so the test asks for the libraries' columns together, which hold
+    # a quarter or more of a trial's samples.
+    native = [label for column, labels in CODE_GROUPS.items() if column != "Python" for label in labels]
+    assert sum(out["by_code"].get(label, 0.0) for label in native) > 0.0, out["by_code"]
+    # At a few dozen samples no single stage is sure to be sampled (a 2-trial run's planner got 1 of 46, CI once
+    # saw no Bullet frame in its physics), but the loop's stages together are. Each frame's stage is checked on
+    # made-up stacks in test_samples_are_classified_by_stage_and_by_the_code_the_cpu_was_in.
+    assert set(out["by_stage"]) & (set(STAGES) - {"bookkeeping"}), out["by_stage"]
     assert set(out["by_stage"]) <= {*STAGES, "trial setup", "log and row"}
 
 
