@@ -1,4 +1,4 @@
-"""The compiled per-tick bookkeeping of a trial (numba, cached on disk per machine): the running statistics of the
+"""The compiled per-tick bookkeeping of a trial (numba, cached once per machine): the running statistics of the
 row and the state's sanity check, on arrays a trial allocates once.
 
 The same float operations in the same order as the plain-Python statistics they replaced (tests/test_kernels.py
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from ..compile_cache import njit  # numba's, its cache once per machine
 
 # Slots of the accumulator array
 MIN_GAP, PEAK_TAU_RATE, JERK_SQ, TRACK_SQ, SWING_TICKS, PEAK_BAT_SPEED, BAT_SPEED_AT_IMPACT, HAS_PREV_TAU, \

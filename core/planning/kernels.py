@@ -1,4 +1,4 @@
-"""The compiled part of the planner's per-tick dynamics check (numba, cached on disk per machine): the usage rows of
+"""The compiled part of the planner's per-tick dynamics check (numba, cached once per machine): the usage rows of
 the samples, the peaks and the common-case verdict, around Pinocchio's RNEA (called from Python).
 
 The same float operations as the numpy code they replaced (elementwise), so the check's figures are the same bit for
@@ -8,7 +8,7 @@ multiply-add, this loop rounds the product first (1 ulp at most; the share is a 
 
 from __future__ import annotations
 
-from numba import njit
+from ..compile_cache import njit  # numba's, its cache once per machine
 
 
 @njit(cache=True)

@@ -1,4 +1,4 @@
-"""The compiled 1 kHz estimator kernels (numba, cached on disk per machine): the paper's RLS and the drag EKF, each
+"""The compiled 1 kHz estimator kernels (numba, cached once per machine): the paper's RLS and the drag EKF, each
 one call per measurement and one per crossing prediction, on state arrays the estimator allocates once.
 
 RLS: the same float operations in the same order as the plain-Python reference (tests/estimation_reference.py:
@@ -13,8 +13,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
+from ..compile_cache import njit  # numba's, its cache once per machine
 from ..world.ball import GRAVITY
 
 # ---- RLS ------------------------------------------------------------------------------------------------------

@@ -1,4 +1,4 @@
-"""The compiled per-tick arithmetic of the world (numba, cached on disk per machine): the PD law and the torque
+"""The compiled per-tick arithmetic of the world (numba, cached once per machine): the PD law and the torque
 handed to PyBullet after the rotors' share, on 4-vectors, between Pinocchio's calls from Python (elementwise, in the
 order of the numpy lines they replaced: the same torques bit for bit); the speed of a bat point from Pinocchio's
 frame Jacobian (summed in loop order, not BLAS's: equal to rounding).
@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from ..compile_cache import njit  # numba's, its cache once per machine
 
 
 @njit(cache=True)

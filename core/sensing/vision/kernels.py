@@ -1,4 +1,4 @@
-"""The compiled 1 kHz vision kernels (numba, cached on disk per machine): both cameras' windows laid out, rendered
+"""The compiled 1 kHz vision kernels (numba, cached once per machine): both cameras' windows laid out, rendered
 into preallocated buffers and their moments taken, in two calls per tick.
 
 The model is exactly `render.window_geometry` + the stacked numpy renderer and moments kept as the tests' oracles
@@ -15,7 +15,8 @@ import functools
 import math
 
 import numpy as np
-from numba import njit
+
+from ...compile_cache import njit  # numba's, its cache once per machine
 
 # Columns of a layout row (per camera): the window box, the unit direction to the ball centre, the grey map
 U0, U1, V0, V1, EX, EY, EZ, SCALE, OFFSET, SEES = range(10)

@@ -1,0 +1,108 @@
+"""Where numba keeps batbot's compiled kernels: once per machine and code version, not once per checkout.
+
+numba's own cache (`cache=True`) lives in `__pycache__` beside each source file, so every fresh clone compiled
+every kernel again (~13 s a process on 2 cores, and each process of a clone's first sweep pays it). The kernels
+import `njit` from here instead, which first puts a locator before numba's defaults (its documented
+NUMBA_CACHE_LOCATOR_CLASSES, set on numba's config, not in the environment, so that no child process without
+batbot has to import it): the kernels of batbot.core are cached under
+
+    $XDG_CACHE_HOME/batbot/numba/<code hash>/<their folder in core>   (XDG_CACHE_HOME: ~/.cache by default)
+
+The code hash (provenance.code_hash, every file of core/ and the robot model) is in the path because a kernel's
+machine code also depends on what it took from other files when it was compiled (constants, inlined callees),
+which numba's per-file stamp does not see. numba still checks each file's own content and its version and CPU.
+The newest KEEP_VERSIONS code versions are kept. Nothing changes when the user chose numba's cache place
+(NUMBA_CACHE_DIR or NUMBA_CACHE_LOCATOR_CLASSES), and a cache folder that cannot be written falls back to
+numba's in-tree one."""
+
+from __future__ import annotations
+
+import os
+import shutil
+from functools import cache
+from pathlib import Path
+
+from numba import njit
+from numba.core import caching
+from numba.core import config as numba_config
+
+from .provenance import CORE_DIR, code_hash
+
+__all__ = ["njit", "MachineCacheLocator", "kernel_cache_dir", "use_machine_cache"]
+
+KEEP_VERSIONS = 8  # code versions whose kernels stay on disk (~2 MB each)
+# numba's default locators, in its order (numba.core.caching; listed in its "Notes on caching"): after ours.
+NUMBA_LOCATORS = ("UserProvidedCacheLocator", "InTreeCacheLocator", "UserWideCacheLocator", "IPythonCacheLocator",
+                  "ZipCacheLocator")
+
+
+def machine_cache_root() -> Path:
+    """$XDG_CACHE_HOME/batbot/numba (~/.cache/batbot/numba when XDG_CACHE_HOME is unset or empty)."""
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "batbot" / "numba"
+
+
+@cache
+def kernel_cache_dir() -> Path:
+    """This code version's folder of compiled kernels (made on first use; older versions beyond KEEP_VERSIONS
+    removed then)."""
+    folder = machine_cache_root() / code_hash()
+    if not folder.is_dir():
+        folder.mkdir(parents=True, exist_ok=True)
+        _prune(folder.parent, KEEP_VERSIONS)
+    return folder
+
+
+def _prune(root: Path, keep: int) -> None:
+    """Remove all but the `keep` most recently made version folders under `root` (a process still running an
+    old version only compiles again on its next miss)."""
+    try:
+        versions = sorted((p for p in root.iterdir() if p.is_dir()), key=lambda p: p.stat().st_mtime, reverse=True)
+    except OSError:  # (another process pruning at the same time)
+        return
+    for old in versions[keep:]:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def _in_core(py_file: str) -> bool:
+    try:
+        Path(py_file).resolve().relative_to(CORE_DIR.resolve())
+    except ValueError:
+        return False
+    return True
+
+
+class MachineCacheLocator(caching.InTreeCacheLocator):
+    """numba's in-tree locator (the file's content hash as its stamp, its line as the disambiguator) with the
+    cache folder moved to kernel_cache_dir(); only for files of batbot.core (others: numba's own locators)."""
+
+    def __init__(self, py_func, py_file):
+        super().__init__(py_func, py_file)
+        folder = Path(py_file).resolve().parent.relative_to(CORE_DIR.resolve())
+        self._cache_path = str(kernel_cache_dir() / "core" / folder)
+
+    @classmethod
+    def from_function(cls, py_func, py_file):
+        """A locator for a kernel of batbot.core whose cache folder can be written, else None (numba then asks
+        its next locator)."""
+        if not _in_core(py_file):
+            return None
+        try:
+            return super().from_function(py_func, py_file)
+        except OSError:  # (the cache root itself cannot be made)
+            return None
+
+
+def use_machine_cache() -> bool:
+    """Put MachineCacheLocator first in numba's locators unless the user chose the cache's place; True if it is
+    (now or already) in use."""
+    ours = f"{MachineCacheLocator.__module__}.{MachineCacheLocator.__qualname__}"
+    if numba_config.CACHE_LOCATOR_CLASSES.startswith(ours):
+        return True
+    if numba_config.CACHE_DIR or numba_config.CACHE_LOCATOR_CLASSES:
+        return False
+    numba_config.CACHE_LOCATOR_CLASSES = ",".join((ours, *NUMBA_LOCATORS))
+    return True
+
+
+use_machine_cache()
