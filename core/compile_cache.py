@@ -6,25 +6,30 @@ import `njit` from here instead, which first puts a locator before numba's defau
 NUMBA_CACHE_LOCATOR_CLASSES, set on numba's config, not in the environment, so that no child process without
 batbot has to import it): the kernels of batbot.core are cached under
 
-    $XDG_CACHE_HOME/batbot/numba/<code hash>/<their folder in core>   (XDG_CACHE_HOME: ~/.cache by default)
+    $XDG_CACHE_HOME/batbot/numba/<code hash>/<cpu>/<their folder in core>   (XDG_CACHE_HOME: ~/.cache by default)
 
 The code hash (provenance.code_hash, every file of core/ and the robot model) is in the path because a kernel's
 machine code also depends on what it took from other files when it was compiled (constants, inlined callees),
-which numba's per-file stamp does not see. numba still checks each file's own content and its version and CPU.
+which numba's per-file stamp does not see. numba still checks each file's own content and its version and CPU;
+the CPU (its name and a hash of the target and features numba compiles for) is in the path too, so that the nodes of
+a cluster sharing one home never write the same cache files.
 The newest KEEP_VERSIONS code versions are kept. Nothing changes when the user chose numba's cache place
 (NUMBA_CACHE_DIR or NUMBA_CACHE_LOCATOR_CLASSES), and a cache folder that cannot be written falls back to
 numba's in-tree one."""
 
 from __future__ import annotations
 
+import hashlib
 import os
 import shutil
 from functools import cache
 from pathlib import Path
 
+import llvmlite.binding as llvm
 from numba import njit
 from numba.core import caching
 from numba.core import config as numba_config
+from numba.core.codegen import get_host_cpu_features
 
 from .provenance import CORE_DIR, code_hash
 
@@ -42,14 +47,25 @@ def machine_cache_root() -> Path:
     return Path(base) / "batbot" / "numba"
 
 
+def cpu_key() -> str:
+    """The CPU numba compiles for, as a folder name: its name and the first hex digits of a SHA-256 over the
+    target triple, the name and the features (numba's NUMBA_CPU_NAME / NUMBA_CPU_FEATURES when set)."""
+    name = numba_config.CPU_NAME or llvm.get_host_cpu_name()
+    features = numba_config.CPU_FEATURES if numba_config.CPU_FEATURES is not None else get_host_cpu_features()
+    digest = hashlib.sha256("\0".join((llvm.get_process_triple(), name, features)).encode()).hexdigest()
+    return f"{name}-{digest[:10]}"
+
+
 @cache
 def kernel_cache_dir() -> Path:
-    """This code version's folder of compiled kernels (made on first use; older versions beyond KEEP_VERSIONS
-    removed then)."""
-    folder = machine_cache_root() / code_hash()
-    if not folder.is_dir():
-        folder.mkdir(parents=True, exist_ok=True)
-        _prune(folder.parent, KEEP_VERSIONS)
+    """This code version's folder of compiled kernels for this CPU (made on first use; older versions beyond
+    KEEP_VERSIONS removed then)."""
+    version = machine_cache_root() / code_hash()
+    if not version.is_dir():
+        version.mkdir(parents=True, exist_ok=True)
+        _prune(version.parent, KEEP_VERSIONS)
+    folder = version / cpu_key()
+    folder.mkdir(exist_ok=True)
     return folder
 
 
@@ -89,7 +105,7 @@ class MachineCacheLocator(caching.InTreeCacheLocator):
             return None
         try:
             return super().from_function(py_func, py_file)
-        except OSError:  # (the cache root itself cannot be made)
+        except (OSError, RuntimeError):  # (the cache root cannot be made, or there is no home to put it in)
             return None
 
 

@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from batbot.core.compile_cache import _prune
+from batbot.core.compile_cache import _prune, cpu_key
 from batbot.core.provenance import code_hash
 
 # Compile (or load) world.kernels.minus_rotor_share, check its result, and print numba's cache hits and misses.
@@ -40,10 +40,19 @@ def test_a_kernel_is_compiled_once_into_the_machine_cache_and_loaded_from_it_aft
     home = tmp_path / "cache-home"
     assert _probe({"XDG_CACHE_HOME": str(home)}) == (0, 1)  # compiled, then written
     files = _cached_files(home)
-    # The path holds the code version and the folder inside core/, nothing of where this checkout is.
-    assert files and all(f.startswith(f"batbot/numba/{code_hash()}/core/world/kernels.minus_rotor_share")
+    # The path holds the code version, the CPU and the folder inside core/, nothing of where this checkout is.
+    assert files and all(f.startswith(f"batbot/numba/{code_hash()}/{cpu_key()}/core/world/kernels.minus_rotor_share")
                           for f in files), files
     assert _probe({"XDG_CACHE_HOME": str(home)}) == (1, 0)  # the next process loads it
+
+
+def test_another_cpu_target_gets_its_own_folder(tmp_path):
+    """Nodes of a cluster sharing one home (or numba told to compile for a generic CPU) never share cache files."""
+    home = tmp_path / "cache-home"
+    assert _probe({"XDG_CACHE_HOME": str(home)}) == (0, 1)
+    assert _probe({"XDG_CACHE_HOME": str(home), "NUMBA_CPU_NAME": "generic"}) == (0, 1)  # compiled again, apart
+    folders = sorted({f.split("/")[3] for f in _cached_files(home)})
+    assert len(folders) == 2 and cpu_key() in folders and any(f.startswith("generic-") for f in folders), folders
 
 
 def test_numba_s_own_cache_dir_is_left_to_the_user(tmp_path):
