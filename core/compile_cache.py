@@ -95,7 +95,10 @@ class MachineCacheLocator(caching.InTreeCacheLocator):
     def __init__(self, py_func, py_file):
         super().__init__(py_func, py_file)
         folder = Path(py_file).resolve().parent.relative_to(CORE_DIR.resolve())
-        self._cache_path = str(kernel_cache_dir() / "core" / folder)
+        self._machine_path = str(kernel_cache_dir() / "core" / folder)
+
+    def get_cache_path(self) -> str:
+        return self._machine_path
 
     @classmethod
     def from_function(cls, py_func, py_file):
