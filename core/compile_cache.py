@@ -33,7 +33,7 @@ from numba.core.codegen import get_host_cpu_features
 
 from .provenance import CORE_DIR, code_hash
 
-__all__ = ["njit", "MachineCacheLocator", "kernel_cache_dir", "use_machine_cache"]
+__all__ = ["njit", "MachineCacheLocator", "cpu_key", "kernel_cache_dir", "use_machine_cache"]
 
 KEEP_VERSIONS = 8  # code versions whose kernels stay on disk (~2 MB each)
 # numba's default locators, in its order (numba.core.caching; listed in its "Notes on caching"): after ours.
@@ -80,21 +80,13 @@ def _prune(root: Path, keep: int) -> None:
         shutil.rmtree(old, ignore_errors=True)
 
 
-def _in_core(py_file: str) -> bool:
-    try:
-        Path(py_file).resolve().relative_to(CORE_DIR.resolve())
-    except ValueError:
-        return False
-    return True
-
-
 class MachineCacheLocator(caching.InTreeCacheLocator):
     """numba's in-tree locator (the file's content hash as its stamp, its line as the disambiguator) with the
     cache folder moved to kernel_cache_dir(); only for files of batbot.core (others: numba's own locators)."""
 
     def __init__(self, py_func, py_file):
         super().__init__(py_func, py_file)
-        folder = Path(py_file).resolve().parent.relative_to(CORE_DIR.resolve())
+        folder = Path(py_file).resolve().parent.relative_to(CORE_DIR)  # (CORE_DIR is resolved)
         self._machine_path = str(kernel_cache_dir() / "core" / folder)
 
     def get_cache_path(self) -> str:
@@ -104,7 +96,7 @@ class MachineCacheLocator(caching.InTreeCacheLocator):
     def from_function(cls, py_func, py_file):
         """A locator for a kernel of batbot.core whose cache folder can be written, else None (numba then asks
         its next locator)."""
-        if not _in_core(py_file):
+        if not Path(py_file).resolve().is_relative_to(CORE_DIR):
             return None
         try:
             return super().from_function(py_func, py_file)
@@ -112,16 +104,12 @@ class MachineCacheLocator(caching.InTreeCacheLocator):
             return None
 
 
-def use_machine_cache() -> bool:
-    """Put MachineCacheLocator first in numba's locators unless the user chose the cache's place; True if it is
-    (now or already) in use."""
-    ours = f"{MachineCacheLocator.__module__}.{MachineCacheLocator.__qualname__}"
-    if numba_config.CACHE_LOCATOR_CLASSES.startswith(ours):
-        return True
-    if numba_config.CACHE_DIR or numba_config.CACHE_LOCATOR_CLASSES:
-        return False
-    numba_config.CACHE_LOCATOR_CLASSES = ",".join((ours, *NUMBA_LOCATORS))
-    return True
+def use_machine_cache() -> None:
+    """Put MachineCacheLocator first in numba's locators, unless the user chose the cache's place (which includes
+    a second call: the list is then set)."""
+    if not (numba_config.CACHE_DIR or numba_config.CACHE_LOCATOR_CLASSES):
+        ours = f"{MachineCacheLocator.__module__}.{MachineCacheLocator.__qualname__}"
+        numba_config.CACHE_LOCATOR_CLASSES = ",".join((ours, *NUMBA_LOCATORS))
 
 
 use_machine_cache()

@@ -5,11 +5,13 @@ import os
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
 from batbot.core.compile_cache import _prune, cpu_key
 from batbot.core.provenance import code_hash
+from batbot.core.world import kernels
 
 # Compile (or load) world.kernels.minus_rotor_share, check its result, and print numba's cache hits and misses.
 PROBE = """
@@ -67,6 +69,8 @@ def test_a_cache_home_that_cannot_be_written_falls_back_to_numba_s_own(tmp_path)
     blocked.write_text("not a folder")
     hits, misses = _probe({"XDG_CACHE_HOME": str(blocked)})  # the kernel still runs, with numba's in-tree cache
     assert hits + misses == 1
+    in_tree = Path(kernels.__file__).parent / "__pycache__"  # (a hit can only have come from there)
+    assert list(in_tree.glob("kernels.minus_rotor_share-*.nbi"))
 
 
 def test_only_the_newest_code_versions_are_kept(tmp_path):
