@@ -31,10 +31,10 @@ REPRO_RUN := runs/paper-reproduction
 REPRO_OUT := reports/paper-reproduction
 reproduce: $(STAMP)
 	@date +%s > .reproduce-started
-	$(BIN)/batbot sweep paper --out $(REPRO_RUN) --recompute-stale
-	$(BIN)/batbot sweep paper-printed --out $(REPRO_RUN)-printed --recompute-stale
-	$(BIN)/batbot sweep restitution --out $(REPRO_RUN)-restitution --recompute-stale
-	$(BIN)/batbot sweep pareto --out $(REPRO_RUN)-pareto --recompute-stale
+	@# The four sweeps on one local cluster (its workers start and load the code once); the later ones take their
+	@# throws from the paper sweep's 1000 (throw i does not depend on how many are drawn).
+	$(BIN)/batbot sweep paper paper-printed restitution pareto --out $(REPRO_RUN) --out $(REPRO_RUN)-printed \
+		--out $(REPRO_RUN)-restitution --out $(REPRO_RUN)-pareto --recompute-stale
 	@# The figures' trials and the estimator evaluation (one process each) beside the analyses (one per core, whose
 	@# tail leaves a core idle); their output is printed when all three are done.
 	$(BIN)/batbot simulate --n 6 --seed 2006 --log all --render --out $(REPRO_RUN)/figures \

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from contextlib import nullcontext
 from pathlib import Path
 from typing import Annotated
 
@@ -93,8 +94,11 @@ def simulate(
 
 
 def sweep(
-    spec: Annotated[Path, typer.Argument(help="Sweep spec (TOML) or a shipped name (paper, smoke).")],
-    out: Annotated[Path, typer.Option(help="Run folder: trials/, logs/, results.parquet.")] = Path("runs/sweep"),
+    spec: Annotated[list[Path], typer.Argument(help="Sweep spec (TOML) or a shipped name (paper, smoke); several run "
+                                                    "one after the other on one cluster.")],
+    out: Annotated[list[Path] | None, typer.Option(help="Run folder: trials/, logs/, results.parquet; one per spec, "
+                                                        "in the specs' order (default: runs/sweep for one spec).")]
+    = None,
     scheduler: Annotated[str | None, typer.Option(help="Dask scheduler address (tcp://host:8786); "
                                                        "default: a local cluster on all cores.")] = None,
     workers: Annotated[int | None, typer.Option(min=0, max=1024, help="Local worker processes (0: in this "
@@ -107,26 +111,76 @@ def sweep(
                                   "sweep refuses to mix them in).")] = False,
 ) -> None:
     """Run a grid of configurations x a throw set x a seed, in parallel; resumable; paired variants."""
+    import os
+
     from batbot.core.experiments.executor import SWEEP_LOGS, LogPolicy, log_policy
-    from batbot.core.experiments.rows import condition_column
-    from batbot.core.experiments.sweep import base_config, load_spec, run_sweep
-    from batbot.core.throws.files import write_throws
+    from batbot.core.experiments.sweep import SharedCluster, load_spec
 
     if log is not None:
         log_policy(log, SWEEP_LOGS)
     if image_rate is not None:
         LogPolicy().with_images(image_rate)
-    sweep_spec = load_spec(spec)
-    out = writable_dir(out)  # absolute: a worker's working directory is not the client's
-    base = base_config(sweep_spec)
-    source = sweep_spec.throws
-    df = throw_set(base, Path(source.file) if source.file else None, source.n or 0, sweep_spec.seed)
+    outs = _sweep_outs(spec, out)
+    sweeps = [(load_spec(path), writable_dir(folder)) for path, folder in zip(spec, outs, strict=True)]  # all checked
+    # before any runs (writable_dir: absolute, as a worker's working directory is not the client's)
+    local = scheduler is None and workers != 0 and len(sweeps) > 1
+    with SharedCluster(workers or os.cpu_count() or 1) if local else nullcontext() as cluster:
+        throws = _ThrowSets()
+        for sweep_spec, folder in sweeps:
+            _run_one_sweep(sweep_spec, folder, throws, scheduler, workers, log, image_rate, recompute_stale, cluster)
+
+
+def _sweep_outs(specs: list[Path], outs: list[Path] | None) -> list[Path]:
+    """One run folder per spec: as given (as many, all different), or runs/sweep for a single spec."""
+    if not outs:
+        if len(specs) > 1:
+            raise InputError("--out", f"none given for {len(specs)} specs; give one --out per spec, in their order")
+        return [Path("runs/sweep")]
+    if len(outs) != len(specs):
+        raise InputError("--out", f"{len(outs)} given for {len(specs)} specs; give one --out per spec, in their order")
+    resolved = [folder.expanduser().absolute() for folder in outs]
+    if len(set(resolved)) != len(resolved):
+        twice = next(str(folder) for folder in outs if resolved.count(folder.expanduser().absolute()) > 1)
+        raise InputError("--out", f"{twice!r} is given twice; every spec needs its own run folder")
+    return outs
+
+
+class _ThrowSets:
+    """The throw sets of the sweeps of one command: a spec whose throws are the first n of a set already drawn (the
+    same config, ball and seed: throw i does not depend on n) takes them from it instead of aiming them again."""
+
+    def __init__(self):
+        self._drawn: dict[tuple, object] = {}
+
+    def of(self, spec, base):
+        source = spec.throws
+        if source.file:
+            return throw_set(base, Path(source.file), 0, spec.seed)
+        key = (base.throws.model_dump_json(), base.ball.model_dump_json(), spec.seed)
+        drawn = self._drawn.get(key)
+        if drawn is None or len(drawn) < source.n:
+            drawn = self._drawn[key] = throw_set(base, None, source.n, spec.seed)
+        if len(drawn) == source.n:
+            return drawn
+        first = drawn.iloc[: source.n].copy()
+        first.attrs = dict(drawn.attrs)
+        return first
+
+
+def _run_one_sweep(sweep_spec, out: Path, throws: _ThrowSets, scheduler, workers, log, image_rate, recompute_stale,
+                   cluster) -> None:
+    """One spec of `batbot sweep`: its throws, its trials (with a progress bar) and its summary tables."""
+    from batbot.core.experiments.rows import condition_column
+    from batbot.core.experiments.sweep import base_config, run_sweep
+    from batbot.core.throws.files import write_throws
+
+    df = throws.of(sweep_spec, base_config(sweep_spec))
     write_throws(df, out / "throws.parquet")
-    with progress_bar("trials") as bar:
+    with progress_bar(f"{sweep_spec.name} trials") as bar:
         task = bar.add_task("trials", total=None)
         frame = run_sweep(sweep_spec, df, out, scheduler=scheduler, workers=workers, log=log,
                           progress=lambda done, total: bar.update(task, completed=done, total=total),
-                          recompute_stale=recompute_stale, image_rate_hz=image_rate)
+                          recompute_stale=recompute_stale, image_rate_hz=image_rate, cluster=cluster)
     variant = condition_column("planner.variant")
     for label, part in frame.groupby([variant, "condition"] if variant in frame else ["condition"], sort=False):
         print_run_summary(part, f"{sweep_spec.name}: {label}")

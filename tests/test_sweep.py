@@ -245,3 +245,61 @@ def test_a_sweep_on_an_external_cluster_gives_the_in_process_rows_and_resumes_ex
     logs = {p.stem for p in (client_dir / "rel" / "logs").glob("*.mcap")}
     assert misses <= logs and logs <= set(got.trial_id)  # the failures' MCAPs came back (and only trials')
     assert not [p for p in worker_dir.rglob("*") if p.is_file() and p.suffix in (".json", ".mcap", ".parquet")]
+
+
+def test_several_specs_on_one_cluster_give_each_its_own_rows_and_throws(reference, tmp_path):
+    """`batbot sweep A B --out a --out b`: one local cluster for both; each folder gets the rows and the throws file
+    its spec gets alone."""
+    from batbot.core.throws.files import read_throws, write_throws
+
+    spec, expected = reference
+    (tmp_path / "six").mkdir()
+    (tmp_path / "three").mkdir()
+    six, three = write_spec(tmp_path / "six", n=6), write_spec(tmp_path / "three", n=3)
+    outs = [tmp_path / "a", tmp_path / "b"]
+    proc = subprocess.run([*BATBOT, "sweep", str(six), str(three), "--out", str(outs[0]), "--out", str(outs[1]),
+                           "--workers", "2"], capture_output=True, text=True, env=ENV, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    pd.testing.assert_frame_equal(pd.read_parquet(outs[0] / "results.parquet"), expected)
+    first_three = expected[expected.throw_id < 3].reset_index(drop=True)
+    pd.testing.assert_frame_equal(pd.read_parquet(outs[1] / "results.parquet"), first_three)
+    alone = tmp_path / "alone.parquet"
+    write_throws(throws_for(load_spec(three)), alone)
+    pd.testing.assert_frame_equal(read_throws(outs[1] / "throws.parquet"), read_throws(alone))
+
+
+@pytest.mark.parametrize(("outs", "fragment"), [
+    ([], "none given for 2 specs"),
+    (["a"], "1 given for 2 specs"),
+    (["a", "a"], "'a' is given twice"),
+])
+def test_several_specs_need_one_distinct_out_each(tmp_path, outs, fragment):
+    spec_path = write_spec(tmp_path, n=1)
+    args = [a for out in outs for a in ("--out", out)]
+    proc = subprocess.run([*BATBOT, "sweep", str(spec_path), str(spec_path), *args, "--workers", "0"],
+                          capture_output=True, text=True, env=ENV, timeout=120, cwd=tmp_path)
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1 and "Traceback" not in proc.stderr
+    assert "--out" in lines[0] and fragment in lines[0], lines[0]
+    assert not (tmp_path / "a").exists()  # refused before anything was written
+
+
+def test_a_spec_whose_throws_were_drawn_takes_the_first_n_of_them(tmp_path, monkeypatch):
+    """Throw i does not depend on n, so the second spec of a command (same throw config, ball and seed, fewer throws)
+    takes the first n of the set already drawn, with its attributes, instead of aiming them again."""
+    from batbot.cli import cmd_runs
+    from batbot.core.experiments.sweep import base_config
+
+    calls = []
+    draw = cmd_runs.throw_set
+    monkeypatch.setattr(cmd_runs, "throw_set", lambda *a: calls.append(a[2]) or draw(*a))
+    sets = cmd_runs._ThrowSets()
+    for name in ("six", "three"):
+        (tmp_path / name).mkdir()
+    six, three = load_spec(write_spec(tmp_path / "six", n=6)), load_spec(write_spec(tmp_path / "three", n=3))
+    sets.of(six, base_config(six))
+    got = sets.of(three, base_config(three))
+    assert calls == [6]
+    alone = throws_for(three)
+    pd.testing.assert_frame_equal(got, alone)
+    assert got.attrs == alone.attrs

@@ -260,12 +260,13 @@ def plan_tasks(spec: SweepSpec, throws: pd.DataFrame) -> list[tuple[str, dict, E
 def run_sweep(spec: SweepSpec, throws: pd.DataFrame, out: Path, scheduler: str | None = None,
               workers: int | None = None, log: str | None = None,
               progress: Callable[[int, int], None] | None = None, recompute_stale: bool = False,
-              image_rate_hz: float | None = None) -> pd.DataFrame:
+              image_rate_hz: float | None = None, cluster: SharedCluster | None = None) -> pd.DataFrame:
     """Run every trial not done yet; gather all into out/results.parquet; return the frame.
 
     A finished trial computed by other code (another code hash, core/provenance.py) is never reused
     silently: the sweep stops with an InputError naming how many and which code, unless
-    `recompute_stale`, which recomputes them."""
+    `recompute_stale`, which recomputes them. `cluster`: a local cluster shared with other sweeps (in place of
+    `scheduler` and `workers`), so that its workers start, and load the code, once for all of them."""
     policy = log_policy(log or spec.log, SWEEP_LOGS).with_images(
         spec.image_rate_hz if image_rate_hz is None else image_rate_hz)
     out = Path(out).expanduser().absolute()  # the client's --out, whatever the workers' working directories
@@ -285,6 +286,8 @@ def run_sweep(spec: SweepSpec, throws: pd.DataFrame, out: Path, scheduler: str |
         progress(finished, total)
     args = [(t[2].model_dump_json(), t[1], t[3], spec.seed, policy, spec.name, condition_label(t[1], spec))
             for t in todo]
+    if cluster is not None and args:
+        scheduler = cluster.address
     for result in _execute(args, scheduler, workers):
         store_result(out, result)
         finished += 1
@@ -392,6 +395,33 @@ def _close_cluster(cluster, timeout_s: float = 30.0) -> None:
         cluster.close(timeout=timeout_s)
     except Exception as exc:  # noqa: BLE001 - the rows are safe; the processes end with this one
         logging.getLogger("batbot.sweep").warning("the local Dask cluster did not close cleanly: %s", exc)
+
+
+class SharedCluster:
+    """One local Dask cluster for several sweeps run one after the other (`batbot sweep` with several specs),
+    started when the first of them has a trial to run; close it with `close` (or use `with`)."""
+
+    def __init__(self, workers: int):
+        self.workers = workers
+        self._cluster = None
+
+    @property
+    def address(self) -> str:
+        """The scheduler's address, the cluster started on first use."""
+        if self._cluster is None:
+            self._cluster = local_cluster(self.workers)
+        return self._cluster.scheduler_address
+
+    def close(self) -> None:
+        if self._cluster is not None:
+            _close_cluster(self._cluster)
+            self._cluster = None
+
+    def __enter__(self) -> SharedCluster:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
 
 def local_cluster(workers: int):
