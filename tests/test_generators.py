@@ -115,3 +115,39 @@ def test_a_late_ruckig_re_plan_is_not_taken(robot):
     assert planner.plan.lateness <= TICK
     q_tb = log[LEAD + int(round(T_B / TICK))][1]
     assert np.linalg.norm(robot.bat_point(q_tb, planner.q_b[4]) - (NOMINAL + [0.0, 0.0, 0.02])) < 0.02
+
+
+def _bisected_with_whole_plans(gen: JerkLimitedGenerator, r: SwingRequest) -> float | None:
+    """`lowest_scale`'s bisection on `_on_time` (the whole SW and HT plans at every step): the reference."""
+    if not gen._on_time(1.0, r):
+        return None
+    lo, hi = gen.SCALE_MIN, 1.0
+    if gen._on_time(lo, r):
+        return lo
+    while hi - lo > gen.SCALE_TOLERANCE * hi:
+        mid = np.sqrt(lo * hi)
+        lo, hi = (lo, mid) if gen._on_time(mid, r) else (mid, hi)
+    return hi
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.floats(-1.0, 1.0), min_size=16, max_size=16), st.floats(0.1, 0.6),
+       st.lists(st.floats(-3.0, 0.0), min_size=4, max_size=4))
+def test_the_bisection_probe_decides_as_the_whole_plans_do(robot, u, duration, log_scales):
+    """The bisection's probe (inputs checked once, Ruckig's duration only) says on time exactly when the whole plans
+    do, at any scale, for any request (targets beyond a bound or Ruckig failures included), so the lowest scale is
+    the one the whole plans bisect to."""
+    lim = robot.limits
+    q_min, q_max = np.asarray(lim.position_min), np.asarray(lim.position_max)
+    x = np.asarray(u).reshape(4, 4)
+    q_s = q_min + (q_max - q_min) * (x[0] + 1) / 2
+    q_b = np.clip(q_s + 0.4 * x[1], q_min, q_max)  # rad: near enough to be on time at some scales
+    c_v = 1.2 * x[2] * np.asarray(lim.velocity_max)  # beyond the bound for |x| > 1 / 1.2: refused at every scale
+    c_a = 0.05 * x[3] * np.asarray(lim.acceleration_max)  # beyond the lower scales' bound: refused there
+    r = SwingRequest(q_s, q_b, c_v, c_a, duration)
+    gen = JerkLimitedGenerator(lim)
+    probe = gen._probe_inputs(r)
+    for scale in (1.0, *(10.0 ** s for s in log_scales)):
+        expected = gen._on_time(scale, r)
+        assert (probe is not None and gen._probe_on_time(scale, *probe)) == expected
+    assert gen.lowest_scale(r) == _bisected_with_whole_plans(JerkLimitedGenerator(lim), r)

@@ -32,6 +32,7 @@ import numpy as np
 from ..errors import TrajectoryError
 from .dynamics_check import Violation
 from .jerk_limited import JerkLimited, JerkLimitedPlanner
+from .joint_inputs import check_duration
 from .polynomials import Polynomial, Quintic, Septic
 from .refusal import Refusal, RefusalKind
 
@@ -226,28 +227,57 @@ class JerkLimitedGenerator:
 
     def _on_time(self, scale: float, r: SwingRequest) -> bool:
         """Whether both segments reach the terminal state within the swing time at `scale` (a Ruckig failure
-        at that scale counts as not), planned by two probe planners re-bounded to the scale."""
-        if self._probes is None:
-            self._probes = self._build(1.0, ("sw", "ht"))
-        for name, joints in (("sw", SW), ("ht", HT)):
-            self._probes[name].rebound(scale * self.a_max[joints], scale * self.j_max[joints])
+        at that scale counts as not), planned by two probe planners re-bounded to the scale: the whole plans
+        (the reference of `_probe_on_time`)."""
+        self._rebound_probes(scale)
         try:
             sw, ht = self._segments(self._probes, r, keep=False)
         except TrajectoryError:
             return False
         return max(sw.lateness, ht.lateness) <= ON_TIME
 
+    def _rebound_probes(self, scale: float) -> None:
+        if self._probes is None:
+            self._probes = self._build(1.0, ("sw", "ht"))
+        for name, joints in (("sw", SW), ("ht", HT)):
+            self._probes[name].rebound(scale * self.a_max[joints], scale * self.j_max[joints])
+
+    def _probe_inputs(self, r: SwingRequest) -> tuple[dict[str, dict], float] | None:
+        """The SW and HT segments' inputs as `_segment` passes them, checked once for the whole bisection, and the
+        minimum duration (s); None when no scale can plan them."""
+        self._rebound_probes(1.0)
+        inputs = {}
+        try:
+            duration = check_duration("min_duration", max(r.duration, 0.0), allow_zero=True)
+            for name, joints in (("sw", SW), ("ht", HT)):
+                zeros = np.zeros(self._probes[name].n)
+                inputs[name] = self._probes[name].fixed_inputs(r.q_s[joints] + zeros, 0.0 + zeros, 0.0 + zeros,
+                                                               r.q_b[joints], r.c_v[joints], r.c_a[joints])
+        except TrajectoryError:
+            return None
+        return inputs, duration
+
+    def _probe_on_time(self, scale: float, inputs: dict[str, dict], duration: float) -> bool:
+        """`_on_time` from `_probe_inputs`: the same Ruckig calls, without building the plans."""
+        self._rebound_probes(scale)
+        for name in ("sw", "ht"):
+            planned = self._probes[name].duration_within(inputs[name], duration)
+            if planned is None or max(planned - duration, 0.0) > ON_TIME:
+                return False
+        return True
+
     def lowest_scale(self, r: SwingRequest) -> float | None:
         """The lowest uniform acceleration/jerk scale in [SCALE_MIN, 1] at which the swing is on time (bisection,
         assuming later-is-lower: lower bounds never make a profile shorter); None when even full bounds are late."""
-        if not self._on_time(1.0, r):
+        probe = self._probe_inputs(r)
+        if probe is None or not self._probe_on_time(1.0, *probe):
             return None
         lo, hi = self.SCALE_MIN, 1.0
-        if self._on_time(lo, r):
+        if self._probe_on_time(lo, *probe):
             return lo
         while hi - lo > self.SCALE_TOLERANCE * hi:
             mid = math.sqrt(lo * hi)  # the scale spans decades: bisect its logarithm
-            lo, hi = (lo, mid) if self._on_time(mid, r) else (mid, hi)
+            lo, hi = (lo, mid) if self._probe_on_time(mid, *probe) else (mid, hi)
         return hi
 
     def start(self, request: SwingRequest, check: Check, t: float) -> tuple[SwingPlan | None, Refusal | None]:

@@ -162,14 +162,18 @@ def _check_not_mirror_arc(v: dict[str, list[float]]) -> None:
     as many, kills the process with a segmentation fault. Perturbed by 1e-14 relative they plan
     normally; no crash or failure was found in ~570k random inputs outside this family.
     """
-    columns = zip(*(v[k] for k in ("q0", "qb", "v0", "vb", "a0", "ab")), strict=True)
-    for i, (q0, qb, v0, vb, a0, ab) in enumerate(columns):  # plain floats: this runs every 1 ms tick
-        if (abs(qb - q0) <= _MIRROR_RTOL * max(abs(q0), 1.0) and abs(ab - a0) <= _MIRROR_RTOL * abs(a0)
-                and abs(vb + v0) <= _MIRROR_RTOL * abs(v0) and a0 * v0 < 0.0):
+    for i, (q0, qb) in enumerate(zip(v["q0"], v["qb"], strict=True)):  # plain floats: this runs every 1 ms tick
+        if abs(qb - q0) > _MIRROR_RTOL * max(abs(q0), 1.0):
+            continue  # (the common case: the rest of the test only for a joint that ends where it starts)
+        v0, vb, a0, ab = v["v0"][i], v["vb"][i], v["a0"][i], v["ab"][i]
+        if abs(ab - a0) <= _MIRROR_RTOL * abs(a0) and abs(vb + v0) <= _MIRROR_RTOL * abs(v0) and a0 * v0 < 0.0:
             raise TrajectoryError(
                 f"joint {i}: qb = q0 = {q0}, ab = a0 = {a0}, vb = -v0 = {vb} is a constant-acceleration "
                 "arc, on which ruckig 0.19 crashes or fails; perturb the target (1e-12 relative is enough)"
             )
+
+
+_PLANNED = (ruckig.Result.Working, ruckig.Result.Finished)  # the results of a calculate that planned
 
 
 def _one_line(exc: BaseException) -> str:
@@ -213,13 +217,13 @@ class JerkLimitedPlanner:
             x = np.array((q0, v0, a0, qb, vb, ab), dtype=float)
         except ValueError:
             x = None
-        fine = x is not None and x.shape == (6, self.n) and math.isfinite(float(x.sum()))
-        if fine:  # plain floats for the n-joint comparisons (a numpy call costs more on 2 joints)
-            rows = x[4:].tolist()
-            fine = all(abs(vb) <= vm and abs(ab) <= am for vb, ab, vm, am in
-                       zip(rows[0], rows[1], self._v_max_list, self._a_max_list, strict=True))
+        rows = x.tolist() if x is not None and x.shape == (6, self.n) else None
+        # plain floats for the n-joint tests (a numpy call costs more on 2 joints); a sum is finite only if all are
+        fine = rows is not None and math.isfinite(sum(map(sum, rows))) and all(
+            abs(vb) <= vm and abs(ab) <= am for vb, ab, vm, am in
+            zip(rows[4], rows[5], self._v_max_list, self._a_max_list, strict=True))
         if fine:
-            v = dict(zip(("q0", "v0", "a0", "qb", "vb", "ab"), x.tolist(), strict=True))
+            v = dict(zip(("q0", "v0", "a0", "qb", "vb", "ab"), rows, strict=True))
         else:
             arrays = joint_vectors(q0=q0, v0=v0, a0=a0, qb=qb, vb=vb, ab=ab)
             if arrays["q0"].shape[0] != self.n:
@@ -228,6 +232,35 @@ class JerkLimitedPlanner:
             v = {k: a.tolist() for k, a in arrays.items()}
         _check_not_mirror_arc(v)
         return v
+
+    def fixed_inputs(self, q0, v0, a0, qb, vb, ab) -> dict[str, list[float]]:
+        """The six inputs as float lists, checked as `plan` checks them except against the acceleration bound (the
+        bound a `rebound` changes): for planning the same inputs under many bounds (`duration_within`). Raises
+        TrajectoryError as `plan` does."""
+        arrays = joint_vectors(q0=q0, v0=v0, a0=a0, qb=qb, vb=vb, ab=ab)
+        if arrays["q0"].shape[0] != self.n:
+            raise TrajectoryError(f"the planner has {self.n} joints, the inputs {arrays['q0'].shape[0]}")
+        _check_limits({**arrays, "v_max": self.v_max, "a_max": np.full(self.n, math.inf), "j_max": self.j_max})
+        v = {k: a.tolist() for k, a in arrays.items()}
+        _check_not_mirror_arc(v)
+        return v
+
+    def duration_within(self, v: dict[str, list[float]], min_duration: float) -> float | None:
+        """The duration (s) Ruckig plans for `fixed_inputs` v and a validated min_duration (s) under the current
+        bounds, or None where `plan` would raise (a target acceleration beyond the bound, or Ruckig failing): the
+        bisection's probe, which needs nothing of the plan but its duration."""
+        if any(abs(ab) > am for ab, am in zip(v["ab"], self._a_max_list, strict=True)):
+            return None
+        inp = self._inp
+        inp.current_position, inp.current_velocity, inp.current_acceleration = v["q0"], v["v0"], v["a0"]
+        inp.target_position, inp.target_velocity, inp.target_acceleration = v["qb"], v["vb"], v["ab"]
+        inp.minimum_duration = min_duration
+        traj = ruckig.Trajectory(self.n)
+        try:
+            result = self._otg.calculate(inp, traj)
+        except (ruckig.RuckigError, RuntimeError):
+            return None
+        return float(traj.duration) if result in _PLANNED else None
 
     def plan(self, q0, v0, a0, qb, vb, ab, min_duration: float) -> JerkLimited:
         """From (q0, v0, a0) to (qb, vb, ab), all (n,) in rad, rad/s, rad/s^2, taking >= min_duration s.
@@ -244,7 +277,7 @@ class JerkLimitedPlanner:
             result = self._otg.calculate(inp, traj)
         except (ruckig.RuckigError, RuntimeError) as exc:
             raise TrajectoryError(f"ruckig rejected the input: {_one_line(exc)}") from None
-        if result not in (ruckig.Result.Working, ruckig.Result.Finished):
+        if result not in _PLANNED:
             raise TrajectoryError(
                 f"ruckig failed with {result} for q0={v['q0']}, v0={v['v0']}, a0={v['a0']}, qb={v['qb']}, "
                 f"vb={v['vb']}, ab={v['ab']}, min_duration={min_duration}"

@@ -6,6 +6,8 @@ Every trajectory function works on n joints at once: inputs are scalars or 1-D a
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import numpy.typing as npt
 
@@ -35,6 +37,8 @@ def joint_vectors(**named: npt.ArrayLike) -> dict[str, np.ndarray]:
 
 def check_duration(name: str, value: float, *, allow_zero: bool) -> float:
     """Return `value` as a float (s) if finite and > 0 (or >= 0 when allow_zero)."""
+    if type(value) is float and (0.0 <= value if allow_zero else 0.0 < value) and value < math.inf:
+        return value  # the common case, in plain floats (it runs for every Ruckig plan of the 1 kHz loop)
     if np.ndim(value) != 0:
         raise TrajectoryError(f"{name} must be a scalar duration in s, got shape {np.shape(value)}")
     value = float(value)
