@@ -373,9 +373,12 @@ def sweep_scaling(config_name: str, throws: int, tmp: Path, repeats: int = 3) ->
 def shared_frames_gain(config: ExperimentConfig, throws: int, seed: int = 11) -> dict:
     """The paper sweep's grid (three generators x both estimators) on `throws` throws in this process: every trial
     with its own camera frames (grid by grid, as before the frames were shared), then throw by throw with the frames
-    shared (core/sensing/vision/replay.py, as a sweep's batches run them): trials per second of each, the frames
-    replayed and the replays that went on alone, and whether every row came out the same."""
+    shared (core/sensing/vision/replay.py), then with the ticks before the first swing attempt shared too
+    (core/experiments/shared_start.py, as a sweep's batches run them): trials per second of each, the frames
+    replayed, the replays that went on alone, the starts taken over and the ticks they skipped, and whether every
+    row came out the same."""
     from batbot.core.experiments.executor import SWEEP_LOGS, execute_trial
+    from batbot.core.experiments.shared_start import SharedStarts
     from batbot.core.experiments.trial import Throw
     from batbot.core.sensing.vision.replay import SharedFrames
     from batbot.core.throws.aiming import generate_throws
@@ -385,6 +388,7 @@ def shared_frames_gain(config: ExperimentConfig, throws: int, seed: int = 11) ->
                for e in ("rls", "kalman")]
     balls = [Throw.from_row(r) for r in generate_throws(config.throws, config.ball, throws, seed).to_dict("records")]
     robot, policy, frames = Robot(config.robot_profile), SWEEP_LOGS["none"], SharedFrames()
+    both, starts = SharedFrames(), SharedStarts()
     with BatWorld(robot, config.sim, config.ball) as world:
         execute_trial(configs[0], robot, world, balls[0], seed, None, policy)  # warm
         t0 = time.perf_counter()
@@ -392,12 +396,20 @@ def shared_frames_gain(config: ExperimentConfig, throws: int, seed: int = 11) ->
         t1 = time.perf_counter()
         shared = [execute_trial(c, robot, world, b, seed, None, policy, frames=frames) for b in balls for c in configs]
         t2 = time.perf_counter()
-    by_id = {row["trial_id"]: json.dumps(row, sort_keys=True) for row in shared}
+        started = [execute_trial(c, robot, world, b, seed, None, policy, frames=both, starts=starts) for b in balls
+                   for c in configs]
+        t3 = time.perf_counter()
+        starts.release()
+    by_id = {row["trial_id"]: json.dumps(row, sort_keys=True) for row in alone}
     return {"trials": len(alone), "alone_trials_per_s": len(alone) / (t1 - t0),
             "shared_trials_per_s": len(shared) / (t2 - t1), "speed-up": (t1 - t0) / (t2 - t1),
             "frames_replayed": frames.counts.replayed, "recordings": frames.counts.recorded,
             "replays_gone_alone": frames.counts.forked,
-            "rows_identical": all(by_id[row["trial_id"]] == json.dumps(row, sort_keys=True) for row in alone)}
+            "starts_shared_trials_per_s": len(started) / (t3 - t2), "starts speed-up": (t2 - t1) / (t3 - t2),
+            "starts_saved": starts.counts.saved, "starts_taken_over": starts.counts.forked,
+            "ticks_skipped": starts.counts.ticks_skipped,
+            "rows_identical": all(by_id[row["trial_id"]] == json.dumps(row, sort_keys=True)
+                                  for row in (*shared, *started))}
 
 
 def compile_cost(tmp: Path) -> dict:

@@ -59,8 +59,12 @@ def print_results(results: dict, console: Console) -> None:
         console.print(f"Shared camera frames (the paper grid, {shared['trials']} trials, one core): "
                       f"{shared['alone_trials_per_s']:.2f} trials/s each alone, {shared['shared_trials_per_s']:.2f} "
                       f"throw by throw ({shared['speed-up']:.2f}×); {shared['frames_replayed']} frames replayed from "
-                      f"{shared['recordings']} recordings, {shared['replays_gone_alone']} replays went on alone; "
-                      f"rows identical: {'yes' if shared['rows_identical'] else 'NO'}")
+                      f"{shared['recordings']} recordings, {shared['replays_gone_alone']} replays went on alone"
+                      + (f"; with the starts shared too {shared['starts_shared_trials_per_s']:.2f} "
+                         f"({shared['starts speed-up']:.2f}× more; {shared['starts_taken_over']} trials took over one "
+                         f"of {shared['starts_saved']} starts, skipping {shared['ticks_skipped']} ticks)"
+                         if "starts_saved" in shared else "")
+                      + f"; rows identical: {'yes' if shared['rows_identical'] else 'NO'}")
     scaling = results["sweep_scaling"]
     console.print("Sweep scaling, steady state: " + ", ".join(
         f"{k} {v['trials_per_s']:.2f} trials/s" for k, v in scaling.items() if isinstance(v, dict))

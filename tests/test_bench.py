@@ -227,12 +227,14 @@ def test_the_stage_map_names_functions_that_exist():
     assert not missing
 
 
-def test_the_shared_frames_figure_runs_the_paper_grid_both_ways_and_compares_the_rows():
+def test_the_shared_frames_figure_runs_the_paper_grid_three_ways_and_compares_the_rows():
     out = shared_frames_gain(CONFIG, throws=1)
     assert out["trials"] == 6 and out["rows_identical"]
     assert out["recordings"] == 1 and out["frames_replayed"] > 5 * 200  # five trials replayed most of their frames
     assert out["alone_trials_per_s"] > 0 and out["shared_trials_per_s"] > 0
     assert out["speed-up"] == pytest.approx(out["shared_trials_per_s"] / out["alone_trials_per_s"])
+    assert out["starts_saved"] == 2 and out["starts_taken_over"] == 4  # each estimator's quintic; the others took over
+    assert out["ticks_skipped"] > 4 * 100 and out["starts_shared_trials_per_s"] > 0
 
 
 def test_machine_jitter_reports_a_consistent_spread():

@@ -20,6 +20,7 @@ from ..sensing.vision.replay import SharedFrames
 from ..world.robot import Robot
 from ..world.simulation import BatWorld
 from .outcome import Outcome
+from .shared_start import SharedStarts
 from .trial import Throw, TrialError, row_header, run_trial
 from .trial_log import write_trial_log
 
@@ -93,14 +94,16 @@ def error_row(config: ExperimentConfig, throw: Throw, seed: int, message: str) -
 
 
 def execute_trial(config: ExperimentConfig, robot: Robot, world: BatWorld, throw: Throw, seed: int,
-                  out: Path | None, log: LogPolicy, strobe: bool = False, frames: SharedFrames | None = None) -> dict:
+                  out: Path | None, log: LogPolicy, strobe: bool = False, frames: SharedFrames | None = None,
+                  starts: SharedStarts | None = None) -> dict:
     """Run one trial in `world`, write its MCAP (out/logs/<id>.mcap) and strobe (out/strobe/<id>.png) if asked,
     and return its row; any failure, writing included, becomes the trial's error row "<Type>: <message>".
-    `frames`: the camera frames shared with the other trials of its throw (`run_trial`)."""
+    `frames`, `starts`: the camera frames and the ticks before the first swing attempt shared with the other trials
+    of its throw (`run_trial`)."""
     try:
         outcome = run_trial(config, robot, throw, seed, keep_ticks=log.keeps_ticks, world=world,
                             strobe_every=STROBE_EVERY if strobe else None,
-                            image_every=log.image_every(config.vision.frame_rate_hz), frames=frames)
+                            image_every=log.image_every(config.vision.frame_rate_hz), frames=frames, starts=starts)
         row = outcome.row
         if out is not None and log.wants(row) and not log.keeps_ticks:
             outcome = _recorded_rerun(config, robot, world, throw, seed, log, row, frames)

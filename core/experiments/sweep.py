@@ -55,6 +55,7 @@ from ..world.simulation import BatWorld
 from .executor import SWEEP_LOGS, LoggedTrials, LogPolicy, error_row, execute_trial, log_policy
 from .rows import condition_column
 from .runs import write_results
+from .shared_start import SharedStarts
 from .trial import Throw, trial_id
 
 SWEEP_DIR = DATA_DIR / "sweeps"
@@ -185,27 +186,32 @@ def run_batch(batch: list[tuple]) -> list[TaskResult]:
 
 def batch_results(batch: list[tuple]):
     """Yield the TaskResult of each trial of `batch` in order as it finishes. Each configuration is validated once
-    per batch, and consecutive trials of the same throw share their camera frames (core/sensing/vision/replay.py)."""
+    per batch, and consecutive trials of the same throw share their camera frames (core/sensing/vision/replay.py)
+    and, but for the trajectory generator, their ticks before the first swing attempt (shared_start.py)."""
     configs: dict[str, ExperimentConfig] = {}
-    frames = SharedFrames()
-    for config_json, overrides, throw_row, seed, policy, sweep_name, label in batch:
-        config = configs.get(config_json)
-        if config is None:
-            config = configs[config_json] = ExperimentConfig.model_validate_json(config_json)
-        yield _one_trial(config, overrides, throw_row, seed, policy, sweep_name, label, frames)
+    frames, starts = SharedFrames(), SharedStarts()
+    try:
+        for config_json, overrides, throw_row, seed, policy, sweep_name, label in batch:
+            config = configs.get(config_json)
+            if config is None:
+                config = configs[config_json] = ExperimentConfig.model_validate_json(config_json)
+            yield _one_trial(config, overrides, throw_row, seed, policy, sweep_name, label, frames, starts)
+    finally:
+        starts.release()
 
 
 def _one_trial(config: ExperimentConfig, overrides: dict, throw_row: dict, seed: int, policy: LogPolicy,
-               sweep_name: str, label: str, frames: SharedFrames | None = None) -> TaskResult:
+               sweep_name: str, label: str, frames: SharedFrames | None = None,
+               starts: SharedStarts | None = None) -> TaskResult:
     throw = Throw.from_row(throw_row)
     _injected_crash(throw.throw_id)
     robot, world = _world(config)
     files: dict[str, bytes] = {}
     if policy.trials is LoggedTrials.NONE:
-        row = execute_trial(config, robot, world, throw, seed, None, policy, frames=frames)
+        row = execute_trial(config, robot, world, throw, seed, None, policy, frames=frames, starts=starts)
     else:
         with tempfile.TemporaryDirectory(prefix="batbot-trial-") as scratch:
-            row = execute_trial(config, robot, world, throw, seed, Path(scratch), policy, frames=frames)
+            row = execute_trial(config, robot, world, throw, seed, Path(scratch), policy, frames=frames, starts=starts)
             files = {p.relative_to(scratch).as_posix(): p.read_bytes() for p in sorted(Path(scratch).rglob("*"))
                      if p.is_file()}
     row = {**row, **sweep_columns(sweep_name, overrides, label), "speed": float(throw_row.get("speed", float("nan"))),

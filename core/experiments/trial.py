@@ -12,6 +12,7 @@ ball no swing could reach.
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import json
 import math
@@ -33,6 +34,7 @@ from ..world.robot import Robot
 from ..world.simulation import BatWorld, ContactEpisode
 from .outcome import Contact, Outcome, classify
 from .rows import TAU_RATIO_COLUMNS
+from .shared_start import SharedStarts
 from .tick_kernels import (
     ACCUMULATORS,
     BAT_SPEED_AT_IMPACT,
@@ -143,7 +145,7 @@ def row_header(config: ExperimentConfig, throw: Throw, seed: int) -> dict:
 def run_trial(config: ExperimentConfig, robot: Robot, throw: Throw, seed: int, keep_ticks: bool = False,
               world: BatWorld | None = None, strobe_every: float | None = None,
               clock: Callable[[int], None] | None = None, image_every: int = 0,
-              frames: SharedFrames | None = None) -> TrialOutcome:
+              frames: SharedFrames | None = None, starts: SharedStarts | None = None) -> TrialOutcome:
     """Run one trial and return its result row; errors of the physics become TrialError.
 
     `strobe_every` (s) renders PyBullet TinyRenderer frames that far apart around the swing (Fig. 10).
@@ -151,12 +153,16 @@ def run_trial(config: ExperimentConfig, robot: Robot, throw: Throw, seed: int, k
     `clock` (the benchmark's) is called with the stage number as each tick passes the marks in STAGES.
     `frames` shares the cameras' frames with the other trials of the same throw run with it (a sweep's batch:
     core/sensing/vision/replay.py); the row, and a recorded trial's ticks, are the same with or without (a trial that
-    keeps images uses its own cameras)."""
+    keeps images uses its own cameras). `starts` (with `frames`) shares the ticks before the first swing attempt with
+    the trials of the same throw and configuration but for the trajectory generator (core/experiments/shared_start.py;
+    only trials that record nothing, strobe nothing and are not clocked take part); the row is the same."""
     own_world = world is None
     world = world or BatWorld(robot, config.sim, config.ball)
+    if keep_ticks or strobe_every or clock is not None or frames is None:
+        starts = None
     try:
         outcome = _run(config, robot, throw, trial_rng(seed, throw.throw_id), world, keep_ticks, strobe_every,
-                       clock, image_every, frames, seed)
+                       clock, image_every, frames, seed, starts)
     finally:
         if own_world:
             world.close()
@@ -180,7 +186,14 @@ def frames_keys(config: ExperimentConfig, throw: Throw, seed: int) -> tuple[tupl
     return (int(seed), throw.throw_id, *map(float, throw.position)), config.vision.model_dump_json()
 
 
-def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, image_every, frames, seed) -> TrialOutcome:
+def start_key(config: ExperimentConfig) -> str:
+    """What a trial's ticks before its first swing attempt depend on besides the throw: the config but for the
+    trajectory generator (its variant and Ruckig's bounds), which acts only from that attempt on."""
+    return config.with_fields({"planner.variant": "quintic", "planner.ruckig_bounds": "lowest"}).model_dump_json()
+
+
+def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, image_every, frames, seed,
+         starts=None) -> TrialOutcome:
     planner = HybridPlanner(robot, config.planner)
     zone_refusal = planner.zone_refusal(throw.crossing) if throw.crossing is not None else None
     estimator = make_estimator(config.estimator, config.ball)
@@ -196,29 +209,45 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, imag
     ticks: list[TickRecord] = []
     strobe: list = []
     first_seen = None
+    first_k, forked_pred, keys = 0, None, None
+    if starts is not None:
+        keys = (frames_keys(config, throw, seed)[0], start_key(config))
+        start = starts.start_for(*keys, world)
+        if start is not None:  # take over the source's state at its first swing attempt, before its planner ran
+            world.restore_state(start.world)
+            vision.resume_at(start.cameras)
+            estimator, stats = copy.deepcopy(start.estimator), copy.deepcopy(start.stats)
+            first_k, first_seen, forked_pred = start.k, start.first_seen, start.prediction
     ball_p, ball_v, _ = world.ball_state()
-    for k in range(int(MAX_TRIAL_TIME / TICK)):
+    for k in range(first_k, int(MAX_TRIAL_TIME / TICK)):
         t = k * TICK
         mark(0)
         # Once the planner no longer reads estimates (and the ball has been seen), nothing of the row depends on the
         # cameras or the estimator any more: an unrecorded trial stops running them (a recorded one keeps them for
         # its log; `execute_trial`'s recorded rerun checks that the two rows agree).
         sensing = keep_ticks or first_seen is None or planner.reads_estimates
-        heads = None
-        if sensing:
-            vision.expose(t, ball_p)
-            heads = vision.pan_tilt() if keep_ticks else None  # the angles of this exposure, before the servo step
-        mark(1)
-        m = vision.process(t) if sensing else None
-        mark(2)
-        if m is not None:
-            first_seen = t if first_seen is None else first_seen
-            estimator.update(m.t_capture, m.position)
-        plane = planner.hit_plane_x if planner.hit_plane_x is not None else config.estimator.zone_x
-        pred = estimator.predict_crossing(t, plane) if sensing else None
+        heads = m = None
+        if forked_pred is not None:  # this tick's sensing is the source's (its cameras and estimator are taken over)
+            pred, forked_pred = forked_pred, None
+        else:
+            if sensing:
+                vision.expose(t, ball_p)
+                heads = vision.pan_tilt() if keep_ticks else None  # the angles of this exposure, before the servo step
+            mark(1)
+            m = vision.process(t) if sensing else None
+            mark(2)
+            if m is not None:
+                first_seen = t if first_seen is None else first_seen
+                estimator.update(m.t_capture, m.position)
+            plane = planner.hit_plane_x if planner.hit_plane_x is not None else config.estimator.zone_x
+            pred = estimator.predict_crossing(t, plane) if sensing else None
         mark(3)
         estimate = None if pred is None else HitEstimate(pred.point, pred.time_to_hit, pred.confident,
                                                          float(max(pred.sigma)))
+        if keys is not None and planner.would_attempt(estimate):
+            if starts.wants(*keys):
+                starts.save(*keys, world, k, first_seen, pred, vision, estimator, stats)
+            keys = None  # (a trial saves or forks at its first attempt only)
         cmd = planner.tick(t, estimate)
         mark(4)
         world.servo(cmd.q, cmd.qd)

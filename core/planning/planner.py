@@ -210,6 +210,13 @@ class HybridPlanner:
         self.command.phase = self.phase
         return self.command
 
+    def would_attempt(self, estimate: HitEstimate | None) -> bool:
+        """Whether `tick` with this estimate would be the planner's first change of state: a waiting planner tries
+        to start a swing (or refuses, or closes its window) once the ball is t_b away; before that it only holds its
+        start posture, whatever its trajectory generator."""
+        return (self.phase is Phase.WAITING and not self.refusals and estimate is not None
+                and estimate.time_to_hit <= self.t_b + TICK / 2)
+
     def finish(self, t: float) -> None:
         """The trial is over (the ball has passed): a planner still waiting did not swing; its reason is
         the last refused attempt, or that no confident estimate came."""

@@ -31,6 +31,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, field
 
@@ -88,6 +89,18 @@ class ContactEpisode:
     def point(self) -> np.ndarray:
         """m, world: the impulse-weighted contact point on the bat's surface."""
         return self.point_sum / self.impulse
+
+
+@dataclass(frozen=True)
+class WorldState:
+    """A `BatWorld.save_state`: Bullet's saved state (its id in the world's client) and the world's own record."""
+
+    bullet_id: int
+    time: float  # s since reset
+    steps: int
+    contact_seen: bool
+    contacts: list
+    tau: np.ndarray  # N m, the torque of the last tick
 
 
 @dataclass
@@ -173,6 +186,24 @@ class BatWorld:
         self._steps = 0
         self.tau = np.zeros(4)
         self._read_state()
+
+    def save_state(self) -> WorldState:
+        """The whole world now (Bullet's bodies, contact cache included, and this object's clock and contact
+        record), for `restore_state` in this world; free it with `drop_state`."""
+        return WorldState(p.saveState(physicsClientId=self.client), self.time, self._steps, self.contact_seen,
+                          copy.deepcopy(self.contacts), self.tau.copy())
+
+    def restore_state(self, state: WorldState) -> None:
+        """Back to a `save_state` of this world: the next ticks are the ones that followed it, bit for bit."""
+        p.restoreState(state.bullet_id, physicsClientId=self.client)
+        self.time, self._steps, self.contact_seen = state.time, state.steps, state.contact_seen
+        self.contacts, self.tau = copy.deepcopy(state.contacts), state.tau.copy()
+        self._read_state()
+
+    def drop_state(self, state: WorldState) -> None:
+        """Free a `save_state` (Bullet keeps it in memory until then)."""
+        if self.client is not None and p.isConnected(self.client):
+            p.removeState(state.bullet_id, physicsClientId=self.client)
 
     def _read_state(self) -> None:
         """Read the arm's and the ball's state from PyBullet once per (sub)step; the accessors return it."""

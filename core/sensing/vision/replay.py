@@ -58,6 +58,19 @@ class _Recording:
         """The heads' true (pan, tilt) of the last exposure (StereoVision.pan_tilt)."""
         return self._vision.pan_tilt()
 
+    def fork_point(self) -> ForkPoint:
+        """Where another trial of these frames takes over after the last processed frame (`_Replay.resume_at`)."""
+        return ForkPoint(len(self._frames), None)
+
+
+@dataclass(frozen=True)
+class ForkPoint:
+    """The cameras of a trial after `frames` frames: on the recording's frames (state None), or on their own from
+    `state` (a replay that had gone on alone)."""
+
+    frames: int
+    state: VisionState | None
+
 
 class _Replay:
     """A later trial of the same throw and cameras: the recording's frames while its ball is the recording's, its
@@ -91,6 +104,20 @@ class _Replay:
             raise RuntimeError(f"replayed cameras: process({t}) without the matching expose")
         self._vision.last_status = frame.status
         return frame.measurement
+
+    def fork_point(self) -> ForkPoint:
+        """Where another trial of these frames takes over after the last processed frame (`resume_at`)."""
+        return ForkPoint(self._k, self._vision.snapshot() if self._live else None)
+
+    def resume_at(self, point: ForkPoint) -> None:
+        """Take over another trial's cameras at its `fork_point`, as if this trial had exposed and processed those
+        frames itself: on the recording's frames from there, or on its own cameras from the state it had."""
+        self._k, self._pending = point.frames, None
+        if point.state is not None:
+            self._vision.restore(point.state)
+            self._live = True
+        elif point.frames:
+            self._vision.last_status = self._frames[point.frames - 1].status
 
     def pan_tilt(self) -> np.ndarray:
         """The heads' true (pan, tilt) of the last exposure (StereoVision.pan_tilt): a replayed frame k was exposed
