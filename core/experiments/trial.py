@@ -186,10 +186,12 @@ def frames_keys(config: ExperimentConfig, throw: Throw, seed: int) -> tuple[tupl
     return (int(seed), throw.throw_id, *map(float, throw.position)), config.vision.model_dump_json()
 
 
-def start_key(config: ExperimentConfig) -> str:
+def start_key(config: ExperimentConfig, planner: HybridPlanner) -> str:
     """What a trial's ticks before its first swing attempt depend on besides the throw: the config but for the
-    trajectory generator (its variant and Ruckig's bounds), which acts only from that attempt on."""
-    return config.with_fields({"planner.variant": "quintic", "planner.ruckig_bounds": "lowest"}).model_dump_json()
+    trajectory generator (its variant and Ruckig's bounds), which acts only from that attempt on, and the start
+    posture the arm holds until then (rad; derived from the config, named for safety's sake)."""
+    generic = config.with_fields({"planner.variant": "quintic", "planner.ruckig_bounds": "lowest"})
+    return f"{generic.model_dump_json()}|{planner.q_s.tobytes().hex()}"
 
 
 def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, image_every, frames, seed,
@@ -211,7 +213,7 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, imag
     first_seen = None
     first_k, forked_pred, keys = 0, None, None
     if starts is not None:
-        keys = (frames_keys(config, throw, seed)[0], start_key(config))
+        keys = (frames_keys(config, throw, seed)[0], start_key(config, planner))
         start = starts.start_for(*keys, world)
         if start is not None:  # take over the source's state at its first swing attempt, before its planner ran
             world.restore_state(start.world)
