@@ -1,9 +1,8 @@
 """Camera frames shared by the trials of one throw, and cameras stopped once nothing reads them: the rows are the
 ones every trial gives alone, bit for bit, and the work skipped is really skipped."""
 
-import math
-
 import pytest
+from trial_rows import CAMERA_FAULTS, same_row
 
 from batbot.core.config import load_config
 from batbot.core.experiments import sweep
@@ -16,8 +15,6 @@ from batbot.core.world.robot import DATA_DIR, Robot
 from batbot.core.world.simulation import BatWorld
 
 SEED = 2006
-FAULTS = {"vision.frame_drop_probability": 0.1, "vision.frame_drop_mean_burst": 3.0,
-          "vision.outlier_probability": 0.03, "vision.latency_ms": 3, "vision.latency_spike_probability": 0.01}
 
 
 @pytest.fixture(scope="module")
@@ -35,19 +32,12 @@ def throws(throw_rows):
     return [Throw.from_row(r) for r in throw_rows]
 
 
-def same_row(a: dict, b: dict) -> bool:
-    """Equal column by column, NaN equal to NaN."""
-    def same(x, y):
-        return x == y or (isinstance(x, float) and isinstance(y, float) and math.isnan(x) and math.isnan(y))
-    return a.keys() == b.keys() and all(same(a[k], b[k]) for k in a)
-
-
 def test_trials_of_a_throw_sharing_their_frames_give_the_rows_they_give_alone(paper, throws):
     """Two generators x two estimators with every camera fault on, throw by throw: the first trial records, the
     others replay it until their ball leaves the recording's path (a contact) and then compute their own frames
     from the recorded state. Every row is the row of the trial run alone, and both sharing and going on alone
     happened (so the comparison covers them)."""
-    configs = [paper.with_fields({"planner.variant": v, "estimator.kind": e, **FAULTS})
+    configs = [paper.with_fields({"planner.variant": v, "estimator.kind": e, **CAMERA_FAULTS})
                for v in ("quintic", "ruckig") for e in ("rls", "kalman")]
     robot = Robot(paper.robot_profile)
     shared = SharedFrames()
@@ -167,7 +157,7 @@ def test_a_recorded_trial_replaying_the_frames_of_its_throw_writes_the_log_it_wr
     for message, byte for byte (heads in /tf, measurements in /vision/stereo, estimates, arm and ball)."""
     from batbot.core.experiments.trial_log import write_trial_log
 
-    configs = [paper.with_fields({"planner.variant": v, **FAULTS}) for v in ("quintic", "ruckig")]
+    configs = [paper.with_fields({"planner.variant": v, **CAMERA_FAULTS}) for v in ("quintic", "ruckig")]
     robot = Robot(paper.robot_profile)
     with BatWorld(robot, paper.sim, paper.ball) as world:
         for throw in throws[:2]:

@@ -1,10 +1,9 @@
 """The ticks before the first swing attempt, shared by the trials of one throw under the three trajectory
 generators: every row is the one the trial gives alone, bit for bit, and the ticks are really skipped."""
 
-import math
-
 import numpy as np
 import pytest
+from trial_rows import CAMERA_FAULTS, same_row
 
 from batbot.core.config import load_config
 from batbot.core.experiments.shared_start import SharedStarts
@@ -18,8 +17,6 @@ from batbot.core.world.robot import DATA_DIR, Robot
 from batbot.core.world.simulation import BatWorld
 
 SEED = 2006
-FAULTS = {"vision.frame_drop_probability": 0.1, "vision.frame_drop_mean_burst": 3.0,
-          "vision.outlier_probability": 0.03, "vision.latency_ms": 3, "vision.latency_spike_probability": 0.01}
 
 
 @pytest.fixture(scope="module")
@@ -32,14 +29,7 @@ def throws(paper):
     return [Throw.from_row(r) for r in generate_throws(paper.throws, paper.ball, 3, SEED).to_dict("records")]
 
 
-def same_row(a: dict, b: dict) -> bool:
-    """Equal column by column, NaN equal to NaN."""
-    def same(x, y):
-        return x == y or (isinstance(x, float) and isinstance(y, float) and math.isnan(x) and math.isnan(y))
-    return a.keys() == b.keys() and all(same(a[k], b[k]) for k in a)
-
-
-@pytest.mark.parametrize("faults", [{}, FAULTS], ids=["clean cameras", "every camera fault"])
+@pytest.mark.parametrize("faults", [{}, CAMERA_FAULTS], ids=["clean cameras", "every camera fault"])
 def test_trials_taking_over_the_start_of_their_throw_give_the_rows_they_give_alone(paper, throws, faults):
     """The three generators x both estimators, throw by throw: each estimator's quintic saves its state at its
     first swing attempt, the septic and Ruckig take it over there. Every row is the row of the trial run alone (in

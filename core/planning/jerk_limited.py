@@ -251,16 +251,20 @@ class JerkLimitedPlanner:
         bisection's probe, which needs nothing of the plan but its duration."""
         if any(abs(ab) > am for ab, am in zip(v["ab"], self._a_max_list, strict=True)):
             return None
+        try:
+            traj, result = self._calculate(v, min_duration)
+        except (ruckig.RuckigError, RuntimeError):
+            return None
+        return float(traj.duration) if result in _PLANNED else None
+
+    def _calculate(self, v: dict[str, list[float]], min_duration: float) -> tuple[ruckig.Trajectory, object]:
+        """Ruckig's trajectory and result for the float lists v (pybind converts lists ~10x faster than arrays)."""
         inp = self._inp
         inp.current_position, inp.current_velocity, inp.current_acceleration = v["q0"], v["v0"], v["a0"]
         inp.target_position, inp.target_velocity, inp.target_acceleration = v["qb"], v["vb"], v["ab"]
         inp.minimum_duration = min_duration
         traj = ruckig.Trajectory(self.n)
-        try:
-            result = self._otg.calculate(inp, traj)
-        except (ruckig.RuckigError, RuntimeError):
-            return None
-        return float(traj.duration) if result in _PLANNED else None
+        return traj, self._otg.calculate(inp, traj)
 
     def plan(self, q0, v0, a0, qb, vb, ab, min_duration: float) -> JerkLimited:
         """From (q0, v0, a0) to (qb, vb, ab), all (n,) in rad, rad/s, rad/s^2, taking >= min_duration s.
@@ -268,13 +272,8 @@ class JerkLimitedPlanner:
         Raises TrajectoryError as plan_jerk_limited does."""
         min_duration = check_duration("min_duration", min_duration, allow_zero=True)
         v = self._validated(q0, v0, a0, qb, vb, ab)
-        inp = self._inp  # (pybind converts lists ~10x faster than arrays)
-        inp.current_position, inp.current_velocity, inp.current_acceleration = v["q0"], v["v0"], v["a0"]
-        inp.target_position, inp.target_velocity, inp.target_acceleration = v["qb"], v["vb"], v["ab"]
-        inp.minimum_duration = min_duration
-        traj = ruckig.Trajectory(self.n)
         try:
-            result = self._otg.calculate(inp, traj)
+            traj, result = self._calculate(v, min_duration)
         except (ruckig.RuckigError, RuntimeError) as exc:
             raise TrajectoryError(f"ruckig rejected the input: {_one_line(exc)}") from None
         if result not in _PLANNED:
