@@ -123,7 +123,7 @@ def sweep(
     outs = _sweep_outs(spec, out)
     sweeps = [(load_spec(path), writable_dir(folder)) for path, folder in zip(spec, outs, strict=True)]  # all checked
     # before any runs (writable_dir: absolute, as a worker's working directory is not the client's)
-    local = scheduler is None and workers != 0 and len(sweeps) > 1
+    local = scheduler is None and workers != 0
     with SharedCluster(workers or os.cpu_count() or 1) if local else nullcontext() as cluster:
         throws = _ThrowSets()
         for sweep_spec, folder in sweeps:
@@ -139,9 +139,9 @@ def _sweep_outs(specs: list[Path], outs: list[Path] | None) -> list[Path]:
     if len(outs) != len(specs):
         raise InputError("--out", f"{len(outs)} given for {len(specs)} specs; give one --out per spec, in their order")
     resolved = [folder.expanduser().absolute() for folder in outs]
-    if len(set(resolved)) != len(resolved):
-        twice = next(str(folder) for folder in outs if resolved.count(folder.expanduser().absolute()) > 1)
-        raise InputError("--out", f"{twice!r} is given twice; every spec needs its own run folder")
+    twice = [str(folder) for folder, where in zip(outs, resolved, strict=True) if resolved.count(where) > 1]
+    if twice:
+        raise InputError("--out", f"{twice[0]!r} is given twice; every spec needs its own run folder")
     return outs
 
 
@@ -160,11 +160,7 @@ class _ThrowSets:
         drawn = self._drawn.get(key)
         if drawn is None or len(drawn) < source.n:
             drawn = self._drawn[key] = throw_set(base, None, source.n, spec.seed)
-        if len(drawn) == source.n:
-            return drawn
-        first = drawn.iloc[: source.n].copy()
-        first.attrs = dict(drawn.attrs)
-        return first
+        return drawn if len(drawn) == source.n else drawn.iloc[: source.n].copy()  # (the copy keeps the attrs)
 
 
 def _run_one_sweep(sweep_spec, out: Path, throws: _ThrowSets, scheduler, workers, log, image_rate, recompute_stale,

@@ -1,7 +1,8 @@
 import numpy as np
 import pytest
 
-from batbot.core.world.robot import Robot
+from batbot.core.config import ExperimentConfig, load_config
+from batbot.core.world.robot import DATA_DIR, Robot
 
 
 @pytest.fixture(scope="session")
@@ -12,3 +13,9 @@ def robot() -> Robot:
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(20060101)
+
+
+@pytest.fixture(scope="session")
+def paper() -> ExperimentConfig:
+    """The paper's experiment config as shipped (data/configs/paper.toml)."""
+    return load_config(DATA_DIR / "configs" / "paper.toml")

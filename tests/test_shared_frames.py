@@ -4,22 +4,16 @@ ones every trial gives alone, bit for bit, and the work skipped is really skippe
 import pytest
 from trial_rows import CAMERA_FAULTS, same_row
 
-from batbot.core.config import load_config
 from batbot.core.experiments import sweep
 from batbot.core.experiments.executor import SWEEP_LOGS
 from batbot.core.experiments.trial import TICK, Throw, run_trial
 from batbot.core.sensing.vision.replay import SharedFrames
 from batbot.core.sensing.vision.stereo import StereoVision
 from batbot.core.throws.aiming import generate_throws
-from batbot.core.world.robot import DATA_DIR, Robot
+from batbot.core.world.robot import Robot
 from batbot.core.world.simulation import BatWorld
 
 SEED = 2006
-
-
-@pytest.fixture(scope="module")
-def paper():
-    return load_config(DATA_DIR / "configs" / "paper.toml")
 
 
 @pytest.fixture(scope="module")

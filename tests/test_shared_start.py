@@ -5,7 +5,6 @@ import numpy as np
 import pytest
 from trial_rows import CAMERA_FAULTS, same_row
 
-from batbot.core.config import load_config
 from batbot.core.experiments.shared_start import SharedStarts
 from batbot.core.experiments.trial import TICK, Throw, run_trial, trial_rng
 from batbot.core.planning.generators import VARIANTS
@@ -13,15 +12,10 @@ from batbot.core.planning.planner import HybridPlanner
 from batbot.core.sensing.vision.replay import SharedFrames
 from batbot.core.sensing.vision.stereo import StereoVision
 from batbot.core.throws.aiming import generate_throws
-from batbot.core.world.robot import DATA_DIR, Robot
+from batbot.core.world.robot import Robot
 from batbot.core.world.simulation import BatWorld
 
 SEED = 2006
-
-
-@pytest.fixture(scope="module")
-def paper():
-    return load_config(DATA_DIR / "configs" / "paper.toml")
 
 
 @pytest.fixture(scope="module")

@@ -214,8 +214,11 @@ class HybridPlanner:
         """Whether `tick` with this estimate would be the planner's first change of state: a waiting planner tries
         to start a swing (or refuses, or closes its window) once the ball is t_b away; before that it only holds its
         start posture, whatever its trajectory generator."""
-        return (self.phase is Phase.WAITING and not self.refusals and estimate is not None
-                and estimate.time_to_hit <= self.t_b + TICK / 2)
+        return self.phase is Phase.WAITING and not self.refusals and self._swing_due(estimate)
+
+    def _swing_due(self, estimate: HitEstimate | None) -> bool:
+        """The ball is (at most) t_b away: a waiting planner acts on this estimate."""
+        return estimate is not None and estimate.time_to_hit <= self.t_b + TICK / 2
 
     def finish(self, t: float) -> None:
         """The trial is over (the ball has passed): a planner still waiting did not swing; its reason is
@@ -239,7 +242,7 @@ class HybridPlanner:
     # ---- swing decision -----------------------------------------------------------------------
     def _decide(self, t: float, estimate: HitEstimate | None) -> None:
         """Try to start a swing once the ball is t_b away; retry refused attempts while there is time."""
-        if estimate is None or estimate.time_to_hit > self.t_b + TICK / 2:
+        if not self._swing_due(estimate):
             return
         shortest = self.t_b - self.config.max_late_start
         if estimate.time_to_hit < shortest - TICK / 2:
