@@ -375,7 +375,8 @@ def shared_frames_gain(config: ExperimentConfig, throws: int, seed: int = 11) ->
     with its own camera frames (grid by grid, as before the frames were shared), then throw by throw with the frames
     shared (core/sensing/vision/replay.py), then with the ticks before the first swing attempt shared too
     (core/experiments/shared_start.py, as a sweep's batches run them): trials per second of each, the frames
-    replayed, the replays that went on alone, the starts taken over and the ticks they skipped, and whether every
+    replayed, the replays that went on alone (and the frames they recorded after a recording's end, for the next
+    replays), the starts taken over and the ticks they skipped, and whether every
     row came out the same."""
     from batbot.core.experiments.executor import SWEEP_LOGS, execute_trial
     from batbot.core.experiments.shared_start import SharedStarts
@@ -404,7 +405,7 @@ def shared_frames_gain(config: ExperimentConfig, throws: int, seed: int = 11) ->
     return {"trials": len(alone), "alone_trials_per_s": len(alone) / (t1 - t0),
             "shared_trials_per_s": len(shared) / (t2 - t1), "speed-up": (t1 - t0) / (t2 - t1),
             "frames_replayed": frames.counts.replayed, "recordings": frames.counts.recorded,
-            "replays_gone_alone": frames.counts.forked,
+            "replays_gone_alone": frames.counts.forked, "frames_extended": frames.counts.extended,
             "starts_shared_trials_per_s": len(started) / (t3 - t2), "starts speed-up": (t2 - t1) / (t3 - t2),
             "starts_saved": starts.counts.saved, "starts_taken_over": starts.counts.forked,
             "ticks_skipped": starts.counts.ticks_skipped,

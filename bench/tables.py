@@ -60,6 +60,8 @@ def print_results(results: dict, console: Console) -> None:
                       f"{shared['alone_trials_per_s']:.2f} trials/s each alone, {shared['shared_trials_per_s']:.2f} "
                       f"throw by throw ({shared['speed-up']:.2f}×); {shared['frames_replayed']} frames replayed from "
                       f"{shared['recordings']} recordings, {shared['replays_gone_alone']} replays went on alone"
+                      + (f" ({shared['frames_extended']} frames recorded after a recording's end)"
+                         if "frames_extended" in shared else "")
                       + (f"; with the starts shared too {shared['starts_shared_trials_per_s']:.2f} "
                          f"({shared['starts speed-up']:.2f}× more; {shared['starts_taken_over']} trials took over one "
                          f"of {shared['starts_saved']} starts, skipping {shared['ticks_skipped']} ticks)"

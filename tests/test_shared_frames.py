@@ -47,6 +47,29 @@ def test_trials_of_a_throw_sharing_their_frames_give_the_rows_they_give_alone(pa
     assert counts.forked >= len(throws)  # and some trials went on with their own cameras after a contact
 
 
+def test_replays_that_outlive_the_recording_record_the_frames_after_it_for_the_next(paper, throws):
+    """A recording that stops sensing early (its estimator never confident: no swing, its cameras stop when the
+    window closes): the first replay goes on from the recording's last frame and records the frames after it, and
+    the next replay takes those too, up to its own contact. Every row is the row of the trial run alone."""
+    blind = paper.with_fields({"estimator.min_samples": 1000, **CAMERA_FAULTS})
+    swinging = [paper.with_fields({"planner.variant": v, **CAMERA_FAULTS}) for v in ("quintic", "ruckig")]
+    robot = Robot(paper.robot_profile)
+    with BatWorld(robot, paper.sim, paper.ball) as world:
+        for throw in throws[1:3]:  # (the two of the four the paper's robot swings at)
+            shared = SharedFrames()
+            row = run_trial(blind, robot, throw, SEED, world=world, frames=shared).row
+            assert not row["swung"]
+            replayed = []
+            for config in swinging:
+                before = shared.counts.replayed
+                row = run_trial(config, robot, throw, SEED, world=world, frames=shared).row
+                assert row["swung"] and same_row(row, run_trial(config, robot, throw, SEED, world=world).row)
+                replayed.append(shared.counts.replayed - before)
+            extended = shared.counts.extended
+            assert extended > 50  # the first replay recorded the frames of its swing after the recording's end
+            assert replayed[1] > replayed[0] + extended // 2  # and the second took them (up to its contact)
+
+
 def test_a_trial_of_other_cameras_records_its_own_frames(paper, throws):
     """Another vision config on the same throw is not replayed from the first one's recording (its frames differ);
     it records, and its row is its own."""

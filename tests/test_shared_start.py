@@ -145,3 +145,33 @@ def test_cameras_taken_over_from_a_replay_gone_on_alone_deliver_what_it_delivers
         if m is not None:
             assert m.t_capture == expected.t_capture and np.array_equal(m.position, expected.position)
     assert sum(m is not None for m in delivered[101:]) > 20
+
+
+def test_the_strike_zones_verdict_is_computed_once_per_throw_and_planner_config(paper, throws, monkeypatch):
+    """The trials of both estimators share their planner's verdict on the throw's crossing (`zone_refusal`); another
+    generator or another limit fraction gets its own, and each row's is the one of the trial run alone."""
+    calls = []
+    zone_refusal = HybridPlanner.zone_refusal
+
+    def counted(self, point):
+        calls.append(self.variant)
+        return zone_refusal(self, point)
+
+    monkeypatch.setattr(HybridPlanner, "zone_refusal", counted)
+    planners = [{"planner.variant": "quintic"}, {"planner.variant": "ruckig"},
+                {"planner.variant": "quintic", "planner.limit_fraction": 0.5}]
+    configs = [paper.with_fields({**planner, "estimator.kind": e}) for planner in planners for e in ("rls", "kalman")]
+    robot = Robot(paper.robot_profile)
+    frames, starts = SharedFrames(), SharedStarts()
+    columns = ("cross_in_zone", "cross_refusal_kind", "cross_refusal_joint", "cross_refusal_amount")
+    with BatWorld(robot, paper.sim, paper.ball) as world:
+        for throw in throws[:2]:
+            for config in configs:
+                calls.clear()
+                alone = run_trial(config, robot, throw, SEED, world=world).row
+                assert calls == [config.planner.variant]
+                calls.clear()
+                shared = run_trial(config, robot, throw, SEED, world=world, frames=frames, starts=starts).row
+                assert len(calls) == (config.estimator.kind == "rls")  # the kalman trial takes the rls trial's
+                assert same_row({c: alone[c] for c in columns}, {c: shared[c] for c in columns})
+        starts.release()

@@ -14,8 +14,10 @@ camera faults included): Bullet's restored state steps exactly as the saved one 
 from __future__ import annotations
 
 import copy
+from collections.abc import Callable
 from dataclasses import dataclass
 
+from ..planning.refusal import Refusal
 from ..sensing.vision.replay import ForkPoint
 from ..world.simulation import BatWorld, WorldState
 
@@ -44,17 +46,29 @@ class StartCounts:
 
 class SharedStarts:
     """The saved starts of the throw being run, one per configuration apart from the generator, in one world each;
-    `release` frees them (Bullet keeps saved states in memory)."""
+    `release` frees them (Bullet keeps saved states in memory). Also the strike zone's verdict on the throw's
+    crossing per planner configuration (`zone_refusal`), which the trials of both estimators share."""
 
     def __init__(self):
         self._throw: tuple | None = None
         self._starts: dict[str, tuple[BatWorld, TrialStart]] = {}
+        self._zone: dict[str, Refusal | None] = {}
         self.counts = StartCounts()
 
     def _on_throw(self, throw_key: tuple) -> None:
         if throw_key != self._throw:
             self.release()
+            self._zone = {}
             self._throw = throw_key
+
+    def zone_refusal(self, throw_key: tuple, planner_key: str, compute: Callable[[], Refusal | None]
+                     ) -> Refusal | None:
+        """`compute()` (the planner's `zone_refusal` of this throw's crossing: a function of the crossing, the robot
+        and the planner config named by `planner_key` alone) once per throw and key; the refusal is immutable."""
+        self._on_throw(throw_key)
+        if planner_key not in self._zone:
+            self._zone[planner_key] = compute()
+        return self._zone[planner_key]
 
     def wants(self, throw_key: tuple, start_key: str) -> bool:
         """Whether a trial of this throw and configuration should save its start (none is saved yet)."""

@@ -326,7 +326,7 @@ def finished_trials(out: Path, trial_ids: set[str]) -> dict[str, str]:
     return found
 
 
-MAX_BATCH = 16  # trials per Dask task at most
+MAX_BATCH = 24  # trials per Dask task at most (a throw of the 18-condition bat-speed grid fits in one)
 BATCHES_PER_WORKER = 8  # at least this many tasks per worker: the sweep's tail stays a small share of it
 
 

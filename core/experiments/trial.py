@@ -112,7 +112,8 @@ class TrialOutcome:
     ticks: list[TickRecord] = field(default_factory=list)
     events: list = field(default_factory=list)
     strobe: list = field(default_factory=list)  # (t, RGB image) frames, if asked
-    first_plan: dict | None = None  # the swing as planned at its start from r_b(0) alone (paper Fig. 9)
+    first_plan: dict | None = None  # the swing as planned at its start from r_b(0) alone (paper Fig. 9), for the
+    # log of a trial that keeps its ticks
     contact: Contact | None = None
 
 
@@ -194,10 +195,23 @@ def start_key(config: ExperimentConfig, planner: HybridPlanner) -> str:
     return f"{generic.model_dump_json()}|{planner.q_s.tobytes().hex()}"
 
 
+def _zone_refusal(config: ExperimentConfig, planner: HybridPlanner, throw: Throw, seed: int,
+                  starts: SharedStarts | None) -> Refusal | None:
+    """The strike zone's verdict on the throw's true crossing (None: in the zone, or no crossing known); with
+    `starts`, computed once per throw for the trials of one robot and planner config."""
+    if throw.crossing is None:
+        return None
+    if starts is None:
+        return planner.zone_refusal(throw.crossing)
+    planner_key = f"{config.robot_profile}|{config.planner.model_dump_json()}"
+    return starts.zone_refusal(frames_keys(config, throw, seed)[0], planner_key,
+                               lambda: planner.zone_refusal(throw.crossing))
+
+
 def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, image_every, frames, seed,
          starts=None) -> TrialOutcome:
     planner = HybridPlanner(robot, config.planner)
-    zone_refusal = planner.zone_refusal(throw.crossing) if throw.crossing is not None else None
+    zone_refusal = _zone_refusal(config, planner, throw, seed, starts)
     estimator = make_estimator(config.estimator, config.ball)
     vision = StereoVision(config.vision, rng)
     vision.reset(throw.position)
@@ -286,7 +300,7 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, imag
                len(world.contacts))
     row["sim_time"] = t + TICK  # s of simulated time this trial took
     events = _trial_events(planner, first_seen, contact, outcome)
-    return TrialOutcome(row, ticks, events, strobe, _first_plan(planner), contact)
+    return TrialOutcome(row, ticks, events, strobe, _first_plan(planner) if keep_ticks else None, contact)
 
 
 def contact_of(robot: Robot, episode: ContactEpisode) -> Contact:

@@ -37,6 +37,14 @@ def _ball_tuple(world_p_ball: np.ndarray) -> tuple[float, float, float]:
     return float(world_p_ball[0]), float(world_p_ball[1]), float(world_p_ball[2])
 
 
+def _process_and_record(vision: StereoVision, t: float, ball: tuple[float, float, float],
+                        frames: list[RecordedFrame]) -> StereoMeasurement | None:
+    """`vision.process(t)` of the frame exposed on `ball`, appended to `frames` with the cameras' state after it."""
+    m = vision.process(t)
+    frames.append(RecordedFrame(t, ball, m, vision.last_status, vision.snapshot()))
+    return m
+
+
 class _Recording:
     """A trial's own cameras, each frame recorded (what the first trial of a throw drives)."""
 
@@ -49,10 +57,7 @@ class _Recording:
         self._vision.expose(t, world_p_ball)
 
     def process(self, t: float) -> StereoMeasurement | None:
-        vision = self._vision
-        m = vision.process(t)
-        self._frames.append(RecordedFrame(t, self._ball, m, vision.last_status, vision.snapshot()))
-        return m
+        return _process_and_record(self._vision, t, self._ball, self._frames)
 
     def pan_tilt(self) -> np.ndarray:
         """The heads' true (pan, tilt) of the last exposure (StereoVision.pan_tilt)."""
@@ -74,12 +79,19 @@ class ForkPoint:
 
 class _Replay:
     """A later trial of the same throw and cameras: the recording's frames while its ball is the recording's, its
-    own cameras (restored to the recording's state after the last shared tick) from the first tick it is not."""
+    own cameras (restored to the recording's state after the last shared tick) from the first tick it is not.
+
+    A replay that outlives the recording (the recording stopped sensing earlier: it did not swing, or its swing
+    ended sooner) goes on from the recording's last frame and records its own frames after it, so that the next
+    replays of the throw take them in turn instead of computing them again: the frames stay one chain, each frame
+    the one that follows the frame before it on the ball it was exposed on."""
 
     def __init__(self, vision: StereoVision, frames: list[RecordedFrame], counts: FrameCounts):
         self._vision, self._frames, self._counts = vision, frames, counts
         self._k = 0  # frames exposed so far (a trial's sensing is a prefix of its ticks: frame k is at tick k)
         self._live = False
+        self._extends = False  # live from the recording's end on: its frames are recorded after the recording's
+        self._ball: tuple[float, float, float] | None = None  # what the frame being extended was exposed on (m)
         self._pending: RecordedFrame | None = None
 
     def expose(self, t: float, world_p_ball: np.ndarray) -> None:
@@ -93,10 +105,16 @@ class _Replay:
             if k > 0:  # (at k = 0 the trial's own cameras are already where the recording started)
                 self._vision.restore(frames[k - 1].state)
             self._live = True
+            self._extends = k == len(frames)
             self._counts.forked += 1
+        if self._extends:
+            self._ball = _ball_tuple(world_p_ball)
+            self._counts.extended += 1
         self._vision.expose(t, world_p_ball)
 
     def process(self, t: float) -> StereoMeasurement | None:
+        if self._extends:
+            return _process_and_record(self._vision, t, self._ball, self._frames)
         if self._live:
             return self._vision.process(t)
         frame, self._pending = self._pending, None
@@ -106,8 +124,9 @@ class _Replay:
         return frame.measurement
 
     def fork_point(self) -> ForkPoint:
-        """Where another trial of these frames takes over after the last processed frame (`resume_at`)."""
-        return ForkPoint(self._k, self._vision.snapshot() if self._live else None)
+        """Where another trial of these frames takes over after the last processed frame (`resume_at`): on the
+        recorded frames while this replay is on them (replaying, or extending them), else on its own state."""
+        return ForkPoint(self._k, self._vision.snapshot() if self._live and not self._extends else None)
 
     def resume_at(self, point: ForkPoint) -> None:
         """Take over another trial's cameras at its `fork_point`, as if this trial had exposed and processed those
@@ -135,6 +154,7 @@ class FrameCounts:
     recorded: int = 0  # trials that recorded
     replayed: int = 0  # frames
     forked: int = 0  # replays that computed their own frames from some tick on
+    extended: int = 0  # frames replays recorded after the recording's last (for the replays after them)
 
 
 class SharedFrames:
