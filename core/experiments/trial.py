@@ -155,8 +155,9 @@ def run_trial(config: ExperimentConfig, robot: Robot, throw: Throw, seed: int, k
     `frames` shares the cameras' frames with the other trials of the same throw run with it (a sweep's batch:
     core/sensing/vision/replay.py); the row, and a recorded trial's ticks, are the same with or without (a trial that
     keeps images uses its own cameras). `starts` (with `frames`) shares the ticks before the first swing attempt with
-    the trials of the same throw and configuration but for the trajectory generator (core/experiments/shared_start.py;
-    only trials that record nothing, strobe nothing and are not clocked take part); the row is the same."""
+    the trials of the same throw and configuration but for the trajectory generator, and the strike zone's verdict on
+    the throw's crossing with those of the same planner config (core/experiments/shared_start.py; only trials that
+    record nothing, strobe nothing and are not clocked take part); the row is the same."""
     own_world = world is None
     world = world or BatWorld(robot, config.sim, config.ball)
     if keep_ticks or strobe_every or clock is not None or frames is None:
@@ -195,28 +196,28 @@ def start_key(config: ExperimentConfig, planner: HybridPlanner) -> str:
     return f"{generic.model_dump_json()}|{planner.q_s.tobytes().hex()}"
 
 
-def _zone_refusal(config: ExperimentConfig, planner: HybridPlanner, throw: Throw, seed: int,
+def _zone_refusal(config: ExperimentConfig, planner: HybridPlanner, throw: Throw, throw_key: tuple,
                   starts: SharedStarts | None) -> Refusal | None:
     """The strike zone's verdict on the throw's true crossing (None: in the zone, or no crossing known); with
-    `starts`, computed once per throw for the trials of one robot and planner config."""
+    `starts`, computed once per throw (`throw_key`, frames_keys) for the trials of one robot and planner config."""
     if throw.crossing is None:
         return None
     if starts is None:
         return planner.zone_refusal(throw.crossing)
     planner_key = f"{config.robot_profile}|{config.planner.model_dump_json()}"
-    return starts.zone_refusal(frames_keys(config, throw, seed)[0], planner_key,
-                               lambda: planner.zone_refusal(throw.crossing))
+    return starts.zone_refusal(throw_key, planner_key, lambda: planner.zone_refusal(throw.crossing))
 
 
 def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, image_every, frames, seed,
          starts=None) -> TrialOutcome:
     planner = HybridPlanner(robot, config.planner)
-    zone_refusal = _zone_refusal(config, planner, throw, seed, starts)
+    throw_key, vision_key = frames_keys(config, throw, seed)
+    zone_refusal = _zone_refusal(config, planner, throw, throw_key, starts)
     estimator = make_estimator(config.estimator, config.ball)
     vision = StereoVision(config.vision, rng)
     vision.reset(throw.position)
     if frames is not None and not (keep_ticks and image_every):  # (a log's images are its own cameras' exposures)
-        vision = frames.cameras(vision, *frames_keys(config, throw, seed))
+        vision = frames.cameras(vision, throw_key, vision_key)
     world.reset(planner.q_s, throw.position, throw.velocity, throw.spin)
     mark = clock or _no_clock
     ball_r, bat_r = config.ball.radius, robot.bat_radius
@@ -227,7 +228,7 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, imag
     first_seen = None
     first_k, forked_pred, keys = 0, None, None
     if starts is not None:
-        keys = (frames_keys(config, throw, seed)[0], start_key(config, planner))
+        keys = (throw_key, start_key(config, planner))
         start = starts.start_for(*keys, world)
         if start is not None:  # take over the source's state at its first swing attempt, before its planner ran
             world.restore_state(start.world)
