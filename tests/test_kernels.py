@@ -3,7 +3,9 @@
 Vision: core/sensing/vision/kernels.py against tests/vision_reference.py (render_stack + stack_moments, the numpy
 path the 1 kHz loop ran before it was compiled), with pixel noise and quantisation as in a trial. Estimators:
 core/sensing/estimator_kernels.py against tests/estimation_reference.py. The trial's statistics
-(core/experiments/tick_kernels.py) against their plain-Python version, kept below.
+(core/experiments/tick_kernels.py) against their plain-Python version, kept below. The planner's polynomial path
+(core/planning/kernels.py) against the numpy lines it replaced (the hand's IK against tests/ik_reference.py is in
+tests/test_robot_ik.py).
 """
 
 from __future__ import annotations
@@ -335,6 +337,71 @@ def test_the_compiled_usage_rows_are_the_numpy_ones_bit_for_bit(seed, k, spread,
     np.testing.assert_array_max_ulp(new_peaks, np.maximum(peaks, ref.max(axis=0)), maxulp=1)
     assert np.array_equal(new_mins, np.minimum(mins, ref_margin.min(axis=0)))
     assert fine == (step_fine and rows.max() <= fraction and ref_margin.min() >= 0.0)
+
+
+# ---- the planner's polynomial path ------------------------------------------------------------------------------
+
+@settings(max_examples=200, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), septic=st.booleans(), k=st.integers(1, 12), n=st.integers(1, 5))
+def test_the_compiled_polynomial_evaluation_is_numpys_power_product_to_rounding(seed, septic, k, n):
+    """Polynomial.evaluate and .jerk (core/planning/kernels.py, power_values) against the numpy line they ran before,
+    the powers of t times the (m, 4n) stack in BLAS: within the summation's rounding bound, 2 m eps sum |c_i t^i| per
+    entry (the loop and BLAS add in different orders); a scalar time gives the array path's first row exactly."""
+    from batbot.core.planning.polynomials import Quintic, Septic
+
+    rng = np.random.default_rng(seed)
+    m = 8 if septic else 6
+    tb = float(rng.uniform(0.05, 1.0))
+    coeffs = rng.normal(0.0, 1.0, (m, n)) * 10.0 ** rng.uniform(-2.0, 4.0, (m, 1))
+    poly = (Septic if septic else Quintic)(coeffs, tb)
+    times = rng.uniform(-0.1, 1.5 * tb, k)
+    powers = times[:, None] ** np.arange(float(m))
+    ref = powers @ poly._stack
+    bound = 2 * m * np.finfo(float).eps * (np.abs(powers) @ np.abs(poly._stack))
+    q, qd, qdd = poly.evaluate(times)
+    got = np.concatenate((q, qd, qdd, poly.jerk(times)), axis=1)
+    assert np.all(np.abs(got - ref) <= bound)
+    for a, b in zip(poly.evaluate(float(times[0])), (q[0], qd[0], qdd[0]), strict=True):
+        assert np.array_equal(a, b)
+
+
+@settings(max_examples=200, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), septic=st.booleans(), n=st.integers(1, 5))
+def test_the_compiled_retarget_is_the_numpy_shift_bit_for_bit(seed, septic, n):
+    """Polynomial.retarget's new stack (shifted_stack) against the numpy line it ran before, stack + end_stack x shift:
+    the same numbers; a shift with a non-finite value is refused as before."""
+    from batbot.core.errors import TrajectoryError
+    from batbot.core.planning.polynomials import Quintic, Septic
+
+    rng = np.random.default_rng(seed)
+    m = 8 if septic else 6
+    poly = (Septic if septic else Quintic)(rng.normal(0.0, 3.0, (m, n)), float(rng.uniform(0.05, 1.0)))
+    shift = rng.normal(0.0, 0.5, n)
+    moved = poly.retarget(shift)
+    ref = poly._stack + (poly._end_stack[:, :, None] * shift).reshape(m, 4 * n)
+    assert np.array_equal(moved._stack, ref) and np.array_equal(moved.coeffs, ref[:, :n])
+    assert not moved._stack.flags.writeable
+    shift[rng.integers(n)] = rng.choice([np.nan, np.inf, -np.inf])
+    with pytest.raises(TrajectoryError, match="finite"):
+        poly.retarget(shift)
+
+
+@settings(max_examples=300, deadline=None)
+@given(s=st.floats(0.0, 0.3), left=st.integers(0, 300), n=st.integers(1, 8), turn=st.integers(0, 10**6))
+def test_the_compiled_check_grid_is_the_python_generators_times(s, left, n, turn):
+    """The swing times one tick's dynamics check samples (check_times) against the Python generator the planner ran
+    before: s, then s + TICK (1 + offset + stride k) while <= the swing's end: the same floats, the same count."""
+    from batbot.core.planning.kernels import check_times
+
+    duration = s + left * TICK
+    stride = max(left // n, 1)
+    offset = turn % stride
+    end = duration + 1e-12
+    ahead = (s + TICK * (1 + offset + stride * k) for k in map(float, range(n)))
+    ref = [s, *(x for x in ahead if x <= end)]
+    out = np.empty(n + 1)
+    count = check_times(s, end, TICK, offset, stride, n, out)
+    assert out[:count].tolist() == ref
 
 
 # ---- the host's vision step ---------------------------------------------------------------------------------------

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
+from ik_reference import hand_candidates, worst_coordinate
 
 from batbot.core.config import load_config
 from batbot.core.planning.swing_design import design_swing
@@ -138,9 +139,38 @@ def test_out_of_limit_solution_raises_naming_the_joint(robot):
     """Putting the bat point straight back along the upper arm needs the elbow folded past its stop."""
     q1, q2 = 0.2, Q2_FIXED
     r_b = robot.elbow_point(q1, q2) - 0.5 * robot.upper_arm_rotation(q1, q2)[:, 2]
-    elbow = next(e for e, c in robot._hand_candidates(r_b, q1, q2) if abs(c[3]) > 2.0)
+    elbow = next(e for e, c in hand_candidates(robot, r_b, q1, q2) if abs(c[3]) > 2.0)
     with pytest.raises(ReachError, match=r"q4 = .* outside its range") as caught:
         robot.hand_posture(r_b, q1, q2, elbow)
     assert caught.value.kind is ReachFailure.JOINT_RANGE and caught.value.joint == 4
     posture = robot.hand_posture(r_b, q1, q2, elbow, check_limits=False)  # the geometry itself is fine
     np.testing.assert_allclose(robot.bat_point(posture.q, posture.q5), r_b, atol=1e-9)
+
+
+@settings(max_examples=400, deadline=None)
+@given(q1=st.floats(-2.8, 2.8), q2=st.floats(-2.0, 2.0), x=st.floats(-1.2, 1.2), y=st.floats(-1.2, 1.2),
+       z=st.floats(-1.2, 1.2))
+def test_the_compiled_hand_ik_is_the_plain_python_one_to_rounding(robot, q1, q2, x, y, z):
+    """Robot.hand_posture (compiled) against the plain-Python eq. 13 it replaced (tests/ik_reference.py), on both
+    elbow branches of any point and shoulder: the same solutions to rounding (libm's hypot and x * x where Python has
+    its own hypot and pow: a few ulp), the same branches without one, and the same coordinate named when a solution
+    is beyond its range."""
+    r_b = np.array([x, y, z])
+    found = dict(hand_candidates(robot, r_b, q1, q2))
+    for elbow in (1, -1):
+        if elbow not in found:
+            with pytest.raises(ReachError, match="has no solution") as caught:
+                robot.hand_posture(r_b, q1, q2, elbow, check_limits=False)
+            assert caught.value.kind is ReachFailure.UNREACHABLE
+            continue
+        c = found[elbow]
+        posture = robot.hand_posture(r_b, q1, q2, elbow, check_limits=False)
+        np.testing.assert_allclose([*posture.q, posture.q5], c, rtol=0.0, atol=1e-14)
+        assert posture.q[0] == q1 and posture.q[1] == q2
+        worst = worst_coordinate(robot, c)
+        if worst is None:
+            np.testing.assert_array_equal(robot.hand_posture(r_b, q1, q2, elbow).q, posture.q)
+        else:
+            with pytest.raises(ReachError) as caught:
+                robot.hand_posture(r_b, q1, q2, elbow)
+            assert caught.value.joint == worst + 1 and caught.value.value == pytest.approx(c[worst], abs=1e-14)

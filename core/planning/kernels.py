@@ -1,12 +1,17 @@
-"""The compiled part of the planner's per-tick dynamics check (numba, cached once per machine): the usage rows of
-the samples, the peaks and the common-case verdict, around Pinocchio's RNEA (called from Python).
+"""The compiled part of the planner's 1 kHz path (numba, cached once per machine): the usage rows of the dynamics
+check's samples, the peaks and the common-case verdict, around Pinocchio's RNEA (called from Python); the times the
+check samples; a polynomial plan's evaluation and its HT re-plan's shift.
 
-The same float operations as the numpy code they replaced (elementwise), so the check's figures are the same bit for
-bit, but for the J2/J3 motor share: numpy's matrix product of the row with the share's weights fuses the
-multiply-add, this loop rounds the product first (1 ulp at most; the share is a verdict against a limit).
+The same float operations as the numpy code they replaced (elementwise), so their figures are the same bit for bit,
+but for two sums: the J2/J3 motor share (numpy's matrix product of the row with the share's weights fuses the
+multiply-add, this loop rounds the product first: 1 ulp at most; the share is a verdict against a limit) and a
+polynomial's value (numpy's product of the powers of t with the coefficients adds in BLAS's order, this loop in
+ascending powers: within the sum's rounding bound, tests/test_kernels.py).
 """
 
 from __future__ import annotations
+
+import math
 
 from ..compile_cache import njit  # numba's, its cache once per machine
 
@@ -41,3 +46,53 @@ def usage_rows(q, qd, tau, scale, j23_weights, q_min, q_max, fraction, q_prev, v
     for j in range(4):
         fine = fine and abs(q[0, j] - q_prev[j]) <= v_step[j] * dt
     return fine
+
+
+@njit(cache=True)
+def power_values(stack, times, out):
+    """out[a] = sum_i times[a]^i stack[i] for each time (s): a polynomial's q, qd, qdd and jerk blocks at once from its
+    power-basis stack (m, 4n), summed in ascending powers with t^i built by repeated products (numpy's product of the
+    powers with the stack runs in BLAS's order: equal to rounding). out is (len(times), 4n)."""
+    m, width = stack.shape
+    for a in range(times.shape[0]):
+        t = times[a]
+        for c in range(width):
+            out[a, c] = stack[0, c]
+        power = 1.0
+        for i in range(1, m):
+            power *= t
+            for c in range(width):
+                out[a, c] += power * stack[i, c]
+
+
+@njit(cache=True)
+def shifted_stack(stack, end_stack, shift, out):
+    """out = stack + end_stack's column d times shift, block by block: the stack of the same boundary problem with the
+    end position moved by shift (n,) rad, for stack (m, 4n) and end_stack (m, 4) (elementwise, as the numpy line it
+    replaced: the same numbers bit for bit). True when every shift is finite."""
+    m, width = stack.shape
+    n = shift.shape[0]
+    finite = True
+    for j in range(n):
+        finite = finite and math.isfinite(shift[j])
+    for i in range(m):
+        for d in range(width // n):
+            for j in range(n):
+                out[i, d * n + j] = stack[i, d * n + j] + end_stack[i, d] * shift[j]
+    return finite
+
+
+@njit(cache=True)
+def check_times(s, end, tick, offset, stride, n, out):
+    """The swing times (s) one tick's dynamics check samples, into out: s itself, then up to n of the remaining plan,
+    s + tick (1 + offset + stride k) for k = 0..n-1 while <= end (the grid that rotates by one tick per tick, as the
+    Python generator it replaced: the same floats). Returns how many."""
+    out[0] = s
+    count = 1
+    for k in range(n):
+        t = s + tick * (1 + offset + stride * float(k))
+        if t > end:
+            break
+        out[count] = t
+        count += 1
+    return count

@@ -48,6 +48,7 @@ from ..world.robot import ReachError, Robot
 from .config import PlannerConfig
 from .dynamics_check import DynamicsChecker, Violation
 from .generators import HT, SW, TICK, SwingPlan, SwingRequest, make_generator
+from .kernels import check_times
 from .refusal import Refusal, RefusalKind
 from .swing_design import design_swing
 
@@ -124,7 +125,7 @@ class HybridPlanner:
         self.checker = DynamicsChecker(robot, config.limit_fraction)
         self.v_max = np.asarray(robot.limits.velocity_max, float)
         self.command = Command()
-        self._grid = [float(k) for k in range(config.check_samples_per_tick)]
+        self._times = np.empty(config.check_samples_per_tick + 1)  # s, the swing times one tick checks
         self._q_prev = np.zeros(4)  # rad, the previous tick's command (for the command-step check)
         self.reset()
 
@@ -361,13 +362,12 @@ class HybridPlanner:
         stride = max(ticks_left // n, 1)
         offset = self._grid_offset % stride
         self._grid_offset += 1
-        end = self.duration + 1e-12
-        ahead = (s + TICK * (1 + offset + stride * k) for k in self._grid)  # increasing: those <= end are a prefix
-        times = [s, *(x for x in ahead if x <= end)]  # plain floats: a numpy call per 3 values costs more
-        q, qd, qdd = self.plan.evaluate(np.array(times))
+        k = check_times(s, self.duration + 1e-12, TICK, offset, stride, n, self._times)
+        times = self._times[:k]
+        q, qd, qdd = self.plan.evaluate(times)
         c = self.command
         c.q[:], c.qd[:], c.qdd[:] = q[0], qd[0], qdd[0]
-        self.checker.check_many(np.array(times) + self.swing_start, q, qd, qdd, q_prev=self._q_prev, dt=TICK)
+        self.checker.check_many(times + self.swing_start, q, qd, qdd, q_prev=self._q_prev, dt=TICK)
 
     # ---- impact and follow-through ------------------------------------------------------------
     def _impact(self, t: float) -> None:

@@ -1,6 +1,7 @@
 """Polynomial joint trajectories: the paper's quintic (eq. 11) and a septic.
 
-Pure numpy; nothing here knows about the robot. Every function works on n joints at once (joint_inputs).
+numpy, and two compiled kernels on the 1 kHz path (core/planning/kernels.py: evaluation and the re-plan's shift);
+nothing here knows about the robot. Every function works on n joints at once (joint_inputs).
 
 Quintic (Senoo, Namiki, Ishikawa 2006, eq. 11): q(t) = sum_i k_i t^i with the six boundary values
 q(0) = q0, qd(0) = v0, qdd(0) = a0, q(tb) = qb, qd(tb) = cv, qdd(tb) = ca.
@@ -20,6 +21,7 @@ import numpy.typing as npt
 
 from ..errors import TrajectoryError
 from .joint_inputs import check_duration, classify_times, joint_vectors
+from .kernels import power_values, shifted_stack
 
 
 def quintic_coefficients(
@@ -126,9 +128,9 @@ class Polynomial:
 
     `coeffs` is (m, n) (stored read-only), `duration` the boundary time tb in s. `evaluate` and `jerk`
     evaluate the polynomial as it stands for any t, including outside [0, duration]: whether to extrapolate
-    is the caller's decision. Compared by identity (eq=False), since it holds arrays. Evaluation is one
-    product of the powers of t with a precomputed (m, 4n) matrix, cheap enough for the 1 kHz loop (t <= a
-    few s, so the power basis loses nothing against Horner's scheme).
+    is the caller's decision. Compared by identity (eq=False), since it holds arrays. Evaluation is the
+    powers of t times a precomputed (m, 4n) matrix, in one compiled call for the 1 kHz loop (t <= a few s, so the
+    power basis loses nothing against Horner's scheme).
     """
 
     coeffs: np.ndarray
@@ -161,11 +163,10 @@ class Polynomial:
         re-validating the unchanged inputs.
         """
         shift = np.asarray(shift, dtype=float)
-        if shift.shape != (self.n,) or not math.isfinite(float(shift.sum())):  # (a sum is finite only if all are)
+        stack = np.empty_like(self._stack)
+        if shift.shape != (self.n,) or not shifted_stack(self._stack, self._end_stack, shift, stack):
             raise TrajectoryError(f"shift must be {self.n} finite values, got {shift!r}")
         new = object.__new__(type(self))
-        m = self._stack.shape[0]
-        stack = self._stack + (self._end_stack[:, :, None] * shift).reshape(m, 4 * self.n)
         stack.flags.writeable = False
         coeffs = stack[:, : self.n]  # a read-only view: the q block of the stack
         object.__setattr__(new, "coeffs", coeffs)
@@ -180,15 +181,12 @@ class Polynomial:
         return self.coeffs.shape[1]
 
     def _values(self, t: npt.ArrayLike) -> tuple[bool, np.ndarray]:
+        """(whether t is a scalar, the q, qd, qdd and jerk blocks at t: (4n,) for a scalar, (len(t), 4n) else)."""
         scalar, tt = classify_times(t)
-        m = self._stack.shape[0]
-        if scalar:
-            t2 = tt * tt
-            t4 = t2 * t2
-            powers = np.array((1.0, tt, t2, t2 * tt, t4, t4 * tt, t4 * t2, t4 * t2 * tt)[:m])
-        else:
-            powers = tt[:, None] ** _POWERS[:m]
-        return scalar, powers @ self._stack
+        times = np.array((tt,)) if scalar else tt
+        out = np.empty((times.shape[0], self._stack.shape[1]))
+        power_values(self._stack, times, out)  # compiled: it runs for every tick of a swing
+        return scalar, out[0] if scalar else out
 
     def evaluate(self, t: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q, qd, qdd) at time(s) t in s: shapes (n,) for a scalar t, (len(t), n) for a 1-D t."""
@@ -200,9 +198,6 @@ class Polynomial:
         """Jerk (rad/s^3) at time(s) t in s: shape (n,) for a scalar t, (len(t), n) for a 1-D t."""
         n = self.n
         return self._values(t)[1][..., 3 * n :]
-
-
-_POWERS = np.arange(8.0)  # t^0 .. t^7
 
 
 class Quintic(Polynomial):

@@ -1,7 +1,8 @@
 """The compiled per-tick arithmetic of the world (numba, cached once per machine): the PD law and the torque
 handed to PyBullet after the rotors' share, on 4-vectors, between Pinocchio's calls from Python (elementwise, in the
 order of the numpy lines they replaced: the same torques bit for bit); the speed of a bat point from Pinocchio's
-frame Jacobian (summed in loop order, not BLAS's: equal to rounding).
+frame Jacobian (summed in loop order, not BLAS's: equal to rounding); the hand's inverse kinematics l_HT^-1 of every
+swing tick (libm's hypot and x * x where the plain Python it replaced has CPython's hypot and pow: a few ulp).
 """
 
 from __future__ import annotations
@@ -41,3 +42,51 @@ def bat_point_speed(j6, offset, qd):
             v += (j6[r, j] - cross) * qd[j]
         sq += v * v
     return math.sqrt(sq)
+
+
+NO_SOLUTION = -2  # hand_solution: the elbow branch has no solution (the point is inside the elbow offset)
+WITHIN_LIMITS = -1  # hand_solution: a solution, inside every range checked
+
+
+@njit(cache=True)
+def _wrap_angle(x):
+    """math.remainder(x, 2 pi) for |x| <= 2 pi, exactly (Sterbenz: x -+ 2 pi is exact there); numba has no
+    math.remainder. A tie (|x| = pi) stays, as the remainder's round-half-even quotient 0 leaves it."""
+    two_pi = 2.0 * math.pi
+    if x > math.pi:
+        return x - two_pi
+    if x < -math.pi:
+        return x + two_pi
+    return x
+
+
+@njit(cache=True)
+def hand_solution(point, q1, q2, upper_arm, a, sign, lo5, hi5, check, out):
+    """l_HT^-1 (the paper's eq. 13) on one elbow branch: (q1, q2, q3, q4, q5) (rad, rad, rad, rad, m) into out (5,)
+    that put the bat point at `point` (3,) (m, world) with the shoulder at (q1, q2), the upper arm `upper_arm` m long
+    and the elbow offset `a` m, on the branch whose rho has the sign `sign` (+1 or -1).
+
+    Returns NO_SOLUTION, WITHIN_LIMITS, or (with `check`) the index 0-4 of the coordinate furthest beyond its range
+    [lo5, hi5] (by more than 1e-12)."""
+    x, y, z = point[0], point[1], point[2]
+    c1, s1, c2, s2 = math.cos(q1), math.sin(q1), math.cos(q2), math.sin(q2)
+    # v = T^T (r_b - r_SW), with T's columns x2, y2, z2 (the upper arm's rotation) and r_SW = L_u z2.
+    vx = c1 * c2 * x + s1 * c2 * y - s2 * z
+    vy = -s1 * x + c1 * y
+    vz = c1 * s2 * x + s1 * s2 * y + c2 * z - upper_arm
+    rho_abs = math.hypot(vx, vy)
+    rho = sign * rho_abs
+    q3 = math.atan2(sign * vy, sign * vx) if rho_abs > 1e-12 else 0.0
+    w_sq = (rho - a) * (rho - a) + vz * vz
+    if w_sq < a * a:
+        return NO_SOLUTION
+    q5 = math.sqrt(w_sq - a * a)
+    q4 = _wrap_angle(math.atan2(rho - a, vz) + math.atan2(a, q5))
+    out[0], out[1], out[2], out[3], out[4] = q1, q2, q3, q4, q5
+    worst, excess = WITHIN_LIMITS, 0.0
+    if check:
+        for j in range(5):
+            e = max(lo5[j] - out[j], out[j] - hi5[j])
+            if e > excess + 1e-12:
+                worst, excess = j, e
+    return worst

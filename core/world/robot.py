@@ -35,7 +35,7 @@ from pydantic import field_validator, model_validator
 
 from ..errors import DomainError, InputError, load_toml_model
 from ..validation import Frozen, finite_vector
-from .kernels import bat_point_speed
+from .kernels import NO_SOLUTION, WITHIN_LIMITS, bat_point_speed, hand_solution
 from .robot_urdf import BAT_LINK, JOINT_NAMES, LINK_NAMES
 
 N_JOINTS = 4
@@ -209,9 +209,9 @@ class Robot:
         self.bat_radius = float(self.params["bat"]["radius"])
         self.q_min = self.model.lowerPositionLimit.copy()
         self.q_max = self.model.upperPositionLimit.copy()
-        # Plain floats for the per-tick IK: the q1..q4 and q5 ranges.
-        self._lo5 = [*map(float, self.q_min), float(self.limits.q5_min)]
-        self._hi5 = [*map(float, self.q_max), float(self.limits.q5_max)]
+        # The q1..q4 and q5 ranges of the per-tick IK (rad, m).
+        self._lo5 = np.append(self.q_min, float(self.limits.q5_min))
+        self._hi5 = np.append(self.q_max, float(self.limits.q5_max))
 
     # ---- forward kinematics -------------------------------------------------------------------
     def _update(self, q: np.ndarray) -> None:
@@ -315,8 +315,13 @@ class Robot:
 
         Raises ReachError (UNREACHABLE) when r_b's x is beyond the elbow's reach."""
         base = self._shoulder_yaw(r_b, q2)
-        return [(Branch(shoulder, elbow), HittingPosture(np.array(c[:4]), float(c[4])))
-                for shoulder in (1, -1) for elbow, c in self._hand_candidates(r_b, shoulder * base, q2)]
+        found = []
+        for shoulder in (1, -1):
+            for elbow in (1, -1):
+                c = self._hand_solution(r_b, shoulder * base, q2, elbow, check_limits=False)
+                if c is not None:
+                    found.append((Branch(shoulder, elbow), HittingPosture(c[:4].copy(), float(c[4]))))
+        return found
 
     def _shoulder_yaw(self, r_b, q2: float) -> float:
         """|q1| of a hitting point (eq. 14 puts the elbow at the point's x): acos(x / (L_u sin q2)) in rad."""
@@ -345,48 +350,28 @@ class Robot:
         elbow branch `elbow` (the sign of rho, module docstring).
 
         Raises ReachError when the solution is beyond a joint or the q5 range (if `check_limits`), or
-        when the branch has no solution. Scalar math only: it runs every 1 ms tick."""
-        for sign, c in self._hand_candidates(r_b, q1, q2):
-            if sign == elbow:
-                if check_limits:
-                    self._check_posture_limits(c, r_b)
-                return HittingPosture(np.array(c[:4]), float(c[4]))
-        raise ReachError(ReachFailure.UNREACHABLE, 5, math.nan, self._lo5[4], self._hi5[4], np.asarray(r_b, float),
-                         f"the elbow branch {elbow:+d} has no solution (the point is inside the elbow offset)")
+        when the branch has no solution. Compiled (core/world/kernels.py): it runs every 1 ms tick."""
+        c = self._hand_solution(r_b, q1, q2, elbow, check_limits)
+        if c is None:
+            raise ReachError(ReachFailure.UNREACHABLE, 5, math.nan, float(self._lo5[4]), float(self._hi5[4]),
+                             np.asarray(r_b, float), f"the elbow branch {elbow:+d} has no solution (the point is "
+                                                     "inside the elbow offset)")
+        return HittingPosture(c[:4], float(c[4]))
 
-    def _hand_candidates(self, r_b, q1: float, q2: float) -> list[tuple[int, tuple]]:
-        """(elbow sign, (q1, q2, q3, q4, q5)) for every solution of eq. 13 with the shoulder at (q1, q2)."""
-        x, y, z = float(r_b[0]), float(r_b[1]), float(r_b[2])
-        c1, s1, c2, s2 = math.cos(q1), math.sin(q1), math.cos(q2), math.sin(q2)
-        # v = T^T (r_b - r_SW), with T's columns x2, y2, z2 (upper_arm_rotation) and r_SW = L_u z2.
-        vx = c1 * c2 * x + s1 * c2 * y - s2 * z
-        vy = -s1 * x + c1 * y
-        vz = c1 * s2 * x + s1 * s2 * y + c2 * z - self.upper_arm_length
-        a = self.elbow_offset
-        rho_abs = math.hypot(vx, vy)
-        candidates = []
-        for sign in (1, -1):
-            rho = sign * rho_abs
-            q3 = math.atan2(sign * vy, sign * vx) if rho_abs > 1e-12 else 0.0
-            w_sq = (rho - a) ** 2 + vz * vz
-            if w_sq < a * a:
-                continue
-            q5 = math.sqrt(w_sq - a * a)
-            q4 = math.remainder(math.atan2(rho - a, vz) + math.atan2(a, q5), 2 * math.pi)
-            candidates.append((sign, (q1, q2, q3, q4, q5)))
-        return candidates
-
-    def _check_posture_limits(self, c: tuple, r_b) -> None:
-        """ReachError naming the joint (1-5, 5 = q5) furthest beyond its range, if any (plain loops)."""
-        lo, hi = self._lo5, self._hi5
-        excess, joint = 0.0, -1
-        for j in range(5):
-            e = max(lo[j] - c[j], c[j] - hi[j])
-            if e > excess + 1e-12:
-                excess, joint = e, j
-        if joint >= 0:
-            kind = ReachFailure.Q5_RANGE if joint == 4 else ReachFailure.JOINT_RANGE
-            raise ReachError(kind, joint + 1, float(c[joint]), lo[joint], hi[joint], np.asarray(r_b, float))
+    def _hand_solution(self, r_b, q1: float, q2: float, elbow: int, check_limits: bool) -> np.ndarray | None:
+        """(q1, q2, q3, q4, q5) of eq. 13 on the elbow branch `elbow`, None when it has none; ReachError naming the
+        coordinate (1-5, 5 = q5) furthest beyond its range, if `check_limits`."""
+        point = np.asarray(r_b, float)
+        c = np.empty(5)
+        status = hand_solution(point, float(q1), float(q2), self.upper_arm_length, self.elbow_offset, float(elbow),
+                               self._lo5, self._hi5, check_limits, c)
+        if status == NO_SOLUTION:
+            return None
+        if status != WITHIN_LIMITS:
+            kind = ReachFailure.Q5_RANGE if status == 4 else ReachFailure.JOINT_RANGE
+            raise ReachError(kind, status + 1, float(c[status]), float(self._lo5[status]), float(self._hi5[status]),
+                             point.copy())
+        return c
 
     def branch_of(self, q: np.ndarray, q5: float) -> Branch:
         """The branch a posture lies on, computed from the posture itself: the sign of q1 and of
