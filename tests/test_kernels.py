@@ -1,4 +1,5 @@
-"""The compiled per-tick kernels against their numpy / Python oracles: the same numbers, not merely close ones.
+"""The compiled per-tick kernels against their numpy / Python oracles: the same numbers where the operations are
+the same, within a stated rounding bound where they are not (a sum in another order, libm against CPython).
 
 Vision: core/sensing/vision/kernels.py against tests/vision_reference.py (render_stack + stack_moments, the numpy
 path the 1 kHz loop ran before it was compiled), with pixel noise and quantisation as in a trial. Estimators:
