@@ -346,8 +346,9 @@ def test_the_compiled_usage_rows_are_the_numpy_ones_bit_for_bit(seed, k, spread,
 @given(seed=st.integers(0, 2**32 - 1), septic=st.booleans(), k=st.integers(1, 12), n=st.integers(1, 5))
 def test_the_compiled_polynomial_evaluation_is_numpys_power_product_to_rounding(seed, septic, k, n):
     """Polynomial.evaluate and .jerk (core/planning/kernels.py, power_values) against the numpy line they ran before,
-    the powers of t times the (m, 4n) stack in BLAS: within the summation's rounding bound, 2 m eps sum |c_i t^i| per
-    entry (the loop and BLAS add in different orders); a scalar time gives the array path's first row exactly."""
+    the powers of t times the (m, 4n) stack in BLAS: within the rounding bound 4 m eps sum |c_i t^i| per entry (each
+    sum rounds within m eps of it, and the loop's t^i by repeated products within m eps of numpy's pow); a scalar time
+    gives the array path's first row exactly."""
     from batbot.core.planning.polynomials import Quintic, Septic
 
     rng = np.random.default_rng(seed)
@@ -358,7 +359,7 @@ def test_the_compiled_polynomial_evaluation_is_numpys_power_product_to_rounding(
     times = rng.uniform(-0.1, 1.5 * tb, k)
     powers = times[:, None] ** np.arange(float(m))
     ref = powers @ poly._stack
-    bound = 2 * m * np.finfo(float).eps * (np.abs(powers) @ np.abs(poly._stack))
+    bound = 4 * m * np.finfo(float).eps * (np.abs(powers) @ np.abs(poly._stack))
     q, qd, qdd = poly.evaluate(times)
     got = np.concatenate((q, qd, qdd, poly.jerk(times)), axis=1)
     assert np.all(np.abs(got - ref) <= bound)
