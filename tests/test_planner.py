@@ -219,15 +219,18 @@ def test_a_swing_always_starts_on_the_nominal_branch(robot, dy, dz):
         assert planner.refusals[-1].kind is not RefusalKind.NOT_CONFIDENT
 
 
-def test_violations_during_the_swing_are_recorded_with_time_joint_and_size(robot):
+@pytest.mark.parametrize("start", [0.0, 0.1])
+def test_violations_during_the_swing_are_recorded_with_time_joint_and_size(robot, start):
     """A hitting point that jumps 20 cm late in the swing: the quintic's q_d, a direct function of
-    the estimate, jumps by more than omega_max allows in one tick (a recorded command step)."""
+    the estimate, jumps by more than omega_max allows in one tick (a recorded command step), at its trial time
+    (the swing's start plus its swing time)."""
     planner = planner_for(robot)
     jump = lambda s: NOMINAL + (np.array([0.0, 0.0, 0.2]) if s >= 0.2 else 0.0)  # noqa: E731
-    run_swing(planner, jump)
+    run_swing(planner, jump, start=start)
+    assert planner.swing_start == pytest.approx(start)
     assert planner.violations, "expected recorded violations"
     v = planner.violations[0]
-    assert 0.2 <= v.t <= T_B + 1e-9 and abs(v.value) > v.limit > 0
+    assert start + 0.2 - 1e-9 <= v.t <= start + T_B + 1e-9 and abs(v.value) > v.limit > 0
     assert v.kind == "command_step" and v.joint in (3, 4)
 
 

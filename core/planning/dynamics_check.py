@@ -115,9 +115,12 @@ class DynamicsChecker:
         return Usage(rows[:4], rows[4:8], rows[4:8] * self.tau_max, margin, float(rows[8]))
 
     def check_many(self, times: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
-                   record: bool = True, q_prev: np.ndarray | None = None, dt: float = 0.0) -> list[Violation]:
-        """Check samples (one per row, times in s); return the violations found, the first per joint
-        and kind, in time order (recorded, and counted in the peaks, only if `record`).
+                   record: bool = True, q_prev: np.ndarray | None = None, dt: float = 0.0,
+                   time_offset: float = 0.0) -> list[Violation]:
+        """Check samples (one per row, times in s, each plus `time_offset` s in the violations: the 1 kHz check
+        passes swing times and the swing's start, added only when there is something to report); return the
+        violations found, the first per joint and kind, in time order (recorded, and counted in the peaks, only if
+        `record`).
 
         With `q_prev` (the previous tick's command), the first row's jump from it, (q - q_prev) / dt,
         is checked against omega_max as kind "command_step": the paper's HT quintic is a direct
@@ -140,7 +143,7 @@ class DynamicsChecker:
             return []  # the common case: nothing to report
         # the rare case, for the report
         step = None if q_prev is None else (q[0] - q_prev) / dt
-        found = self._violations(times, q, qd, tau.copy(), margin.copy(), rows.copy(), step)
+        found = self._violations(times + time_offset, q, qd, tau.copy(), margin.copy(), rows.copy(), step)
         if record:
             self.violations.extend(found)
         return found

@@ -367,7 +367,7 @@ class HybridPlanner:
         q, qd, qdd = self.plan.evaluate(times)
         c = self.command
         c.q[:], c.qd[:], c.qdd[:] = q[0], qd[0], qdd[0]
-        self.checker.check_many(times + self.swing_start, q, qd, qdd, q_prev=self._q_prev, dt=TICK)
+        self.checker.check_many(times, q, qd, qdd, q_prev=self._q_prev, dt=TICK, time_offset=self.swing_start)
 
     # ---- impact and follow-through ------------------------------------------------------------
     def _impact(self, t: float) -> None:

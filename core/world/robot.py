@@ -320,7 +320,7 @@ class Robot:
             for elbow in (1, -1):
                 c = self._hand_solution(r_b, shoulder * base, q2, elbow, check_limits=False)
                 if c is not None:
-                    found.append((Branch(shoulder, elbow), HittingPosture(c[:4].copy(), float(c[4]))))
+                    found.append((Branch(shoulder, elbow), HittingPosture(c[:4], float(c[4]))))
         return found
 
     def _shoulder_yaw(self, r_b, q2: float) -> float:
