@@ -6,7 +6,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from batbot.core.config import load_config
-from batbot.core.planning.generators import TICK, JerkLimitedGenerator, SwingRequest
+from batbot.core.errors import TrajectoryError
+from batbot.core.planning.generators import HT, TICK, JerkLimitedGenerator, SwingRequest
 from batbot.core.planning.planner import HitEstimate, HybridPlanner, Phase
 from batbot.core.planning.polynomials import _END_SOLVE, Septic, septic_coefficients
 
@@ -151,3 +152,38 @@ def test_the_bisection_probe_decides_as_the_whole_plans_do(robot, u, duration, l
         expected = gen._on_time(scale, r)
         assert (probe is not None and gen._probe_on_time(scale, *probe)) == expected
     assert gen.lowest_scale(r) == _bisected_with_whole_plans(JerkLimitedGenerator(lim), r)
+
+
+def _ht_from_arrays(gen: JerkLimitedGenerator, plan, s: float, new_ht: np.ndarray, r: SwingRequest):
+    """A re-planned HT segment as `_segment` plans it from the evaluated start state (arrays): the reference of
+    `retarget`'s path through float lists."""
+    start = max(s - TICK, 0.0)
+    q0, v0, a0 = plan.ht.evaluate(start - plan.ht_start)
+    return gen._segment(plan.planners["ht"], q0, v0, a0, new_ht, r.c_v[HT], r.c_a[HT], plan.duration - start,
+                        keep=False)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(0.0, T_B), st.lists(st.floats(-0.2, 0.2), min_size=2, max_size=2), st.floats(-8.0, 8.0))
+def test_the_ruckig_re_plan_from_lists_is_the_plan_from_arrays(robot, s, offset, speed):
+    """`retarget` passes the start state to Ruckig as the lists Ruckig gave it: the same HT segment, bit for bit, as
+    the arrays' path plans (or the same refusal, for a target velocity beyond the bound)."""
+    planner, _ = swing(robot, "ruckig")
+    gen, plan, request = planner.generator, planner.first_plan, planner._request
+    request = SwingRequest(request.q_s, request.q_b, request.c_v + np.array([0.0, 0.0, speed, 0.0]), request.c_a,
+                           request.duration)
+    new_ht = plan.evaluate(plan.duration)[0][HT] + np.asarray(offset)
+    try:
+        want = _ht_from_arrays(gen, plan, s, new_ht, request)
+    except TrajectoryError as exc:
+        with pytest.raises(TrajectoryError) as got:
+            gen.retarget(plan, s, request.q_b, new_ht, request)
+        assert str(got.value) == str(exc)
+        return
+    got = gen.retarget(plan, s, request.q_b, new_ht, request).ht
+    assert (got.duration, got.requested_duration, got.independent_min_durations) == (
+        want.duration, want.requested_duration, want.independent_min_durations)
+    times = np.linspace(-0.01, got.duration + 0.01, 23)
+    for a, b in zip(got.evaluate(times), want.evaluate(times), strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert gen.retarget(plan, s, request.q_b, request.q_b[HT].copy(), request) is plan  # the same target: kept

@@ -310,12 +310,15 @@ class JerkLimitedGenerator:
                  request: SwingRequest) -> JerkLimitedPlan:
         """A new HT segment from the state commanded at the previous tick, for the time left from then.
         Raises TrajectoryError when Ruckig has none."""
-        if np.array_equal(new_ht, q_b[HT]):
+        target = new_ht.tolist()
+        if target == q_b[HT].tolist():
             return plan  # same target: the current plan already ends there on time
         start = max(s - TICK, 0.0)
-        q0, v0, a0 = plan.ht.evaluate(start - plan.ht_start)
-        ht = self._segment(plan.planners["ht"], q0, v0, a0, new_ht, request.c_v[HT], request.c_a[HT],
-                           plan.duration - start)
+        # the state at `start` as Ruckig gives it (lists), each entry + 0.0 as `_segment` adds zeros (-0.0 -> 0.0)
+        q0, v0, a0 = ([x + 0.0 for x in row] for row in plan.ht.state_lists(start - plan.ht_start))
+        ht = plan.planners["ht"].plan_lists([q0, v0, a0, target, request.c_v[HT].tolist(), request.c_a[HT].tolist()],
+                                            max(plan.duration - start, 0.0))
+        self.lateness.append(ht.lateness)
         return JerkLimitedPlan(plan.sw, ht, start, plan.duration, plan.scale, plan.planners)
 
     def follow_through(self, q0, v0, a0, j0, q_rest, duration: float, scale: float = 1.0):

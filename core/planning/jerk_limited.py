@@ -101,10 +101,15 @@ class JerkLimited:
         """(q, qd, qdd) at time(s) t in s, clamped to [0, duration]; (n,) for a scalar, (len(t), n) else."""
         scalar, tt = classify_times(t)
         if scalar:
-            q, qd, qdd = self._traj.at_time(self._clamp(tt))
+            q, qd, qdd = self.state_lists(tt)
             return np.array(q), np.array(qd), np.array(qdd)
         out = self.states(tt)
         return out[:, 0], out[:, 1], out[:, 2]
+
+    def state_lists(self, t: float) -> tuple[list[float], list[float], list[float]]:
+        """(q, qd, qdd) at one time t (s, a float), clamped to [0, duration], as Ruckig gives them: float lists (for
+        a re-plan starting from this state, which passes them on to Ruckig as lists)."""
+        return self._traj.at_time(self._clamp(t))
 
     def states(self, times: np.ndarray) -> np.ndarray:
         """(len(times), 3, n): (q, qd, qdd) per time (s, a 1-D array, clamped to [0, duration]), for callers that
@@ -213,37 +218,41 @@ class JerkLimitedPlanner:
     def _validated(self, q0, v0, a0, qb, vb, ab) -> dict[str, list[float]]:
         """The six inputs as float lists (what ruckig's input takes fastest), validated: one cheap test of the
         common case; the detailed checks (and their messages) otherwise."""
-        try:
-            x = np.array((q0, v0, a0, qb, vb, ab), dtype=float)
-        except ValueError:
-            x = None
-        rows = x.tolist() if x is not None and x.shape == (6, self.n) else None
-        # plain floats for the n-joint tests (a numpy call costs more on 2 joints); a sum is finite only if all are
-        fine = rows is not None and math.isfinite(sum(map(sum, rows))) and all(
-            abs(vb) <= vm and abs(ab) <= am for vb, ab, vm, am in
-            zip(rows[4], rows[5], self._v_max_list, self._a_max_list, strict=True))
-        if fine:
-            v = dict(zip(("q0", "v0", "a0", "qb", "vb", "ab"), rows, strict=True))
-        else:
-            arrays = joint_vectors(q0=q0, v0=v0, a0=a0, qb=qb, vb=vb, ab=ab)
-            if arrays["q0"].shape[0] != self.n:
-                raise TrajectoryError(f"the planner has {self.n} joints, the inputs {arrays['q0'].shape[0]}")
-            _check_limits({**arrays, "v_max": self.v_max, "a_max": self.a_max, "j_max": self.j_max})
-            v = {k: a.tolist() for k, a in arrays.items()}
-        _check_not_mirror_arc(v)
-        return v
+        return self._inputs((q0, v0, a0, qb, vb, ab), fixed=False)
 
     def fixed_inputs(self, q0, v0, a0, qb, vb, ab) -> dict[str, list[float]]:
         """The six inputs as float lists, checked as `plan` checks them except against the acceleration bound (the
         bound a `rebound` changes): for planning the same inputs under many bounds (`duration_within`). Raises
         TrajectoryError as `plan` does."""
-        arrays = joint_vectors(q0=q0, v0=v0, a0=a0, qb=qb, vb=vb, ab=ab)
-        if arrays["q0"].shape[0] != self.n:
-            raise TrajectoryError(f"the planner has {self.n} joints, the inputs {arrays['q0'].shape[0]}")
-        _check_limits({**arrays, "v_max": self.v_max, "a_max": np.full(self.n, math.inf), "j_max": self.j_max})
-        v = {k: a.tolist() for k, a in arrays.items()}
+        return self._inputs((q0, v0, a0, qb, vb, ab), fixed=True)
+
+    def _inputs(self, inputs: tuple, fixed: bool) -> dict[str, list[float]]:
+        """`_validated`, or `fixed_inputs` (no acceleration bound) if `fixed`."""
+        a_max, a_max_list = (np.full(self.n, math.inf), [math.inf] * self.n) if fixed else (self.a_max,
+                                                                                           self._a_max_list)
+        try:
+            x = np.array(inputs, dtype=float)
+        except ValueError:
+            x = None
+        rows = x.tolist() if x is not None and x.shape == (6, self.n) else None
+        if rows is not None and self._fine(rows, a_max_list):
+            v = dict(zip(("q0", "v0", "a0", "qb", "vb", "ab"), rows, strict=True))
+        else:
+            arrays = joint_vectors(**dict(zip(("q0", "v0", "a0", "qb", "vb", "ab"), inputs, strict=True)))
+            if arrays["q0"].shape[0] != self.n:
+                raise TrajectoryError(f"the planner has {self.n} joints, the inputs {arrays['q0'].shape[0]}")
+            _check_limits({**arrays, "v_max": self.v_max, "a_max": a_max, "j_max": self.j_max})
+            v = {k: a.tolist() for k, a in arrays.items()}
         _check_not_mirror_arc(v)
         return v
+
+    def _fine(self, rows: list[list[float]], a_max: list[float] | None = None) -> bool:
+        """The common case of six n-float rows (q0, v0, a0, qb, vb, ab): all finite, the target within the velocity
+        and acceleration bounds (a_max: the planner's own by default). Plain floats (a numpy call costs more on 2
+        joints); a sum is finite only if all its terms are."""
+        return math.isfinite(sum(map(sum, rows))) and all(
+            abs(vb) <= vm and abs(ab) <= am for vb, ab, vm, am in
+            zip(rows[4], rows[5], self._v_max_list, self._a_max_list if a_max is None else a_max, strict=True))
 
     def duration_within(self, v: dict[str, list[float]], min_duration: float) -> float | None:
         """The duration (s) Ruckig plans for `fixed_inputs` v and a validated min_duration (s) under the current
@@ -271,7 +280,19 @@ class JerkLimitedPlanner:
 
         Raises TrajectoryError as plan_jerk_limited does."""
         min_duration = check_duration("min_duration", min_duration, allow_zero=True)
-        v = self._validated(q0, v0, a0, qb, vb, ab)
+        return self._planned(self._validated(q0, v0, a0, qb, vb, ab), min_duration)
+
+    def plan_lists(self, rows: list[list[float]], min_duration: float) -> JerkLimited:
+        """`plan` from the six inputs already as n-float lists (q0, v0, a0, qb, vb, ab): the 1 kHz re-plan, whose
+        start state comes from Ruckig as lists. The same checks and errors as `plan`."""
+        if len(rows) == 6 and all(len(row) == self.n for row in rows) and self._fine(rows):
+            v = dict(zip(("q0", "v0", "a0", "qb", "vb", "ab"), rows, strict=True))
+            _check_not_mirror_arc(v)
+            return self._planned(v, check_duration("min_duration", min_duration, allow_zero=True))
+        return self.plan(*rows, min_duration)  # (its detailed checks name what is wrong)
+
+    def _planned(self, v: dict[str, list[float]], min_duration: float) -> JerkLimited:
+        """Ruckig's plan of validated inputs v, or TrajectoryError."""
         try:
             traj, result = self._calculate(v, min_duration)
         except (ruckig.RuckigError, RuntimeError) as exc:
