@@ -29,9 +29,9 @@ def minus_rotor_share(tau, armature, qdd, applied):
 
 @njit(cache=True)
 def bat_point_speed(j6, offset, qd):
-    """|v| (m/s) of the bat point at `offset` (m, world) from the bat frame's origin: v = (J_v - [offset]x J_w) qd,
-    with the frame's 6 x 4 Jacobian j6 (LOCAL_WORLD_ALIGNED: linear rows first), as Robot.bat_jacobian's first
-    four columns times qd."""
+    """|v| (m/s) of the bat point at `offset` (m) from the bat frame's origin: v = (J_v - [offset]x J_w) qd, with the
+    frame's 6 x 4 Jacobian j6 (linear rows first) and `offset` in the same axes (LOCAL_WORLD_ALIGNED: the world's;
+    LOCAL: the frame's own), as Robot.bat_jacobian's first four columns times qd."""
     ox, oy, oz = offset[0], offset[1], offset[2]
     sq = 0.0
     for r in range(3):

@@ -212,6 +212,7 @@ class Robot:
         # The q1..q4 and q5 ranges of the per-tick IK (rad, m).
         self._lo5 = np.append(self.q_min, float(self.limits.q5_min))
         self._hi5 = np.append(self.q_max, float(self.limits.q5_max))
+        self._bat_offset = np.zeros(3)  # m, the bat point in the bat frame (bat_point_speed sets its z)
 
     # ---- forward kinematics -------------------------------------------------------------------
     def _update(self, q: np.ndarray) -> None:
@@ -251,11 +252,11 @@ class Robot:
 
     def bat_point_speed(self, q: np.ndarray, qd: np.ndarray, q5: float) -> float:
         """|d bat_point / dt| (m/s) at joint rates qd (rad/s), q5 fixed: |bat_jacobian(q, q5)[:, :4] qd|, compiled
-        (it runs every tick of a swing)."""
-        j6 = pin.computeFrameJacobian(self.model, self.data, np.asarray(q, float), self.bat_frame,
-                                      pin.LOCAL_WORLD_ALIGNED)
-        offset = (q5 - self.tool_d) * self.data.oMf[self.bat_frame].rotation[:, 2]
-        return bat_point_speed(j6, offset, np.asarray(qd, float))
+        (it runs every tick of a swing). In the bat frame's own axes (Pinocchio's LOCAL Jacobian), where the point
+        sits at (0, 0, q5 - d_tool): a speed is the same in any axes, and the frame's rotation is not read."""
+        j6 = pin.computeFrameJacobian(self.model, self.data, np.asarray(q, float), self.bat_frame, pin.LOCAL)
+        self._bat_offset[2] = q5 - self.tool_d
+        return bat_point_speed(j6, self._bat_offset, np.asarray(qd, float))
 
     def bat_point_velocity(self, q: np.ndarray, qd: np.ndarray, world_p: np.ndarray) -> np.ndarray:
         """World velocity (m/s) of the bat-fixed point that is at `world_p` (m) at posture q, joint rates qd:
