@@ -28,7 +28,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydantic import Field
-from scipy.integrate import solve_ivp
 
 from ..validation import Frozen
 
@@ -117,6 +116,8 @@ def fly(p0, v0, spin, forces: ForceModel, duration: float = 1.0) -> Flight:
 
     solve_ivp (DOP853, rtol 1e-10) with dense output; for gravity alone the result is the parabola
     to ~1e-9 m."""
+    from scipy.integrate import solve_ivp  # (here: the trial's processes never integrate, and it costs 0.25 s)
+
     w = np.asarray(spin, float)
     wx, wy, wz = map(float, w)
 

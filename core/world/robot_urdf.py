@@ -16,7 +16,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 JOINT_NAMES = ("j1_shoulder_yaw", "j2_shoulder_pitch", "j3_upper_arm_roll", "j4_elbow")
 LINK_NAMES = ("shoulder_yaw_link", "shoulder_pitch_link", "upper_arm_link", "forearm_link")
@@ -49,6 +48,8 @@ class Inertial:
 
 def principal_inertial(mass: float, com: np.ndarray, tensor: np.ndarray) -> Inertial:
     """Diagonalise `tensor` so the URDF carries it exactly even for PyBullet (diagonal only)."""
+    from scipy.spatial.transform import Rotation  # (here: only writing the URDF needs it, not a trial's process)
+
     moments, axes = np.linalg.eigh(tensor)
     if np.linalg.det(axes) < 0:  # a proper rotation, not a reflection
         axes[:, 0] = -axes[:, 0]

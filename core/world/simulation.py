@@ -208,9 +208,9 @@ class BatWorld:
     def _read_state(self) -> None:
         """Read the arm's and the ball's state from PyBullet once per (sub)step; the accessors return it."""
         c = self.client
-        states = p.getJointStates(self.body, self.joints, physicsClientId=c)
-        self.q = np.array([s[0] for s in states])
-        self.qd = np.array([s[1] for s in states])
+        s1, s2, s3, s4 = p.getJointStates(self.body, self.joints, physicsClientId=c)  # (the WAM's four joints)
+        self.q = np.array((s1[0], s2[0], s3[0], s4[0]))  # (unrolled: a comprehension per tick costs more)
+        self.qd = np.array((s1[1], s2[1], s3[1], s4[1]))
         self._ball_pos, _ = p.getBasePositionAndOrientation(self.ball, physicsClientId=c)
         self._ball_vel, w = p.getBaseVelocity(self.ball, physicsClientId=c)
         self._ball = (np.array(self._ball_pos), np.array(self._ball_vel), np.array(w))
