@@ -125,9 +125,10 @@ def sweep(
     # before any runs (writable_dir: absolute, as a worker's working directory is not the client's)
     local = scheduler is None and workers != 0
     with SharedCluster(workers or os.cpu_count() or 1) if local else nullcontext() as cluster:
-        throws = _ThrowSets()
+        throws, trials = _ThrowSets(), {}  # trials: the row files of the trials run so far, for the later specs
         for sweep_spec, folder in sweeps:
-            _run_one_sweep(sweep_spec, folder, throws, scheduler, workers, log, image_rate, recompute_stale, cluster)
+            _run_one_sweep(sweep_spec, folder, throws, trials, scheduler, workers, log, image_rate, recompute_stale,
+                           cluster)
 
 
 def _sweep_outs(specs: list[Path], outs: list[Path] | None) -> list[Path]:
@@ -163,11 +164,13 @@ class _ThrowSets:
         return drawn if len(drawn) == source.n else drawn.iloc[: source.n].copy()  # (the copy keeps the attrs)
 
 
-def _run_one_sweep(sweep_spec, out: Path, throws: _ThrowSets, scheduler, workers, log, image_rate, recompute_stale,
-                   cluster) -> None:
-    """One spec of `batbot sweep`: its throws, its trials (with a progress bar) and its summary tables."""
+def _run_one_sweep(sweep_spec, out: Path, throws: _ThrowSets, trials: dict, scheduler, workers, log, image_rate,
+                   recompute_stale, cluster) -> None:
+    """One spec of `batbot sweep`: its throws, its trials (with a progress bar; a trial an earlier spec of the command
+    ran, the same config, throw and seed, is taken from it: `trials`, which this spec's join) and its summary
+    tables."""
     from batbot.core.experiments.rows import condition_column
-    from batbot.core.experiments.sweep import base_config, run_sweep
+    from batbot.core.experiments.sweep import base_config, reusable_trials, run_sweep
     from batbot.core.throws.files import write_throws
 
     df = throws.of(sweep_spec, base_config(sweep_spec))
@@ -176,7 +179,8 @@ def _run_one_sweep(sweep_spec, out: Path, throws: _ThrowSets, scheduler, workers
         task = bar.add_task("trials", total=None)
         frame = run_sweep(sweep_spec, df, out, scheduler=scheduler, workers=workers, log=log,
                           progress=lambda done, total: bar.update(task, completed=done, total=total),
-                          recompute_stale=recompute_stale, image_rate_hz=image_rate, cluster=cluster)
+                          recompute_stale=recompute_stale, image_rate_hz=image_rate, cluster=cluster, reuse=trials)
+    trials.update(reusable_trials(frame, out))
     variant = condition_column("planner.variant")
     for label, part in frame.groupby([variant, "condition"] if variant in frame else ["condition"], sort=False):
         print_run_summary(part, f"{sweep_spec.name}: {label}")

@@ -303,3 +303,40 @@ def test_a_spec_whose_throws_were_drawn_takes_the_first_n_of_them(tmp_path, monk
     alone = throws_for(three)
     pd.testing.assert_frame_equal(got, alone)
     assert got.attrs == alone.attrs
+
+
+OTHER = """name = "other"
+config = "paper"
+seed = 3
+log = "{log}"
+[throws]
+n = 2
+[grid]
+"planner.variant" = ["quintic"]
+"estimator.kind" = ["rls", "kalman"]
+"""
+
+
+def test_a_later_spec_takes_over_the_trials_an_earlier_one_ran(tmp_path, monkeypatch):
+    """A trial of a later spec of the command with the id of one an earlier spec ran (the same config, throw and seed)
+    is not run again: its row is taken over with this spec's columns (name, grid values, condition), and the rows are
+    those of the spec run alone, column for column. A spec that keeps every trial's log takes none over."""
+    from batbot.core.experiments import sweep
+
+    (tmp_path / "a").mkdir()
+    first = load_spec(write_spec(tmp_path / "a", n=2))  # quintic and ruckig with the paper's estimator (rls)
+    earlier = run_sweep(first, throws_for(first), tmp_path / "run-a", workers=0)
+    later = load_spec(write_spec(tmp_path, text=OTHER.format(log="none")))
+    alone = run_sweep(later, throws_for(later), tmp_path / "alone", workers=0)
+    ran = []
+    one_trial = sweep._one_trial
+    monkeypatch.setattr(sweep, "_one_trial", lambda config, *a, **k: ran.append(config.estimator.kind)
+                        or one_trial(config, *a, **k))
+    reuse = sweep.reusable_trials(earlier, tmp_path / "run-a")
+    taken = run_sweep(later, throws_for(later), tmp_path / "run-b", workers=0, reuse=reuse)
+    assert ran == ["kalman", "kalman"]  # the two quintic + rls trials came from the earlier spec
+    pd.testing.assert_frame_equal(taken, alone)
+    everything = load_spec(write_spec(tmp_path, text=OTHER.format(log="all")))
+    tasks = sweep.plan_tasks(everything, throws_for(everything))
+    policy = sweep.log_policy("all", sweep.SWEEP_LOGS)
+    assert sweep.take_over(tasks, reuse, policy, everything, tmp_path / "run-c") == set()

@@ -53,7 +53,7 @@ from ..validation import Frozen
 from ..world.robot import DATA_DIR, Robot
 from ..world.simulation import BatWorld
 from .executor import SWEEP_LOGS, LoggedTrials, LogPolicy, error_row, execute_trial, log_policy
-from .rows import condition_column
+from .rows import CONDITION_PREFIX, condition_column
 from .runs import write_results
 from .shared_start import SharedStarts
 from .trial import Throw, trial_id
@@ -214,9 +214,13 @@ def _one_trial(config: ExperimentConfig, overrides: dict, throw_row: dict, seed:
             row = execute_trial(config, robot, world, throw, seed, Path(scratch), policy, frames=frames, starts=starts)
             files = {p.relative_to(scratch).as_posix(): p.read_bytes() for p in sorted(Path(scratch).rglob("*"))
                      if p.is_file()}
-    row = {**row, **sweep_columns(sweep_name, overrides, label), "speed": float(throw_row.get("speed", float("nan"))),
-           "spin": float((throw_row["spin_x"] ** 2 + throw_row["spin_y"] ** 2 + throw_row["spin_z"] ** 2) ** 0.5)}
-    return TaskResult(row, files)
+    return TaskResult({**row, **sweep_columns(sweep_name, overrides, label), **throw_columns(throw_row)}, files)
+
+
+def throw_columns(throw_row: dict) -> dict:
+    """The columns a sweep's row takes from its throw: the release speed (m/s) and the spin rate (rad/s)."""
+    return {"speed": float(throw_row.get("speed", float("nan"))),
+            "spin": float((throw_row["spin_x"] ** 2 + throw_row["spin_y"] ** 2 + throw_row["spin_z"] ** 2) ** 0.5)}
 
 
 def store_result(out: Path, result: TaskResult) -> None:
@@ -230,6 +234,11 @@ def store_result(out: Path, result: TaskResult) -> None:
 def sweep_columns(sweep_name: str, overrides: dict, label: str) -> dict:
     """The columns a sweep adds to a trial's row: its name, the grid values (`cond.*`) and the condition label."""
     return {"sweep": sweep_name, **{condition_column(k): v for k, v in overrides.items()}, "condition": label}
+
+
+def is_sweep_column(column: str) -> bool:
+    """Whether a row's column is one `sweep_columns` adds (the sweep's, not the trial's own)."""
+    return column in ("sweep", "condition") or column.startswith(CONDITION_PREFIX)
 
 
 CRASH_ENV = "BATBOT_CRASH_THROW"  # fault injection for the crash-safety tests: a throw id whose worker dies
@@ -266,13 +275,16 @@ def plan_tasks(spec: SweepSpec, throws: pd.DataFrame) -> list[tuple[str, dict, E
 def run_sweep(spec: SweepSpec, throws: pd.DataFrame, out: Path, scheduler: str | None = None,
               workers: int | None = None, log: str | None = None,
               progress: Callable[[int, int], None] | None = None, recompute_stale: bool = False,
-              image_rate_hz: float | None = None, cluster: SharedCluster | None = None) -> pd.DataFrame:
+              image_rate_hz: float | None = None, cluster: SharedCluster | None = None,
+              reuse: dict[str, Path] | None = None) -> pd.DataFrame:
     """Run every trial not done yet; gather all into out/results.parquet; return the frame.
 
     A finished trial computed by other code (another code hash, core/provenance.py) is never reused
     silently: the sweep stops with an InputError naming how many and which code, unless
     `recompute_stale`, which recomputes them. `cluster`: a local cluster shared with other sweeps (in place of
-    `scheduler` and `workers`), so that its workers start, and load the code, once for all of them."""
+    `scheduler` and `workers`), so that its workers start, and load the code, once for all of them. `reuse`: the row
+    files of trials other sweeps have run ({trial id: trials/<id>.json}, `reusable_trials`), taken over rather than
+    run again (`take_over`)."""
     policy = log_policy(log or spec.log, SWEEP_LOGS).with_images(
         spec.image_rate_hz if image_rate_hz is None else image_rate_hz)
     out = Path(out).expanduser().absolute()  # the client's --out, whatever the workers' working directories
@@ -286,7 +298,9 @@ def run_sweep(spec: SweepSpec, throws: pd.DataFrame, out: Path, scheduler: str |
         raise InputError("--out", f"{len(stale)} of the {len(done)} finished trials in {str(out)!r} were computed by "
                          f"other code (code hash {', '.join(codes)}; this code is {code_hash()}): rerun with "
                          "--recompute-stale to recompute them, or choose another --out")
-    todo = throw_major([t for t in tasks if t[0] not in done or t[0] in stale])
+    todo = [t for t in tasks if t[0] not in done or t[0] in stale]
+    taken = take_over(todo, reuse or {}, policy, spec, out)
+    todo = throw_major([t for t in todo if t[0] not in taken])
     total, finished = len(tasks), len(tasks) - len(todo)
     if progress:
         progress(finished, total)
@@ -300,6 +314,36 @@ def run_sweep(spec: SweepSpec, throws: pd.DataFrame, out: Path, scheduler: str |
         if progress:
             progress(finished, total)
     return gather(out, [t[0] for t in tasks], spec)
+
+
+def reusable_trials(frame: pd.DataFrame, out: Path) -> dict[str, Path]:
+    """{trial id: row file} of a gathered sweep's trials computed by this code (`run_sweep`'s frame and --out), for
+    the later sweeps of the same command (`take_over`)."""
+    current = frame.trial_id[frame.code_hash == code_hash()] if len(frame) else []
+    return {tid: Path(out).absolute() / "trials" / f"{tid}.json" for tid in current}
+
+
+def take_over(tasks: list[tuple], reuse: dict[str, Path], policy: LogPolicy, spec: SweepSpec, out: Path) -> set[str]:
+    """Write the rows of the `tasks` (`plan_tasks`' tuples) another sweep has already run: the same trial id is the
+    same config, throw and seed, so the same trial (a trial is a function of them alone); its own columns are kept
+    and this sweep's put in place of the other's. A trial this sweep keeps a log of (`policy.wants` its row) is run
+    again, for its log; so is one whose row file cannot be read or is of other code. Returns the ids taken over."""
+    taken = set()
+    for tid, overrides, _config, throw_row in tasks:
+        source = reuse.get(tid)
+        if source is None:
+            continue
+        try:
+            row = json.loads(source.read_text())
+        except (OSError, ValueError):
+            continue  # (the trial runs here)
+        if row.get("code_hash") != code_hash() or policy.wants(row):
+            continue
+        own = {k: v for k, v in row.items() if not is_sweep_column(k)}
+        write_row(out / "trials" / f"{tid}.json", {**own, **sweep_columns(spec.name, overrides, condition_label(
+            overrides, spec)), **throw_columns(throw_row)})
+        taken.add(tid)
+    return taken
 
 
 def throw_major(tasks: list[tuple]) -> list[tuple]:
