@@ -337,7 +337,8 @@ def sweep_scaling(config_name: str, throws: int, tmp: Path, repeats: int = 3) ->
     Dask cluster of 1 and of 2 worker processes. Each cluster is started and warmed up (every worker has
     built its robot and world) before the clock starts: steady-state throughput, as in a long sweep.
     Median over `repeats` runs; the 2-vs-1-worker speed-up is the ratio of the medians."""
-    from batbot.core.experiments.sweep import SweepSpec, base_config, local_cluster, run_sweep
+    from batbot.core.experiments.cluster import local_cluster
+    from batbot.core.experiments.sweep import SweepSpec, base_config, run_sweep
     from batbot.core.throws.aiming import generate_throws
 
     def spec(seed: int, n: int) -> SweepSpec:

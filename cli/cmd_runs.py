@@ -113,8 +113,9 @@ def sweep(
     """Run a grid of configurations x a throw set x a seed, in parallel; resumable; paired variants."""
     import os
 
+    from batbot.core.experiments.cluster import SharedCluster
     from batbot.core.experiments.executor import SWEEP_LOGS, LogPolicy, log_policy
-    from batbot.core.experiments.sweep import SharedCluster, load_spec
+    from batbot.core.experiments.sweep import load_spec
 
     if log is not None:
         log_policy(log, SWEEP_LOGS)

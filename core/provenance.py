@@ -20,7 +20,8 @@ from pathlib import Path
 
 from batbot.core import __version__
 
-PACKAGES = ("numpy", "scipy", "pin", "pybullet", "ruckig", "filterpy", "pandas", "pyarrow", "mcap", "pydantic")
+PACKAGES = ("numpy", "scipy", "pin", "pybullet", "ruckig", "filterpy", "pandas", "pyarrow", "mcap", "foxglove-sdk",
+            "pydantic")
 CORE_DIR = Path(__file__).resolve().parent
 ROBOT_DATA_DIR = CORE_DIR.parent / "data" / "robot"
 

@@ -34,13 +34,14 @@ import os
 import warnings
 from pathlib import Path
 
+import foxglove as foxglove_sdk
 import numpy as np
 import orjson
+from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 from google.protobuf.json_format import MessageToDict
 from mcap.reader import NonSeekingReader
-from mcap.writer import Writer
 from mcap_protobuf.decoder import DecoderFactory
-from mcap_protobuf.schema import register_schema
+from mcap_protobuf.schema import build_file_descriptor_set
 
 from ..world.robot import Robot
 from . import foxglove
@@ -93,58 +94,62 @@ def _vec(a) -> np.ndarray:
 
 
 class TrialLogWriter:
-    """Writes one trial's MCAP atomically: `path.tmp` while open, renamed to `path` on `close`."""
+    """Writes one trial's MCAP atomically: `path.tmp` while open, renamed to `path` on `close`. The records are
+    written by the Foxglove SDK's native (Rust) MCAP writer, a writing context of its own per file: a Python
+    writer's framing costs ~5 us a message, a log's largest cost after its protobuf messages."""
 
     def __init__(self, path: Path):
         self.path = Path(path)
         self.tmp = self.path.with_name(self.path.name + ".tmp")
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = open(self.tmp, "wb")  # noqa: SIM115 (closed in close())
-        self._writer = Writer(self._file, chunk_size=CHUNK_BYTES)
-        self._writer.start(profile="", library="batbot")
-        self._channels: dict[str, int] = {}
-        self._sequence = 0
+        self._context = foxglove_sdk.Context()
+        options = MCAPWriteOptions(chunk_size=CHUNK_BYTES, compression=MCAPCompression.Zstd, compression_threads=0,
+                                   profile="")
+        self._writer = foxglove_sdk.open_mcap(self.tmp, allow_overwrite=True, context=self._context,
+                                              writer_options=options)
+        self._channels: dict[str, foxglove_sdk.Channel] = {}
 
-    def _channel(self, topic: str) -> int:
+    def _channel(self, topic: str) -> foxglove_sdk.Channel:
         if topic not in self._channels:
             name = TOPICS[topic]
-            schema = self._writer.register_schema(name, "jsonschema", json.dumps(SCHEMAS[name]).encode())
-            self._channels[topic] = self._writer.register_channel(topic, "json", schema)
+            schema = foxglove_sdk.Schema(name=name, encoding="jsonschema", data=json.dumps(SCHEMAS[name]).encode())
+            self._channels[topic] = foxglove_sdk.Channel(topic, message_encoding="json", schema=schema,
+                                                         context=self._context)
         return self._channels[topic]
 
-    def _proto_channel(self, topic: str, message) -> int:
+    def _proto_channel(self, topic: str, message) -> foxglove_sdk.Channel:
         if topic not in self._channels:
-            schema = register_schema(self._writer, type(message))  # its FileDescriptorSet, dependencies included
-            self._channels[topic] = self._writer.register_channel(topic, "protobuf", schema)
+            descriptors = build_file_descriptor_set(message_class=type(message))  # its dependencies included
+            schema = foxglove_sdk.Schema(name=message.DESCRIPTOR.full_name, encoding="protobuf",
+                                         data=descriptors.SerializeToString())
+            self._channels[topic] = foxglove_sdk.Channel(topic, message_encoding="protobuf", schema=schema,
+                                                         context=self._context)
         return self._channels[topic]
 
     def write(self, topic: str, t: float, payload: dict) -> None:
         """One JSON message (a batbot record: str keys; numbers, strings, lists and numpy arrays) at trial time
         t (s)."""
-        self._sequence += 1
-        data = orjson.dumps(payload, option=JSON_OPTIONS)
-        self._writer.add_message(self._channel(topic), _ns(t), data, _ns(t), self._sequence)
+        self._channel(topic).log(orjson.dumps(payload, option=JSON_OPTIONS), log_time=_ns(t))
 
     def write_proto(self, topic: str, t: float, message) -> None:
         """One protobuf message (a Foxglove well-known type) at trial time t (s)."""
-        self._sequence += 1
-        self._writer.add_message(self._proto_channel(topic, message), _ns(t), message.SerializeToString(), _ns(t),
-                                 self._sequence)
+        self._proto_channel(topic, message).log(message.SerializeToString(), log_time=_ns(t))
 
     def metadata(self, name: str, data: dict) -> None:
-        self._writer.add_metadata(name, {k: str(v) for k, v in data.items()})
+        self._writer.write_metadata(name, {k: str(v) for k, v in data.items()})
 
     def close(self) -> Path:
         """Finish the file and move it into place."""
-        self._writer.finish()
-        self._file.close()
+        self._writer.close()
         os.replace(self.tmp, self.path)
         return self.path
 
     def abort(self) -> None:
         """Drop the partial file."""
-        self._file.close()
-        self.tmp.unlink(missing_ok=True)
+        try:
+            self._writer.close()
+        finally:
+            self.tmp.unlink(missing_ok=True)
 
 
 def _decoder(decoders: DecoderFactory, channel, schema):

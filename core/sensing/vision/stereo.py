@@ -255,7 +255,7 @@ class StereoVision:
 
     def pan_tilt(self) -> np.ndarray:
         """True (pan, tilt) rad of both heads, shape (2, 2), for logging."""
-        return self._heads[:, [PAN, TILT]]
+        return self._heads[:, PAN:TILT + 1].copy()  # (a slice copy: PAN and TILT are adjacent columns, kernels.py)
 
     # -- the frame --
 
