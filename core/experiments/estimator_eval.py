@@ -48,9 +48,13 @@ def evaluate_throw(config: ExperimentConfig, ball: BallConfig, throw, seed_seq: 
     estimators = {kind: make_estimator(config.estimator.model_copy(update={"kind": kind}), ball) for kind in KINDS}
     t_b = config.planner.hit_time
     ticks, starts, last = [], {}, {}
-    for k in range(int(t_cross / TICK) + 1):
+    n = int(t_cross / TICK) + 1
+    # m, (n, 3): the flight at every tick in one call to the dense solution (a scalar call costs ~20 us; the same
+    # floats: its arithmetic is elementwise)
+    positions = flight.position(np.arange(n) * TICK)
+    for k in range(n):
         t = k * TICK
-        m = vision.tick(t, flight.position(t))
+        m = vision.tick(t, positions[k])
         for kind, est in estimators.items():
             if m is not None:
                 est.update(m.t_capture, m.position)
