@@ -75,6 +75,15 @@ def test_importing_the_planner_imports_neither_pandas_nor_the_vision_package():
     assert done.stdout.strip() == "[]", done.stdout
 
 
+def test_a_trials_process_loads_neither_the_ode_solver_nor_scipy_spatial():
+    """A sweep's worker runs trials and never integrates a flight (the throws come aimed) nor writes the URDF: it
+    does not pay for importing scipy.integrate and scipy.spatial (~0.35 s of each process's start)."""
+    code = ("import sys, batbot.core.experiments.sweep; "
+            "print(sorted(m for m in sys.modules if m.startswith(('scipy.integrate', 'scipy.spatial'))))")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert done.stdout.strip() == "[]", done.stdout
+
+
 def _sources(*folders: str) -> list[Path]:
     return sorted(p for folder in folders for p in (ROOT / folder).rglob("*.py"))
 
