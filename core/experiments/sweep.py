@@ -53,7 +53,7 @@ from ..world.robot import DATA_DIR, Robot
 from ..world.simulation import BatWorld
 from .cluster import SharedCluster, close_cluster, local_cluster
 from .executor import SWEEP_LOGS, LoggedTrials, LogPolicy, error_row, execute_trial, log_policy
-from .rows import CONDITION_PREFIX, condition_column
+from .rows import TRIAL_COLUMNS, condition_column
 from .runs import write_results
 from .shared_start import SharedStarts
 from .trial import Throw, trial_id
@@ -236,11 +236,6 @@ def sweep_columns(sweep_name: str, overrides: dict, label: str) -> dict:
     return {"sweep": sweep_name, **{condition_column(k): v for k, v in overrides.items()}, "condition": label}
 
 
-def is_sweep_column(column: str) -> bool:
-    """Whether a row's column is one `sweep_columns` adds (the sweep's, not the trial's own)."""
-    return column in ("sweep", "condition") or column.startswith(CONDITION_PREFIX)
-
-
 CRASH_ENV = "BATBOT_CRASH_THROW"  # fault injection for the crash-safety tests: a throw id whose worker dies
 
 
@@ -320,7 +315,7 @@ def reusable_trials(frame: pd.DataFrame, out: Path) -> dict[str, Path]:
     """{trial id: row file} of a gathered sweep's trials computed by this code (`run_sweep`'s frame and --out), for
     the later sweeps of the same command (`take_over`)."""
     current = frame.trial_id[frame.code_hash == code_hash()] if len(frame) else []
-    return {tid: Path(out).absolute() / "trials" / f"{tid}.json" for tid in current}
+    return {tid: Path(out).expanduser().absolute() / "trials" / f"{tid}.json" for tid in current}
 
 
 def take_over(tasks: list[tuple], reuse: dict[str, Path], policy: LogPolicy, spec: SweepSpec, out: Path) -> set[str]:
@@ -339,7 +334,7 @@ def take_over(tasks: list[tuple], reuse: dict[str, Path], policy: LogPolicy, spe
             continue  # (the trial runs here)
         if row.get("code_hash") != code_hash() or policy.wants(row):
             continue
-        own = {k: v for k, v in row.items() if not is_sweep_column(k)}
+        own = {k: row[k] for k in TRIAL_COLUMNS if k in row}  # (an error row has only some of them)
         write_row(out / "trials" / f"{tid}.json", {**own, **sweep_columns(spec.name, overrides, condition_label(
             overrides, spec)), **throw_columns(throw_row)})
         taken.add(tid)
