@@ -42,6 +42,7 @@ from batbot.core.planning.planner import EventKind, HitEstimate, HybridPlanner
 from batbot.core.planning.swing_design import design_swing
 from batbot.core.world.robot import Robot
 
+from .library_floor import library_floor
 from .native_profile import native_profile
 
 
@@ -495,14 +496,30 @@ def target_rows(results: dict) -> list[dict]:
     speedup = results.get("reproduce_speedup")
     if speedup is not None and speedup["same_session"]:  # else not measured: two sessions' machines differ
         measured["make reproduce speed-up vs the baseline, same session"] = speedup["speed-up"]
+    bounds = library_bounds(results) if "library_floor" in results else {}
     rows = []
     for name, target in TARGETS.items():
         if name not in measured:
             continue
         value = measured[name]
         met = value < target if "(us)" in name else value >= target
-        rows.append({"what": name, "target": target, "measured": value, "met": bool(met)})
+        row = {"what": name, "target": target, "measured": value, "met": bool(met)}
+        if name in bounds:  # what the libraries alone allow (bench/library_floor.py)
+            bound = bounds[name]
+            row.update(libraries_bound=bound, reachable=bool(bound < target if "(us)" in name else bound >= target))
+        rows.append(row)
     return rows
+
+
+def library_bounds(results: dict) -> dict[str, float]:
+    """Per target, the value it could reach if batbot's own per-tick code cost nothing and the libraries were called
+    as now: the real-time factor ceiling of the config's own "variant+estimator" (the trial throughput's), the
+    controller loop's library-only p99."""
+    floor, own = results["library_floor"], results["config_variant"]
+    p99 = {name: f["controller loop floor, libraries alone, us"]["p99"] for name, f in floor.items()}
+    return {"trial throughput, log summary (x real time)": floor[own]["realtime factor ceiling, libraries alone"],
+            "controller loop p99 (us), quintic+rls": p99["quintic+rls"],
+            "controller loop p99 (us), worst variant+estimator": max(p99.values())}
 
 
 def run_benchmarks(config: ExperimentConfig, swings: int = 30, trials: int = 10, tmp: Path | None = None,
@@ -518,7 +535,8 @@ def run_benchmarks(config: ExperimentConfig, swings: int = 30, trials: int = 10,
     all_cores = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
     results = {"batbot": __version__, "python": platform.python_version(), "machine": platform.machine(),
                "cpu_count": os.cpu_count(), "versions": versions(), "planner_tick": {}, "swing_start": {},
-               "floors": {}, "trial_throughput": {}}
+               "floors": {}, "trial_throughput": {},
+               "config_variant": f"{config.planner.variant}+{config.estimator.kind}"}
     say("sweep scaling (both cores)")
     with tempfile.TemporaryDirectory(dir=tmp) as scratch:
         results["sweep_scaling"] = sweep_scaling(config.name, sweep_throws, Path(scratch))
@@ -529,6 +547,8 @@ def run_benchmarks(config: ExperimentConfig, swings: int = 30, trials: int = 10,
     results["pinned_core"] = core
     say("controller loop (closed-loop trials)")
     results["controller_loop"] = controller_loop(config, trials)
+    say("the libraries' floor (the same trials, their calls timed)")
+    results["library_floor"] = library_floor(config, trials, variants=tuple(results["controller_loop"]))
     robot = Robot(config.robot_profile)
     say("planner ticks")
     for variant in VARIANTS:

@@ -98,12 +98,38 @@ def print_results(results: dict, console: Console) -> None:
         console.print(f"make reproduce speed-up: {speedup['speed-up']:.2f}x, the two runs ended "
                       f"{speedup['hours_apart']:.1f} h apart" + ("" if speedup["same_session"] else
                                                                   " (not one session: not judged)"))
-    targets = Table(title="Targets")
-    for col in ("what", "target", "measured", "met"):
+    console.print(library_floor_table(results["library_floor"]))
+    targets = Table(title="Targets (the libraries' bound: the figure if batbot's own per-tick code cost nothing)")
+    for col in ("what", "target", "measured", "met", "libraries' bound", "reachable"):
         targets.add_column(col, justify="left" if col == "what" else "right")
     for row in results["targets"]:
-        targets.add_row(row["what"], f"{row['target']:g}", f"{row['measured']:.2f}", "yes" if row["met"] else "NO")
+        bound = "libraries_bound" in row
+        targets.add_row(row["what"], f"{row['target']:g}", f"{row['measured']:.2f}", "yes" if row["met"] else "NO",
+                        f"{row['libraries_bound']:.2f}" if bound else "",
+                        ("yes" if row["reachable"] else "NO") if bound else "")
     console.print(targets)
+
+
+def library_floor_table(floor: dict) -> Table:
+    """The libraries' floor (bench/library_floor.py): µs per tick by who spends it, and the ceilings it sets."""
+    table = Table(title="What bounds a trial: µs per tick inside each library and in batbot's own code (the same "
+                        "trials as the loop above, every library call timed)")
+    table.add_column("")
+    for name in floor:
+        table.add_column(name, justify="right")
+    first = next(iter(floor.values()))
+    for what in first["per tick, us"]:
+        table.add_row(what, *(f"{f['per tick, us'][what]:.1f}" for f in floor.values()),
+                      style="bold" if what == "all" else None)
+    table.add_row("× real time of the ticks", *(f"{f['realtime factor of the ticks']:.1f}" for f in floor.values()))
+    table.add_row("ceiling, libraries alone", *(f"{f['realtime factor ceiling, libraries alone']:.1f}"
+                                                for f in floor.values()), style="bold")
+    table.add_row("ceiling, libraries + kernels", *(f"{f['realtime factor ceiling, libraries and kernels']:.1f}"
+                                                    for f in floor.values()))
+    table.add_row("controller loop p99, µs", *(f"{f['controller loop, us']['p99']:.0f}" for f in floor.values()))
+    table.add_row("its libraries' p99, µs", *(f"{f['controller loop floor, libraries alone, us']['p99']:.0f}"
+                                              for f in floor.values()), style="bold")
+    return table
 
 
 def native_profile_table(profile: dict):
