@@ -250,3 +250,50 @@ def test_unreachable_new_target_keeps_the_last_good_one(robot):
     log = run_swing(planner, jump)
     assert planner.kept and planner.kept[0].kind is RefusalKind.Q5_RANGE
     np.testing.assert_allclose(robot.bat_point(at(log, T_B)[1], planner.q_b[4]), NOMINAL, atol=1e-9)
+
+
+def _step_by_step(planner: HybridPlanner) -> HybridPlanner:
+    """The planner on the step-by-step path of a polynomial swing (the compiled tick's oracle)."""
+    planner._compiled_swing = False
+    return planner
+
+
+@settings(max_examples=15, deadline=None)
+@given(variant=st.sampled_from(["quintic", "septic"]), seed=st.integers(0, 2**32 - 1),
+       step=st.floats(0.0, 0.01), jump_at=st.floats(0.05, 0.25), unreachable=st.booleans(),
+       unconfident=st.floats(0.0, 0.3))
+def test_a_polynomial_swing_s_compiled_tick_is_the_step_by_step_one(robot, variant, seed, step, jump_at, unreachable,
+                                                                    unconfident):
+    """The compiled polynomial tick against the step-by-step path on the same estimates: a hitting point that
+    wanders (`step` m per tick), jumps out of reach (`unreachable`: a re-plan is refused, and recorded, on the
+    step-by-step path) or by 20 cm (a command-step violation), and is not confident on a share `unconfident` of the
+    ticks: every command, the plans, the checks' peaks and violations, the events and the refusals, bit for bit."""
+    rng = np.random.default_rng(seed)
+    ticks = int(round((T_B + 0.7) / TICK)) + 1
+    walk = NOMINAL + np.cumsum(rng.normal(0.0, step, (ticks, 3)) * [0.0, 1.0, 1.0], axis=0)
+    jump = np.array([0.0, -0.5, 0.0]) if unreachable else np.array([0.0, 0.0, 0.2])
+    confident = rng.random(ticks) >= unconfident
+    confident[0] = True
+    compiled, oracle = planner_for(robot, variant=variant), _step_by_step(planner_for(robot, variant=variant))
+    assert compiled._compiled_swing
+    for k in range(ticks):
+        t = k * TICK
+        point = walk[k] + (jump if t >= jump_at else 0.0)
+        estimate = HitEstimate(point, T_B - t, bool(confident[k]))
+        a, b = compiled.tick(t, estimate), oracle.tick(t, estimate)
+        for x, y in ((a.q, b.q), (a.qd, b.qd), (a.qdd, b.qdd)):
+            np.testing.assert_array_equal(x, y)
+        assert (a.q5, a.phase) == (b.q5, b.phase)
+        if a.phase is Phase.DONE:
+            break
+    assert compiled.replans == oracle.replans and compiled.events == oracle.events
+    assert compiled.kept == oracle.kept and compiled.violations == oracle.violations
+    assert [(s, p.tolist()) for s, p in compiled.hit_points] == [(s, p.tolist()) for s, p in oracle.hit_points]
+    np.testing.assert_array_equal(compiled.plan.polynomial.stack, oracle.plan.polynomial.stack)
+    np.testing.assert_array_equal(compiled.q_b, oracle.q_b)
+    cu, ou = compiled.checker.usage, oracle.checker.usage
+    for field in ("velocity", "torque", "peak_torque", "position_margin"):
+        np.testing.assert_array_equal(getattr(cu, field), getattr(ou, field))
+    assert cu.j23_motor == ou.j23_motor
+    if unreachable and jump_at < T_B:
+        assert oracle.kept  # the refused re-plans took the step-by-step path, and were recorded there

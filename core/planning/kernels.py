@@ -1,6 +1,7 @@
 """The compiled part of the planner's 1 kHz path (numba, cached once per machine): the usage rows of the dynamics
 check's samples, the peaks and the common-case verdict, around Pinocchio's RNEA (called from Python); the times the
-check samples; a polynomial plan's evaluation and its HT re-plan's shift.
+check samples; a polynomial plan's evaluation and its HT re-plan's shift; and a polynomial swing's whole tick (the
+hand posture, the re-plan, the check's times and the plan's values there) as one call of those same kernels.
 
 The same float operations as the numpy code they replaced (elementwise), so their figures are the same bit for bit,
 but for two sums: the J2/J3 motor share (numpy's matrix product of the row with the share's weights fuses the
@@ -14,6 +15,9 @@ from __future__ import annotations
 import math
 
 from ..compile_cache import njit  # numba's, its cache once per machine
+from ..world.kernels import WITHIN_LIMITS, hand_solution
+
+SHIFT_NOT_FINITE = -3  # polynomial_tick: the re-plan's shift is not finite (hand_solution's statuses are -2 to 4)
 
 
 @njit(cache=True)
@@ -96,3 +100,34 @@ def check_times(s, end, tick, offset, stride, n, out):
         out[count] = t
         count += 1
     return count
+
+
+@njit(cache=True)
+def polynomial_tick(replan, point, q1, q2, upper_arm, a, sign, lo5, hi5, hand, q_b, stack, end_stack, shift,
+                    new_stack, s, end, tick, offset, stride, n, times, values):
+    """One tick of a polynomial swing at swing time s (s): with `replan`, l_HT^-1 of the estimate `point` (m) into
+    hand (5,) (hand_solution, limits checked, the shoulder at q1, q2 rad on the branch `sign`) and the re-planned
+    stack into new_stack (shifted_stack: q_b's HT joints, q_b (5,) rad, moved to the hand posture's); then the
+    check's times into times (check_times) and the values of new_stack there into values (power_values: row 0 is the
+    command). Without `replan`, the plan's own stack is evaluated and new_stack (scratch) is left alone.
+
+    Returns (hand_solution's status or SHIFT_NOT_FINITE, the number of times): a status other than WITHIN_LIMITS (no
+    re-plan possible) leaves times and values untouched. The same kernels as the planner's step-by-step path, in its
+    order, so the same numbers bit for bit. HT is joints 3 and 4 (columns 2, 3)."""
+    status = WITHIN_LIMITS
+    if replan:
+        status = hand_solution(point, q1, q2, upper_arm, a, sign, lo5, hi5, True, hand)
+        if status != WITHIN_LIMITS:
+            return status, 0
+        for j in range(4):
+            shift[j] = 0.0
+        shift[2] = hand[2] - q_b[2]
+        shift[3] = hand[3] - q_b[3]
+        if not shifted_stack(stack, end_stack, shift, new_stack):
+            return SHIFT_NOT_FINITE, 0
+    k = check_times(s, end, tick, offset, stride, n, times)
+    if replan:
+        power_values(new_stack, times[:k], values[:k])
+    else:  # (the plan's stack is read-only: a call of its own, typed for it)
+        power_values(stack, times[:k], values[:k])
+    return status, k

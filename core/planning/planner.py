@@ -44,11 +44,12 @@ from enum import StrEnum
 import numpy as np
 
 from ..errors import TrajectoryError
+from ..world.kernels import WITHIN_LIMITS
 from ..world.robot import ReachError, Robot
 from .config import PlannerConfig
 from .dynamics_check import DynamicsChecker, Violation
-from .generators import HT, SW, TICK, SwingPlan, SwingRequest, make_generator
-from .kernels import check_times
+from .generators import HT, SW, TICK, PolynomialGenerator, PolynomialPlan, SwingPlan, SwingRequest, make_generator
+from .kernels import check_times, polynomial_tick
 from .refusal import Refusal, RefusalKind
 from .swing_design import design_swing
 
@@ -127,6 +128,12 @@ class HybridPlanner:
         self.command = Command()
         self._times = np.empty(config.check_samples_per_tick + 1)  # s, the swing times one tick checks
         self._q_prev = np.zeros(4)  # rad, the previous tick's command (for the command-step check)
+        # A polynomial swing's tick is one compiled call (_polynomial_tick); its scratch: the hand posture (5,), the
+        # re-plan's shift (4,), the plan's q, qd, qdd and jerk blocks at the check's times, a point for no re-plan.
+        self._compiled_swing = isinstance(self.generator, PolynomialGenerator)
+        self._hand, self._shift, self._no_point = np.empty(5), np.zeros(4), np.zeros(3)
+        self._values = np.empty((config.check_samples_per_tick + 1, 16))
+        self._hand_constants = robot.hand_solution_constants
         self.reset()
 
     # ---- state --------------------------------------------------------------------------------
@@ -193,13 +200,16 @@ class HybridPlanner:
             self._decide(t, estimate)
         elif self.phase is Phase.SWING:
             s = min(t - self.swing_start, self.duration)
-            if estimate is not None and estimate.confident:
-                self._replan_ht(s, estimate.point)
-            self._q_prev[:] = self.command.q
-            if s >= self.duration - 1e-9:
-                self._impact(t)
-            else:
-                self._command_and_check(s)
+            point = estimate.point if estimate is not None and estimate.confident else None
+            before_impact = s < self.duration - 1e-9
+            if not (before_impact and self._compiled_swing and self._polynomial_tick(s, point)):
+                if point is not None:
+                    self._replan_ht(s, point)
+                self._q_prev[:] = self.command.q
+                if before_impact:
+                    self._command_and_check(s)
+                else:
+                    self._impact(t)
         if self.phase is Phase.FOLLOW_THROUGH:
             s = t - self.planned_impact
             if s >= self._follow.duration - 1e-9:
@@ -368,6 +378,42 @@ class HybridPlanner:
         c = self.command
         c.q[:], c.qd[:], c.qdd[:] = q[0], qd[0], qdd[0]
         self.checker.check_many(times, q, qd, qdd, q_prev=self._q_prev, dt=TICK, time_offset=self.swing_start)
+
+    def _polynomial_tick(self, s: float, point: np.ndarray | None) -> bool:
+        """`_replan_ht` (with a confident estimate's `point`, m) then `_command_and_check` of a polynomial swing at
+        swing time s, in one compiled call (kernels.polynomial_tick: the same kernels in the same order, so the
+        same plan, command and checks bit for bit) and the dynamics check's RNEA. False, with nothing changed, when
+        the point has no re-plan (no hand posture within the limits, or a non-finite shift): the step-by-step path
+        then takes the tick, and records why."""
+        n = self.config.check_samples_per_tick
+        stride = max(int(round((self.duration - s) / TICK)) // n, 1)
+        plan, q_b = self.plan, self.q_b
+        poly = plan.polynomial
+        replan = point is not None
+        stack = np.empty_like(poly.stack)  # the re-plan's (unused without one)
+        upper_arm, a, lo5, hi5 = self._hand_constants
+        status, k = polynomial_tick(replan, self._no_point if point is None else point, float(q_b[0]),
+                                    float(q_b[1]), upper_arm, a, float(self.branch.elbow), lo5, hi5, self._hand, q_b,
+                                    poly.stack, poly.end_stack, self._shift, stack, s, self.duration + 1e-12, TICK,
+                                    self._grid_offset % stride, stride, n, self._times, self._values)
+        if status != WITHIN_LIMITS:
+            return False
+        if replan:
+            self.replans += 1
+            self.hit_points.append((s, np.asarray(point, float).copy()))
+            self.plan = PolynomialPlan(poly.with_stack(stack), plan.duration)
+            hand = self._hand
+            q_b[HT] = hand[HT]
+            q_b[4] = hand[4]
+            self.command.q5 = float(hand[4])
+        self._grid_offset += 1
+        self._q_prev[:] = self.command.q
+        values = self._values[:k]
+        q, qd, qdd = values[:, :4], values[:, 4:8], values[:, 8:12]
+        c = self.command
+        c.q[:], c.qd[:], c.qdd[:] = q[0], qd[0], qdd[0]
+        self.checker.check_many(self._times[:k], q, qd, qdd, q_prev=self._q_prev, dt=TICK, time_offset=self.swing_start)
+        return True
 
     # ---- impact and follow-through ------------------------------------------------------------
     def _impact(self, t: float) -> None:

@@ -166,6 +166,22 @@ class Polynomial:
         stack = np.empty_like(self._stack)
         if shift.shape != (self.n,) or not shifted_stack(self._stack, self._end_stack, shift, stack):
             raise TrajectoryError(f"shift must be {self.n} finite values, got {shift!r}")
+        return self.with_stack(stack)
+
+    @property
+    def stack(self) -> np.ndarray:
+        """(m, 4n) read-only: the power-basis matrix of q, qd, qdd and jerk (see _stacked)."""
+        return self._stack
+
+    @property
+    def end_stack(self) -> np.ndarray:
+        """(m, 4) read-only: d stack / d qb_j of one joint, the smooth step `retarget` adds."""
+        return self._end_stack
+
+    def with_stack(self, stack: np.ndarray) -> Polynomial:
+        """The same boundary problem with the end position moved, given the moved problem's stack (m, 4n), as
+        `retarget` (or the compiled polynomial_tick) computed it from this one's; `stack` is taken over (made
+        read-only, not copied)."""
         new = object.__new__(type(self))
         stack.flags.writeable = False
         coeffs = stack[:, : self.n]  # a read-only view: the q block of the stack

@@ -359,6 +359,12 @@ class Robot:
                                                      "inside the elbow offset)")
         return HittingPosture(c[:4], float(c[4]))
 
+    @property
+    def hand_solution_constants(self) -> tuple[float, float, np.ndarray, np.ndarray]:
+        """The arm's part of the compiled l_HT^-1 (kernels.hand_solution's upper_arm, a, lo5, hi5): the upper arm's
+        length (m), the elbow offset (m) and the ranges of (q1..q4 rad, q5 m), for a kernel that calls it itself."""
+        return self.upper_arm_length, self.elbow_offset, self._lo5, self._hi5
+
     def _hand_solution(self, r_b, q1: float, q2: float, elbow: int, check_limits: bool) -> np.ndarray | None:
         """(q1, q2, q3, q4, q5) of eq. 13 on the elbow branch `elbow`, None when it has none; ReachError naming the
         coordinate (1-5, 5 = q5) furthest beyond its range, if `check_limits`."""
