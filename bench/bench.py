@@ -142,9 +142,14 @@ def _by_phase(ticks: np.ndarray, phases: np.ndarray, trials: int) -> dict:
             for k, name in enumerate(PHASES)}
 
 
-def controller_loop(config: ExperimentConfig, trials: int, seed: int = 7) -> dict:
+def controller_loop(config: ExperimentConfig, trials: int, seed: int = 7, repeats: int = 3) -> dict:
     """Per-stage and whole-controller-loop cost per tick over `trials` closed-loop trials, for every
-    planner variant x estimator: {"quintic+rls": {"stages": {...}, "controller loop": {...}}, ...}."""
+    planner variant x estimator: {"quintic+rls": {"stages": {...}, "controller loop": {...}}, ...}.
+
+    The trials are run `repeats` times (the same ticks each time); the figures are the first run's, and "controller
+    loop, least of the runs" takes each tick's smallest loop time over the runs: what the tick's code costs with
+    most of the machine's noise (interrupts, the host's other guests) taken out, beside the jitter figure. The
+    targets are judged on the first run's, noise included."""
     from batbot.core.experiments.trial import CONTROLLER_STAGES, STAGES, Throw, run_trial
     from batbot.core.throws.aiming import generate_throws
     from batbot.core.world.simulation import BatWorld
@@ -158,22 +163,28 @@ def controller_loop(config: ExperimentConfig, trials: int, seed: int = 7) -> dic
             for kind in ("rls", "kalman"):
                 cfg = config.with_fields({"planner.variant": variant, "estimator.kind": kind})
                 run_trial(cfg, robot, throws[0], seed, world=world)  # warm caches (Ruckig planners, imports)
-                per_tick, phases = [], []
+                runs, phases = [], []
                 gc.collect()
                 gc.disable()
                 try:
-                    for throw in throws:
-                        clock = StageClock()
-                        events = run_trial(cfg, robot, throw, seed, world=world, clock=clock).events
-                        per_tick.append(clock.stage_seconds())
-                        phases.append(tick_phases(events, len(per_tick[-1])))
+                    for _ in range(repeats):
+                        per_tick = []
+                        for throw in throws:
+                            clock = StageClock()
+                            events = run_trial(cfg, robot, throw, seed, world=world, clock=clock).events
+                            per_tick.append(clock.stage_seconds())
+                            if len(runs) == 0:
+                                phases.append(tick_phases(events, len(per_tick[-1])))
+                        runs.append(np.concatenate(per_tick))
                 finally:
                     gc.enable()
-                ticks = np.concatenate(per_tick)
+                ticks = runs[0]
                 loop = ticks[:, columns].sum(axis=1)
+                least = np.min([run[:, columns].sum(axis=1) for run in runs], axis=0)
                 out[f"{variant}+{kind}"] = {
                     "stages": {name: summary(ticks[:, i]) for i, name in enumerate(STAGES)},
                     "controller loop": summary(loop),
+                    "controller loop, least of the runs": {**summary(least), "runs": repeats},
                     "p99 share of 1 ms": float(np.percentile(loop, 99) / TICK),
                     "ticks": int(loop.size),
                     "by phase": _by_phase(ticks, np.concatenate(phases), len(throws))}

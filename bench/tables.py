@@ -26,6 +26,10 @@ def print_results(results: dict, console: Console) -> None:
     loop.add_row("controller", *(f"{r['controller loop']['median_us']:.0f} / {r['controller loop']['p99_us']:.0f}"
                                  for r in combos.values()), style="bold")
     loop.add_row("p99 / 1 ms", *(f"{100 * r['p99 share of 1 ms']:.0f} %" for r in combos.values()))
+    loop.add_row("controller, each tick's least of "
+                 f"{next(iter(combos.values()))['controller loop, least of the runs']['runs']} runs",
+                 *(f"{r['controller loop, least of the runs']['median_us']:.0f} / "
+                   f"{r['controller loop, least of the runs']['p99_us']:.0f}" for r in combos.values()))
     console.print(loop)
     phases = Table(title="The same ticks by phase: median µs of a whole tick (all stages) / ticks per trial / "
                          "share of the trials' time")

@@ -46,7 +46,7 @@ def test_the_clock_sees_every_stage_of_every_tick_and_changes_nothing(robot):
 
 
 def test_controller_loop_sums_the_controllers_stages():
-    result = controller_loop(CONFIG, trials=1)
+    result = controller_loop(CONFIG, trials=1, repeats=2)
     assert set(result) == {f"{v}+{k}" for v in ("quintic", "septic", "ruckig") for k in ("rls", "kalman")}
     for r in result.values():
         assert set(r["stages"]) == set(STAGES)
@@ -55,6 +55,10 @@ def test_controller_loop_sums_the_controllers_stages():
         # the median of a sum lies between the sum of the smallest and the sum of the largest parts
         assert max(medians) <= loop["median_us"] <= sum(r["stages"][s]["max_us"] for s in CONTROLLER_STAGES)
         assert loop["p99_us"] <= loop["max_us"]
+        least = r["controller loop, least of the runs"]
+        assert least["runs"] == 2 and least["samples"] == loop["samples"]
+        # each tick's least of the runs is at most its first run's: so is every order statistic
+        assert least["median_us"] <= loop["median_us"] and least["p99_us"] <= loop["p99_us"]
         assert r["p99 share of 1 ms"] == pytest.approx(loop["p99_us"] / 1000.0)
         phases = r["by phase"]
         assert set(phases) == set(PHASES)
