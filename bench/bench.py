@@ -14,7 +14,10 @@
 - memory and size: peak RSS of one process running trials, MCAP bytes per simulated second;
 - where the time goes: py-spy samples `batbot simulate --log summary` with native frames, and every sample
   is sorted by the stage of the loop it is in and by the code the CPU was executing (Python, numpy, the
-  libraries' C++, libc); a cProfile pass counts the Python-level calls per tick.
+  libraries' C++, libc); a cProfile pass counts the Python-level calls per tick;
+- what bounds it: the controller loop's trials again with every call into PyBullet, Pinocchio, Ruckig, the pixel
+  noise's Generator and batbot's kernels timed (library_floor.py): µs per tick by who spends it, and the real-time
+  factor and loop p99 the libraries alone would allow, set beside the targets.
 Per-tick figures are taken with the garbage collector paused (a real-time loop would not collect
 mid-swing) on one pinned core where the OS allows it.
 """
@@ -535,7 +538,7 @@ def library_bounds(results: dict) -> dict[str, float]:
 
 def run_benchmarks(config: ExperimentConfig, swings: int = 30, trials: int = 10, tmp: Path | None = None,
                    sweep_throws: int = 24, progress: Callable[[str], None] | None = None,
-                   config_path: Path | None = None, profile_trials: int = 6, shared_throws: int = 8) -> dict:
+                   config_path: Path | None = None, profile_trials: int = 60, shared_throws: int = 8) -> dict:
     """All benchmarks as one JSON-able record; `progress` is told the name of each part as it starts.
     `config_path` is where `config` came from (None: the default config), for the sampled `batbot simulate`."""
     import tempfile
