@@ -520,7 +520,9 @@ def target_rows(results: dict) -> list[dict]:
         row = {"what": name, "target": target, "measured": value, "met": bool(met)}
         if name in bounds:  # what the libraries alone allow (bench/library_floor.py)
             bound = bounds[name]
-            row.update(libraries_bound=bound, reachable=bool(bound < target if "(us)" in name else bound >= target))
+            # (not that it is reachable: only that the libraries, called as now, do not rule it out)
+            row.update(libraries_bound=bound,
+                       libraries_allow=bool(bound < target if "(us)" in name else bound >= target))
         rows.append(row)
     return rows
 

@@ -243,7 +243,8 @@ def _floor_figures(stages: np.ndarray, calls: np.ndarray, outside: np.ndarray, s
         "libraries' share of the ticks": float(library_s / tick_s),
         "realtime factor of the ticks": float(ticks * TICK / tick_s),
         "realtime factor ceiling, libraries alone": float(ticks * TICK / library_s),
-        "realtime factor ceiling, libraries and kernels": float(ticks * TICK / (library_s + per_category[-1])),
+        "realtime factor ceiling, libraries and kernels": float(
+            ticks * TICK / (library_s + per_category[CATEGORIES.index(KERNELS)])),
         "controller loop, us": {"median": float(np.median(loop) * 1e6), "p99": float(np.percentile(loop, 99) * 1e6)},
         "controller loop floor, libraries alone, us": {"median": float(np.median(loop_floor) * 1e6),
                                                        "p99": float(np.percentile(loop_floor, 99) * 1e6)},

@@ -104,13 +104,13 @@ def print_results(results: dict, console: Console) -> None:
                                                                   " (not one session: not judged)"))
     console.print(library_floor_table(results["library_floor"]))
     targets = Table(title="Targets (the libraries' bound: the figure if batbot's own per-tick code cost nothing)")
-    for col in ("what", "target", "measured", "met", "libraries' bound", "reachable"):
+    for col in ("what", "target", "measured", "met", "libraries' bound", "libraries allow it"):
         targets.add_column(col, justify="left" if col == "what" else "right")
     for row in results["targets"]:
         bound = "libraries_bound" in row
         targets.add_row(row["what"], f"{row['target']:g}", f"{row['measured']:.2f}", "yes" if row["met"] else "NO",
                         f"{row['libraries_bound']:.2f}" if bound else "",
-                        ("yes" if row["reachable"] else "NO") if bound else "")
+                        ("yes" if row["libraries_allow"] else "NO") if bound else "")
     console.print(targets)
 
 

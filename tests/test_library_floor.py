@@ -88,9 +88,9 @@ def test_the_targets_carry_the_libraries_bound():
                "sweep_scaling": {"speed-up 2 vs 1 (dask)": 1.9}}
     rows = {r["what"]: r for r in target_rows(results)}
     throughput = rows["trial throughput, log summary (x real time)"]
-    assert throughput["libraries_bound"] == 16.0 and throughput["reachable"] is False  # 16 < 20
-    assert rows["controller loop p99 (us), quintic+rls"]["reachable"] is True  # 20 us < 100
+    assert throughput["libraries_bound"] == 16.0 and throughput["libraries_allow"] is False  # 16 < 20
+    assert rows["controller loop p99 (us), quintic+rls"]["libraries_allow"] is True  # 20 us < 100
     worst = rows["controller loop p99 (us), worst variant+estimator"]
-    assert worst["libraries_bound"] == 110.0 and worst["reachable"] is False
+    assert worst["libraries_bound"] == 110.0 and worst["libraries_allow"] is False
     assert "libraries_bound" not in rows["sweep speed-up, 2 vs 1 worker"]
     assert set(rows) <= set(TARGETS)
