@@ -27,6 +27,7 @@ from types import ModuleType
 import numpy as np
 
 from batbot.core.config import ExperimentConfig
+from batbot.core.experiments.trial import STAGES
 from batbot.core.planning.generators import TICK
 from batbot.core.world.robot import Robot
 
@@ -49,7 +50,7 @@ class CallTally:
     def __call__(self, stage: int) -> None:  # the trial's clock (run_trial's `clock`)
         if stage == 0:
             self.tick += 1
-        self.stage = stage if stage < 7 else OUTSIDE  # (mark 7 ends the tick's bookkeeping)
+        self.stage = stage if stage < len(STAGES) else OUTSIDE  # (the last mark ends the tick's bookkeeping)
 
     def timed(self, fn: Callable, category: int, name: str) -> Callable:
         """`fn` with its calls timed and charged to entry point `name` of `category` at the current tick and stage."""
@@ -161,7 +162,7 @@ def _stage_clock_run(config, robot, throws, seed, world) -> tuple[list[np.ndarra
 def _library_run(config, robot, throws, seed, world) -> tuple[list[np.ndarray], np.ndarray, dict, float]:
     """The timed trials: per trial, (ticks, stages, categories) s in the libraries and kernels by tick and stage;
     the categories' s outside the ticks; s and calls per entry point over all ticks; the ns subtracted per call."""
-    from batbot.core.experiments.trial import STAGES, run_trial
+    from batbot.core.experiments.trial import run_trial
 
     overhead = wrapper_overhead_ns()
     inside, outside, entries = [], np.zeros(len(CATEGORIES)), {}
@@ -192,7 +193,7 @@ def library_floor(config: ExperimentConfig, trials: int = 8, seed: int = 7,
     """For each "variant+estimator": per-tick µs by category (the libraries, batbot's kernels, batbot's Python), the
     measured controller loop and real-time factor of the trials' ticks, and their ceilings with batbot's own code
     (kernels and Python) costing nothing: what the libraries alone allow. See the module docstring."""
-    from batbot.core.experiments.trial import CONTROLLER_STAGES, STAGES, Throw, run_trial
+    from batbot.core.experiments.trial import CONTROLLER_STAGES, Throw, run_trial
     from batbot.core.throws.aiming import generate_throws
     from batbot.core.world.simulation import BatWorld
 

@@ -142,3 +142,40 @@ def test_a_json_record_keeps_every_float_and_writes_non_finite_as_null(tmp_path)
     assert got == {"count": 7, "flag": True, "gap": None, "position": [1.5, None, None], "scalar": 2.0 / 3.0,
                    "t": 0.001, "velocity": values}
     assert all(a == b for a, b in zip(got["velocity"], values, strict=True))  # bit for bit, not approximately
+
+
+def _nan_equal(a, b) -> bool:
+    """Two decoded log payloads equal, NaN equal to NaN (a JSON record writes non-finite floats as null)."""
+    return a == b or (isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b))
+
+
+def test_a_summary_log_recorded_at_100_hz_is_the_one_recorded_at_1_khz(throws, tmp_path):
+    """A summary log's trial keeps only the ticks its log writes (every 10th, and the last) and stops its cameras
+    when the planner stops reading them: the row and every message of the log are those of a trial that recorded
+    every tick with everything, and the recording keeps about a tenth of the ticks."""
+    from batbot.core.experiments.executor import SIMULATE_LOGS
+    from batbot.core.experiments.records import ALL_TICKS
+    from batbot.core.experiments.trial import Throw, run_trial
+    from batbot.core.experiments.trial_log import write_trial_log
+    from batbot.core.world.robot import Robot
+
+    robot = Robot(CONFIG.robot_profile)
+    summary = SIMULATE_LOGS["summary"].recording
+    assert summary.every == 10 and not summary.sensing
+    for row in throws.to_dict("records"):
+        throw = Throw.from_row(row)
+        full = run_trial(CONFIG, robot, throw, 4, keep_ticks=True, recording=ALL_TICKS)
+        part = run_trial(CONFIG, robot, throw, 4, keep_ticks=True, recording=summary)
+        bare = run_trial(CONFIG, robot, throw, 4)
+        assert all(_nan_equal(full.row[k], part.row[k]) and _nan_equal(full.row[k], bare.row[k]) for k in full.row)
+        assert part.ticks[-1].t == full.ticks[-1].t and len(part.ticks) <= len(full.ticks) // 10 + 2
+        logs = []
+        for name, outcome in (("full", full), ("part", part)):
+            path = write_trial_log(tmp_path / f"{name}-{throw.throw_id}.mcap", outcome, CONFIG, robot, {"seed": 4},
+                                   "summary")
+            logs.append({topic: messages for topic, messages in read_log(path).items() if topic != "@metadata"})
+        assert logs[0].keys() == logs[1].keys() and len(logs[0]["/arm/state"]) > 30
+        for topic, messages in logs[0].items():
+            assert len(messages) == len(logs[1][topic]), topic
+            for (t0, m0), (t1, m1) in zip(messages, logs[1][topic], strict=True):
+                assert t0 == t1 and m0.keys() == m1.keys() and all(_nan_equal(m0[k], m1[k]) for k in m0), topic

@@ -457,6 +457,22 @@ def test_ruckig_array_evaluation_is_the_scalar_one_at_every_time_and_joint():
     assert [a.shape for a in arrays] == [(7, 3)] * 3
 
 
+@FAST
+@given(ruckig_inputs(), ruckig_inputs(), st.floats(-0.5, 1.0), st.lists(st.floats(-1.0, 3.0), max_size=8))
+def test_two_segments_side_by_side_are_each_segment_s_scalar_evaluation(first, second, start, times):
+    """`side_by_side` (the Ruckig plan's 1 kHz evaluation: SW and HT joined) gives, at every time, the first segment's
+    scalar evaluation and the second's at the time less its start, bit for bit, each clamped to its own span."""
+    a, b = plan_jerk_limited(**first), plan_jerk_limited(**second)
+    t = np.array(times + [a.duration, start + b.duration, start], float)
+    out = a.side_by_side(b, start, t)
+    assert out.shape == (len(t), 3, a.n + b.n)
+    for i, ti in enumerate(t):
+        want = [np.concatenate((x, y)) for x, y in zip(a.evaluate(float(ti)), b.evaluate(float(ti) - start),
+                                                        strict=True)]
+        np.testing.assert_array_equal(out[i], np.array(want))
+    assert a.side_by_side(b, start, np.empty(0)).shape == (0, 3, a.n + b.n)
+
+
 def test_rebound_plans_as_a_planner_built_with_the_new_bounds_and_refuses_bad_ones():
     from batbot.core.planning.jerk_limited import JerkLimitedPlanner
 

@@ -20,9 +20,10 @@ from ..sensing.vision.replay import SharedFrames
 from ..world.robot import Robot
 from ..world.simulation import BatWorld
 from .outcome import Outcome
+from .records import ALL_TICKS, Recording
 from .shared_start import SharedStarts
 from .trial import Throw, TrialError, row_header, run_trial
-from .trial_log import write_trial_log
+from .trial_log import SUMMARY_EVERY, write_trial_log
 
 STROBE_EVERY = 0.03  # s between the frames of a strobe picture (the paper's Fig. 10)
 
@@ -65,6 +66,12 @@ class LogPolicy:
         return max(1, round(frame_rate_hz / self.image_rate_hz))
 
     @property
+    def recording(self) -> Recording:
+        """What of a logged trial's ticks its MCAP needs: all of everything, or a summary's 100 Hz states (and no
+        sensing, images aside)."""
+        return ALL_TICKS if self.detail is LogDetail.ALL else Recording(every=SUMMARY_EVERY, sensing=False)
+
+    @property
     def keeps_ticks(self) -> bool:
         """Whether a trial records its ticks as it runs: only when every trial keeps its log. A trial that keeps
         its log only as a failure runs unrecorded and, if it fails, again recorded (`execute_trial`)."""
@@ -103,7 +110,8 @@ def execute_trial(config: ExperimentConfig, robot: Robot, world: BatWorld, throw
     try:
         outcome = run_trial(config, robot, throw, seed, keep_ticks=log.keeps_ticks, world=world,
                             strobe_every=STROBE_EVERY if strobe else None,
-                            image_every=log.image_every(config.vision.frame_rate_hz), frames=frames, starts=starts)
+                            image_every=log.image_every(config.vision.frame_rate_hz), frames=frames, starts=starts,
+                            recording=log.recording)
         row = outcome.row
         if out is not None and log.wants(row) and not log.keeps_ticks:
             outcome = _recorded_rerun(config, robot, world, throw, seed, log, row, frames)
@@ -131,7 +139,7 @@ def _recorded_rerun(config: ExperimentConfig, robot: Robot, world: BatWorld, thr
     `frames`, as far as its ball is theirs). A trial is a function of its config, throw and seed (its noise from
     (seed, throw id) alone), and recording does not change the trial, so it repeats: the row is checked to be the
     same, column by column (NaN equal to NaN)."""
-    outcome = run_trial(config, robot, throw, seed, keep_ticks=True, world=world,
+    outcome = run_trial(config, robot, throw, seed, keep_ticks=True, world=world, recording=log.recording,
                         image_every=log.image_every(config.vision.frame_rate_hz), frames=frames)
     differing = [k for k, v in row.items() if not _same(v, outcome.row.get(k))]
     if differing:

@@ -17,7 +17,7 @@ import hashlib
 import json
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -33,6 +33,7 @@ from ..sensing.vision.stereo import StereoVision
 from ..world.robot import Robot
 from ..world.simulation import BatWorld, ContactEpisode
 from .outcome import Contact, Outcome, classify
+from .records import ALL_TICKS, Recording, TickRecord, TrialOutcome
 from .rows import TAU_RATIO_COLUMNS
 from .shared_start import SharedStarts
 from .tick_kernels import (
@@ -82,41 +83,6 @@ class Throw:
                    np.array([row["spin_x"], row["spin_y"], row["spin_z"]], float), crossing)
 
 
-@dataclass
-class TickRecord:
-    """Everything of one tick, for the log (arrays are copies)."""
-
-    t: float
-    ball_p: np.ndarray
-    ball_v: np.ndarray
-    measurement: object | None
-    prediction: object | None
-    phase: str
-    q_d: np.ndarray
-    qd_d: np.ndarray
-    qdd_d: np.ndarray
-    q5_d: float
-    q: np.ndarray
-    qd: np.ndarray
-    tau: np.ndarray
-    bat_ball_distance: float
-    heads: np.ndarray | None = None  # (2, 2) true (pan, tilt) rad of the camera heads at this tick's exposure
-    images: tuple[np.ndarray, np.ndarray] | None = None  # both cameras' 8-bit images, at the image rate only
-
-
-@dataclass
-class TrialOutcome:
-    """The result row (`row`) and, if asked, the per-tick records and events."""
-
-    row: dict
-    ticks: list[TickRecord] = field(default_factory=list)
-    events: list = field(default_factory=list)
-    strobe: list = field(default_factory=list)  # (t, RGB image) frames, if asked
-    first_plan: dict | None = None  # the swing as planned at its start from r_b(0) alone (paper Fig. 9), for the
-    # log of a trial that keeps its ticks
-    contact: Contact | None = None
-
-
 def trial_rng(seed: int, throw_id: int) -> np.random.Generator:
     """The noise of one trial: from the run's root seed and the throw alone, so every configuration
     (every planner variant, both estimators) sees the same noise draws on the same throw."""
@@ -146,8 +112,12 @@ def row_header(config: ExperimentConfig, throw: Throw, seed: int) -> dict:
 def run_trial(config: ExperimentConfig, robot: Robot, throw: Throw, seed: int, keep_ticks: bool = False,
               world: BatWorld | None = None, strobe_every: float | None = None,
               clock: Callable[[int], None] | None = None, image_every: int = 0,
-              frames: SharedFrames | None = None, starts: SharedStarts | None = None) -> TrialOutcome:
+              frames: SharedFrames | None = None, starts: SharedStarts | None = None,
+              recording: Recording = ALL_TICKS) -> TrialOutcome:
     """Run one trial and return its result row; errors of the physics become TrialError.
+
+    `keep_ticks` records the ticks (TrialOutcome.ticks) that `recording` asks for: every tick with everything by
+    default, or (a summary log's) every `recording.every`-th without the sensing; the row is the same either way.
 
     `strobe_every` (s) renders PyBullet TinyRenderer frames that far apart around the swing (Fig. 10).
     `image_every` (frames; 0: never) keeps both cameras' images in the tick records that often (with keep_ticks).
@@ -164,7 +134,7 @@ def run_trial(config: ExperimentConfig, robot: Robot, throw: Throw, seed: int, k
         starts = None
     try:
         outcome = _run(config, robot, throw, trial_rng(seed, throw.throw_id), world, keep_ticks, strobe_every,
-                       clock, image_every, frames, seed, starts)
+                       clock, image_every, frames, seed, starts, recording)
     finally:
         if own_world:
             world.close()
@@ -209,7 +179,7 @@ def _zone_refusal(config: ExperimentConfig, planner: HybridPlanner, throw: Throw
 
 
 def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, image_every, frames, seed,
-         starts=None) -> TrialOutcome:
+         starts=None, recording: Recording = ALL_TICKS) -> TrialOutcome:
     planner = HybridPlanner(robot, config.planner)
     throw_key, vision_key = frames_keys(config, throw, seed)
     zone_refusal = _zone_refusal(config, planner, throw, throw_key, starts)
@@ -236,20 +206,24 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, imag
             estimator, stats = copy.deepcopy(start.estimator), copy.deepcopy(start.stats)
             first_k, first_seen, forked_pred = start.k, start.first_seen, start.prediction
     ball_p, ball_v, _ = world.ball_state()
-    for k in range(first_k, int(MAX_TRIAL_TIME / TICK)):
+    # A recorded trial's log keeps the sensing (its measurements, predictions, heads and images) to the end, unless
+    # its recording leaves the sensing out and keeps no images.
+    log_sensing = keep_ticks and (recording.sensing or image_every > 0)
+    last_k = int(MAX_TRIAL_TIME / TICK) - 1
+    for k in range(first_k, last_k + 1):
         t = k * TICK
         mark(0)
         # Once the planner no longer reads estimates (and the ball has been seen), nothing of the row depends on the
-        # cameras or the estimator any more: an unrecorded trial stops running them (a recorded one keeps them for
-        # its log; `execute_trial`'s recorded rerun checks that the two rows agree).
-        sensing = keep_ticks or first_seen is None or planner.reads_estimates
+        # cameras or the estimator any more: a trial stops running them, unless its log keeps them
+        # (`execute_trial`'s recorded rerun checks that the rows agree).
+        sensing = log_sensing or first_seen is None or planner.reads_estimates
         heads = m = None
         if forked_pred is not None:  # this tick's sensing is the source's (its cameras and estimator are taken over)
             pred, forked_pred = forked_pred, None
         else:
             if sensing:
                 vision.expose(t, ball_p)
-                heads = vision.pan_tilt() if keep_ticks else None  # the angles of this exposure, before the servo step
+                heads = vision.pan_tilt() if log_sensing else None  # the angles of this exposure, before the servo step
             mark(1)
             m = vision.process(t) if sensing else None
             mark(2)
@@ -274,9 +248,12 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, imag
         mark(6)
         q = state.q
         _sanity(t, q, state.qd, ball_p, q_min, q_max)
+        done = _finished(planner, ball_p, world.contacts, t, config.sim.follow_through)
+        images = image_every > 0 and k % image_every == 0
+        record = keep_ticks and (k % recording.every == 0 or images or done or k == last_k)
         gap = math.inf  # m; the ball is not near the arm: no contact possible, no gap worth measuring
         near = world.ball_near_arm()
-        if keep_ticks or near:  # (a log has the gap at every tick; the row takes it only when near, log or not)
+        if record or near:  # (a log has the gap at every tick it keeps; the row takes it only when near, log or not)
             dist, _s = world.bat_distance(ball_p)
             gap = dist - ball_r - bat_r
             if world.passed_through(ball_p, dist):
@@ -285,12 +262,10 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, imag
         stats.update(t, cmd, state, gap if near else math.inf, planner, robot, touched=bool(world.contacts))
         if strobe_every and planner.swing_start is not None and _strobe_due(t, planner, strobe_every, strobe):
             strobe.append((t, world.render()))
-        if keep_ticks:
+        if record:
             ticks.append(TickRecord(t, ball_p.copy(), ball_v.copy(), m, pred, str(cmd.phase), cmd.q.copy(),
                                     cmd.qd.copy(), cmd.qdd.copy(), cmd.q5, q.copy(), state.qd.copy(),
-                                    state.tau.copy(), gap, heads,
-                                    vision.last_images() if image_every and k % image_every == 0 else None))
-        done = _finished(planner, ball_p, world.contacts, t, config.sim.follow_through)
+                                    state.tau.copy(), gap, heads, vision.last_images() if images else None))
         mark(7)
         if done:
             break

@@ -43,6 +43,7 @@ from mcap.reader import NonSeekingReader
 from mcap_protobuf.decoder import DecoderFactory
 from mcap_protobuf.schema import build_file_descriptor_set
 
+from ..planning.generators import TICK
 from ..world.robot import Robot
 from . import foxglove
 
@@ -79,6 +80,7 @@ TOPICS = {  # the JSON topics and their schema names; the protobuf topics take t
     "/planner/command": "batbot.Command", "/arm/state": "batbot.ArmState", "/arm/limits": "batbot.LimitMargins",
     "/events": "batbot.Event", "/result": "batbot.Result", "/planner/first_plan": "batbot.FirstPlan",
 }
+SUMMARY_EVERY = 10  # ticks between two of a summary log's ball, command and arm states (100 Hz)
 TICK_TOPICS = ("/ball/truth", "/planner/command", "/arm/state", "/arm/limits", "/arm/joint_states", "/tf", "/scene")
 IMAGE_TOPICS = ("/camera0/image", "/camera1/image")
 CALIBRATION_TOPICS = ("/camera0/calibration", "/camera1/calibration")
@@ -206,12 +208,12 @@ def write_trial_log(path: Path, outcome, config, robot: Robot, metadata: dict, l
     writer = TrialLogWriter(path)
     try:
         writer.metadata("trial", {**metadata, "config": json.dumps(config.model_dump(mode="json"), sort_keys=True)})
-        every = 1 if level == "all" else 10
+        every = 1 if level == "all" else SUMMARY_EVERY
         ball_r = config.ball.radius
         v_max = np.asarray(robot.limits.velocity_max)
         tau_max = np.asarray(robot.limits.torque_max)
         messages = foxglove.TickMessages(robot, [cam.position for cam in config.vision.cameras], ball_r)
-        for k, tick in enumerate(outcome.ticks):
+        for tick in outcome.ticks:
             t = tick.t
             if tick.measurement is not None and level == "all":
                 writer.write("/vision/stereo", tick.measurement.t_available, _stereo_payload(tick.measurement))
@@ -222,7 +224,7 @@ def write_trial_log(path: Path, outcome, config, robot: Robot, metadata: dict, l
                                                    "sigma": _vec(pred.sigma), "confident": bool(pred.confident)})
             if tick.images is not None:
                 _write_images(writer, config.vision, tick.images, t)
-            if k % every:
+            if round(t / TICK) % every:  # (by the tick's number: a summary's recording keeps only some ticks)
                 continue
             writer.write("/ball/truth", t, {"t": t, "position": _vec(tick.ball_p), "velocity": _vec(tick.ball_v)})
             writer.write("/planner/command", t, {"phase": tick.phase, "q_d": _vec(tick.q_d), "qd_d": _vec(tick.qd_d),

@@ -115,9 +115,8 @@ class JerkLimitedPlan:
     planners: dict[str, JerkLimitedPlanner] = field(repr=False)
 
     def evaluate(self, s):
-        if np.ndim(s):  # both segments' states per time, (len, 3, 2) each, joined joint-wise (the 1 kHz path)
-            times = np.asarray(s, float)
-            out = np.concatenate((self.sw.states(times), self.ht.states(times - self.ht_start)), axis=2)
+        if np.ndim(s):  # both segments' states per time, side by side (the 1 kHz path)
+            out = self.sw.side_by_side(self.ht, self.ht_start, np.asarray(s, float))
             return out[:, 0], out[:, 1], out[:, 2]
         sw = self.sw.evaluate(s)
         ht = self.ht.evaluate(s - self.ht_start)

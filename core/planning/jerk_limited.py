@@ -119,6 +119,20 @@ class JerkLimited:
         states = [at_time(min(max(t, 0.0), end)) for t in times.tolist()]  # (plain floats: np.clip costs more here)
         return np.fromiter(flat(flat(states)), float, 3 * self.n * len(states)).reshape(len(states), 3, self.n)
 
+    def side_by_side(self, other: JerkLimited, other_start: float, times: np.ndarray) -> np.ndarray:
+        """(len(times), 3, n + other.n): (q, qd, qdd) of this segment and `other` (starting at `other_start` s) side by
+        side, joint-wise, at times (s, a 1-D array): `states` of both joined, the same floats (each clamped to its own
+        [0, duration]) from one Ruckig call per segment and time and one array (the 1 kHz check's evaluation)."""
+        at_mine, at_other = self._traj.at_time, other._traj.at_time
+        end_mine, end_other = self.duration, other.duration
+        flat: list[float] = []
+        times = times.tolist()
+        for t in times:
+            u = t - other_start
+            (q1, v1, a1), (q2, v2, a2) = at_mine(min(max(t, 0.0), end_mine)), at_other(min(max(u, 0.0), end_other))
+            flat += (*q1, *q2, *v1, *v2, *a1, *a2)
+        return np.array(flat, float).reshape(len(times), 3, self.n + other.n)
+
     def jerk(self, t: npt.ArrayLike) -> np.ndarray:
         """Exact jerk (rad/s^3) at time(s) t in s, clamped to [0, duration]; 0 after the profile ends.
 
@@ -305,7 +319,7 @@ class JerkLimitedPlanner:
         return JerkLimited(
             duration=float(traj.duration),
             requested_duration=min_duration,
-            independent_min_durations=tuple(float(d) for d in traj.independent_min_durations),
+            independent_min_durations=tuple(traj.independent_min_durations),  # (Ruckig gives them as floats)
             _traj=traj,
         )
 

@@ -132,6 +132,7 @@ class HybridPlanner:
         # re-plan's shift (4,), the plan's q, qd, qdd and jerk blocks at the check's times, a point for no re-plan.
         self._compiled_swing = isinstance(self.generator, PolynomialGenerator)
         self._hand, self._shift, self._no_point = np.empty(5), np.zeros(4), np.zeros(3)
+        self._spare_stack: np.ndarray | None = None  # polynomial_tick's new stack on a tick without a re-plan
         self._values = np.empty((config.check_samples_per_tick + 1, 16))
         self._hand_constants = robot.hand_solution_constants
         self.reset()
@@ -390,7 +391,12 @@ class HybridPlanner:
         plan, q_b = self.plan, self.q_b
         poly = plan.polynomial
         replan = point is not None
-        stack = np.empty_like(poly.stack)  # the re-plan's (unused without one)
+        if replan:
+            stack = np.empty_like(poly.stack)  # the re-plan's, kept by its new plan
+        else:  # the kernel leaves its new stack alone: a scratch allocated once per swing shape
+            if self._spare_stack is None or self._spare_stack.shape != poly.stack.shape:
+                self._spare_stack = np.empty_like(poly.stack)
+            stack = self._spare_stack
         upper_arm, a, lo5, hi5 = self._hand_constants
         status, k = polynomial_tick(replan, self._no_point if point is None else point, float(q_b[0]),
                                     float(q_b[1]), upper_arm, a, float(self.branch.elbow), lo5, hi5, self._hand, q_b,
