@@ -350,7 +350,9 @@ def floors(config: ExperimentConfig, n: int = 3000) -> dict[str, np.ndarray]:
 def sweep_scaling(config_name: str, throws: int, tmp: Path, repeats: int = 3) -> dict:
     """Trials per second of the same sweep (both variants on `throws` throws) in-process and on a local
     Dask cluster of 1 and of 2 worker processes. Each cluster is started and warmed up (every worker has
-    built its robot and world) before the clock starts: steady-state throughput, as in a long sweep.
+    built its robot and world) before the clock starts: steady-state throughput, as in a long sweep, whose
+    batches (sweep.batch_size) are 24 trials: `throws` must be enough for batches of that order (96 throws, 192
+    trials: batches of 12; 24 throws gave batches of 2, whose per-task cost no long sweep pays).
     Median over `repeats` runs; the 2-vs-1-worker speed-up is the ratio of the medians."""
     from batbot.core.experiments.cluster import local_cluster
     from batbot.core.experiments.sweep import SweepSpec, base_config, run_sweep
@@ -539,7 +541,7 @@ def library_bounds(results: dict) -> dict[str, float]:
 
 
 def run_benchmarks(config: ExperimentConfig, swings: int = 30, trials: int = 10, tmp: Path | None = None,
-                   sweep_throws: int = 24, progress: Callable[[str], None] | None = None,
+                   sweep_throws: int = 96, progress: Callable[[str], None] | None = None,
                    config_path: Path | None = None, profile_trials: int = 60, shared_throws: int = 8) -> dict:
     """All benchmarks as one JSON-able record; `progress` is told the name of each part as it starts.
     `config_path` is where `config` came from (None: the default config), for the sampled `batbot simulate`."""
