@@ -57,11 +57,11 @@ def test_plane_crossing_is_on_the_plane_and_moving_toward_the_robot():
 
 
 @settings(max_examples=20, deadline=None)
-@given(st.lists(st.floats(-8, -4), min_size=1, max_size=1), st.lists(st.floats(-40, 40), min_size=3, max_size=3))
+@given(st.floats(-8, -4), st.lists(st.floats(-40, 40), min_size=3, max_size=3))
 def test_the_flight_at_many_times_is_the_flight_at_each_time(vx, spin):
     """The estimator evaluation takes the flight at every tick in one call (Flight.position of an array): the same
     floats, bit for bit, as one call per tick (its rows, and the committed estimate report, rest on that)."""
-    flight = fly([2.5, -0.85, 0.35], [vx[0], 0.2, 1.3], spin, FORCES, duration=0.6)
+    flight = fly([2.5, -0.85, 0.35], [vx, 0.2, 1.3], spin, FORCES, duration=0.6)
     t = np.arange(601) * 0.001
     at_once = flight.position(t)
     one_by_one = np.array([flight.position(float(s)) for s in t])

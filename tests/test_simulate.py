@@ -169,6 +169,11 @@ def test_a_summary_log_recorded_at_100_hz_is_the_one_recorded_at_1_khz(throws, t
         bare = run_trial(CONFIG, robot, throw, 4)
         assert all(_nan_equal(full.row[k], part.row[k]) and _nan_equal(full.row[k], bare.row[k]) for k in full.row)
         assert part.ticks[-1].t == full.ticks[-1].t and len(part.ticks) <= len(full.ticks) // 10 + 2
+        # its cameras and estimator stop with the planner's reading (from the planned impact on), a full one's do not
+        impact = next(e.t for e in full.events if e.name == "planned_impact")
+        assert any(tick.measurement is not None for tick in full.ticks if tick.t > impact + 0.02)
+        assert all(tick.measurement is None and tick.prediction is None and tick.heads is None
+                   for tick in part.ticks if tick.t > impact + 0.02)
         logs = []
         for name, outcome in (("full", full), ("part", part)):
             path = write_trial_log(tmp_path / f"{name}-{throw.throw_id}.mcap", outcome, CONFIG, robot, {"seed": 4},

@@ -20,10 +20,10 @@ from ..sensing.vision.replay import SharedFrames
 from ..world.robot import Robot
 from ..world.simulation import BatWorld
 from .outcome import Outcome
-from .records import ALL_TICKS, Recording
+from .records import ALL_TICKS, SUMMARY_TICKS, Recording
 from .shared_start import SharedStarts
 from .trial import Throw, TrialError, row_header, run_trial
-from .trial_log import SUMMARY_EVERY, write_trial_log
+from .trial_log import write_trial_log
 
 STROBE_EVERY = 0.03  # s between the frames of a strobe picture (the paper's Fig. 10)
 
@@ -69,7 +69,7 @@ class LogPolicy:
     def recording(self) -> Recording:
         """What of a logged trial's ticks its MCAP needs: all of everything, or a summary's 100 Hz states (and no
         sensing, images aside)."""
-        return ALL_TICKS if self.detail is LogDetail.ALL else Recording(every=SUMMARY_EVERY, sensing=False)
+        return ALL_TICKS if self.detail is LogDetail.ALL else SUMMARY_TICKS
 
     @property
     def keeps_ticks(self) -> bool:

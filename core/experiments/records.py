@@ -22,7 +22,9 @@ class Recording:
             raise ValueError(f"Recording.every must be a whole number of ticks >= 1, got {self.every!r}")
 
 
-ALL_TICKS = Recording()
+SUMMARY_EVERY = 10  # ticks between two of a summary log's ball, command and arm states (100 Hz)
+ALL_TICKS = Recording()  # a full log's: every tick, everything
+SUMMARY_TICKS = Recording(every=SUMMARY_EVERY, sensing=False)  # a summary log's: its 100 Hz states, no sensing
 
 
 @dataclass

@@ -46,6 +46,7 @@ from mcap_protobuf.schema import build_file_descriptor_set
 from ..planning.generators import TICK
 from ..world.robot import Robot
 from . import foxglove
+from .records import SUMMARY_EVERY
 
 # orjson: compact, keys sorted, numpy arrays and scalars as numbers, NaN and inf as null (JSON has neither); its
 # shortest round-trip floats read back as the same float64 (json.dumps's text costs ~15x more: a log's main cost)
@@ -80,7 +81,6 @@ TOPICS = {  # the JSON topics and their schema names; the protobuf topics take t
     "/planner/command": "batbot.Command", "/arm/state": "batbot.ArmState", "/arm/limits": "batbot.LimitMargins",
     "/events": "batbot.Event", "/result": "batbot.Result", "/planner/first_plan": "batbot.FirstPlan",
 }
-SUMMARY_EVERY = 10  # ticks between two of a summary log's ball, command and arm states (100 Hz)
 TICK_TOPICS = ("/ball/truth", "/planner/command", "/arm/state", "/arm/limits", "/arm/joint_states", "/tf", "/scene")
 IMAGE_TOPICS = ("/camera0/image", "/camera1/image")
 CALIBRATION_TOPICS = ("/camera0/calibration", "/camera1/calibration")
