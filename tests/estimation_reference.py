@@ -277,17 +277,43 @@ def flight_to_plane(forces: ForceModel, x: tuple, plane_x: float, max_step: floa
     return None
 
 
+PER_AXIS = np.kron(np.ones((2, 2)), np.eye(3))  # couples p_i with v_i only
+
+
+def process_noise(dt: float, config: EstimatorConfig) -> np.ndarray:
+    """Q of one step of dt s, built with numpy (what estimator_kernels.ekf_process_noise replaces): white
+    acceleration on (p, v) per axis, a random walk of b."""
+    g = np.concatenate((np.full(3, 0.5 * dt * dt), np.full(3, dt)))
+    q = np.zeros((9, 9))
+    q[:6, :6] = np.outer(g, g) * config.process_accel_sigma ** 2 * PER_AXIS
+    q[6:, 6:] = np.eye(3) * config.bias_accel_sigma**2 * dt
+    return q
+
+
+def start_state(t0: float, p0: np.ndarray, t: float, position: np.ndarray,
+                config: EstimatorConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The filter's first (x, P) from its first two measurements, built with numpy (what
+    estimator_kernels.ekf_start replaces): finite-difference velocity, no bias."""
+    dt = max(t - t0, 1e-3)
+    r = config.measurement_sigma ** 2
+    x = np.concatenate((position, (position - p0) / dt, np.zeros(3)))
+    p = np.diag([r] * 3 + [4 * r / dt**2] * 3 + [core.START_BIAS_VAR] * 3)
+    return x, p
+
+
 class DragKalman(core.DragKalman):
-    """The drag-aware EKF with filterpy doing its predict (and numpy its update and crossing), on the core
-    filter's start, process noise and bookkeeping: what the compiled kernels replace, and nothing else."""
+    """The drag-aware EKF with filterpy doing its predict (and numpy its start, process noise, update and crossing),
+    on the core filter's bookkeeping: what the compiled kernels replace, and nothing else."""
 
     def __init__(self, config: EstimatorConfig, ball: BallConfig):
         super().__init__(config, ball)
         self.ekf = DragEKF(self.forces)
 
     def _start(self, t: float, position: np.ndarray) -> None:
-        super()._start(t, position)
-        self.ekf.x, self.ekf.P, self.ekf.R = self.x.copy(), self.P.copy(), self.R.copy()
+        x, p = start_state(*self.first, t, position, self.config)
+        self.x[:], self.P[:] = x, p
+        self.t_last, self.started = t, True
+        self.ekf.x, self.ekf.P, self.ekf.R = x.copy(), p.copy(), self.R.copy()
 
     def _propagate(self, t: float) -> None:
         dt = t - self.t_last
@@ -296,7 +322,7 @@ class DragKalman(core.DragKalman):
         ekf = self.ekf
         ekf.dt = dt
         ekf.set_jacobian(dt)
-        ekf.Q = self._process_noise(dt)
+        ekf.Q = process_noise(dt, self.config)
         ekf.predict()  # filterpy: x by predict_x (the force law), P = F P F^T + Q
         self.t_last = t
 

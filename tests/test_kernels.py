@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
 from vision_reference import render_stack, stack_moments
 
 from batbot.core.experiments import trial
@@ -192,6 +193,43 @@ def test_the_compiled_kalman_is_the_filterpy_kalman_to_rounding(seed, n, outlier
             np.testing.assert_allclose(a.sigma, b.sigma, rtol=1e-9, atol=1e-15)
             np.testing.assert_allclose(a.time_to_hit, b.time_to_hit, rtol=1e-9)  # (NaN equal to NaN: a diverged filter)
             assert (a.samples, a.confident) == (b.samples, b.confident)
+
+
+@settings(max_examples=200, deadline=None)
+@given(dt=st.floats(1e-6, 0.1), accel_sigma=st.floats(0.0, 100.0), bias_sigma=st.floats(0.0, 100.0))
+def test_the_compiled_process_noise_is_the_numpy_one_bit_for_bit(dt, accel_sigma, bias_sigma):
+    """Q built in place by the kernel, entry for entry the numpy build it replaced (the reference's), zeros included:
+    the filter's predict then gets the same Q whatever the step (a frame drop makes a 2 ms one)."""
+    from estimation_reference import process_noise
+
+    from batbot.core.sensing.estimation import EstimatorConfig
+    from batbot.core.sensing.estimator_kernels import ekf_process_noise
+
+    cfg = EstimatorConfig(kind="kalman", process_accel_sigma=accel_sigma, bias_accel_sigma=bias_sigma)
+    q = np.full((9, 9), np.nan)  # stale contents must not survive
+    ekf_process_noise(dt, accel_sigma**2, bias_sigma**2, q)
+    expected = process_noise(dt, cfg)
+    assert np.array_equal(q, expected) and np.array_equal(np.signbit(q), np.signbit(expected))
+
+
+@settings(max_examples=200, deadline=None)
+@given(t0=st.floats(0.0, 1.0), gap=st.floats(0.0, 0.05), sigma=st.floats(1e-4, 1.0),
+       p0=arrays(np.float64, 3, elements=st.floats(-5.0, 5.0)), p1=arrays(np.float64, 3, elements=st.floats(-5.0, 5.0)))
+def test_the_compiled_kalman_start_is_the_numpy_one_bit_for_bit(t0, gap, sigma, p0, p1):
+    """The first (x, P) from two measurements (a gap below 1 ms counts as 1 ms), as the numpy build it replaced."""
+    from estimation_reference import start_state
+
+    from batbot.core.sensing.estimation import DragKalman, EstimatorConfig
+    from batbot.core.world.ball import BallConfig
+
+    cfg = EstimatorConfig(kind="kalman", measurement_sigma=sigma)
+    kf = DragKalman(cfg, BallConfig())
+    kf.P[:] = np.nan  # stale contents must not survive
+    kf.update(t0, p0)
+    kf.update(t0 + gap, p1)
+    x, p = start_state(t0, p0, t0 + gap, p1, cfg)
+    assert kf.started and np.array_equal(kf.x, x) and np.array_equal(kf.P, p)
+    assert np.array_equal(kf.R, np.eye(3) * sigma**2)
 
 
 # ---- the trial's running statistics ---------------------------------------------------------------------------

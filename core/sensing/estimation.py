@@ -32,7 +32,16 @@ from pydantic import Field
 
 from ..validation import Frozen
 from ..world.ball import BallConfig, ForceModel
-from .estimator_kernels import crossing_sigma, ekf_correct, ekf_propagate, flight_to_plane, paper_predict, paper_update
+from .estimator_kernels import (
+    crossing_sigma,
+    ekf_correct,
+    ekf_process_noise,
+    ekf_propagate,
+    ekf_start,
+    flight_to_plane,
+    paper_predict,
+    paper_update,
+)
 
 CHI2_3DOF_999 = 16.27  # the 99.9 % quantile of chi-square with 3 degrees of freedom
 
@@ -160,7 +169,7 @@ class PaperRLS(GatedEstimator):
                              self.samples, confident)
 
 
-PER_AXIS = np.kron(np.ones((2, 2)), np.eye(3))  # couples p_i with v_i only
+START_BIAS_VAR = 3.0**2  # m^2/s^4, the first P of b: Magnus of a 25 rad/s ball at 7 m/s is ~3 m/s² (C_L ~ 0.16)
 
 
 class DragKalman(GatedEstimator):
@@ -175,7 +184,10 @@ class DragKalman(GatedEstimator):
         self.x, self.P, self.R = np.zeros(9), np.eye(9), np.eye(3)
         self._f, self._tmp, self._gain, self._end, self._sigma = (np.zeros((9, 9)), np.zeros((9, 9)),
                                                                   np.zeros((9, 3)), np.zeros(9), np.zeros(3))
-        self._q_by_dt: dict[float, np.ndarray] = {}  # process noise per step length (nearly always 1 ms)
+        self._q = np.zeros((9, 9))  # the step's process noise, rebuilt in place for each step's length
+        self._accel_var = config.process_accel_sigma ** 2  # m^2/s^4
+        self._bias_var = config.bias_accel_sigma ** 2  # m^2/s^5
+        self.R[:] = np.eye(3) * config.measurement_sigma ** 2
         self.reset()
 
     def reset(self) -> None:
@@ -192,34 +204,20 @@ class DragKalman(GatedEstimator):
         return self.count
 
     def _start(self, t: float, position: np.ndarray) -> None:
-        """Initialise from the first two measurements (finite-difference velocity)."""
+        """Initialise from the first two measurements (finite-difference velocity), in place (ekf_start)."""
         t0, p0 = self.first
         dt = max(t - t0, 1e-3)
-        self.x[:] = np.concatenate((position, (position - p0) / dt, np.zeros(3)))
         r = self.config.measurement_sigma ** 2
-        bias0 = 3.0**2  # m/s^4: Magnus of a 25 rad/s ball at 7 m/s is ~3 m/s² (C_L ~ 0.16)
-        self.P[:] = np.diag([r] * 3 + [4 * r / dt**2] * 3 + [bias0] * 3)
-        self.R[:] = np.eye(3) * r
+        ekf_start(self.x, self.P, position, p0, dt, r, 4 * r / dt**2, START_BIAS_VAR)
         self.t_last = t
         self.started = True
-
-    def _process_noise(self, dt: float) -> np.ndarray:
-        """Q of one step of dt s: white acceleration on (p, v) per axis, a random walk of b."""
-        q = self._q_by_dt.get(dt)
-        if q is None:
-            g = np.concatenate((np.full(3, 0.5 * dt * dt), np.full(3, dt)))
-            q = np.zeros((9, 9))
-            q[:6, :6] = np.outer(g, g) * self.config.process_accel_sigma ** 2 * PER_AXIS
-            q[6:, 6:] = np.eye(3) * self.config.bias_accel_sigma**2 * dt
-            if len(self._q_by_dt) < 64:  # irregular gaps (drops) would grow it without end
-                self._q_by_dt[dt] = q
-        return q
 
     def _propagate(self, t: float) -> None:
         dt = t - self.t_last
         if dt <= 0.0:
             return
-        ekf_propagate(self.forces.k_drag, self.x, self.P, self._process_noise(dt), dt, self._f, self._tmp)
+        ekf_process_noise(dt, self._accel_var, self._bias_var, self._q)
+        ekf_propagate(self.forces.k_drag, self.x, self.P, self._q, dt, self._f, self._tmp)
         self.t_last = t
 
     def _update(self, t: float, position: np.ndarray) -> bool:

@@ -191,6 +191,36 @@ def _set_jacobian(k_drag, x, dt, f):
 
 
 @njit(cache=True)
+def ekf_start(x, p, position, p0, dt, r, velocity_var, bias_var):
+    """The filter's first state from its first two measurements (m, `dt` s apart): x = (position, the finite
+    difference velocity, no bias), P diagonal (r, velocity_var, bias_var per axis). The reference's numpy build,
+    entry for entry."""
+    p[:, :] = 0.0
+    for i in range(3):
+        x[i] = position[i]
+        x[3 + i] = (position[i] - p0[i]) / dt
+        x[6 + i] = 0.0
+        p[i, i] = r
+        p[3 + i, 3 + i] = velocity_var
+        p[6 + i, 6 + i] = bias_var
+
+
+@njit(cache=True)
+def ekf_process_noise(dt, accel_var, bias_var, q):
+    """Q of one step of dt s into q (9, 9): white acceleration (variance accel_var, m^2/s^4) on (p, v) per axis,
+    coupling p_i with v_i only, and a random walk of b (bias_var m^2/s^5). The same products as the reference's
+    np.outer(g, g) * accel_var with g = (dt^2 / 2, dt), so the same floats."""
+    half_dt_sq = 0.5 * dt * dt
+    q[:, :] = 0.0
+    for i in range(3):
+        q[i, i] = half_dt_sq * half_dt_sq * accel_var
+        q[i, 3 + i] = half_dt_sq * dt * accel_var
+        q[3 + i, i] = dt * half_dt_sq * accel_var
+        q[3 + i, 3 + i] = dt * dt * accel_var
+        q[6 + i, 6 + i] = bias_var * dt
+
+
+@njit(cache=True)
 def ekf_propagate(k_drag, x, p, q, dt, f, tmp):
     """filterpy's predict with the nonlinear flight: F at the state before the step, x by RK4, P = F P F^T + Q."""
     _set_jacobian(k_drag, x, dt, f)
