@@ -2,7 +2,7 @@
 
 Every trial row carries `batbot_version`, `git_commit` and `code_hash`; every output file carries the
 package versions too. `code_hash` is the SHA-256 (first 12 hex digits) of the files that compute a row:
-the Python sources of batbot.core and the robot description (data/robot). It does not depend on git, so
+the Python and C++ sources of batbot.core and the robot description (data/robot). It does not depend on git, so
 an installed wheel has one too; it leaves out what cannot change a row: the CLI, the shipped experiment
 configs and sweep specs (a trial's id already hashes its config's content), tests, docs, and the run's
 own outputs. `git_commit` is the commit with "+dirty" only when one of those same source files differs
@@ -27,8 +27,9 @@ ROBOT_DATA_DIR = CORE_DIR.parent / "data" / "robot"
 
 
 def code_files() -> list[Path]:
-    """The files whose content defines a row: batbot.core's sources and the robot description, sorted."""
-    files = [p for p in CORE_DIR.rglob("*.py")]
+    """The files whose content defines a row: batbot.core's sources (Python, and the C++ of its extension) and the robot
+    description, sorted."""
+    files = [p for p in CORE_DIR.rglob("*") if p.suffix in (".py", ".cpp")]
     if ROBOT_DATA_DIR.is_dir():
         files += [p for p in ROBOT_DATA_DIR.rglob("*") if p.is_file() and p.suffix in (".toml", ".urdf")]
     return sorted(files)
@@ -53,8 +54,8 @@ def git_commit() -> str:
         commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True,
                                 timeout=5, check=True).stdout.strip()
         dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=all", "--", "core/*.py",
-                                "core/**/*.py", "data/robot"], cwd=root, capture_output=True, text=True,
-                               timeout=5).stdout.strip()
+                                "core/**/*.py", "core/**/*.cpp", "data/robot"], cwd=root, capture_output=True,
+                               text=True, timeout=5).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return "unknown"
     return commit + ("+dirty" if dirty else "")

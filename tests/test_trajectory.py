@@ -3,6 +3,8 @@ linear solve of the same boundary-value problem, finite differences, exact known
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from hypothesis import assume, given, settings
@@ -471,6 +473,70 @@ def test_two_segments_side_by_side_are_each_segment_s_scalar_evaluation(first, s
                                                         strict=True)]
         np.testing.assert_array_equal(out[i], np.array(want))
     assert a.side_by_side(b, start, np.empty(0)).shape == (0, 3, a.n + b.n)
+
+
+def _replan_in_python(planner, segment: JerkLimited, t: float, qb, vb, ab, min_duration: float):
+    """The re-plan as the Python path made it before ruckig_glue.cpp (the oracle of `replan_from`): Ruckig's state
+    lists at t, each entry + 0.0, through plan_lists. The segment, or the TrajectoryError's message."""
+    q0, v0, a0 = ([x + 0.0 for x in row] for row in segment.state_lists(t))
+    try:
+        return planner.plan_lists([q0, v0, a0, qb, vb, ab], min_duration)
+    except TrajectoryError as exc:
+        return str(exc)
+
+
+def _replan_in_cxx(planner, segment: JerkLimited, t: float, qb, vb, ab, min_duration: float):
+    try:
+        return planner.replan_from(segment, t, qb, vb, ab, min_duration)
+    except TrajectoryError as exc:
+        return str(exc)
+
+
+def _assert_same_replan(got, want, samples) -> None:
+    assert type(got) is type(want)
+    if isinstance(want, str):
+        assert got == want  # the same refusal, word for word
+        return
+    assert (got.duration, got.requested_duration, got.independent_min_durations) == (
+        want.duration, want.requested_duration, want.independent_min_durations)
+    for t in samples:
+        assert got.state_lists(t) == want.state_lists(t)
+
+
+@settings(max_examples=150, deadline=None)
+@given(ruckig_inputs(), st.floats(-0.5, 2.0), st.floats(-1.2, 1.2), st.floats(-1.2, 1.2), st.floats(-2.0, 2.0),
+       st.floats(-0.1, 1.0), st.data())
+def test_the_cxx_replan_is_the_python_one_bit_for_bit(inputs, t, v_frac, a_frac, dq, min_duration, data):
+    """`replan_from` (Ruckig's input built in C++ on the binding's objects) plans what plan_lists planned from
+    Ruckig's state lists, to the last bit, at any time of the segment (clamped beyond it), with targets inside and
+    beyond the bounds and negative minimum durations: the same plans, or the same refusals."""
+    from batbot.core.planning.jerk_limited import JerkLimitedPlanner
+
+    segment = plan_jerk_limited(**inputs)
+    n = segment.n
+    planner = JerkLimitedPlanner(inputs["v_max"], inputs["a_max"], inputs["j_max"])
+    qb = (np.asarray(inputs["qb"], float) + dq).tolist()
+    vb = (np.asarray(inputs["v_max"], float) * v_frac * np.ones(n)).tolist()  # beyond the bound when |frac| > 1
+    ab = (np.asarray(inputs["a_max"], float) * a_frac * np.ones(n)).tolist()
+    if data.draw(st.booleans()):
+        qb[0] = data.draw(st.sampled_from([math.nan, math.inf]))  # a non-finite target: the detailed checks
+    want = _replan_in_python(planner, segment, t, qb, vb, ab, min_duration)
+    got = _replan_in_cxx(planner, segment, t, qb, vb, ab, min_duration)
+    _assert_same_replan(got, want, [0.0, 0.3 * min_duration, 2.0])
+
+
+def test_the_cxx_replan_refuses_the_mirror_arc_as_the_python_one():
+    """A re-plan from a segment's end state (q, v, a) = (0.2, 0.5, -2) back to q = 0.2 with the velocity reversed and
+    the acceleration kept is the constant-acceleration arc ruckig 0.19 crashes on: refused, with plan_lists' words."""
+    from batbot.core.planning.jerk_limited import JerkLimitedPlanner
+
+    limits = dict(v_max=10.0, a_max=50.0, j_max=100.0)
+    segment = plan_jerk_limited(q0=0.5, v0=0.0, a0=0.0, qb=0.2, vb=0.5, ab=-2.0, min_duration=0.5, **limits)
+    planner = JerkLimitedPlanner(**limits)
+    end = segment.duration + 1.0  # clamped: the segment's final state, where the arc starts
+    want = _replan_in_python(planner, segment, end, [0.2], [-0.5], [-2.0], 0.0)
+    assert isinstance(want, str) and "constant-acceleration arc" in want
+    _assert_same_replan(_replan_in_cxx(planner, segment, end, [0.2], [-0.5], [-2.0], 0.0), want, [])
 
 
 def test_rebound_plans_as_a_planner_built_with_the_new_bounds_and_refuses_bad_ones():

@@ -313,10 +313,9 @@ class JerkLimitedGenerator:
         if target == q_b[HT].tolist():
             return plan  # same target: the current plan already ends there on time
         start = max(s - TICK, 0.0)
-        # the state at `start` as Ruckig gives it (lists), each entry + 0.0 as `_segment` adds zeros (-0.0 -> 0.0)
-        q0, v0, a0 = ([x + 0.0 for x in row] for row in plan.ht.state_lists(start - plan.ht_start))
-        ht = plan.planners["ht"].plan_lists([q0, v0, a0, target, request.c_v[HT].tolist(), request.c_a[HT].tolist()],
-                                            max(plan.duration - start, 0.0))
+        # from the state at `start` as Ruckig gives it, each entry + 0.0 as `_segment` adds zeros (-0.0 -> 0.0)
+        ht = plan.planners["ht"].replan_from(plan.ht, start - plan.ht_start, target, request.c_v[HT].tolist(),
+                                             request.c_a[HT].tolist(), max(plan.duration - start, 0.0))
         self.lateness.append(ht.lateness)
         return JerkLimitedPlan(plan.sw, ht, start, plan.duration, plan.scale, plan.planners)
 

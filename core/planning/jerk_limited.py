@@ -41,6 +41,8 @@ import numpy.typing as npt
 import ruckig
 
 from ..errors import TrajectoryError
+from ._ruckig_glue import INPUT_OK, replan_input
+from ._ruckig_glue import side_by_side as _side_by_side
 from .joint_inputs import check_duration, classify_times, joint_vectors
 
 
@@ -122,16 +124,12 @@ class JerkLimited:
     def side_by_side(self, other: JerkLimited, other_start: float, times: np.ndarray) -> np.ndarray:
         """(len(times), 3, n + other.n): (q, qd, qdd) of this segment and `other` (starting at `other_start` s) side by
         side, joint-wise, at times (s, a 1-D array): `states` of both joined, the same floats (each clamped to its own
-        [0, duration]) from one Ruckig call per segment and time and one array (the 1 kHz check's evaluation)."""
-        at_mine, at_other = self._traj.at_time, other._traj.at_time
-        end_mine, end_other = self.duration, other.duration
-        flat: list[float] = []
-        times = times.tolist()
-        for t in times:
-            u = t - other_start
-            (q1, v1, a1), (q2, v2, a2) = at_mine(min(max(t, 0.0), end_mine)), at_other(min(max(u, 0.0), end_other))
-            flat += (*q1, *q2, *v1, *v2, *a1, *a2)
-        return np.array(flat, float).reshape(len(times), 3, self.n + other.n)
+        [0, duration]), evaluated in C++ on the two Ruckig trajectories (ruckig_glue.cpp; the 1 kHz check's
+        evaluation, 0.6 µs for three times where the same loop in Python took 7)."""
+        times = np.ascontiguousarray(times, dtype=float)
+        out = np.empty((times.shape[0], 3, self.n + other.n))
+        _side_by_side(self._traj, other._traj, other_start, times, out)
+        return out
 
     def jerk(self, t: npt.ArrayLike) -> np.ndarray:
         """Exact jerk (rad/s^3) at time(s) t in s, clamped to [0, duration]; 0 after the profile ends.
@@ -281,13 +279,17 @@ class JerkLimitedPlanner:
         return float(traj.duration) if result in _PLANNED else None
 
     def _calculate(self, v: dict[str, list[float]], min_duration: float) -> tuple[ruckig.Trajectory, object]:
-        """Ruckig's trajectory and result for the float lists v (pybind converts lists ~10x faster than arrays)."""
+        """Ruckig's trajectory and result for the float lists v (the binding converts lists ~10x faster than arrays)."""
         inp = self._inp
         inp.current_position, inp.current_velocity, inp.current_acceleration = v["q0"], v["v0"], v["a0"]
         inp.target_position, inp.target_velocity, inp.target_acceleration = v["qb"], v["vb"], v["ab"]
         inp.minimum_duration = min_duration
+        return self._calculate_input()
+
+    def _calculate_input(self) -> tuple[ruckig.Trajectory, object]:
+        """Ruckig's trajectory and result for the input as it is set."""
         traj = ruckig.Trajectory(self.n)
-        return traj, self._otg.calculate(inp, traj)
+        return traj, self._otg.calculate(self._inp, traj)
 
     def plan(self, q0, v0, a0, qb, vb, ab, min_duration: float) -> JerkLimited:
         """From (q0, v0, a0) to (qb, vb, ab), all (n,) in rad, rad/s, rad/s^2, taking >= min_duration s.
@@ -305,16 +307,39 @@ class JerkLimitedPlanner:
             return self._planned(v, check_duration("min_duration", min_duration, allow_zero=True))
         return self.plan(*rows, min_duration)  # (its detailed checks name what is wrong)
 
+    def replan_from(self, segment: JerkLimited, t: float, qb: list[float], vb: list[float], ab: list[float],
+                    min_duration: float) -> JerkLimited:
+        """`plan_lists` from `segment`'s state at time t (s, clamped to its [0, duration], each entry + 0.0) to
+        (qb, vb, ab) (n-float lists; rad, rad/s, rad/s^2) in >= min_duration s: the 1 kHz re-plan. Ruckig's input is
+        built in place in C++ (ruckig_glue.cpp), which also tests the common case of plan_lists' checks; anything
+        else goes through plan_lists itself. The same plan, checks and errors as plan_lists on those lists."""
+        inp = self._inp
+        if replan_input(inp, segment._traj, t, qb, vb, ab, min_duration) != INPUT_OK:
+            return self.plan_lists([inp.current_position, inp.current_velocity, inp.current_acceleration, qb, vb, ab],
+                                   min_duration)
+        min_duration = check_duration("min_duration", min_duration, allow_zero=True)
+        try:
+            traj, result = self._calculate_input()
+        except (ruckig.RuckigError, RuntimeError) as exc:
+            raise TrajectoryError(f"ruckig rejected the input: {_one_line(exc)}") from None
+        return self._segment_of(traj, result, min_duration)
+
     def _planned(self, v: dict[str, list[float]], min_duration: float) -> JerkLimited:
         """Ruckig's plan of validated inputs v, or TrajectoryError."""
         try:
             traj, result = self._calculate(v, min_duration)
         except (ruckig.RuckigError, RuntimeError) as exc:
             raise TrajectoryError(f"ruckig rejected the input: {_one_line(exc)}") from None
+        return self._segment_of(traj, result, min_duration)
+
+    def _segment_of(self, traj: ruckig.Trajectory, result, min_duration: float) -> JerkLimited:
+        """The segment Ruckig planned from the input as set, or TrajectoryError when it did not plan."""
         if result not in _PLANNED:
+            inp = self._inp
             raise TrajectoryError(
-                f"ruckig failed with {result} for q0={v['q0']}, v0={v['v0']}, a0={v['a0']}, qb={v['qb']}, "
-                f"vb={v['vb']}, ab={v['ab']}, min_duration={min_duration}"
+                f"ruckig failed with {result} for q0={inp.current_position}, v0={inp.current_velocity}, "
+                f"a0={inp.current_acceleration}, qb={inp.target_position}, vb={inp.target_velocity}, "
+                f"ab={inp.target_acceleration}, min_duration={min_duration}"
             )
         return JerkLimited(
             duration=float(traj.duration),

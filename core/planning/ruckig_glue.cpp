@@ -1,0 +1,112 @@
+// The Ruckig re-plan's per-tick glue in C++, on the ruckig Python binding's own objects.
+//
+// The ruckig wheel's binding is built with nanobind; an extension built with the nanobind of the same internals ABI
+// (pinned in pyproject.toml's build requirements) shares its type registry, so a ruckig.Trajectory or
+// ruckig.InputParameter passed in from Python arrives here as the binding's C++ object itself. Only ruckig's
+// header-only parts are used (Trajectory::at_time and the InputParameter's vectors): Ruckig's calculate stays the
+// binding's, called from Python. Every float is the one the Python path computes (tests/ruckig_reference.py holds
+// both functions to it, bit for bit).
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include <nanobind/nanobind.h>
+#include <nanobind/ndarray.h>
+#include <nanobind/stl/vector.h>
+#include <ruckig/input_parameter.hpp>
+#include <ruckig/trajectory.hpp>
+
+namespace nb = nanobind;
+
+using Trajectory = ruckig::Trajectory<ruckig::DynamicDOFs>;
+using Input = ruckig::InputParameter<ruckig::DynamicDOFs>;
+using Times = nb::ndarray<const double, nb::numpy, nb::ndim<1>, nb::c_contig>;
+using States = nb::ndarray<double, nb::numpy, nb::ndim<3>, nb::c_contig>;
+
+namespace {
+
+// The input statuses of replan_input (generators.py reads them by these numbers).
+constexpr int INPUT_OK = 0;
+constexpr int INPUT_CHECK_IN_PYTHON = 1;  // not the common case: the Python checks name what is wrong
+
+// Relative closeness under which a joint counts as a constant-acceleration arc (jerk_limited._MIRROR_RTOL).
+constexpr double MIRROR_RTOL = 1e-13;
+
+double clamped(double t, double end) { return std::min(std::max(t, 0.0), end); }
+
+// The common case of jerk_limited.JerkLimitedPlanner._fine and _check_not_mirror_arc: every input finite, the
+// target inside the velocity and acceleration bounds, and no joint on the arc ruckig 0.19 crashes on.
+bool common_case(const Input& in) {
+    for (size_t j = 0; j < in.degrees_of_freedom; ++j) {
+        const double q0 = in.current_position[j], v0 = in.current_velocity[j], a0 = in.current_acceleration[j];
+        const double qb = in.target_position[j], vb = in.target_velocity[j], ab = in.target_acceleration[j];
+        if (!(std::isfinite(q0) && std::isfinite(v0) && std::isfinite(a0) && std::isfinite(qb) && std::isfinite(vb)
+              && std::isfinite(ab))) {
+            return false;
+        }
+        if (!(std::abs(vb) <= in.max_velocity[j] && std::abs(ab) <= in.max_acceleration[j])) {
+            return false;
+        }
+        if (std::abs(qb - q0) <= MIRROR_RTOL * std::max(std::abs(q0), 1.0) && std::abs(ab - a0) <= MIRROR_RTOL * std::abs(a0)
+            && std::abs(vb + v0) <= MIRROR_RTOL * std::abs(v0) && a0 * v0 < 0.0) {
+            return false;
+        }
+    }
+    return true;
+}
+
+// Segment a's and b's (q, qd, qdd) side by side at `times` (s) into out (len(times), 3, n_a + n_b); b starts at
+// b_start s; each segment's time clamped to its [0, duration] (jerk_limited.JerkLimited.side_by_side).
+void side_by_side(const Trajectory& a, const Trajectory& b, double b_start, Times times, States out) {
+    const size_t na = a.degrees_of_freedom, nb_ = b.degrees_of_freedom, n = na + nb_, k = times.shape(0);
+    if (out.shape(0) != k || out.shape(1) != 3 || out.shape(2) != n) {
+        throw nb::value_error("side_by_side: out must have the shape (len(times), 3, n_a + n_b)");
+    }
+    std::vector<double> qa(na), va(na), aa(na), qb(nb_), vb(nb_), ab(nb_);
+    const double* t = times.data();
+    double* row = out.data();
+    for (size_t i = 0; i < k; ++i, row += 3 * n) {
+        a.at_time(clamped(t[i], a.get_duration()), qa, va, aa);
+        b.at_time(clamped(t[i] - b_start, b.get_duration()), qb, vb, ab);
+        std::copy(qa.begin(), qa.end(), row);
+        std::copy(qb.begin(), qb.end(), row + na);
+        std::copy(va.begin(), va.end(), row + n);
+        std::copy(vb.begin(), vb.end(), row + n + na);
+        std::copy(aa.begin(), aa.end(), row + 2 * n);
+        std::copy(ab.begin(), ab.end(), row + 2 * n + na);
+    }
+}
+
+// A re-plan's input, in place: the current state from `from` at time t (s, clamped to its [0, duration]), each entry
+// + 0.0 (-0.0 -> 0.0, as the Python path adds it), the target (qb, vb, ab) and the minimum duration (s). Returns
+// INPUT_OK, or INPUT_CHECK_IN_PYTHON when the inputs are not the common case (the input is filled all the same).
+int replan_input(Input& in, const Trajectory& from, double t, const std::vector<double>& qb,
+                 const std::vector<double>& vb, const std::vector<double>& ab, double min_duration) {
+    const size_t n = in.degrees_of_freedom;
+    if (from.degrees_of_freedom != n || qb.size() != n || vb.size() != n || ab.size() != n) {
+        throw nb::value_error("replan_input: the trajectory, the targets and the input must have the same joints");
+    }
+    from.at_time(clamped(t, from.get_duration()), in.current_position, in.current_velocity, in.current_acceleration);
+    for (size_t j = 0; j < n; ++j) {
+        in.current_position[j] += 0.0;
+        in.current_velocity[j] += 0.0;
+        in.current_acceleration[j] += 0.0;
+    }
+    in.target_position = qb;
+    in.target_velocity = vb;
+    in.target_acceleration = ab;
+    in.minimum_duration = min_duration;
+    return common_case(in) ? INPUT_OK : INPUT_CHECK_IN_PYTHON;
+}
+
+}  // namespace
+
+NB_MODULE(_ruckig_glue, m) {
+    m.doc() = "The Ruckig re-plan's per-tick glue on the ruckig binding's own objects (see ruckig_glue.cpp).";
+    m.attr("INPUT_OK") = INPUT_OK;
+    m.attr("INPUT_CHECK_IN_PYTHON") = INPUT_CHECK_IN_PYTHON;
+    m.def("side_by_side", &side_by_side, nb::arg("a"), nb::arg("b"), nb::arg("b_start"), nb::arg("times"),
+          nb::arg("out"));
+    m.def("replan_input", &replan_input, nb::arg("input"), nb::arg("from_trajectory"), nb::arg("t"), nb::arg("qb"),
+          nb::arg("vb"), nb::arg("ab"), nb::arg("min_duration"));
+}
