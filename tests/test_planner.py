@@ -295,5 +295,7 @@ def test_a_polynomial_swing_s_compiled_tick_is_the_step_by_step_one(robot, varia
     for field in ("velocity", "torque", "peak_torque", "position_margin"):
         np.testing.assert_array_equal(getattr(cu, field), getattr(ou, field))
     assert cu.j23_motor == ou.j23_motor
-    if unreachable and jump_at < T_B:
+    swing_ticks = np.arange(ticks) * TICK
+    replanned_after_jump = confident & (swing_ticks >= jump_at) & (swing_ticks > 0.0) & (swing_ticks < T_B - 1e-9)
+    if unreachable and replanned_after_jump.any():  # a confident estimate out of reach before the impact
         assert oracle.kept  # the refused re-plans took the step-by-step path, and were recorded there
