@@ -48,6 +48,9 @@ def test_timed_libraries_change_no_row_see_every_physics_step_and_are_undone(rob
     assert set(steps[:, 1].tolist()) == {STAGES.index("physics")}
     ruckig_calls = np.isin(calls[:, 2], [i for i, c in enumerate(tally.categories) if c == LIBRARIES.index("Ruckig")])
     assert ruckig_calls.any() == (variant == "ruckig")
+    glue = np.isin(names, ["batbot's compiled kernels: jerk_limited._side_by_side",
+                           "batbot's compiled kernels: jerk_limited.replan_input"])
+    assert glue.any() == (variant == "ruckig")  # the C++ glue is timed as batbot's compiled code
     noise = calls[names == "numpy pixel noise: Generator.standard_normal"]
     assert 0 < len(noise) < ticks  # the cameras draw pixel noise only while one sees the ball
     assert len(set(noise[:, 0].tolist())) == len(noise)  # and once per tick for both
@@ -60,7 +63,7 @@ def test_the_floor_s_figures_add_up_and_bound_the_measured_ones():
         assert set(per_tick) == {*CATEGORIES, "batbot's Python and numpy", "all"}
         parts = sum(v for k, v in per_tick.items() if k != "all")
         assert parts == pytest.approx(per_tick["all"])
-        assert all(per_tick[c] > 0 for c in ("PyBullet", "Pinocchio", "numpy pixel noise", "batbot's numba kernels"))
+        assert all(per_tick[c] > 0 for c in ("PyBullet", "Pinocchio", "numpy pixel noise", "batbot's compiled kernels"))
         assert (per_tick["Ruckig"] > 0) == name.startswith("ruckig")
         assert per_tick["batbot's Python and numpy"] > 0
         libraries = sum(per_tick[c] for c in LIBRARIES)
