@@ -10,7 +10,8 @@ $(BIN)/python:
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 
-$(STAMP): pyproject.toml | $(BIN)/python
+# (the C++ extension is built by the install: a change of its source or build reinstalls)
+$(STAMP): pyproject.toml setup.py core/planning/ruckig_glue.cpp | $(BIN)/python
 	$(BIN)/pip install --quiet -e '.[dev]'
 	touch $@
 

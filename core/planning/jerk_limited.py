@@ -1,7 +1,7 @@
 """A Ruckig jerk-limited joint trajectory segment (ruckig community edition, offline).
 
-Pure numpy + ruckig; nothing here knows about the robot. Every function works on n joints at once
-(joint_inputs).
+numpy + ruckig, and batbot's C++ glue on ruckig's own objects for the 1 kHz evaluation and re-plan input
+(ruckig_glue.cpp); nothing here knows about the robot. Every function works on n joints at once (joint_inputs).
 
 Ruckig segment: a time-synchronised, jerk-limited state-to-state trajectory (ruckig community
 edition, offline: no control cycle). Its duration can be longer than the one asked for; the returned
