@@ -224,7 +224,7 @@ def test_the_compiled_kalman_start_is_the_numpy_one_bit_for_bit(t0, gap, sigma, 
 
     cfg = EstimatorConfig(kind="kalman", measurement_sigma=sigma)
     kf = DragKalman(cfg, BallConfig())
-    kf.P[:] = np.nan  # stale contents must not survive
+    kf.x[:], kf.P[:] = np.nan, np.nan  # stale contents must not survive
     kf.update(t0, p0)
     kf.update(t0 + gap, p1)
     x, p = start_state(t0, p0, t0 + gap, p1, cfg)

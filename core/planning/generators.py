@@ -116,7 +116,7 @@ class JerkLimitedPlan:
 
     def evaluate(self, s):
         if np.ndim(s):  # both segments' states per time, side by side (the 1 kHz path)
-            out = self.sw.side_by_side(self.ht, self.ht_start, np.asarray(s, float))
+            out = self.sw.side_by_side(self.ht, self.ht_start, s)
             return out[:, 0], out[:, 1], out[:, 2]
         sw = self.sw.evaluate(s)
         ht = self.ht.evaluate(s - self.ht_start)

@@ -41,7 +41,7 @@ import numpy.typing as npt
 import ruckig
 
 from ..errors import TrajectoryError
-from ._ruckig_glue import INPUT_OK, replan_input
+from ._ruckig_glue import INPUT_OK, MIRROR_RTOL, replan_input
 from ._ruckig_glue import side_by_side as _side_by_side
 from .joint_inputs import check_duration, classify_times, joint_vectors
 
@@ -125,7 +125,7 @@ class JerkLimited:
         """(len(times), 3, n + other.n): (q, qd, qdd) of this segment and `other` (starting at `other_start` s) side by
         side, joint-wise, at times (s, a 1-D array): `states` of both joined, the same floats (each clamped to its own
         [0, duration]), evaluated in C++ on the two Ruckig trajectories (ruckig_glue.cpp; the 1 kHz check's
-        evaluation, 0.6 µs for three times where the same loop in Python took 7)."""
+        evaluation)."""
         times = np.ascontiguousarray(times, dtype=float)
         out = np.empty((times.shape[0], 3, self.n + other.n))
         _side_by_side(self._traj, other._traj, other_start, times, out)
@@ -166,8 +166,9 @@ def _check_limits(v: dict[str, np.ndarray]) -> None:
             )
 
 
-# Relative closeness (of vb to -v0, ab to a0, qb to q0) under which an input counts as a mirror arc.
-_MIRROR_RTOL = 1e-13
+# Relative closeness (of vb to -v0, ab to a0, qb to q0) under which an input counts as a mirror arc: 1e-13, defined
+# once, in the C++ glue, whose common-case check tests the same arc.
+_MIRROR_RTOL = MIRROR_RTOL
 
 
 def _check_not_mirror_arc(v: dict[str, list[float]]) -> None:

@@ -4,8 +4,9 @@
 // (pinned in pyproject.toml's build requirements) shares its type registry, so a ruckig.Trajectory or
 // ruckig.InputParameter passed in from Python arrives here as the binding's C++ object itself. Only ruckig's
 // header-only parts are used (Trajectory::at_time and the InputParameter's vectors): Ruckig's calculate stays the
-// binding's, called from Python. Every float is the one the Python path computes (tests/ruckig_reference.py holds
-// both functions to it, bit for bit).
+// binding's, called from Python. Every float is the one the Python path computes (tests/test_trajectory.py holds
+// side_by_side to the binding's at_time and replan_input, through JerkLimitedPlanner.replan_from, to plan_lists on
+// Ruckig's state lists, bit for bit).
 #include <algorithm>
 #include <cmath>
 #include <vector>
@@ -25,11 +26,12 @@ using States = nb::ndarray<double, nb::numpy, nb::ndim<3>, nb::c_contig>;
 
 namespace {
 
-// The input statuses of replan_input (generators.py reads them by these numbers).
+// The input statuses of replan_input (exported as module attributes: jerk_limited.py compares with INPUT_OK).
 constexpr int INPUT_OK = 0;
 constexpr int INPUT_CHECK_IN_PYTHON = 1;  // not the common case: the Python checks name what is wrong
 
-// Relative closeness under which a joint counts as a constant-acceleration arc (jerk_limited._MIRROR_RTOL).
+// Relative closeness (of vb to -v0, ab to a0, qb to q0) under which a joint counts as a constant-acceleration arc;
+// exported, and the one value jerk_limited._check_not_mirror_arc tests with too.
 constexpr double MIRROR_RTOL = 1e-13;
 
 double clamped(double t, double end) { return std::min(std::max(t, 0.0), end); }
@@ -47,8 +49,9 @@ bool common_case(const Input& in) {
         if (!(std::abs(vb) <= in.max_velocity[j] && std::abs(ab) <= in.max_acceleration[j])) {
             return false;
         }
-        if (std::abs(qb - q0) <= MIRROR_RTOL * std::max(std::abs(q0), 1.0) && std::abs(ab - a0) <= MIRROR_RTOL * std::abs(a0)
-            && std::abs(vb + v0) <= MIRROR_RTOL * std::abs(v0) && a0 * v0 < 0.0) {
+        if (std::abs(qb - q0) <= MIRROR_RTOL * std::max(std::abs(q0), 1.0)
+            && std::abs(ab - a0) <= MIRROR_RTOL * std::abs(a0) && std::abs(vb + v0) <= MIRROR_RTOL * std::abs(v0)
+            && a0 * v0 < 0.0) {
             return false;
         }
     }
@@ -105,6 +108,7 @@ NB_MODULE(_ruckig_glue, m) {
     m.doc() = "The Ruckig re-plan's per-tick glue on the ruckig binding's own objects (see ruckig_glue.cpp).";
     m.attr("INPUT_OK") = INPUT_OK;
     m.attr("INPUT_CHECK_IN_PYTHON") = INPUT_CHECK_IN_PYTHON;
+    m.attr("MIRROR_RTOL") = MIRROR_RTOL;
     m.def("side_by_side", &side_by_side, nb::arg("a"), nb::arg("b"), nb::arg("b_start"), nb::arg("times"),
           nb::arg("out"));
     m.def("replan_input", &replan_input, nb::arg("input"), nb::arg("from_trajectory"), nb::arg("t"), nb::arg("qb"),

@@ -181,13 +181,13 @@ class DragKalman(GatedEstimator):
     def __init__(self, config: EstimatorConfig, ball: BallConfig):
         self.config = config
         self.forces = ForceModel.of(ball.model_copy(update={"magnus": False}))  # spin is not observed
-        self.x, self.P, self.R = np.zeros(9), np.eye(9), np.eye(3)
+        self._r = config.measurement_sigma ** 2  # m², the measurement variance per axis
+        self.x, self.P, self.R = np.zeros(9), np.eye(9), np.eye(3) * self._r
         self._f, self._tmp, self._gain, self._end, self._sigma = (np.zeros((9, 9)), np.zeros((9, 9)),
                                                                   np.zeros((9, 3)), np.zeros(9), np.zeros(3))
         self._q = np.zeros((9, 9))  # the step's process noise, rebuilt in place for each step's length
         self._accel_var = config.process_accel_sigma ** 2  # m^2/s^4
         self._bias_var = config.bias_accel_sigma ** 2  # m^2/s^5
-        self.R[:] = np.eye(3) * config.measurement_sigma ** 2
         self.reset()
 
     def reset(self) -> None:
@@ -207,7 +207,7 @@ class DragKalman(GatedEstimator):
         """Initialise from the first two measurements (finite-difference velocity), in place (ekf_start)."""
         t0, p0 = self.first
         dt = max(t - t0, 1e-3)
-        r = self.config.measurement_sigma ** 2
+        r = self._r
         ekf_start(self.x, self.P, position, p0, dt, r, 4 * r / dt**2, START_BIAS_VAR)
         self.t_last = t
         self.started = True
