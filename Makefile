@@ -10,8 +10,8 @@ $(BIN)/python:
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 
-# (the C++ extension is built by the install: a change of its source or build reinstalls)
-$(STAMP): pyproject.toml setup.py core/planning/ruckig_glue.cpp | $(BIN)/python
+# (the C++ extensions are built by the install: a change of their sources or build reinstalls)
+$(STAMP): pyproject.toml setup.py $(wildcard core/*/*.cpp) | $(BIN)/python
 	$(BIN)/pip install --quiet -e '.[dev]'
 	touch $@
 

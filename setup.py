@@ -1,9 +1,14 @@
-"""The one compiled extension of batbot, the Ruckig re-plan's per-tick glue (core/planning/ruckig_glue.cpp); the rest
-of the project's metadata is in pyproject.toml. Built against the ruckig wheel's headers and with the nanobind whose
-internals ABI is the one the ruckig wheel's binding was built with (both pinned in pyproject.toml's build
-requirements), so that it shares the binding's types."""
+"""batbot's two compiled extensions, the per-tick glue in C++; the rest of the project's metadata is in pyproject.toml.
+
+- `_ruckig_glue` (core/planning/ruckig_glue.cpp), the Ruckig re-plan's glue: built against the ruckig wheel's headers
+  and with the nanobind whose internals ABI is the one the ruckig wheel's binding was built with (both pinned in
+  pyproject.toml's build requirements), so that it shares the binding's types.
+- `_dynamics_glue` (core/planning/dynamics_glue.cpp), the dynamics check's RNEA: Pinocchio's, header-only, from the
+  libpinocchio wheel's headers (and Eigen's from cmeel-eigen), the versions pinned beside the runtime pin.
+"""
 
 import importlib.util
+from importlib.metadata import distribution
 from pathlib import Path
 
 import nanobind
@@ -21,14 +26,38 @@ def ruckig_include() -> Path:
     return include
 
 
-NANOBIND = Path(nanobind.__file__).parent
+def cmeel_include(wheel: str, sub: str, header: str) -> Path:
+    """The C++ headers a cmeel wheel (a build requirement in pyproject.toml) installs under cmeel.prefix/include."""
+    include = Path(distribution(wheel).locate_file(Path("cmeel.prefix") / "include" / sub))
+    if not (include / header).is_file():
+        raise RuntimeError(f"the {wheel} wheel has no {header} under {include}")
+    return include
 
-setup(ext_modules=[Extension(
+
+NANOBIND = Path(nanobind.__file__).parent
+NANOBIND_INCLUDES = [nanobind.include_dir(), str(NANOBIND / "ext" / "robin_map" / "include")]
+# nanobind's recommended flags, -O3 release
+FLAGS = ["-std=c++20", "-O3", "-DNDEBUG", "-fvisibility=hidden", "-fno-strict-aliasing"]
+
+ruckig_glue = Extension(
     "batbot.core.planning._ruckig_glue",
     sources=["core/planning/ruckig_glue.cpp", str(NANOBIND / "src" / "nb_combined.cpp")],
-    include_dirs=[nanobind.include_dir(), str(NANOBIND / "ext" / "robin_map" / "include"), str(ruckig_include())],
-    # as the ruckig binding is built (its CMake config's definitions; -O3 release), nanobind's recommended flags
-    extra_compile_args=["-std=c++20", "-O3", "-DNDEBUG", "-DWITH_CLOUD_CLIENT", "-fvisibility=hidden",
-                        "-fno-strict-aliasing"],
+    include_dirs=[*NANOBIND_INCLUDES, str(ruckig_include())],
+    extra_compile_args=[*FLAGS, "-DWITH_CLOUD_CLIENT"],  # as the ruckig binding is built (its CMake config)
     language="c++",
-)])
+)
+
+dynamics_glue = Extension(
+    "batbot.core.planning._dynamics_glue",
+    sources=["core/planning/dynamics_glue.cpp", str(NANOBIND / "src" / "nb_combined.cpp")],
+    include_dirs=[*NANOBIND_INCLUDES, str(cmeel_include("libpinocchio", "", "pinocchio/algorithm/rnea.hpp")),
+                  str(cmeel_include("cmeel-eigen", "eigen3", "Eigen/Core"))],
+    # the definitions pinocchio's CMake config gives its users (its boost variant of joints needs the larger limits);
+    # without PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION, so header-only: nothing of libpinocchio is linked
+    extra_compile_args=[*FLAGS, "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
+                        "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_FUSION_INVOKE_MAX_ARITY=12"],
+    language="c++",
+)
+
+# the two build side by side (the dynamics glue's Pinocchio headers take about a minute)
+setup(ext_modules=[ruckig_glue, dynamics_glue], options={"build_ext": {"parallel": 2}})

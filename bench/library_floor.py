@@ -6,15 +6,17 @@ A trial is run twice on the same throws and seed (the ticks are the same, so are
   batbot's compiled kernels (numba's, and the C++ Ruckig glue's functions) wrapped in a perf_counter_ns timer, each
   call's time charged to its stage of its tick.
 
-Libraries a trial cannot do without are PyBullet (the physics), Pinocchio (dynamics and kinematics), Ruckig (the
-jerk-limited plans) and numpy's Generator (the pixel noise's stream). Their time, binding layer included, is the
-floor no rewrite of batbot's own per-tick code can go below while they are called as they are now; the rest of a
-tick is batbot's: its compiled kernels (dispatch included; the C++ glue's Ruckig evaluations among them) and its
-Python and numpy glue, which a compiled tick would remove. The ceilings are the real-time factor and the controller
-loop's p99 with that rest taken away.
+Libraries a trial cannot do without are PyBullet (the physics), Pinocchio (dynamics and kinematics; the dynamics
+check's RNEA called from batbot's C++, whose one call per check is charged to it), Ruckig (the jerk-limited plans)
+and numpy's Generator (the pixel noise's stream). Their time, binding layer included, is the floor no rewrite of
+batbot's own per-tick code can go below while they are called as they are now; the rest of a tick is batbot's: its
+compiled kernels (dispatch included; the C++ glue's Ruckig evaluations among them) and its Python and numpy glue,
+which a compiled tick would remove. The ceilings are the real-time factor and the controller loop's p99 with that
+rest taken away.
 
-The wrappers replace module attributes of batbot's modules (`pybullet`, `pinocchio`, the kernels), Ruckig's
-class methods and the cameras' noise generator for the time of the measured trials only, and put them back after.
+The wrappers replace module attributes of batbot's modules (`pybullet`, `pinocchio`, the kernels), Ruckig's and the
+dynamics check's class methods and the cameras' noise generator for the time of the measured trials only, and put
+them back after.
 """
 
 from __future__ import annotations
@@ -100,6 +102,7 @@ def timed_libraries(tally: CallTally):
     import ruckig
 
     from batbot.core.planning import _ruckig_glue
+    from batbot.core.planning._dynamics_glue import SampleCheck
     from batbot.core.sensing.vision.stereo import StereoVision
     from batbot.core.world.quiet_pybullet import pybullet
 
@@ -122,9 +125,13 @@ def timed_libraries(tally: CallTally):
             elif isinstance(value, numba.core.registry.CPUDispatcher) or id(value) in glue:
                 swap(module, name, tally.timed(value, kernel, f"{module_name.rsplit('.', 1)[-1]}.{name}"))
     ruckig_category = LIBRARIES.index("Ruckig")
-    for cls, method in ((ruckig.Ruckig, "calculate"), (ruckig.Trajectory, "at_time")):
+    # Pinocchio's RNEA is called from batbot's C++, inside the dynamics check's one call per check: that call is
+    # charged to Pinocchio whole (its usage loop around the RNEA is a few multiplications a sample)
+    for cls, method, category in ((ruckig.Ruckig, "calculate", ruckig_category),
+                                  (ruckig.Trajectory, "at_time", ruckig_category),
+                                  (SampleCheck, "check", LIBRARIES.index("Pinocchio"))):
         original = getattr(cls, method)
-        swap(cls, method, tally.timed(lambda self, *a, _f=original: _f(self, *a), ruckig_category,
+        swap(cls, method, tally.timed(lambda self, *a, _f=original: _f(self, *a), category,
                                       f"{cls.__name__}.{method}"))
     own_init = StereoVision.__init__
 

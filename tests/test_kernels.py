@@ -343,39 +343,65 @@ def test_the_compiled_trial_statistics_are_the_plain_python_ones_bit_for_bit(mon
 
 @settings(max_examples=200, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), k=st.integers(1, 12), spread=st.sampled_from([0.1, 1.0, 3.0]),
-       with_step=st.booleans())
-def test_the_compiled_usage_rows_are_the_numpy_ones_bit_for_bit(seed, k, spread, with_step):
-    """The usage rows, margins, running peaks and the verdict of DynamicsChecker.check_many's common case, against
-    the numpy lines it ran before (|qd| / omega_max, |tau| / tau_max, rows @ J2/J3 weights, np.minimum margins):
-    equal, but for the J2/J3 share within 1 ulp (numpy's matrix product fuses the multiply-add; the loop rounds
-    the product)."""
-    from batbot.core.planning.kernels import usage_rows
+       with_step=st.booleans(), record=st.booleans())
+def test_the_compiled_check_is_the_numpy_lines_bit_for_bit(robot, seed, k, spread, with_step, record):
+    """DynamicsChecker.check_many's common case in C++ (dynamics_glue.cpp's SampleCheck), against pin.rnea and the
+    numpy lines it ran before (|qd| / omega_max, |tau| / tau_max, rows @ J2/J3 weights, np.minimum margins, the
+    running peaks and the verdict): equal, but for the J2/J3 share within 1 ulp (numpy's matrix product may fuse the
+    multiply-add; the loop rounds the product). A check not recorded leaves the peaks alone."""
+    import pinocchio as pin
+
+    from batbot.core.planning._dynamics_glue import SampleCheck
+    from batbot.core.planning.dynamics_check import compiled_rnea
 
     rng = np.random.default_rng(seed)
     q_min, q_max = np.array([-2.6, -2.0, -2.8, -0.9]), np.array([2.6, 2.0, 2.8, 3.1])
-    q, qd, tau = rng.normal(0, spread, (k, 4)), rng.normal(0, 4 * spread, (k, 4)), rng.normal(0, 30 * spread, (k, 4))
+    values = np.full((k, 16), np.nan)  # the q, qd, qdd and jerk blocks, as the planner passes them
+    values[:, :4], values[:, 4:8] = rng.normal(0, spread, (k, 4)), rng.normal(0, 4 * spread, (k, 4))
+    values[:, 8:12] = rng.normal(0, 30 * spread, (k, 4))
+    q, qd, qdd = values[:, :4], values[:, 4:8], values[:, 8:12]
     scale = 1.0 / np.array([2.0, 2.0, 4.0, 4.0, 60.0, 60.0, 45.0, 30.0])
     weights = np.zeros(8)
     weights[5:7] = (0.9, 1.1)
-    q_prev = q[0] + rng.normal(0, 0.004, 4) if with_step else q[0]
+    q_prev = q[0] + rng.normal(0, 0.004, 4) if with_step else q[0].copy()
     v_step, dt, fraction = 0.9 * np.array([2.0, 2.0, 4.0, 4.0]), 0.001, 0.9
     peaks, mins = rng.uniform(0, 1, 9), rng.uniform(0, 1, 4)
-    rows, margin = np.zeros((k, 9)), np.zeros((k, 4))
     new_peaks, new_mins = peaks.copy(), mins.copy()
-    fine = usage_rows(q, qd, tau, scale, weights, q_min, q_max, fraction, q_prev, v_step, dt, True, rows, margin,
-                      new_peaks, new_mins)
+    check = SampleCheck(compiled_rnea(robot.model), scale, weights, q_min, q_max, fraction, v_step, new_peaks, new_mins)
+    tau, rows, margin = np.full((k + 2, 4), np.nan), np.full((k + 2, 9), np.nan), np.full((k + 2, 4), np.nan)
+    fine = check.check(q, qd, qdd, q_prev, dt, record, tau, rows, margin)
+    ref_tau = np.array([pin.rnea(robot.model, robot.data, q[i].copy(), qd[i].copy(), qdd[i].copy()) for i in range(k)])
     ref = np.empty((k, 9))
-    ref[:, :4], ref[:, 4:8] = qd, tau
+    ref[:, :4], ref[:, 4:8] = qd, ref_tau
     np.abs(ref[:, :8], out=ref[:, :8])
     ref[:, :8] *= scale
     ref[:, 8] = ref[:, :8] @ weights
     ref_margin = np.minimum(q - q_min, q_max - q)
     step_fine = all(abs(a - b) <= 0.9 * v * dt for a, b, v in zip(q[0], q_prev, [2.0, 2.0, 4.0, 4.0], strict=True))
-    assert np.array_equal(rows[:, :8], ref[:, :8]) and np.array_equal(margin, ref_margin)
-    np.testing.assert_array_max_ulp(rows[:, 8], ref[:, 8], maxulp=1)
-    np.testing.assert_array_max_ulp(new_peaks, np.maximum(peaks, ref.max(axis=0)), maxulp=1)
-    assert np.array_equal(new_mins, np.minimum(mins, ref_margin.min(axis=0)))
-    assert fine == (step_fine and rows.max() <= fraction and ref_margin.min() >= 0.0)
+    assert tau[:k].tobytes() == ref_tau.tobytes()
+    assert np.array_equal(rows[:k, :8], ref[:, :8]) and np.array_equal(margin[:k], ref_margin)
+    np.testing.assert_array_max_ulp(rows[:k, 8], ref[:, 8], maxulp=1)
+    assert np.isnan(tau[k:]).all() and np.isnan(rows[k:]).all()  # nothing written beyond the samples
+    if record:
+        np.testing.assert_array_max_ulp(new_peaks, np.maximum(peaks, ref.max(axis=0)), maxulp=1)
+        assert np.array_equal(new_mins, np.minimum(mins, ref_margin.min(axis=0)))
+    else:
+        assert np.array_equal(new_peaks, peaks) and np.array_equal(new_mins, mins)
+    assert fine == (step_fine and ref.max() <= fraction and ref_margin.min() >= 0.0)
+
+
+def test_the_compiled_check_refuses_buffers_without_room(robot):
+    """Scratch with fewer rows than samples, or peaks of the wrong length, are refused, not overrun."""
+    from batbot.core.planning._dynamics_glue import SampleCheck
+    from batbot.core.planning.dynamics_check import compiled_rnea
+
+    rnea, ones = compiled_rnea(robot.model), np.ones(8)
+    with pytest.raises(ValueError, match="peaks"):
+        SampleCheck(rnea, ones, ones, -ones[:4], ones[:4], 0.9, ones[:4], np.zeros(8), np.zeros(4))
+    check = SampleCheck(rnea, ones, ones, -ones[:4], ones[:4], 0.9, ones[:4], np.zeros(9), np.zeros(4))
+    q = np.zeros((3, 4))
+    with pytest.raises(ValueError, match="room for every sample"):
+        check.check(q, q, q, q[0], 0.001, True, np.zeros((2, 4)), np.zeros((3, 9)), np.zeros((3, 4)))
 
 
 # ---- the planner's polynomial path ------------------------------------------------------------------------------

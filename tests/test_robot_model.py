@@ -162,3 +162,43 @@ def test_bat_jacobian_matches_finite_differences(robot, rng):
             plus, minus = x + dx, x - dx
             numeric[:, k] = (robot.bat_point(plus[:4], plus[4]) - robot.bat_point(minus[:4], minus[4])) / 2e-6
         np.testing.assert_allclose(jac, numeric, atol=1e-8)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 9), st.integers(0, 2**32 - 1), st.sampled_from([1.0, 10.0, 300.0]))
+def test_the_compiled_rnea_is_pin_rnea_bit_for_bit(robot, k, seed, scale):
+    """The dynamics check's RNEA from C++ (dynamics_glue.cpp, on the model rebuilt from the Python model's numbers)
+    gives pin.rnea's torques bit for bit, for any number of samples (none included), on column blocks of one array
+    as the planner passes them, at postures across and beyond the joint range, speeds and accelerations up to
+    `scale` times the swing's."""
+    from batbot.core.planning.dynamics_check import compiled_rnea
+
+    rng = np.random.default_rng(seed)
+    values = np.empty((k, 16))  # q, qd, qdd, jerk blocks, as the planner's scratch
+    values[:, :4] = rng.uniform(-2 * np.pi, 2 * np.pi, (k, 4))
+    values[:, 4:8] = rng.uniform(-1, 1, (k, 4)) * 10 * scale
+    values[:, 8:12] = rng.uniform(-1, 1, (k, 4)) * 100 * scale
+    values[:, 12:] = np.nan  # a column the RNEA must not read
+    tau = np.full((k, 4), np.nan)
+    compiled_rnea(robot.model).torques(values[:, :4], values[:, 4:8], values[:, 8:12], tau)
+    for i in range(k):
+        expected = pin.rnea(robot.model, robot.data, values[i, :4].copy(), values[i, 4:8].copy(),
+                            values[i, 8:12].copy())
+        assert tau[i].tobytes() == expected.tobytes(), (i, tau[i], expected)
+
+
+def test_the_compiled_rnea_refuses_what_it_does_not_rebuild(robot):
+    """A joint kind the C++ model has no constructor for, and arrays of the wrong shape, are refused with the reason,
+    not computed wrongly."""
+    from batbot.core.planning._dynamics_glue import Rnea
+    from batbot.core.planning.dynamics_check import compiled_rnea
+
+    eye = np.eye(4)[None]
+    zero3 = np.zeros((1, 3))
+    with pytest.raises(ValueError, match=r"\(JointModelRX/RY/RZ\), not JointModelFreeFlyer"):
+        Rnea(["JointModelFreeFlyer"], [0], eye, np.ones(1), zero3, np.eye(3)[None], np.zeros(6), np.zeros(3))
+    rnea = compiled_rnea(robot.model)
+    with pytest.raises(ValueError, match="the same"):
+        rnea.torques(np.zeros((2, 4)), np.zeros((2, 4)), np.zeros((3, 4)), np.zeros((2, 4)))
+    with pytest.raises(ValueError, match="the same"):
+        rnea.torques(np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((2, 3)))

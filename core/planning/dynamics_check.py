@@ -1,12 +1,13 @@
 """Limit checks of planned joint trajectories against the arm's dynamics (paper eqs. 15-17).
 
 Each sample (q, qd, qdd) gives the joint torque tau = M(q) qdd + h(q, qd) + g(q) with rotor inertia
-(Pinocchio RNEA), and is compared with the limits profile: position range, |qd| <= omega_max,
+(Pinocchio's RNEA), and is compared with the limits profile: position range, |qd| <= omega_max,
 |tau| <= tau_max, and the J2/J3 motor coupling |tau2|/56.5 + |tau3|/33.63 <= motor maximum.
 "Usage" is value / limit (1.0 = at the limit); a violation is usage above `limit_fraction`.
 
-The check runs every 1 ms tick, so its common case (nothing wrong) is a handful of numpy calls: the
-per-sample usages are kept as rows and reduced to peaks only when someone asks (`usage`).
+The check runs every 1 ms tick, so its common case (nothing wrong) is one call of C++ (dynamics_glue.cpp): the
+torques and the per-sample usages of all its samples, kept as rows, and the running peaks, reduced to the `usage`
+only when someone asks. Only a check that finds something builds its violations in Python.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..world.robot import Robot
-from .kernels import usage_rows
+from ._dynamics_glue import Rnea, SampleCheck
 
 # J2/J3 joint-to-motor torque coefficients of the cable differential (facts §4: btclient j2mt).
 J2_MOTOR_RATIO = 56.5
@@ -73,6 +74,19 @@ class Usage:
         return float(max(self.velocity.max(), self.torque.max(), self.j23_motor))
 
 
+def compiled_rnea(model: pin.Model) -> Rnea:
+    """Pinocchio's RNEA of `model` from C++ (core/planning/dynamics_glue.cpp): the model rebuilt there from its joints'
+    kinds, parents and placements, its bodies' inertias, its armature and its gravity, each number as it is, so that
+    `Rnea.torques` gives pin.rnea's torques bit for bit, for many samples in one call."""
+    joints = range(1, model.njoints)  # joint 0 is the universe
+    return Rnea(kinds=[model.joints[i].shortname() for i in joints], parents=[int(model.parents[i]) for i in joints],
+                placements=np.array([model.jointPlacements[i].homogeneous for i in joints]),
+                masses=np.array([model.inertias[i].mass for i in joints]),
+                levers=np.array([model.inertias[i].lever for i in joints]),
+                inertias=np.array([model.inertias[i].inertia for i in joints]),
+                armature=np.asarray(model.armature, float), gravity=np.asarray(model.gravity.linear, float))
+
+
 class DynamicsChecker:
     """Checks samples of a joint trajectory against a Robot's limits; keeps peaks and violations."""
 
@@ -91,18 +105,24 @@ class DynamicsChecker:
         self._scale = np.concatenate((1.0 / self.v_max, 1.0 / self.tau_max))
         self._j23_weights = np.zeros(8)
         self._j23_weights[5:7] = j23  # applied to the usage row: tau2, tau3 columns
+        self._peak_rows = np.zeros(9)  # the largest usage row entries recorded (reset in place: the check holds it)
+        self._min_margin = np.full(4, np.inf)  # rad, the smallest margins recorded (the same)
+        self._check = SampleCheck(compiled_rnea(robot.model), self._scale, self._j23_weights, self.q_min, self.q_max,
+                                  self.limit_fraction, self.limit_fraction * self.v_max, self._peak_rows,
+                                  self._min_margin)
+        self._scratch(64)
         self.reset()
 
-        # Scratch of the per-tick check (allocated once): usage rows, torques and stop margins of up to 64 samples.
-        self._rows_buf, self._tau_buf, self._margin_buf = np.zeros((64, 9)), np.zeros((64, 4)), np.zeros((64, 4))
-        self._v_step = self.limit_fraction * self.v_max  # rad/s the command may step at
-        self.reset()
+    def _scratch(self, k: int) -> None:
+        """The check's scratch for up to k samples (allocated once, grown for a longer check): usage rows,
+        torques and stop margins."""
+        self._rows_buf, self._tau_buf, self._margin_buf = np.zeros((k, 9)), np.zeros((k, 4)), np.zeros((k, 4))
 
     def reset(self) -> None:
         """Forget peaks and violations (a new trial)."""
         self.violations: list[Violation] = []
-        self._peak_rows = np.zeros(9)  # the largest usage row entries recorded
-        self._min_margin = np.full(4, np.inf)  # rad, the smallest margins recorded
+        self._peak_rows[:] = 0.0
+        self._min_margin[:] = np.inf
         self._recorded = 0
 
     @property
@@ -126,24 +146,21 @@ class DynamicsChecker:
         is checked against omega_max as kind "command_step": the paper's HT quintic is a direct
         function of the estimate, so a jump of the estimate jumps q_d itself, which qd does not show.
         """
-        model, data = self.robot.model, self.robot.data
         k = q.shape[0]
-        buffers = k <= self._rows_buf.shape[0]
-        rows = self._rows_buf[:k] if buffers else np.zeros((k, 9))  # |qd| / omega_max, |tau| / tau_max, J2/J3 share
-        tau = self._tau_buf[:k] if buffers else np.zeros((k, 4))
-        margin = self._margin_buf[:k] if buffers else np.zeros((k, 4))  # rad, < 0 beyond a stop
-        for i in range(k):
-            tau[i] = pin.rnea(model, data, q[i], qd[i], qdd[i])  # eq. 17 with rotor inertia
-        fine = usage_rows(q, qd, tau, self._scale, self._j23_weights, self.q_min, self.q_max, self.limit_fraction,
-                          q_prev if q_prev is not None else q[0], self._v_step, dt, record, rows, margin,
-                          self._peak_rows, self._min_margin)
+        if k > self._tau_buf.shape[0]:
+            self._scratch(k)
+        # eq. 17 with rotor inertia into the torques, |qd| / omega_max, |tau| / tau_max and the J2/J3 share into the
+        # rows, the margins to the stops (rad, < 0 beyond one)
+        fine = self._check.check(q, qd, qdd, q_prev if q_prev is not None else q[0], dt, record, self._tau_buf,
+                                 self._rows_buf, self._margin_buf)
         if record:  # a plan only looked at (and maybe refused) leaves no trace in the peaks
             self._recorded += k
         if fine:
             return []  # the common case: nothing to report
         # the rare case, for the report
         step = None if q_prev is None else (q[0] - q_prev) / dt
-        found = self._violations(times + time_offset, q, qd, tau.copy(), margin.copy(), rows.copy(), step)
+        found = self._violations(times + time_offset, q, qd, self._tau_buf[:k].copy(), self._margin_buf[:k].copy(),
+                                 self._rows_buf[:k].copy(), step)
         if record:
             self.violations.extend(found)
         return found

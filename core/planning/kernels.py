@@ -1,13 +1,11 @@
-"""The compiled part of the planner's 1 kHz path (numba, cached once per machine): the usage rows of the dynamics
-check's samples, the peaks and the common-case verdict, around Pinocchio's RNEA (called from Python); the times the
-check samples; a polynomial plan's evaluation and its HT re-plan's shift; and a polynomial swing's whole tick (the
-hand posture, the re-plan, the check's times and the plan's values there) as one call of those same kernels.
+"""The compiled part of the planner's 1 kHz path (numba, cached once per machine): the times the dynamics check
+samples; a polynomial plan's evaluation and its HT re-plan's shift; and a polynomial swing's whole tick (the hand
+posture, the re-plan, the check's times and the plan's values there) as one call of those same kernels. (The check
+itself, Pinocchio's RNEA and the usage of the limits, is C++: dynamics_glue.cpp.)
 
 The same float operations as the numpy code they replaced (elementwise), so their figures are the same bit for bit,
-but for two sums: the J2/J3 motor share (numpy's matrix product of the row with the share's weights fuses the
-multiply-add, this loop rounds the product first: 1 ulp at most; the share is a verdict against a limit) and a
-polynomial's value (numpy's product of the powers of t with the coefficients adds in BLAS's order, this loop in
-ascending powers: within the sum's rounding bound, tests/test_kernels.py).
+but for a polynomial's value: numpy's product of the powers of t with the coefficients adds in BLAS's order, this
+loop in ascending powers (within the sum's rounding bound, tests/test_kernels.py).
 """
 
 from __future__ import annotations
@@ -18,38 +16,6 @@ from ..compile_cache import njit  # numba's, its cache once per machine
 from ..world.kernels import WITHIN_LIMITS, hand_solution
 
 SHIFT_NOT_FINITE = -3  # polynomial_tick: the re-plan's shift is not finite (hand_solution's statuses are -2 to 4)
-
-
-@njit(cache=True)
-def usage_rows(q, qd, tau, scale, j23_weights, q_min, q_max, fraction, q_prev, v_step, dt, record, rows, margin,
-               peak_rows, min_margin):
-    """Usage per sample into rows (k, 9): |qd| / omega_max (4), |tau| / tau_max (4), the J2/J3 motor share (1); the
-    margin to the nearest stop into margin (k, 4) rad; with `record`, the running peaks (peak_rows) and smallest
-    margins (min_margin). True when nothing breaks a limit: every usage <= fraction, every margin >= 0, and the
-    first sample's step from q_prev within v_step * dt (pass q_prev = q[0] for no step check)."""
-    k = q.shape[0]
-    fine = True
-    for i in range(k):
-        for j in range(4):
-            rows[i, j] = abs(qd[i, j]) * scale[j]
-            rows[i, 4 + j] = abs(tau[i, j]) * scale[4 + j]
-        share = 0.0
-        for j in range(8):
-            share += rows[i, j] * j23_weights[j]
-        rows[i, 8] = share
-        for j in range(4):
-            margin[i, j] = min(q[i, j] - q_min[j], q_max[j] - q[i, j])
-            fine = fine and margin[i, j] >= 0.0
-        for j in range(9):
-            fine = fine and rows[i, j] <= fraction
-            if record:
-                peak_rows[j] = max(peak_rows[j], rows[i, j])
-        if record:
-            for j in range(4):
-                min_margin[j] = min(min_margin[j], margin[i, j])
-    for j in range(4):
-        fine = fine and abs(q[0, j] - q_prev[j]) <= v_step[j] * dt
-    return fine
 
 
 @njit(cache=True)
