@@ -120,8 +120,20 @@ OPTIONS = {
     "plan": {"--point": None, "--move": None, "--variant": None},
     "sweep": {"--log": None, "--workers": ["-1", "x"]},
 }
-VALID = {"--log": {"all", "summary", "none", "failures"}, "--variant": {"quintic", "ruckig"},
+VALID = {"--log": {"all", "summary", "none", "failures"}, "--variant": {"quintic", "septic", "ruckig"},
          "--estimator": {"rls", "kalman"}}
+VECTORS = {"--point", "--move"}  # three comma-separated numbers (m): any that parse are valid
+
+
+def is_valid(option: str, value: str) -> bool:
+    """Whether the CLI accepts `value` for `option` (the text values the test must not draw as bad)."""
+    if option in VECTORS:
+        parts = value.split(",")
+        try:
+            return len(parts) == 3 and all(math.isfinite(float(p)) for p in parts)
+        except ValueError:
+            return False
+    return value in VALID.get(option, ())
 
 
 @settings(max_examples=120, deadline=None)
@@ -132,7 +144,7 @@ def test_any_bad_cli_option_is_one_line_exit_2(data):
     choices = OPTIONS[command][option]
     if choices is None:
         value = data.draw(st.text(PRINTABLE, min_size=1, max_size=8).filter(
-            lambda v: v not in VALID.get(option, ()) and not v.startswith("-")))
+            lambda v: not is_valid(option, v) and not v.startswith("-")))
     else:
         value = data.draw(st.sampled_from(choices))
     args = [command, *(["smoke"] if command == "sweep" else []), option, value]
