@@ -110,13 +110,17 @@ class DynamicsChecker:
         self._check = SampleCheck(compiled_rnea(robot.model), self._scale, self._j23_weights, self.q_min, self.q_max,
                                   self.limit_fraction, self.limit_fraction * self.v_max, self._peak_rows,
                                   self._min_margin)
-        self._scratch(64)
+        self.check_address = self._check.address  # for a compiled caller of the check (kernels.sample_check)
+        self._tau_buf = np.zeros((0, 4))
+        self.reserve(64)
         self.reset()
 
-    def _scratch(self, k: int) -> None:
-        """The check's scratch for up to k samples (allocated once, grown for a longer check): usage rows,
-        torques and stop margins."""
-        self._rows_buf, self._tau_buf, self._margin_buf = np.zeros((k, 9)), np.zeros((k, 4)), np.zeros((k, 4))
+    def reserve(self, k: int) -> None:
+        """Scratch for checks of up to k samples (allocated once, grown for a longer check): torques, usage rows and
+        stop margins, also as `scratch` (tau, rows, margin) for a compiled caller, which reads it anew each call."""
+        if k > self._tau_buf.shape[0]:
+            self._tau_buf, self._rows_buf, self._margin_buf = np.zeros((k, 4)), np.zeros((k, 9)), np.zeros((k, 4))
+            self.scratch = (self._tau_buf, self._rows_buf, self._margin_buf)
 
     def reset(self) -> None:
         """Forget peaks and violations (a new trial)."""
@@ -147,12 +151,19 @@ class DynamicsChecker:
         function of the estimate, so a jump of the estimate jumps q_d itself, which qd does not show.
         """
         k = q.shape[0]
-        if k > self._tau_buf.shape[0]:
-            self._scratch(k)
+        self.reserve(k)
         # eq. 17 with rotor inertia into the torques, |qd| / omega_max, |tau| / tau_max and the J2/J3 share into the
         # rows, the margins to the stops (rad, < 0 beyond one)
         fine = self._check.check(q, qd, qdd, q_prev if q_prev is not None else q[0], dt, record, self._tau_buf,
                                  self._rows_buf, self._margin_buf)
+        return self.checked(times, q, qd, fine, record, q_prev, dt, time_offset)
+
+    def checked(self, times: np.ndarray, q: np.ndarray, qd: np.ndarray, fine: bool, record: bool = True,
+                q_prev: np.ndarray | None = None, dt: float = 0.0, time_offset: float = 0.0) -> list[Violation]:
+        """check_many's end, after its samples (the rows of q, qd) went through the check, here or in a compiled
+        caller (kernels.polynomial_tick, which checks recorded, with the command's step) with the verdict `fine`:
+        the samples counted, and the violations, if any, found from the check's scratch (and recorded)."""
+        k = q.shape[0]
         if record:  # a plan only looked at (and maybe refused) leaves no trace in the peaks
             self._recorded += k
         if fine:

@@ -7,6 +7,7 @@
 // gravity), each number copied as it is: tests/test_robot_model.py holds Rnea.torques to pin.rnea bit for bit, and
 // tests/test_kernels.py SampleCheck.check's usage rows to the numpy lines they replaced.
 #include <cmath>
+#include <cstdint>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -37,10 +38,16 @@ pin::JointModel joint_of_kind(const std::string& kind) {
                                 + kind);
 }
 
-// Rows i of a (k, nv) array into an Eigen vector.
-void row_into(const Rows& rows, size_t i, Eigen::VectorXd& out) {
-    auto v = rows.view();
-    for (Eigen::Index j = 0; j < out.size(); ++j) out[j] = v(i, j);
+// A (k, n) block of doubles anywhere in memory: element (i, j) at base[i * row + j * col] (strides in elements).
+struct Block {
+    double* base;
+    int64_t row, col;
+    double& operator()(size_t i, size_t j) const { return base[static_cast<int64_t>(i) * row + static_cast<int64_t>(j) * col]; }
+};
+
+template <typename Array>
+Block block_of(const Array& a) {
+    return Block{const_cast<double*>(a.data()), static_cast<int64_t>(a.stride(0)), static_cast<int64_t>(a.stride(1))};
 }
 
 class Rnea {
@@ -87,22 +94,26 @@ class Rnea {
     }
 
     // tau[i] = rnea(q[i], qd[i], qdd[i]) for every row i (N m), into tau (k, nv).
-    void torques(Rows q, Rows qd, Rows qdd, OutRows tau) { torques(q, qd, qdd, tau, q.shape(0)); }
-
-    // The same into the first k rows of tau (k or more rows).
-    void torques(const Rows& q, const Rows& qd, const Rows& qdd, OutRows& tau, size_t k) {
-        const size_t nv = static_cast<size_t>(model_.nv);
-        if (q.shape(1) != nv || qd.shape(1) != nv || qdd.shape(1) != nv || tau.shape(1) != nv || q.shape(0) != k
-            || qd.shape(0) != k || qdd.shape(0) != k || tau.shape(0) < k) {
+    void torques_of(Rows q, Rows qd, Rows qdd, OutRows tau) {
+        const size_t k = q.shape(0), nv = static_cast<size_t>(model_.nv);
+        if (q.shape(1) != nv || qd.shape(1) != nv || qdd.shape(1) != nv || tau.shape(1) != nv || qd.shape(0) != k
+            || qdd.shape(0) != k || tau.shape(0) != k) {
             throw std::invalid_argument("the C++ RNEA needs q, qd, qdd and tau of the same (samples, nv) shape");
         }
-        auto out = tau.view();
+        torques(block_of(q), block_of(qd), block_of(qdd), block_of(tau), k);
+    }
+
+    // The same on blocks of k rows of nv (shapes checked by the caller).
+    void torques(const Block& q, const Block& qd, const Block& qdd, const Block& tau, size_t k) {
+        const Eigen::Index nv = model_.nv;
         for (size_t i = 0; i < k; ++i) {
-            row_into(q, i, q_);
-            row_into(qd, i, v_);
-            row_into(qdd, i, a_);
+            for (Eigen::Index j = 0; j < nv; ++j) {
+                q_[j] = q(i, j);
+                v_[j] = qd(i, j);
+                a_[j] = qdd(i, j);
+            }
             const Eigen::VectorXd& t = pin::rnea(model_, data_, q_, v_, a_);
-            for (size_t j = 0; j < nv; ++j) out(i, j) = t[j];
+            for (Eigen::Index j = 0; j < nv; ++j) tau(i, j) = t[j];
         }
     }
 
@@ -146,17 +157,26 @@ class SampleCheck {
     // |tau| / tau_max, the J2/J3 motor share), the margins to the nearest stop into margin[:k] (rad); with `record`,
     // the running peaks. True when nothing breaks a limit: every usage <= fraction, every margin >= 0, and the first
     // sample's step from q_prev within v_step * dt (pass q_prev = q[0] for no step check).
-    bool check(Rows q, Rows qd, Rows qdd, Vector q_prev, double dt, bool record, OutRows tau, OutRows rows,
-               OutRows margin) {
-        const size_t k = q.shape(0), nv = nv_, width = 2 * nv + 1;
-        if (tau.shape(0) < k || rows.shape(0) < k || margin.shape(0) < k || rows.shape(1) != width
-            || margin.shape(1) != nv || q_prev.shape(0) != nv) {
+    bool check_arrays(Rows q, Rows qd, Rows qdd, Vector q_prev, double dt, bool record, OutRows tau, OutRows rows,
+                      OutRows margin) {
+        const size_t k = q.shape(0), nv = nv_;
+        if (q.shape(1) != nv || qd.shape(1) != nv || qdd.shape(1) != nv || qd.shape(0) != k || qdd.shape(0) != k) {
+            throw std::invalid_argument("the check needs q, qd and qdd of the same (samples, nv) shape");
+        }
+        if (tau.shape(0) < k || rows.shape(0) < k || margin.shape(0) < k || tau.shape(1) != nv
+            || rows.shape(1) != 2 * nv + 1 || margin.shape(1) != nv || q_prev.shape(0) != nv) {
             throw std::invalid_argument("the check's buffers need room for every sample: (k, nv), (k, 2 nv + 1), "
                                         "(k, nv), and q_prev (nv)");
         }
-        rnea_.torques(q, qd, qdd, tau, k);
-        auto Q = q.view(), V = qd.view();
-        auto T = tau.view(), U = rows.view(), M = margin.view();
+        return check(block_of(q), block_of(qd), block_of(qdd), k, q_prev.data(), dt, record, block_of(tau),
+                     block_of(rows), block_of(margin));
+    }
+
+    // The same on blocks (shapes checked by the caller).
+    bool check(const Block& Q, const Block& V, const Block& A, size_t k, const double* q_prev, double dt, bool record,
+               const Block& T, const Block& U, const Block& M) {
+        const size_t nv = nv_, width = 2 * nv + 1;
+        rnea_.torques(Q, V, A, T, k);
         double* peaks = peak_rows_.data();
         double* least = min_margin_.data();
         bool fine = true;
@@ -181,10 +201,12 @@ class SampleCheck {
             }
         }
         if (k > 0) {
-            for (size_t j = 0; j < nv; ++j) fine = fine && std::abs(Q(0, j) - q_prev.data()[j]) <= v_step_[j] * dt;
+            for (size_t j = 0; j < nv; ++j) fine = fine && std::abs(Q(0, j) - q_prev[j]) <= v_step_[j] * dt;
         }
         return fine;
     }
+
+    size_t nv() const { return nv_; }
 
   private:
     Rnea rnea_;
@@ -196,18 +218,35 @@ class SampleCheck {
 
 }  // namespace
 
+// The check for compiled callers (numba: planning/kernels.py declares it by the name it registers the address
+// under): the SampleCheck at address `check` on the samples q, qd, qdd = columns q_col, qd_col, qdd_col onwards of
+// k rows of `values` (row_stride doubles a row), into tau, rows and margin (C-contiguous, (k or more, nv),
+// (.., 2 nv + 1), (.., nv)). Returns 1 when nothing breaks a limit, else 0; the caller owns the shapes.
+extern "C" int64_t batbot_sample_check(uintptr_t check, double* values, int64_t k, int64_t row_stride, int64_t q_col,
+                                       int64_t qd_col, int64_t qdd_col, const double* q_prev, double dt,
+                                       int64_t record, double* tau, double* rows, double* margin) {
+    auto* self = reinterpret_cast<SampleCheck*>(check);
+    const int64_t nv = static_cast<int64_t>(self->nv());
+    const Block Q{values + q_col, row_stride, 1}, V{values + qd_col, row_stride, 1}, A{values + qdd_col, row_stride, 1};
+    return self->check(Q, V, A, static_cast<size_t>(k), q_prev, dt, record != 0, Block{tau, nv, 1},
+                       Block{rows, 2 * nv + 1, 1}, Block{margin, nv, 1}) ? 1 : 0;
+}
+
 NB_MODULE(_dynamics_glue, m) {
     nb::class_<Rnea>(m, "Rnea")
         .def(nb::init<const std::vector<std::string>&, const std::vector<int>&, Stack, Vector,
                       nb::ndarray<const double, nb::numpy, nb::ndim<2>, nb::c_contig>, Stack, Vector, Vector>(),
              nb::arg("kinds"), nb::arg("parents"), nb::arg("placements"), nb::arg("masses"), nb::arg("levers"),
              nb::arg("inertias"), nb::arg("armature"), nb::arg("gravity"))
-        .def("torques", nb::overload_cast<Rows, Rows, Rows, OutRows>(&Rnea::torques), nb::arg("q"), nb::arg("qd"),
-             nb::arg("qdd"), nb::arg("tau"));
+        .def("torques", &Rnea::torques_of, nb::arg("q"), nb::arg("qd"), nb::arg("qdd"), nb::arg("tau"));
     nb::class_<SampleCheck>(m, "SampleCheck")
         .def(nb::init<const Rnea&, Vector, Vector, Vector, Vector, double, Vector, OutVector, OutVector>(),
              nb::arg("rnea"), nb::arg("scale"), nb::arg("j23_weights"), nb::arg("q_min"), nb::arg("q_max"),
              nb::arg("fraction"), nb::arg("v_step"), nb::arg("peak_rows"), nb::arg("min_margin"))
-        .def("check", &SampleCheck::check, nb::arg("q"), nb::arg("qd"), nb::arg("qdd"), nb::arg("q_prev"),
-             nb::arg("dt"), nb::arg("record"), nb::arg("tau"), nb::arg("rows"), nb::arg("margin"));
+        .def("check", &SampleCheck::check_arrays, nb::arg("q"), nb::arg("qd"), nb::arg("qdd"), nb::arg("q_prev"),
+             nb::arg("dt"), nb::arg("record"), nb::arg("tau"), nb::arg("rows"), nb::arg("margin"))
+        // its address, for batbot_sample_check (the Python object keeps it alive: its owner holds both)
+        .def_prop_ro("address", [](const SampleCheck& c) { return reinterpret_cast<uintptr_t>(&c); });
+    // batbot_sample_check's address, for a compiled caller to register (numba: llvmlite's add_symbol)
+    m.def("sample_check_entry", []() { return reinterpret_cast<uintptr_t>(&batbot_sample_check); });
 }

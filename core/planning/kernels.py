@@ -1,7 +1,8 @@
 """The compiled part of the planner's 1 kHz path (numba, cached once per machine): the times the dynamics check
 samples; a polynomial plan's evaluation and its HT re-plan's shift; and a polynomial swing's whole tick (the hand
-posture, the re-plan, the check's times and the plan's values there) as one call of those same kernels. (The check
-itself, Pinocchio's RNEA and the usage of the limits, is C++: dynamics_glue.cpp.)
+posture, the re-plan, the check's times and the plan's values there, the command, and the check) as one call of those
+same kernels and of the check's C++ (dynamics_glue.cpp: Pinocchio's RNEA and the usage of the limits), which the
+kernel calls by the name its address is registered under.
 
 The same float operations as the numpy code they replaced (elementwise), so their figures are the same bit for bit,
 but for a polynomial's value: numpy's product of the powers of t with the coefficients adds in BLAS's order, this
@@ -12,10 +13,23 @@ from __future__ import annotations
 
 import math
 
+import llvmlite.binding as llvm
+from numba import types
+
 from ..compile_cache import njit  # numba's, its cache once per machine
 from ..world.kernels import WITHIN_LIMITS, hand_solution
+from ._dynamics_glue import sample_check_entry
 
 SHIFT_NOT_FINITE = -3  # polynomial_tick: the re-plan's shift is not finite (hand_solution's statuses are -2 to 4)
+
+# The dynamics check's C++ (dynamics_glue.cpp, batbot_sample_check) for the kernels: its address registered under its
+# name for the machine code numba compiles (and loads from its cache: the code refers to the name, not the address).
+# (check address, values, k, values' row stride, q, qd and qdd columns, q_prev, dt, record, tau, rows, margin) ->
+# 1 when nothing breaks a limit.
+llvm.add_symbol("batbot_sample_check", sample_check_entry())
+sample_check = types.ExternalFunction("batbot_sample_check", types.int64(
+    types.uintp, types.voidptr, types.int64, types.int64, types.int64, types.int64, types.int64, types.voidptr,
+    types.float64, types.int64, types.voidptr, types.voidptr, types.voidptr))
 
 
 @njit(cache=True)
@@ -70,30 +84,39 @@ def check_times(s, end, tick, offset, stride, n, out):
 
 @njit(cache=True)
 def polynomial_tick(replan, point, q1, q2, upper_arm, a, sign, lo5, hi5, hand, q_b, stack, end_stack, shift,
-                    new_stack, s, end, tick, offset, stride, n, times, values):
+                    new_stack, s, end, tick, offset, stride, n, times, values, check, q_prev, command_q, command_qd,
+                    command_qdd, tau, rows, margin):
     """One tick of a polynomial swing at swing time s (s): with `replan`, l_HT^-1 of the estimate `point` (m) into
     hand (5,) (hand_solution, limits checked, the shoulder at q1, q2 rad on the branch `sign`) and the re-planned
     stack into new_stack (shifted_stack: q_b's HT joints, q_b (5,) rad, moved to the hand posture's); then the
-    check's times into times (check_times) and the values of new_stack there into values (power_values: row 0 is the
-    command). Without `replan`, the plan's own stack is evaluated and new_stack (scratch) is left alone.
+    check's times into times (check_times) and the values of new_stack there into values (power_values). Without
+    `replan`, the plan's own stack is evaluated and new_stack (scratch) is left alone. Then the command: the previous
+    one (command_q) into q_prev, values' row 0 (q, qd, qdd) into command_q, command_qd, command_qdd (rad, rad/s,
+    rad/s^2); and the dynamics check of the values' rows, recorded, with the command's step from q_prev over one
+    tick, by the SampleCheck at address `check` into its scratch tau, rows and margin (sample_check).
 
-    Returns (hand_solution's status or SHIFT_NOT_FINITE, the number of times): a status other than WITHIN_LIMITS (no
-    re-plan possible) leaves times and values untouched. The same kernels as the planner's step-by-step path, in its
-    order, so the same numbers bit for bit. HT is joints 3 and 4 (columns 2, 3)."""
+    Returns (hand_solution's status or SHIFT_NOT_FINITE, the number of times, whether nothing broke a limit): a status
+    other than WITHIN_LIMITS (no re-plan possible) leaves everything else untouched. The same kernels and check as the
+    planner's step-by-step path, in its order, so the same numbers bit for bit. HT is joints 3 and 4 (columns 2, 3)."""
     status = WITHIN_LIMITS
     if replan:
         status = hand_solution(point, q1, q2, upper_arm, a, sign, lo5, hi5, True, hand)
         if status != WITHIN_LIMITS:
-            return status, 0
+            return status, 0, False
         for j in range(4):
             shift[j] = 0.0
         shift[2] = hand[2] - q_b[2]
         shift[3] = hand[3] - q_b[3]
         if not shifted_stack(stack, end_stack, shift, new_stack):
-            return SHIFT_NOT_FINITE, 0
+            return SHIFT_NOT_FINITE, 0, False
     k = check_times(s, end, tick, offset, stride, n, times)
     if replan:
         power_values(new_stack, times[:k], values[:k])
     else:  # (the plan's stack is read-only: a call of its own, typed for it)
         power_values(stack, times[:k], values[:k])
-    return status, k
+    for j in range(4):
+        q_prev[j] = command_q[j]
+        command_q[j], command_qd[j], command_qdd[j] = values[0, j], values[0, 4 + j], values[0, 8 + j]
+    fine = sample_check(check, values.ctypes, k, values.shape[1], 0, 4, 8, q_prev.ctypes, tick, 1, tau.ctypes,
+                        rows.ctypes, margin.ctypes)
+    return status, k, fine != 0

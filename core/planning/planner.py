@@ -134,6 +134,7 @@ class HybridPlanner:
         self._hand, self._shift, self._no_point = np.empty(5), np.zeros(4), np.zeros(3)
         self._spare_stack: np.ndarray | None = None  # polynomial_tick's new stack on a tick without a re-plan
         self._values = np.empty((config.check_samples_per_tick + 1, 16))
+        self.checker.reserve(config.check_samples_per_tick + 1)  # the compiled tick checks into its scratch
         self._hand_constants = robot.hand_solution_constants
         self.reset()
 
@@ -382,13 +383,13 @@ class HybridPlanner:
 
     def _polynomial_tick(self, s: float, point: np.ndarray | None) -> bool:
         """`_replan_ht` (with a confident estimate's `point`, m) then `_command_and_check` of a polynomial swing at
-        swing time s, in one compiled call (kernels.polynomial_tick: the same kernels in the same order, so the
-        same plan, command and checks bit for bit) and the dynamics check's RNEA. False, with nothing changed, when
-        the point has no re-plan (no hand posture within the limits, or a non-finite shift): the step-by-step path
-        then takes the tick, and records why."""
+        swing time s, in one compiled call (kernels.polynomial_tick: the same kernels in the same order, and the
+        same C++ check, so the same plan, command and checks bit for bit). False, with nothing changed, when the
+        point has no re-plan (no hand posture within the limits, or a non-finite shift): the step-by-step path then
+        takes the tick, and records why."""
         n = self.config.check_samples_per_tick
         stride = max(int(round((self.duration - s) / TICK)) // n, 1)
-        plan, q_b = self.plan, self.q_b
+        plan, q_b, c, checker = self.plan, self.q_b, self.command, self.checker
         poly = plan.polynomial
         replan = point is not None
         if replan:
@@ -398,10 +399,13 @@ class HybridPlanner:
                 self._spare_stack = np.empty_like(poly.stack)
             stack = self._spare_stack
         upper_arm, a, lo5, hi5 = self._hand_constants
-        status, k = polynomial_tick(replan, self._no_point if point is None else point, float(q_b[0]),
-                                    float(q_b[1]), upper_arm, a, float(self.branch.elbow), lo5, hi5, self._hand, q_b,
-                                    poly.stack, poly.end_stack, self._shift, stack, s, self.duration + 1e-12, TICK,
-                                    self._grid_offset % stride, stride, n, self._times, self._values)
+        tau, rows, margin = checker.scratch
+        status, k, fine = polynomial_tick(replan, self._no_point if point is None else point, float(q_b[0]),
+                                          float(q_b[1]), upper_arm, a, float(self.branch.elbow), lo5, hi5, self._hand,
+                                          q_b, poly.stack, poly.end_stack, self._shift, stack, s,
+                                          self.duration + 1e-12, TICK, self._grid_offset % stride, stride, n,
+                                          self._times, self._values, checker.check_address, self._q_prev, c.q, c.qd,
+                                          c.qdd, tau, rows, margin)
         if status != WITHIN_LIMITS:
             return False
         if replan:
@@ -411,14 +415,11 @@ class HybridPlanner:
             hand = self._hand
             q_b[HT] = hand[HT]
             q_b[4] = hand[4]
-            self.command.q5 = float(hand[4])
+            c.q5 = float(hand[4])
         self._grid_offset += 1
-        self._q_prev[:] = self.command.q
         values = self._values[:k]
-        q, qd, qdd = values[:, :4], values[:, 4:8], values[:, 8:12]
-        c = self.command
-        c.q[:], c.qd[:], c.qdd[:] = q[0], qd[0], qdd[0]
-        self.checker.check_many(self._times[:k], q, qd, qdd, q_prev=self._q_prev, dt=TICK, time_offset=self.swing_start)
+        checker.checked(self._times[:k], values[:, :4], values[:, 4:8], fine, q_prev=self._q_prev, dt=TICK,
+                        time_offset=self.swing_start)
         return True
 
     # ---- impact and follow-through ------------------------------------------------------------
