@@ -55,8 +55,9 @@ dynamics_glue = Extension(
     # the definitions pinocchio's CMake config gives its users (its boost variant of joints needs the larger limits);
     # without PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION, so header-only: nothing of libpinocchio is linked. No fused
     # multiply-adds (the J2/J3 share rounds each product, as the numba kernel it replaced did)
-    extra_compile_args=[*FLAGS, "-ffp-contract=off", "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
-                        "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_FUSION_INVOKE_MAX_ARITY=12"],
+    extra_compile_args=[*FLAGS, "-ffp-contract=off", "-DBOOST_MPL_LIMIT_LIST_SIZE=30",
+                        "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30", "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS",
+                        "-DBOOST_FUSION_INVOKE_MAX_ARITY=12"],
     language="c++",
 )
 

@@ -252,6 +252,38 @@ def test_unreachable_new_target_keeps_the_last_good_one(robot):
     np.testing.assert_allclose(robot.bat_point(at(log, T_B)[1], planner.q_b[4]), NOMINAL, atol=1e-9)
 
 
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), step=st.floats(0.0, 0.01), jump_at=st.floats(0.05, 0.25),
+       jump=st.sampled_from([0.0, 0.2]))
+def test_a_ruckig_swing_s_compiled_command_and_check_are_the_python_ones(robot, seed, step, jump_at, jump):
+    """The Ruckig swing's compiled command and check (kernels.jerk_limited_tick: the plan's evaluation in C++, the
+    command, the check's C++) against the Python path (JerkLimitedPlan.evaluate, the command's copies,
+    DynamicsChecker.check_many) on the same estimates, a wandering hitting point that may jump by `jump` m in z
+    (command-step and other violations): every command, the checks' peaks and violations, the events, bit for bit."""
+    rng = np.random.default_rng(seed)
+    ticks = int(round((T_B + 0.7) / TICK)) + 1
+    walk = NOMINAL + np.cumsum(rng.normal(0.0, step, (ticks, 3)) * [0.0, 1.0, 1.0], axis=0)
+    compiled, oracle = planner_for(robot, variant="ruckig"), planner_for(robot, variant="ruckig")
+    assert compiled._compiled_ruckig
+    oracle._compiled_ruckig = False
+    for k in range(ticks):
+        t = k * TICK
+        point = walk[k] + (np.array([0.0, 0.0, jump]) if t >= jump_at else 0.0)
+        estimate = HitEstimate(point, T_B - t)
+        a, b = compiled.tick(t, estimate), oracle.tick(t, estimate)
+        for x, y in ((a.q, b.q), (a.qd, b.qd), (a.qdd, b.qdd)):
+            assert x.tobytes() == y.tobytes()
+        assert (a.q5, a.phase) == (b.q5, b.phase)
+        if a.phase is Phase.DONE:
+            break
+    assert compiled.replans == oracle.replans > 0 and compiled.events == oracle.events
+    assert compiled.kept == oracle.kept and compiled.violations == oracle.violations
+    cu, ou = compiled.checker.usage, oracle.checker.usage
+    for field in ("velocity", "torque", "peak_torque", "position_margin"):
+        assert getattr(cu, field).tobytes() == getattr(ou, field).tobytes()
+    assert cu.j23_motor == ou.j23_motor
+
+
 def _step_by_step(planner: HybridPlanner) -> HybridPlanner:
     """The planner on the step-by-step path of a polynomial swing (the compiled tick's oracle)."""
     planner._compiled_swing = False

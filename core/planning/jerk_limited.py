@@ -41,7 +41,7 @@ import numpy.typing as npt
 import ruckig
 
 from ..errors import TrajectoryError
-from ._ruckig_glue import INPUT_OK, MIRROR_RTOL, replan_input
+from ._ruckig_glue import INPUT_OK, MIRROR_RTOL, replan_input, trajectory_address
 from ._ruckig_glue import side_by_side as _side_by_side
 from .joint_inputs import check_duration, classify_times, joint_vectors
 
@@ -86,6 +86,12 @@ class JerkLimited:
     def n(self) -> int:
         """Number of joints."""
         return self._traj.degrees_of_freedom
+
+    @cached_property
+    def address(self) -> int:
+        """Where its Ruckig trajectory is in memory, for a compiled caller of ruckig_glue.cpp's batbot_side_by_side
+        (kernels.jerk_limited_tick); valid while this segment lives (it holds the trajectory)."""
+        return trajectory_address(self._traj)
 
     @property
     def lateness(self) -> float:

@@ -19,6 +19,7 @@ from numba import types
 from ..compile_cache import njit  # numba's, its cache once per machine
 from ..world.kernels import WITHIN_LIMITS, hand_solution
 from ._dynamics_glue import sample_check_entry
+from ._ruckig_glue import side_by_side_entry
 
 SHIFT_NOT_FINITE = -3  # polynomial_tick: the re-plan's shift is not finite (hand_solution's statuses are -2 to 4)
 
@@ -30,6 +31,11 @@ llvm.add_symbol("batbot_sample_check", sample_check_entry())
 sample_check = types.ExternalFunction("batbot_sample_check", types.int64(
     types.uintp, types.voidptr, types.int64, types.int64, types.int64, types.int64, types.int64, types.voidptr,
     types.float64, types.int64, types.voidptr, types.voidptr, types.voidptr))
+# The Ruckig plan's evaluation over both segments in C++ (ruckig_glue.cpp, batbot_side_by_side), the same way:
+# (SW trajectory address, HT trajectory address, HT start s, times, k, out (k, 3, 4)).
+llvm.add_symbol("batbot_side_by_side", side_by_side_entry())
+side_by_side = types.ExternalFunction("batbot_side_by_side", types.void(
+    types.uintp, types.uintp, types.float64, types.voidptr, types.int64, types.voidptr))
 
 
 @njit(cache=True)
@@ -90,10 +96,8 @@ def polynomial_tick(replan, point, q1, q2, upper_arm, a, sign, lo5, hi5, hand, q
     hand (5,) (hand_solution, limits checked, the shoulder at q1, q2 rad on the branch `sign`) and the re-planned
     stack into new_stack (shifted_stack: q_b's HT joints, q_b (5,) rad, moved to the hand posture's); then the
     check's times into times (check_times) and the values of new_stack there into values (power_values). Without
-    `replan`, the plan's own stack is evaluated and new_stack (scratch) is left alone. Then the command: the previous
-    one (command_q) into q_prev, values' row 0 (q, qd, qdd) into command_q, command_qd, command_qdd (rad, rad/s,
-    rad/s^2); and the dynamics check of the values' rows, recorded, with the command's step from q_prev over one
-    tick, by the SampleCheck at address `check` into its scratch tau, rows and margin (sample_check).
+    `replan`, the plan's own stack is evaluated and new_stack (scratch) is left alone. Then the command and the check
+    of the values' rows (command_and_check: the SampleCheck at address `check`, into its scratch tau, rows, margin).
 
     Returns (hand_solution's status or SHIFT_NOT_FINITE, the number of times, whether nothing broke a limit): a status
     other than WITHIN_LIMITS (no re-plan possible) leaves everything else untouched. The same kernels and check as the
@@ -114,9 +118,30 @@ def polynomial_tick(replan, point, q1, q2, upper_arm, a, sign, lo5, hi5, hand, q
         power_values(new_stack, times[:k], values[:k])
     else:  # (the plan's stack is read-only: a call of its own, typed for it)
         power_values(stack, times[:k], values[:k])
+    fine = command_and_check(values, k, tick, check, q_prev, command_q, command_qd, command_qdd, tau, rows, margin)
+    return status, k, fine
+
+
+@njit(cache=True)
+def jerk_limited_tick(sw, ht, ht_start, s, end, tick, offset, stride, n, times, values, check, q_prev, command_q,
+                      command_qd, command_qdd, tau, rows, margin):
+    """The command and check of a Ruckig swing's tick at swing time s (s), as polynomial_tick's: the check's times
+    into times (check_times), the plan's (q, qd, qdd) there into values (k, 12) (side_by_side, on the SW and HT
+    trajectories at addresses sw and ht, HT starting at ht_start s: per row q, qd, qdd of the four joints), then the
+    command and the check (command_and_check). Returns (the number of times, whether nothing broke a limit)."""
+    k = check_times(s, end, tick, offset, stride, n, times)
+    side_by_side(sw, ht, ht_start, times.ctypes, k, values.ctypes)
+    return k, command_and_check(values, k, tick, check, q_prev, command_q, command_qd, command_qdd, tau, rows, margin)
+
+
+@njit(cache=True)
+def command_and_check(values, k, tick, check, q_prev, command_q, command_qd, command_qdd, tau, rows, margin):
+    """The previous command (command_q) into q_prev, values' row 0 (q, qd, qdd in columns 0, 4, 8: rad, rad/s,
+    rad/s^2) into the command, and the dynamics check of values' k rows, recorded, with the command's step from
+    q_prev over one tick (s), by the SampleCheck at address `check` into its scratch tau, rows and margin
+    (sample_check). True when nothing broke a limit."""
     for j in range(4):
         q_prev[j] = command_q[j]
         command_q[j], command_qd[j], command_qdd[j] = values[0, j], values[0, 4 + j], values[0, 8 + j]
-    fine = sample_check(check, values.ctypes, k, values.shape[1], 0, 4, 8, q_prev.ctypes, tick, 1, tau.ctypes,
-                        rows.ctypes, margin.ctypes)
-    return status, k, fine != 0
+    return sample_check(check, values.ctypes, k, values.shape[1], 0, 4, 8, q_prev.ctypes, tick, 1, tau.ctypes,
+                        rows.ctypes, margin.ctypes) != 0

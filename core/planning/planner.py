@@ -48,8 +48,18 @@ from ..world.kernels import WITHIN_LIMITS
 from ..world.robot import ReachError, Robot
 from .config import PlannerConfig
 from .dynamics_check import DynamicsChecker, Violation
-from .generators import HT, SW, TICK, PolynomialGenerator, PolynomialPlan, SwingPlan, SwingRequest, make_generator
-from .kernels import check_times, polynomial_tick
+from .generators import (
+    HT,
+    SW,
+    TICK,
+    JerkLimitedGenerator,
+    PolynomialGenerator,
+    PolynomialPlan,
+    SwingPlan,
+    SwingRequest,
+    make_generator,
+)
+from .kernels import check_times, jerk_limited_tick, polynomial_tick
 from .refusal import Refusal, RefusalKind
 from .swing_design import design_swing
 
@@ -134,6 +144,10 @@ class HybridPlanner:
         self._hand, self._shift, self._no_point = np.empty(5), np.zeros(4), np.zeros(3)
         self._spare_stack: np.ndarray | None = None  # polynomial_tick's new stack on a tick without a re-plan
         self._values = np.empty((config.check_samples_per_tick + 1, 16))
+        # A Ruckig swing's command and check are one compiled call too (_command_and_check); its scratch: the plan's
+        # q, qd, qdd at the check's times.
+        self._compiled_ruckig = isinstance(self.generator, JerkLimitedGenerator)
+        self._states = np.empty((config.check_samples_per_tick + 1, 12))
         self.checker.reserve(config.check_samples_per_tick + 1)  # the compiled tick checks into its scratch
         self._hand_constants = robot.hand_solution_constants
         self.reset()
@@ -374,6 +388,16 @@ class HybridPlanner:
         stride = max(ticks_left // n, 1)
         offset = self._grid_offset % stride
         self._grid_offset += 1
+        if self._compiled_ruckig:  # the plan's evaluation, the command and the check in one compiled call
+            plan, checker, c = self.plan, self.checker, self.command
+            tau, rows, margin = checker.scratch
+            k, fine = jerk_limited_tick(plan.sw.address, plan.ht.address, plan.ht_start, s, self.duration + 1e-12,
+                                        TICK, offset, stride, n, self._times, self._states, checker.check_address,
+                                        self._q_prev, c.q, c.qd, c.qdd, tau, rows, margin)
+            states = self._states[:k]
+            checker.checked(self._times[:k], states[:, :4], states[:, 4:8], fine, q_prev=self._q_prev, dt=TICK,
+                            time_offset=self.swing_start)
+            return
         k = check_times(s, self.duration + 1e-12, TICK, offset, stride, n, self._times)
         times = self._times[:k]
         q, qd, qdd = self.plan.evaluate(times)

@@ -9,6 +9,7 @@
 // Ruckig's state lists, bit for bit).
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <vector>
 
 #include <nanobind/nanobind.h>
@@ -58,16 +59,13 @@ bool common_case(const Input& in) {
     return true;
 }
 
-// Segment a's and b's (q, qd, qdd) side by side at `times` (s) into out (len(times), 3, n_a + n_b); b starts at
-// b_start s; each segment's time clamped to its [0, duration] (jerk_limited.JerkLimited.side_by_side).
-void side_by_side(const Trajectory& a, const Trajectory& b, double b_start, Times times, States out) {
-    const size_t na = a.degrees_of_freedom, nb_ = b.degrees_of_freedom, n = na + nb_, k = times.shape(0);
-    if (out.shape(0) != k || out.shape(1) != 3 || out.shape(2) != n) {
-        throw nb::value_error("side_by_side: out must have the shape (len(times), 3, n_a + n_b)");
-    }
+// Segment a's and b's (q, qd, qdd) side by side at the k times t (s) into out (k, 3, n_a + n_b, C order); b starts
+// at b_start s; each segment's time clamped to its [0, duration] (jerk_limited.JerkLimited.side_by_side).
+void evaluate_side_by_side(const Trajectory& a, const Trajectory& b, double b_start, const double* t, size_t k,
+                           double* out) {
+    const size_t na = a.degrees_of_freedom, nb_ = b.degrees_of_freedom, n = na + nb_;
     std::vector<double> qa(na), va(na), aa(na), qb(nb_), vb(nb_), ab(nb_);
-    const double* t = times.data();
-    double* row = out.data();
+    double* row = out;
     for (size_t i = 0; i < k; ++i, row += 3 * n) {
         a.at_time(clamped(t[i], a.get_duration()), qa, va, aa);
         b.at_time(clamped(t[i] - b_start, b.get_duration()), qb, vb, ab);
@@ -78,6 +76,14 @@ void side_by_side(const Trajectory& a, const Trajectory& b, double b_start, Time
         std::copy(aa.begin(), aa.end(), row + 2 * n);
         std::copy(ab.begin(), ab.end(), row + 2 * n + na);
     }
+}
+
+void side_by_side(const Trajectory& a, const Trajectory& b, double b_start, Times times, States out) {
+    const size_t n = a.degrees_of_freedom + b.degrees_of_freedom, k = times.shape(0);
+    if (out.shape(0) != k || out.shape(1) != 3 || out.shape(2) != n) {
+        throw nb::value_error("side_by_side: out must have the shape (len(times), 3, n_a + n_b)");
+    }
+    evaluate_side_by_side(a, b, b_start, times.data(), k, out.data());
 }
 
 // A re-plan's input, in place: the current state from `from` at time t (s, clamped to its [0, duration]), each entry
@@ -104,6 +110,14 @@ int replan_input(Input& in, const Trajectory& from, double t, const std::vector<
 
 }  // namespace
 
+// side_by_side for compiled callers (numba: planning/kernels.py declares it by the name it registers the address
+// under), on the trajectories at addresses a and b (trajectory_address), into out (k, 3, n_a + n_b, C order).
+extern "C" void batbot_side_by_side(uintptr_t a, uintptr_t b, double b_start, const double* times, int64_t k,
+                                    double* out) {
+    evaluate_side_by_side(*reinterpret_cast<const Trajectory*>(a), *reinterpret_cast<const Trajectory*>(b), b_start,
+                          times, static_cast<size_t>(k), out);
+}
+
 NB_MODULE(_ruckig_glue, m) {
     m.doc() = "The Ruckig re-plan's per-tick glue on the ruckig binding's own objects (see ruckig_glue.cpp).";
     m.attr("INPUT_OK") = INPUT_OK;
@@ -111,6 +125,10 @@ NB_MODULE(_ruckig_glue, m) {
     m.attr("MIRROR_RTOL") = MIRROR_RTOL;
     m.def("side_by_side", &side_by_side, nb::arg("a"), nb::arg("b"), nb::arg("b_start"), nb::arg("times"),
           nb::arg("out"));
+    // the C++ object of a ruckig.Trajectory, for batbot_side_by_side (whoever passes it keeps the Python object)
+    m.def("trajectory_address", [](const Trajectory& t) { return reinterpret_cast<uintptr_t>(&t); },
+          nb::arg("trajectory"));
+    m.def("side_by_side_entry", []() { return reinterpret_cast<uintptr_t>(&batbot_side_by_side); });
     m.def("replan_input", &replan_input, nb::arg("input"), nb::arg("from_trajectory"), nb::arg("t"), nb::arg("qb"),
           nb::arg("vb"), nb::arg("ab"), nb::arg("min_duration"));
 }
