@@ -7,13 +7,13 @@ A trial is run twice on the same throws and seed (the ticks are the same, so are
   call's time charged to its stage of its tick.
 
 Libraries a trial cannot do without are PyBullet (the physics), Pinocchio (dynamics and kinematics; the dynamics
-check's RNEA called from batbot's C++, whose one call per check from Python is charged to it: inside a polynomial
-swing's compiled tick, which calls the check itself, it is counted with batbot's kernels), Ruckig (the jerk-limited
-plans) and numpy's Generator (the pixel noise's stream). Their time, binding layer included, is the floor no rewrite
-of batbot's own per-tick code can go below while they are called as they are now; the rest of a tick is batbot's:
-its compiled kernels (dispatch included; the C++ glue's Ruckig evaluations among them) and its Python and numpy
-glue, which a compiled tick would remove. The ceilings are the real-time factor and the controller loop's p99 with
-that rest taken away.
+check's RNEA called from batbot's C++, whose one call per check from Python is charged to it: inside a swing tick's
+compiled call (kernels.polynomial_tick, jerk_limited_tick), which calls the check itself, it is counted with
+batbot's kernels), Ruckig (the jerk-limited plans) and numpy's Generator (the pixel noise's stream). Their time,
+binding layer included, is the floor no rewrite of batbot's own per-tick code can go below while they are called as
+they are now; the rest of a tick is batbot's: its compiled kernels (dispatch included; the C++ glue's Ruckig
+evaluations among them) and its Python and numpy glue, which a compiled tick would remove. The ceilings are the
+real-time factor and the controller loop's p99 with that rest taken away.
 
 The wrappers replace module attributes of batbot's modules (`pybullet`, `pinocchio`, the kernels), Ruckig's and the
 dynamics check's class methods and the cameras' noise generator for the time of the measured trials only, and put
