@@ -36,8 +36,9 @@ def cmeel_include(wheel: str, sub: str, header: str) -> Path:
 
 NANOBIND = Path(nanobind.__file__).parent
 NANOBIND_INCLUDES = [nanobind.include_dir(), str(NANOBIND / "ext" / "robin_map" / "include")]
-# nanobind's recommended flags, -O3 release
-FLAGS = ["-std=c++20", "-O3", "-DNDEBUG", "-fvisibility=hidden", "-fno-strict-aliasing"]
+# nanobind's recommended flags, -O3 release; no debug information (Python's own flags ask for it: 70 MB for the
+# dynamics glue's templates, and a slower build)
+FLAGS = ["-std=c++20", "-O3", "-DNDEBUG", "-fvisibility=hidden", "-fno-strict-aliasing", "-g0"]
 
 ruckig_glue = Extension(
     "batbot.core.planning._ruckig_glue",
@@ -49,8 +50,11 @@ ruckig_glue = Extension(
 
 dynamics_glue = Extension(
     "batbot.core.planning._dynamics_glue",
-    sources=["core/planning/dynamics_glue.cpp", str(NANOBIND / "src" / "nb_combined.cpp")],
-    include_dirs=[*NANOBIND_INCLUDES, str(cmeel_include("libpinocchio", "", "pinocchio/algorithm/rnea.hpp")),
+    # (nanobind's runtime through a source of its own: the Ruckig glue compiles nb_combined.cpp itself)
+    sources=["core/planning/dynamics_glue.cpp", "core/planning/dynamics_glue_nanobind.cpp"],
+    # Pinocchio's headers, and Boost's, which libpinocchio's dependency cmeel-boost installs beside them
+    include_dirs=[*NANOBIND_INCLUDES, str(NANOBIND / "src"),
+                  str(cmeel_include("libpinocchio", "", "pinocchio/algorithm/rnea.hpp")),
                   str(cmeel_include("cmeel-eigen", "eigen3", "Eigen/Core"))],
     # the definitions pinocchio's CMake config gives its users (its boost variant of joints needs the larger limits);
     # without PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION, so header-only: nothing of libpinocchio is linked. No fused

@@ -27,8 +27,8 @@ ROBOT_DATA_DIR = CORE_DIR.parent / "data" / "robot"
 
 
 def code_files() -> list[Path]:
-    """The files whose content defines a row: batbot.core's sources (Python, and the C++ of its extension) and the robot
-    description, sorted."""
+    """The files whose content defines a row: batbot.core's sources (Python, and the C++ of its extensions) and the
+    robot description, sorted."""
     files = [p for p in CORE_DIR.rglob("*") if p.suffix in (".py", ".cpp")]
     if ROBOT_DATA_DIR.is_dir():
         files += [p for p in ROBOT_DATA_DIR.rglob("*") if p.is_file() and p.suffix in (".toml", ".urdf")]

@@ -284,6 +284,27 @@ def test_a_ruckig_swing_s_compiled_command_and_check_are_the_python_ones(robot, 
     assert cu.j23_motor == ou.j23_motor
 
 
+@pytest.mark.parametrize("variant", ["quintic", "ruckig"])
+def test_the_compiled_swing_ticks_check_as_many_samples_as_allowed(robot, variant):
+    """With the most samples a tick may check (64 of the remaining plan and the command: more rows than the check's
+    first scratch), the compiled swing tick gives the Python path's commands, peaks and violations."""
+    compiled = planner_for(robot, variant=variant, check_samples_per_tick=64)
+    oracle = planner_for(robot, variant=variant, check_samples_per_tick=64)
+    if variant == "ruckig":
+        oracle._compiled_ruckig = False
+    else:
+        oracle._compiled_swing = False
+    jump = lambda s: NOMINAL + (np.array([0.0, 0.02, 0.05]) if s >= 0.1 else 0.0)  # noqa: E731
+    logs = [run_swing(p, jump) for p in (compiled, oracle)]
+    assert compiled.checker.scratch[0].shape[0] >= 65
+    for a, b in zip(*logs, strict=True):
+        assert a[0] == b[0] and all(x.tobytes() == y.tobytes() for x, y in zip(a[1:4], b[1:4], strict=True))
+        assert a[4:] == b[4:]
+    assert compiled.violations == oracle.violations and compiled.events == oracle.events
+    cu, ou = compiled.checker.usage, oracle.checker.usage
+    assert cu.torque.tobytes() == ou.torque.tobytes() and cu.velocity.tobytes() == ou.velocity.tobytes()
+
+
 def _step_by_step(planner: HybridPlanner) -> HybridPlanner:
     """The planner on the step-by-step path of a polynomial swing (the compiled tick's oracle)."""
     planner._compiled_swing = False

@@ -88,7 +88,8 @@ def compiled_rnea(model: pin.Model) -> Rnea:
 
 
 class DynamicsChecker:
-    """Checks samples of a joint trajectory against a Robot's limits; keeps peaks and violations."""
+    """Checks samples of a joint trajectory against a Robot's limits; keeps peaks and violations. The dynamics are
+    the robot model's as it is when the checker is built (its C++ check rebuilds it then: `compiled_rnea`)."""
 
     def __init__(self, robot: Robot, limit_fraction: float = 1.0):
         self.robot = robot
@@ -161,8 +162,9 @@ class DynamicsChecker:
     def checked(self, times: np.ndarray, q: np.ndarray, qd: np.ndarray, fine: bool, record: bool = True,
                 q_prev: np.ndarray | None = None, dt: float = 0.0, time_offset: float = 0.0) -> list[Violation]:
         """check_many's end, after its samples (the rows of q, qd) went through the check, here or in a compiled
-        caller (kernels.polynomial_tick, which checks recorded, with the command's step) with the verdict `fine`:
-        the samples counted, and the violations, if any, found from the check's scratch (and recorded)."""
+        caller (kernels.polynomial_tick or jerk_limited_tick, which check recorded, with the command's step) with the
+        verdict `fine`: the samples counted, and the violations, if any, found from the check's scratch (and
+        recorded)."""
         k = q.shape[0]
         if record:  # a plan only looked at (and maybe refused) leaves no trace in the peaks
             self._recorded += k

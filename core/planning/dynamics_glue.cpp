@@ -24,7 +24,10 @@ namespace pin = pinocchio;
 
 using Rows = nb::ndarray<const double, nb::numpy, nb::ndim<2>>;  // any strides: the planner passes column blocks
 using OutRows = nb::ndarray<double, nb::numpy, nb::ndim<2>>;
-using Stack = nb::ndarray<const double, nb::numpy, nb::ndim<3>, nb::c_contig>;
+using Stack = nb::ndarray<const double, nb::numpy, nb::shape<-1, 3, 3>, nb::c_contig>;   // one 3x3 per joint
+using Poses = nb::ndarray<const double, nb::numpy, nb::shape<-1, 4, 4>, nb::c_contig>;   // one 4x4 per joint
+using Points = nb::ndarray<const double, nb::numpy, nb::shape<-1, 3>, nb::c_contig>;     // one 3-vector per joint
+using Point = nb::ndarray<const double, nb::numpy, nb::shape<3>, nb::c_contig>;
 using Vector = nb::ndarray<const double, nb::numpy, nb::ndim<1>, nb::c_contig>;
 using OutVector = nb::ndarray<double, nb::numpy, nb::ndim<1>, nb::c_contig>;
 
@@ -54,9 +57,8 @@ class Rnea {
   public:
     // kinds[i], parents[i], placements[i] (4x4 homogeneous), masses[i], levers[i] (3), rotational inertias[i] (3x3,
     // about the centre of mass) of joint i + 1 (joint 0, the universe, is implicit); armature (nv), gravity (3).
-    Rnea(const std::vector<std::string>& kinds, const std::vector<int>& parents, Stack placements, Vector masses,
-         nb::ndarray<const double, nb::numpy, nb::ndim<2>, nb::c_contig> levers, Stack inertias, Vector armature,
-         Vector gravity) {
+    Rnea(const std::vector<std::string>& kinds, const std::vector<int>& parents, Poses placements, Vector masses,
+         Points levers, Stack inertias, Vector armature, Point gravity) {
         const size_t n = kinds.size();
         if (parents.size() != n || placements.shape(0) != n || masses.shape(0) != n || levers.shape(0) != n
             || inertias.shape(0) != n) {
@@ -221,21 +223,32 @@ class SampleCheck {
 // The check for compiled callers (numba: planning/kernels.py declares it by the name it registers the address
 // under): the SampleCheck at address `check` on the samples q, qd, qdd = columns q_col, qd_col, qdd_col onwards of
 // k rows of `values` (row_stride doubles a row), into tau, rows and margin (C-contiguous, (k or more, nv),
-// (.., 2 nv + 1), (.., nv)). Returns 1 when nothing breaks a limit, else 0; the caller owns the shapes.
+// (.., 2 nv + 1), (.., nv)). Returns CHECK_FINE when nothing breaks a limit, CHECK_BROKEN when something does, and
+// CHECK_FAILED if the C++ threw (no exception crosses into the caller's frames); the caller owns the shapes
+// (kernels.command_and_check checks them).
+constexpr int64_t CHECK_FINE = 1, CHECK_BROKEN = 0, CHECK_FAILED = -1;
+
 extern "C" int64_t batbot_sample_check(uintptr_t check, double* values, int64_t k, int64_t row_stride, int64_t q_col,
                                        int64_t qd_col, int64_t qdd_col, const double* q_prev, double dt,
-                                       int64_t record, double* tau, double* rows, double* margin) {
-    auto* self = reinterpret_cast<SampleCheck*>(check);
-    const int64_t nv = static_cast<int64_t>(self->nv());
-    const Block Q{values + q_col, row_stride, 1}, V{values + qd_col, row_stride, 1}, A{values + qdd_col, row_stride, 1};
-    return self->check(Q, V, A, static_cast<size_t>(k), q_prev, dt, record != 0, Block{tau, nv, 1},
-                       Block{rows, 2 * nv + 1, 1}, Block{margin, nv, 1}) ? 1 : 0;
+                                       int64_t record, double* tau, double* rows, double* margin) noexcept {
+    try {
+        auto* self = reinterpret_cast<SampleCheck*>(check);
+        const int64_t nv = static_cast<int64_t>(self->nv());
+        const Block Q{values + q_col, row_stride, 1}, V{values + qd_col, row_stride, 1},
+            A{values + qdd_col, row_stride, 1};
+        return self->check(Q, V, A, static_cast<size_t>(k), q_prev, dt, record != 0, Block{tau, nv, 1},
+                           Block{rows, 2 * nv + 1, 1}, Block{margin, nv, 1})
+                   ? CHECK_FINE
+                   : CHECK_BROKEN;
+    } catch (...) {
+        return CHECK_FAILED;
+    }
 }
 
 NB_MODULE(_dynamics_glue, m) {
     nb::class_<Rnea>(m, "Rnea")
-        .def(nb::init<const std::vector<std::string>&, const std::vector<int>&, Stack, Vector,
-                      nb::ndarray<const double, nb::numpy, nb::ndim<2>, nb::c_contig>, Stack, Vector, Vector>(),
+        .def(nb::init<const std::vector<std::string>&, const std::vector<int>&, Poses, Vector, Points, Stack, Vector,
+                      Point>(),
              nb::arg("kinds"), nb::arg("parents"), nb::arg("placements"), nb::arg("masses"), nb::arg("levers"),
              nb::arg("inertias"), nb::arg("armature"), nb::arg("gravity"))
         .def("torques", &Rnea::torques_of, nb::arg("q"), nb::arg("qd"), nb::arg("qdd"), nb::arg("tau"));
@@ -249,4 +262,7 @@ NB_MODULE(_dynamics_glue, m) {
         .def_prop_ro("address", [](const SampleCheck& c) { return reinterpret_cast<uintptr_t>(&c); });
     // batbot_sample_check's address, for a compiled caller to register (numba: llvmlite's add_symbol)
     m.def("sample_check_entry", []() { return reinterpret_cast<uintptr_t>(&batbot_sample_check); });
+    m.attr("CHECK_FINE") = CHECK_FINE;
+    m.attr("CHECK_BROKEN") = CHECK_BROKEN;
+    m.attr("CHECK_FAILED") = CHECK_FAILED;
 }

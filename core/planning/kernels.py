@@ -1,8 +1,10 @@
 """The compiled part of the planner's 1 kHz path (numba, cached once per machine): the times the dynamics check
-samples; a polynomial plan's evaluation and its HT re-plan's shift; and a polynomial swing's whole tick (the hand
-posture, the re-plan, the check's times and the plan's values there, the command, and the check) as one call of those
-same kernels and of the check's C++ (dynamics_glue.cpp: Pinocchio's RNEA and the usage of the limits), which the
-kernel calls by the name its address is registered under.
+samples; a polynomial plan's evaluation and its HT re-plan's shift; a polynomial swing's whole tick (the hand
+posture, the re-plan, the check's times and the plan's values there, the command, and the check: polynomial_tick)
+and a Ruckig swing's command and check (the check's times, the plan's values there, the command and the check:
+jerk_limited_tick), each one call of those kernels and of batbot's C++: the check's (dynamics_glue.cpp: Pinocchio's
+RNEA and the usage of the limits) and the Ruckig plan's evaluation (ruckig_glue.cpp), which the kernels call by the
+names their addresses are registered under.
 
 The same float operations as the numpy code they replaced (elementwise), so their figures are the same bit for bit,
 but for a polynomial's value: numpy's product of the powers of t with the coefficients adds in BLAS's order, this
@@ -18,24 +20,25 @@ from numba import types
 
 from ..compile_cache import njit  # numba's, its cache once per machine
 from ..world.kernels import WITHIN_LIMITS, hand_solution
-from ._dynamics_glue import sample_check_entry
-from ._ruckig_glue import side_by_side_entry
+from ._dynamics_glue import CHECK_FAILED, CHECK_FINE, sample_check_entry
+from ._ruckig_glue import SIDE_BY_SIDE_OK, side_by_side_entry
 
 SHIFT_NOT_FINITE = -3  # polynomial_tick: the re-plan's shift is not finite (hand_solution's statuses are -2 to 4)
 
 # The dynamics check's C++ (dynamics_glue.cpp, batbot_sample_check) for the kernels: its address registered under its
 # name for the machine code numba compiles (and loads from its cache: the code refers to the name, not the address).
 # (check address, values, k, values' row stride, q, qd and qdd columns, q_prev, dt, record, tau, rows, margin) ->
-# 1 when nothing breaks a limit.
+# CHECK_FINE when nothing breaks a limit, CHECK_BROKEN when something does, CHECK_FAILED when the C++ failed.
 llvm.add_symbol("batbot_sample_check", sample_check_entry())
 sample_check = types.ExternalFunction("batbot_sample_check", types.int64(
     types.uintp, types.voidptr, types.int64, types.int64, types.int64, types.int64, types.int64, types.voidptr,
     types.float64, types.int64, types.voidptr, types.voidptr, types.voidptr))
 # The Ruckig plan's evaluation over both segments in C++ (ruckig_glue.cpp, batbot_side_by_side), the same way:
-# (SW trajectory address, HT trajectory address, HT start s, times, k, out (k, 3, 4)).
+# (SW trajectory address, HT trajectory address, HT start s, times, k, out (k, 3, 4), out's size) -> SIDE_BY_SIDE_OK,
+# or SIDE_BY_SIDE_FAILED (out too small, or the C++ failed).
 llvm.add_symbol("batbot_side_by_side", side_by_side_entry())
-side_by_side = types.ExternalFunction("batbot_side_by_side", types.void(
-    types.uintp, types.uintp, types.float64, types.voidptr, types.int64, types.voidptr))
+side_by_side = types.ExternalFunction("batbot_side_by_side", types.int64(
+    types.uintp, types.uintp, types.float64, types.voidptr, types.int64, types.voidptr, types.int64))
 
 
 @njit(cache=True)
@@ -130,7 +133,8 @@ def jerk_limited_tick(sw, ht, ht_start, s, end, tick, offset, stride, n, times, 
     trajectories at addresses sw and ht, HT starting at ht_start s: per row q, qd, qdd of the four joints), then the
     command and the check (command_and_check). Returns (the number of times, whether nothing broke a limit)."""
     k = check_times(s, end, tick, offset, stride, n, times)
-    side_by_side(sw, ht, ht_start, times.ctypes, k, values.ctypes)
+    if side_by_side(sw, ht, ht_start, times.ctypes, k, values.ctypes, values.size) != SIDE_BY_SIDE_OK:
+        raise RuntimeError("the Ruckig glue's side_by_side failed (its output too small for the check's times)")
     return k, command_and_check(values, k, tick, check, q_prev, command_q, command_qd, command_qdd, tau, rows, margin)
 
 
@@ -140,8 +144,15 @@ def command_and_check(values, k, tick, check, q_prev, command_q, command_qd, com
     rad/s^2) into the command, and the dynamics check of values' k rows, recorded, with the command's step from
     q_prev over one tick (s), by the SampleCheck at address `check` into its scratch tau, rows and margin
     (sample_check). True when nothing broke a limit."""
+    # the C function trusts these shapes (the arrays are C-contiguous: their numba type says so)
+    if values.shape[1] < 12 or tau.shape[0] < k or rows.shape[0] < k or margin.shape[0] < k or tau.shape[1] != 4 \
+            or rows.shape[1] != 9 or margin.shape[1] != 4 or q_prev.shape[0] != 4:
+        raise ValueError("command_and_check: values need q, qd, qdd columns and the scratch room for every sample")
     for j in range(4):
         q_prev[j] = command_q[j]
         command_q[j], command_qd[j], command_qdd[j] = values[0, j], values[0, 4 + j], values[0, 8 + j]
-    return sample_check(check, values.ctypes, k, values.shape[1], 0, 4, 8, q_prev.ctypes, tick, 1, tau.ctypes,
-                        rows.ctypes, margin.ctypes) != 0
+    status = sample_check(check, values.ctypes, k, values.shape[1], 0, 4, 8, q_prev.ctypes, tick, 1, tau.ctypes,
+                          rows.ctypes, margin.ctypes)
+    if status == CHECK_FAILED:
+        raise RuntimeError("the dynamics check's C++ failed")
+    return status == CHECK_FINE

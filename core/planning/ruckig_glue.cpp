@@ -111,11 +111,23 @@ int replan_input(Input& in, const Trajectory& from, double t, const std::vector<
 }  // namespace
 
 // side_by_side for compiled callers (numba: planning/kernels.py declares it by the name it registers the address
-// under), on the trajectories at addresses a and b (trajectory_address), into out (k, 3, n_a + n_b, C order).
-extern "C" void batbot_side_by_side(uintptr_t a, uintptr_t b, double b_start, const double* times, int64_t k,
-                                    double* out) {
-    evaluate_side_by_side(*reinterpret_cast<const Trajectory*>(a), *reinterpret_cast<const Trajectory*>(b), b_start,
-                          times, static_cast<size_t>(k), out);
+// under), on the trajectories at addresses a and b (trajectory_address), into out (k, 3, n_a + n_b, C order), which
+// has room for `capacity` doubles. Returns SIDE_BY_SIDE_OK, or SIDE_BY_SIDE_FAILED with out untouched when it has too
+// little room or the C++ threw (no exception crosses into the caller's frames).
+constexpr int64_t SIDE_BY_SIDE_OK = 0, SIDE_BY_SIDE_FAILED = -1;
+
+extern "C" int64_t batbot_side_by_side(uintptr_t a, uintptr_t b, double b_start, const double* times, int64_t k,
+                                       double* out, int64_t capacity) noexcept {
+    try {
+        const auto& ta = *reinterpret_cast<const Trajectory*>(a);
+        const auto& tb = *reinterpret_cast<const Trajectory*>(b);
+        const auto width = static_cast<int64_t>(3 * (ta.degrees_of_freedom + tb.degrees_of_freedom));
+        if (k < 0 || k * width > capacity) return SIDE_BY_SIDE_FAILED;
+        evaluate_side_by_side(ta, tb, b_start, times, static_cast<size_t>(k), out);
+        return SIDE_BY_SIDE_OK;
+    } catch (...) {
+        return SIDE_BY_SIDE_FAILED;
+    }
 }
 
 NB_MODULE(_ruckig_glue, m) {
@@ -129,6 +141,7 @@ NB_MODULE(_ruckig_glue, m) {
     m.def("trajectory_address", [](const Trajectory& t) { return reinterpret_cast<uintptr_t>(&t); },
           nb::arg("trajectory"));
     m.def("side_by_side_entry", []() { return reinterpret_cast<uintptr_t>(&batbot_side_by_side); });
+    m.attr("SIDE_BY_SIDE_OK") = SIDE_BY_SIDE_OK;
     m.def("replan_input", &replan_input, nb::arg("input"), nb::arg("from_trajectory"), nb::arg("t"), nb::arg("qb"),
           nb::arg("vb"), nb::arg("ab"), nb::arg("min_duration"));
 }
