@@ -159,6 +159,11 @@ class DynamicsChecker:
                                  self._rows_buf, self._margin_buf)
         return self.checked(times, q, qd, fine, record, q_prev, dt, time_offset)
 
+    def counted(self, k: int) -> None:
+        """`checked` for a recorded check of k samples by a compiled caller that found nothing (the swing ticks'
+        common case): the samples counted, nothing else to do."""
+        self._recorded += k
+
     def checked(self, times: np.ndarray, q: np.ndarray, qd: np.ndarray, fine: bool, record: bool = True,
                 q_prev: np.ndarray | None = None, dt: float = 0.0, time_offset: float = 0.0) -> list[Violation]:
         """check_many's end, after its samples (the rows of q, qd) went through the check, here or in a compiled

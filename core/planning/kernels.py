@@ -99,8 +99,9 @@ def polynomial_tick(replan, point, q1, q2, upper_arm, a, sign, lo5, hi5, hand, q
     hand (5,) (hand_solution, limits checked, the shoulder at q1, q2 rad on the branch `sign`) and the re-planned
     stack into new_stack (shifted_stack: q_b's HT joints, q_b (5,) rad, moved to the hand posture's); then the
     check's times into times (check_times) and the values of new_stack there into values (power_values). Without
-    `replan`, the plan's own stack is evaluated and new_stack (scratch) is left alone. Then the command and the check
-    of the values' rows (command_and_check: the SampleCheck at address `check`, into its scratch tau, rows, margin).
+    `replan`, the plan's own stack is evaluated and new_stack (scratch) is left alone. With `replan`, q_b's HT joints
+    and q5 then become the hand posture's. Then the command and the check of the values' rows (command_and_check: the
+    SampleCheck at address `check`, into its scratch tau, rows, margin).
 
     Returns (hand_solution's status or SHIFT_NOT_FINITE, the number of times, whether nothing broke a limit): a status
     other than WITHIN_LIMITS (no re-plan possible) leaves everything else untouched. The same kernels and check as the
@@ -121,6 +122,8 @@ def polynomial_tick(replan, point, q1, q2, upper_arm, a, sign, lo5, hi5, hand, q
         power_values(new_stack, times[:k], values[:k])
     else:  # (the plan's stack is read-only: a call of its own, typed for it)
         power_values(stack, times[:k], values[:k])
+    if replan:  # the re-plan taken: q_b's HT joints and q5 are the hand posture's
+        q_b[2], q_b[3], q_b[4] = hand[2], hand[3], hand[4]
     fine = command_and_check(values, k, tick, check, q_prev, command_q, command_qd, command_qdd, tau, rows, margin)
     return status, k, fine
 

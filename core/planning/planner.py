@@ -361,7 +361,7 @@ class HybridPlanner:
             self._event(self.swing_start + s, EventKind.HT_TARGET_KEPT, str(exc))
             return
         self.replans += 1
-        self.hit_points.append((s, np.asarray(point, float).copy()))
+        self.hit_points.append((s, np.array(point, float)))
         try:
             plan = self.generator.retarget(self.plan, s, q_b[:4], hand.q[HT], self._request)
         except TrajectoryError as exc:
@@ -394,9 +394,12 @@ class HybridPlanner:
             k, fine = jerk_limited_tick(plan.sw.address, plan.ht.address, plan.ht_start, s, self.duration + 1e-12,
                                         TICK, offset, stride, n, self._times, self._states, checker.check_address,
                                         self._q_prev, c.q, c.qd, c.qdd, tau, rows, margin)
-            states = self._states[:k]
-            checker.checked(self._times[:k], states[:, :4], states[:, 4:8], fine, q_prev=self._q_prev, dt=TICK,
-                            time_offset=self.swing_start)
+            if fine:
+                checker.counted(k)
+            else:
+                states = self._states[:k]
+                checker.checked(self._times[:k], states[:, :4], states[:, 4:8], fine, q_prev=self._q_prev, dt=TICK,
+                                time_offset=self.swing_start)
             return
         k = check_times(s, self.duration + 1e-12, TICK, offset, stride, n, self._times)
         times = self._times[:k]
@@ -432,18 +435,18 @@ class HybridPlanner:
                                           c.qdd, tau, rows, margin)
         if status != WITHIN_LIMITS:
             return False
-        if replan:
+        if replan:  # (the kernel moved q_b's HT joints and q5 to the hand posture's)
             self.replans += 1
-            self.hit_points.append((s, np.asarray(point, float).copy()))
+            self.hit_points.append((s, np.array(point, float)))
             self.plan = PolynomialPlan(poly.with_stack(stack), plan.duration)
-            hand = self._hand
-            q_b[HT] = hand[HT]
-            q_b[4] = hand[4]
-            c.q5 = float(hand[4])
+            c.q5 = float(q_b[4])
         self._grid_offset += 1
-        values = self._values[:k]
-        checker.checked(self._times[:k], values[:, :4], values[:, 4:8], fine, q_prev=self._q_prev, dt=TICK,
-                        time_offset=self.swing_start)
+        if fine:
+            checker.counted(k)
+        else:
+            values = self._values[:k]
+            checker.checked(self._times[:k], values[:, :4], values[:, 4:8], fine, q_prev=self._q_prev, dt=TICK,
+                            time_offset=self.swing_start)
         return True
 
     # ---- impact and follow-through ------------------------------------------------------------
