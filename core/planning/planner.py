@@ -394,12 +394,7 @@ class HybridPlanner:
             k, fine = jerk_limited_tick(plan.sw.address, plan.ht.address, plan.ht_start, s, self.duration + 1e-12,
                                         TICK, offset, stride, n, self._times, self._states, checker.check_address,
                                         self._q_prev, c.q, c.qd, c.qdd, tau, rows, margin)
-            if fine:
-                checker.counted(k)
-            else:
-                states = self._states[:k]
-                checker.checked(self._times[:k], states[:, :4], states[:, 4:8], fine, q_prev=self._q_prev, dt=TICK,
-                                time_offset=self.swing_start)
+            self._compiled_check_end(fine, k, self._states)
             return
         k = check_times(s, self.duration + 1e-12, TICK, offset, stride, n, self._times)
         times = self._times[:k]
@@ -441,13 +436,18 @@ class HybridPlanner:
             self.plan = PolynomialPlan(poly.with_stack(stack), plan.duration)
             c.q5 = float(q_b[4])
         self._grid_offset += 1
-        if fine:
-            checker.counted(k)
-        else:
-            values = self._values[:k]
-            checker.checked(self._times[:k], values[:, :4], values[:, 4:8], fine, q_prev=self._q_prev, dt=TICK,
-                            time_offset=self.swing_start)
+        self._compiled_check_end(fine, k, self._values)
         return True
+
+    def _compiled_check_end(self, fine: bool, k: int, values: np.ndarray) -> None:
+        """The checker's end after a swing tick's compiled check of k samples, values' first k rows (q, qd in
+        columns 0-3, 4-7): only counted when nothing broke a limit, else the violations found and recorded."""
+        if fine:
+            self.checker.counted(k)
+            return
+        values = values[:k]
+        self.checker.checked(self._times[:k], values[:, :4], values[:, 4:8], fine, q_prev=self._q_prev, dt=TICK,
+                             time_offset=self.swing_start)
 
     # ---- impact and follow-through ------------------------------------------------------------
     def _impact(self, t: float) -> None:
