@@ -172,7 +172,7 @@ class DynamicsChecker:
         recorded)."""
         k = q.shape[0]
         if record:  # a plan only looked at (and maybe refused) leaves no trace in the peaks
-            self._recorded += k
+            self.counted(k)
         if fine:
             return []  # the common case: nothing to report
         # the rare case, for the report

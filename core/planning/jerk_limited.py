@@ -172,13 +172,11 @@ def _check_limits(v: dict[str, np.ndarray]) -> None:
             )
 
 
-# Relative closeness (of vb to -v0, ab to a0, qb to q0) under which an input counts as a mirror arc: 1e-13, defined
-# once, in the C++ glue, whose common-case check tests the same arc.
-_MIRROR_RTOL = MIRROR_RTOL
-
 
 def _check_not_mirror_arc(v: dict[str, list[float]]) -> None:
     """Refuse the inputs on which ruckig 0.19.4 was found to crash; raise TrajectoryError naming the joint.
+    (MIRROR_RTOL, the relative closeness of vb to -v0, ab to a0, qb to q0 under which an input counts as such an arc,
+    is defined once, in the C++ glue, whose common-case check tests the same arc.)
 
     A joint with qb == q0, ab == a0 != 0, vb == -v0 and a0 v0 < 0 is solved exactly by one
     constant-acceleration arc (zero jerk for 2 |v0| / |a0| s). On such inputs, equal to within a few
@@ -187,10 +185,10 @@ def _check_not_mirror_arc(v: dict[str, list[float]]) -> None:
     normally; no crash or failure was found in ~570k random inputs outside this family.
     """
     for i, (q0, qb) in enumerate(zip(v["q0"], v["qb"], strict=True)):  # plain floats: this runs every 1 ms tick
-        if abs(qb - q0) > _MIRROR_RTOL * max(abs(q0), 1.0):
+        if abs(qb - q0) > MIRROR_RTOL * max(abs(q0), 1.0):
             continue  # (the common case: the rest of the test only for a joint that ends where it starts)
         v0, vb, a0, ab = v["v0"][i], v["vb"][i], v["a0"][i], v["ab"][i]
-        if abs(ab - a0) <= _MIRROR_RTOL * abs(a0) and abs(vb + v0) <= _MIRROR_RTOL * abs(v0) and a0 * v0 < 0.0:
+        if abs(ab - a0) <= MIRROR_RTOL * abs(a0) and abs(vb + v0) <= MIRROR_RTOL * abs(v0) and a0 * v0 < 0.0:
             raise TrajectoryError(
                 f"joint {i}: qb = q0 = {q0}, ab = a0 = {a0}, vb = -v0 = {vb} is a constant-acceleration "
                 "arc, on which ruckig 0.19 crashes or fails; perturb the target (1e-12 relative is enough)"
