@@ -2,7 +2,8 @@
 
 - `_ruckig_glue` (core/planning/ruckig_glue.cpp), the Ruckig re-plan's glue: built against the ruckig wheel's headers
   and with the nanobind whose internals ABI is the one the ruckig wheel's binding was built with (both pinned in
-  pyproject.toml's build requirements), so that it shares the binding's types.
+  pyproject.toml's build requirements), so that it shares the binding's types; its Ruckig calculate uses the binding's
+  own compiled step solvers (core/planning/ruckig_solvers.cpp: found by name in the loaded binding).
 - `_dynamics_glue` (core/planning/dynamics_glue.cpp), the dynamics check's RNEA: Pinocchio's, header-only, from the
   libpinocchio wheel's headers (and Eigen's from cmeel-eigen), the versions pinned beside the runtime pin.
 """
@@ -42,7 +43,9 @@ FLAGS = ["-std=c++20", "-O3", "-DNDEBUG", "-fvisibility=hidden", "-fno-strict-al
 
 ruckig_glue = Extension(
     "batbot.core.planning._ruckig_glue",
-    sources=["core/planning/ruckig_glue.cpp", str(NANOBIND / "src" / "nb_combined.cpp")],
+    # (ruckig_solvers.cpp: Ruckig's compiled step solvers, the binding's own, for the glue's calculate)
+    sources=["core/planning/ruckig_glue.cpp", "core/planning/ruckig_solvers.cpp",
+             str(NANOBIND / "src" / "nb_combined.cpp")],
     include_dirs=[*NANOBIND_INCLUDES, str(ruckig_include())],
     extra_compile_args=[*FLAGS, "-DWITH_CLOUD_CLIENT"],  # as the ruckig binding is built (its CMake config)
     language="c++",

@@ -252,36 +252,69 @@ def test_unreachable_new_target_keeps_the_last_good_one(robot):
     np.testing.assert_allclose(robot.bat_point(at(log, T_B)[1], planner.q_b[4]), NOMINAL, atol=1e-9)
 
 
-@settings(max_examples=10, deadline=None)
+@settings(max_examples=15, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), step=st.floats(0.0, 0.01), jump_at=st.floats(0.05, 0.25),
-       jump=st.sampled_from([0.0, 0.2]))
-def test_a_ruckig_swing_s_compiled_command_and_check_are_the_python_ones(robot, seed, step, jump_at, jump):
-    """The Ruckig swing's compiled command and check (kernels.jerk_limited_tick: the plan's evaluation in C++, the
-    command, the check's C++) against the Python path (JerkLimitedPlan.evaluate, the command's copies,
-    DynamicsChecker.check_many) on the same estimates, a wandering hitting point that may jump by `jump` m in z
-    (command-step and other violations): every command, the checks' peaks and violations, the events, bit for bit."""
+       jump=st.sampled_from(["none", "20 cm", "unreachable"]), unconfident=st.floats(0.0, 0.3),
+       bounds=st.sampled_from(["lowest", "full"]))
+def test_a_ruckig_swing_s_compiled_tick_is_the_step_by_step_one(robot, seed, step, jump_at, jump, unconfident, bounds):
+    """The Ruckig swing's compiled tick (kernels.jerk_limited_replan_tick: the hand posture, the re-plan by the glue's
+    Ruckig calculate, the plan's evaluation in C++, the command, the check's C++; jerk_limited_tick without an
+    estimate) against the step-by-step path (Robot.hand_posture, JerkLimitedGenerator.retarget through the binding's
+    calculate, JerkLimitedPlan.evaluate, DynamicsChecker.check_many) on the same estimates: a hitting point that
+    wanders, jumps by 20 cm in z (late re-plans, command-step violations) or out of reach (refused re-plans), and is
+    not confident on a share `unconfident` of the ticks: every command, the plans, their lateness, the checks' peaks
+    and violations, the events and the refusals, bit for bit."""
     rng = np.random.default_rng(seed)
     ticks = int(round((T_B + 0.7) / TICK)) + 1
     walk = NOMINAL + np.cumsum(rng.normal(0.0, step, (ticks, 3)) * [0.0, 1.0, 1.0], axis=0)
-    compiled, oracle = planner_for(robot, variant="ruckig"), planner_for(robot, variant="ruckig")
+    offset = {"none": np.zeros(3), "20 cm": np.array([0.0, 0.0, 0.2]), "unreachable": np.array([0.0, -0.5, 0.0])}
+    confident = rng.random(ticks) >= unconfident
+    confident[0] = True
+    compiled = planner_for(robot, variant="ruckig", ruckig_bounds=bounds)
+    oracle = planner_for(robot, variant="ruckig", ruckig_bounds=bounds)
     assert compiled._compiled_ruckig
     oracle._compiled_ruckig = False
     for k in range(ticks):
         t = k * TICK
-        point = walk[k] + (np.array([0.0, 0.0, jump]) if t >= jump_at else 0.0)
-        estimate = HitEstimate(point, T_B - t)
+        point = walk[k] + (offset[jump] if t >= jump_at else 0.0)
+        estimate = HitEstimate(point, T_B - t, bool(confident[k]))
         a, b = compiled.tick(t, estimate), oracle.tick(t, estimate)
         for x, y in ((a.q, b.q), (a.qd, b.qd), (a.qdd, b.qdd)):
             assert x.tobytes() == y.tobytes()
         assert (a.q5, a.phase) == (b.q5, b.phase)
         if a.phase is Phase.DONE:
             break
+    assert "replan_addresses" in compiled.first_plan.planners["ht"].__dict__  # the compiled re-plan ran
     assert compiled.replans == oracle.replans > 0 and compiled.events == oracle.events
     assert compiled.kept == oracle.kept and compiled.violations == oracle.violations
+    assert compiled.lateness == oracle.lateness
+    assert [(s, p.tolist()) for s, p in compiled.hit_points] == [(s, p.tolist()) for s, p in oracle.hit_points]
+    assert compiled.q_b.tobytes() == oracle.q_b.tobytes() and compiled.plan.ht_start == oracle.plan.ht_start
+    for ours, theirs in ((compiled.plan.ht, oracle.plan.ht), (compiled.plan.sw, oracle.plan.sw)):
+        assert (ours.duration, ours.requested_duration, ours.independent_min_durations) == (
+            theirs.duration, theirs.requested_duration, theirs.independent_min_durations)
     cu, ou = compiled.checker.usage, oracle.checker.usage
     for field in ("velocity", "torque", "peak_torque", "position_margin"):
         assert getattr(cu, field).tobytes() == getattr(ou, field).tobytes()
     assert cu.j23_motor == ou.j23_motor
+
+
+def test_a_ruckig_re_plan_beyond_the_common_case_takes_the_step_by_step_path(robot):
+    """A re-plan whose target velocity is beyond the bound (the swing's c_v raised after its start) is not the
+    compiled tick's: the step-by-step path takes the tick, keeps the plan with the checks' words (HT_PLAN_KEPT), and
+    the two planners agree tick by tick."""
+    planners = [planner_for(robot, variant="ruckig") for _ in range(2)]
+    planners[1]._compiled_ruckig = False
+    point = lambda s: NOMINAL + np.array([0.0, 0.0, 0.03 * s])  # noqa: E731
+    for p in planners:
+        p.tick(0.0, HitEstimate(point(0.0), T_B))
+        p._request.c_v[2] = 1e3  # rad/s, far beyond J3's bound
+    logs = [run_swing(p, point, start=0.0) for p in planners]
+    for a, b in zip(*logs, strict=True):
+        assert a[0] == b[0] and all(x.tobytes() == y.tobytes() for x, y in zip(a[1:4], b[1:4], strict=True))
+    kept = [e for e in planners[0].events if e.name is EventKind.HT_PLAN_KEPT]
+    assert kept and "exceeds" in kept[0].detail and planners[0].events == planners[1].events
+    assert "replan_addresses" in planners[0].plan.planners["ht"].__dict__
 
 
 @pytest.mark.parametrize("variant", ["quintic", "ruckig"])

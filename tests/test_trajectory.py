@@ -539,6 +539,61 @@ def test_the_cxx_replan_refuses_the_mirror_arc_as_the_python_one():
     _assert_same_replan(_replan_in_cxx(planner, segment, end, [0.2], [-0.5], [-2.0], 0.0), want, [])
 
 
+def _calculated(otg, inp, n: int):
+    """(Ruckig's Result as an int, the trajectory) of a calculate, or the RuckigError's message."""
+    import ruckig
+
+    traj = ruckig.Trajectory(n)
+    try:
+        return int(otg.calculate(inp, traj)), traj
+    except ruckig.RuckigError as exc:
+        return str(exc), None
+
+
+@settings(max_examples=200, deadline=None)
+@given(ruckig_inputs(), st.floats(-1.5, 1.5), st.sampled_from(["feasible", "fast target", "not finite"]))
+def test_the_glue_s_calculate_is_the_binding_s_bit_for_bit(inputs, v_frac, case):
+    """The glue's Calculator (Ruckig's target calculator compiled in the glue, around the binding's own step solvers:
+    ruckig_solvers.cpp) plans what the binding's Ruckig(n).calculate plans, to the last bit: the result, the duration,
+    the joints' own durations, the states at times along it and beyond, the jerk profiles; and refuses what it
+    refuses, with its words (a target velocity beyond the bound, a non-finite input)."""
+    import ruckig
+
+    from batbot.core.planning._ruckig_glue import Calculator
+
+    n = len(inputs["q0"])
+    inp = ruckig.InputParameter(n)
+    inp.current_position, inp.current_velocity = list(inputs["q0"]), list(inputs["v0"])
+    inp.current_acceleration, inp.target_position = list(inputs["a0"]), list(inputs["qb"])
+    inp.target_velocity, inp.target_acceleration = list(inputs["vb"]), list(inputs["ab"])
+    inp.max_velocity, inp.max_acceleration = list(inputs["v_max"]), list(inputs["a_max"])
+    inp.max_jerk, inp.minimum_duration = list(inputs["j_max"]), float(inputs["min_duration"])
+    if case == "fast target":
+        inp.target_velocity = [v_frac * 2.0 * v for v in inputs["v_max"]]
+    elif case == "not finite":
+        inp.target_position = [math.nan] + list(inputs["qb"][1:])
+    want, want_traj = _calculated(ruckig.Ruckig(n), inp, n)
+    got, got_traj = _calculated(Calculator(n), inp, n)
+    assert got == want
+    if want_traj is None or want not in (int(ruckig.Result.Working), int(ruckig.Result.Finished)):
+        return
+    assert (got_traj.duration, got_traj.independent_min_durations) == (want_traj.duration,
+                                                                       want_traj.independent_min_durations)
+    for t in np.linspace(-0.1, want_traj.duration + 0.1, 13).tolist() + [want_traj.duration]:
+        assert got_traj.at_time(t) == want_traj.at_time(t)
+    for a, b in zip(got_traj.profiles[0], want_traj.profiles[0], strict=True):
+        assert (a.t, a.j, a.brake.t, a.brake.j) == (b.t, b.j, b.brake.t, b.brake.j)
+
+
+def test_the_glue_s_calculator_refuses_another_number_of_joints():
+    import ruckig
+
+    from batbot.core.planning._ruckig_glue import Calculator
+
+    with pytest.raises(ValueError, match="must have its joints"):
+        Calculator(2).calculate(ruckig.InputParameter(3), ruckig.Trajectory(3))
+
+
 def test_rebound_plans_as_a_planner_built_with_the_new_bounds_and_refuses_bad_ones():
     from batbot.core.planning.jerk_limited import JerkLimitedPlanner
 

@@ -319,6 +319,18 @@ class JerkLimitedGenerator:
         self.lateness.append(ht.lateness)
         return JerkLimitedPlan(plan.sw, ht, start, plan.duration, plan.scale, plan.planners)
 
+    def replanned(self, plan: JerkLimitedPlan, s: float, lateness: float, taken: bool) -> JerkLimitedPlan:
+        """After the compiled re-plan at swing time s (kernels.jerk_limited_replan_tick: retarget's re-plan, in C++,
+        into the HT planner's spare trajectory), its lateness (s) recorded as retarget records it; the plan with the
+        new HT segment if `taken`, else `plan`."""
+        if not taken:
+            self.lateness.append(lateness)
+            return plan
+        start = max(s - TICK, 0.0)
+        ht = plan.planners["ht"].adopt_spare(max(plan.duration - start, 0.0))
+        self.lateness.append(ht.lateness)
+        return JerkLimitedPlan(plan.sw, ht, start, plan.duration, plan.scale, plan.planners)
+
     def follow_through(self, q0, v0, a0, j0, q_rest, duration: float, scale: float = 1.0):
         """To rest at q_rest in (at least) `duration` s at the swing's bound scale (the impact's jerk is not
         carried: a Ruckig segment starts from a state, and jerk is not part of it)."""

@@ -1,7 +1,8 @@
 """A Ruckig jerk-limited joint trajectory segment (ruckig community edition, offline).
 
-numpy + ruckig, and batbot's C++ glue on ruckig's own objects for the 1 kHz evaluation and re-plan input
-(ruckig_glue.cpp); nothing here knows about the robot. Every function works on n joints at once (joint_inputs).
+numpy + ruckig, and batbot's C++ glue on ruckig's own objects for the 1 kHz evaluation, re-plan input and, for the
+compiled swing tick, Ruckig's calculate (ruckig_glue.cpp, with the binding's step solvers: ruckig_solvers.cpp); nothing
+here knows about the robot. Every function works on n joints at once (joint_inputs).
 
 Ruckig segment: a time-synchronised, jerk-limited state-to-state trajectory (ruckig community
 edition, offline: no control cycle). Its duration can be longer than the one asked for; the returned
@@ -41,7 +42,7 @@ import numpy.typing as npt
 import ruckig
 
 from ..errors import TrajectoryError
-from ._ruckig_glue import INPUT_OK, MIRROR_RTOL, replan_input, trajectory_address
+from ._ruckig_glue import INPUT_OK, MIRROR_RTOL, Calculator, input_address, replan_input, trajectory_address
 from ._ruckig_glue import side_by_side as _side_by_side
 from .joint_inputs import check_duration, classify_times, joint_vectors
 
@@ -220,6 +221,7 @@ class JerkLimitedPlanner:
         self._otg = ruckig.Ruckig(self.n)
         self._inp = ruckig.InputParameter(self.n)
         self._inp.max_velocity, self._inp.max_acceleration, self._inp.max_jerk = self.v_max, self.a_max, self.j_max
+        self._spare: ruckig.Trajectory | None = None  # the compiled re-plan's next trajectory (spare_address)
 
     def rebound(self, a_max: np.ndarray, j_max: np.ndarray) -> None:
         """Plan with new acceleration and jerk bounds ((n,) rad/s^2, rad/s^3, each finite and > 0) from now on, with
@@ -329,6 +331,27 @@ class JerkLimitedPlanner:
             raise TrajectoryError(f"ruckig rejected the input: {_one_line(exc)}") from None
         return self._segment_of(traj, result, min_duration)
 
+    @cached_property
+    def replan_addresses(self) -> tuple[int, int]:
+        """(Ruckig calculator, Ruckig input) addresses for the compiled re-plan (kernels.jerk_limited_replan_tick,
+        ruckig_glue.cpp's batbot_ruckig_replan): the glue's Calculator, built on first use, and this planner's own
+        input, which it fills as replan_from does; valid while this planner lives."""
+        self._calculator = Calculator(self.n)
+        return self._calculator.address, input_address(self._inp)
+
+    def spare_address(self) -> int:
+        """The address of the trajectory the compiled re-plan plans into next (a new one after each `adopt_spare`)."""
+        if self._spare is None:
+            self._spare = ruckig.Trajectory(self.n)
+            self._spare_at = trajectory_address(self._spare)
+        return self._spare_at
+
+    def adopt_spare(self, min_duration: float) -> JerkLimited:
+        """The segment the compiled re-plan planned into the spare trajectory for min_duration (s): the spare is the
+        segment's from now on (the next re-plan gets a new one)."""
+        traj, self._spare = self._spare, None
+        return self._segment(traj, min_duration)
+
     def _planned(self, v: dict[str, list[float]], min_duration: float) -> JerkLimited:
         """Ruckig's plan of validated inputs v, or TrajectoryError."""
         try:
@@ -346,6 +369,11 @@ class JerkLimitedPlanner:
                 f"a0={inp.current_acceleration}, qb={inp.target_position}, vb={inp.target_velocity}, "
                 f"ab={inp.target_acceleration}, min_duration={min_duration}"
             )
+        return self._segment(traj, min_duration)
+
+    @staticmethod
+    def _segment(traj: ruckig.Trajectory, min_duration: float) -> JerkLimited:
+        """The segment of a trajectory Ruckig planned for min_duration (s)."""
         return JerkLimited(
             duration=float(traj.duration),
             requested_duration=min_duration,

@@ -1,10 +1,11 @@
 """The compiled part of the planner's 1 kHz path (numba, cached once per machine): the times the dynamics check
 samples; a polynomial plan's evaluation and its HT re-plan's shift; a polynomial swing's whole tick (the hand
 posture, the re-plan, the check's times and the plan's values there, the command, and the check: polynomial_tick)
-and a Ruckig swing's command and check (the check's times, the plan's values there, the command and the check:
-jerk_limited_tick), each one call of those kernels and of batbot's C++: the check's (dynamics_glue.cpp: Pinocchio's
-RNEA and the usage of the limits) and the Ruckig plan's evaluation (ruckig_glue.cpp), which the kernels call by the
-names their addresses are registered under.
+and a Ruckig swing's (the hand posture and the re-plan by Ruckig's calculate: jerk_limited_replan_tick; the check's
+times, the plan's values there, the command and the check: jerk_limited_tick), each one call of those kernels and of
+batbot's C++: the check's (dynamics_glue.cpp: Pinocchio's RNEA and the usage of the limits), the Ruckig re-plan's and
+the Ruckig plan's evaluation (ruckig_glue.cpp), which the kernels call by the names their addresses are registered
+under.
 
 The same float operations as the numpy code they replaced (elementwise), so their figures are the same bit for bit,
 but for a polynomial's value: numpy's product of the powers of t with the coefficients adds in BLAS's order, this
@@ -21,9 +22,14 @@ from numba import types
 from ..compile_cache import njit  # numba's, its cache once per machine
 from ..world.kernels import WITHIN_LIMITS, hand_solution
 from ._dynamics_glue import CHECK_FAILED, CHECK_FINE, sample_check_entry
-from ._ruckig_glue import SIDE_BY_SIDE_OK, side_by_side_entry
+from ._ruckig_glue import REPLAN_OK, SIDE_BY_SIDE_OK, replan_entry, side_by_side_entry
 
 SHIFT_NOT_FINITE = -3  # polynomial_tick: the re-plan's shift is not finite (hand_solution's statuses are -2 to 4)
+# jerk_limited_replan_tick's outcomes besides hand_solution's statuses other than WITHIN_LIMITS (no hand posture):
+REPLANNED = 10  # the new HT segment is taken
+SAME_TARGET = 11  # the hand posture's HT joints are the plan's target: the plan is kept as it is
+REPLAN_LATE = 12  # the new segment would end more than a tick late: the plan is kept
+REPLAN_IN_PYTHON = 13  # not the common case, or Ruckig did not plan: the step-by-step path takes the tick
 
 # The dynamics check's C++ (dynamics_glue.cpp, batbot_sample_check) for the kernels: its address registered under its
 # name for the machine code numba compiles (and loads from its cache: the code refers to the name, not the address).
@@ -139,6 +145,54 @@ def jerk_limited_tick(sw, ht, ht_start, s, end, tick, offset, stride, n, times, 
     if side_by_side(sw, ht, ht_start, times.ctypes, k, values.ctypes, values.size) != SIDE_BY_SIDE_OK:
         raise RuntimeError("the Ruckig glue's side_by_side failed (its output too small for the check's times)")
     return k, command_and_check(values, k, tick, check, q_prev, command_q, command_qd, command_qdd, tau, rows, margin)
+
+# The 1 kHz Ruckig re-plan in C++ (ruckig_glue.cpp, batbot_ruckig_replan), the same way: (calculator address, input
+# address, from-trajectory address, t s, qb, vb, ab, minimum duration s, out-trajectory address, durations (n + 1))
+# -> REPLAN_OK, or REPLAN_IN_PYTHON (not the common case, or Ruckig did not plan).
+llvm.add_symbol("batbot_ruckig_replan", replan_entry())
+ruckig_replan = types.ExternalFunction("batbot_ruckig_replan", types.int64(
+    types.uintp, types.uintp, types.uintp, types.float64, types.voidptr, types.voidptr, types.voidptr, types.float64,
+    types.uintp, types.voidptr))
+
+
+@njit(cache=True)
+def jerk_limited_replan_tick(point, upper_arm, a, sign, lo5, hi5, hand, q_b, calculator, ruckig_input, sw, ht,
+                             ht_start, spare, duration, c_v, c_a, target, durations, s, end, tick, offset, stride, n,
+                             times, values, check, q_prev, command_q, command_qd, command_qdd, tau, rows, margin):
+    """One tick of a Ruckig swing at swing time s (s) with a confident estimate's `point` (m), as the step-by-step
+    path runs it (HybridPlanner._replan_ht, JerkLimitedGenerator.retarget, then jerk_limited_tick): l_HT^-1 of the
+    point into hand (5,) (hand_solution, limits checked, the shoulder at q_b's q1, q2 rad, on the branch `sign`); when
+    its HT joints differ from q_b's, the HT segment re-planned from the plan's state a tick ago, (max(s - tick, 0) -
+    ht_start) s into the trajectory at address ht, to (the hand's q3, q4; c_v, c_a's HT joints) in >= duration -
+    max(s - tick, 0) s (the plan's duration, s), by Ruckig's calculate in C++ (ruckig_replan, into the trajectory at
+    address `spare`; its duration and independent durations into durations (3,), the targets via target (2,)). A
+    re-plan more than a tick late is not taken. Unless so, q_b's HT joints and q5 become the hand's. Then the command
+    and the check of the plan as it now is (jerk_limited_tick's, on the SW trajectory at sw and the HT one taken).
+
+    Returns (outcome, the number of times, whether nothing broke a limit, the re-plan's lateness s): the outcome is
+    REPLANNED, SAME_TARGET or REPLAN_LATE after a tick taken, or hand_solution's status (no hand posture) or
+    REPLAN_IN_PYTHON with nothing changed but the scratch (hand, target, durations, the input, the spare)."""
+    status = hand_solution(point, q_b[0], q_b[1], upper_arm, a, sign, lo5, hi5, True, hand)
+    if status != WITHIN_LIMITS:
+        return status, 0, False, 0.0
+    outcome, lateness = SAME_TARGET, 0.0
+    if not (hand[2] == q_b[2] and hand[3] == q_b[3]):  # (the retarget's comparison of the float lists)
+        start = max(s - tick, 0.0)
+        min_duration = max(duration - start, 0.0)
+        target[0], target[1] = hand[2], hand[3]
+        if ruckig_replan(calculator, ruckig_input, ht, start - ht_start, target.ctypes, c_v[2:].ctypes,
+                         c_a[2:].ctypes, min_duration, spare, durations.ctypes) != REPLAN_OK:
+            return REPLAN_IN_PYTHON, 0, False, 0.0
+        lateness = max(durations[0] - min_duration, 0.0)
+        if lateness > tick:
+            outcome = REPLAN_LATE
+        else:
+            outcome, ht, ht_start = REPLANNED, spare, start
+    if outcome != REPLAN_LATE:
+        q_b[2], q_b[3], q_b[4] = hand[2], hand[3], hand[4]
+    k, fine = jerk_limited_tick(sw, ht, ht_start, s, end, tick, offset, stride, n, times, values, check, q_prev,
+                                command_q, command_qd, command_qdd, tau, rows, margin)
+    return outcome, k, fine, lateness
 
 
 @njit(cache=True)

@@ -40,6 +40,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from enum import StrEnum
+from typing import NamedTuple
 
 import numpy as np
 
@@ -59,7 +60,15 @@ from .generators import (
     SwingRequest,
     make_generator,
 )
-from .kernels import check_times, jerk_limited_tick, polynomial_tick
+from .kernels import (
+    REPLAN_LATE,
+    REPLANNED,
+    SAME_TARGET,
+    check_times,
+    jerk_limited_replan_tick,
+    jerk_limited_tick,
+    polynomial_tick,
+)
 from .refusal import Refusal, RefusalKind
 from .swing_design import design_swing
 
@@ -92,10 +101,10 @@ class EventKind(StrEnum):
     OUTCOME = "outcome"  # the trial's outcome
 
 
-@dataclass(frozen=True)
-class HitEstimate:
+class HitEstimate(NamedTuple):
     """What the estimator says at one tick: the predicted hitting point (world, m), the predicted
-    time until the ball reaches it (s), whether it is confident enough to act on, and its 1-sigma (m)."""
+    time until the ball reaches it (s), whether it is confident enough to act on, and its 1-sigma (m). Immutable;
+    a named tuple (one a tick: a frozen dataclass's construction costs 1 us more)."""
 
     point: np.ndarray
     time_to_hit: float
@@ -148,6 +157,9 @@ class HybridPlanner:
         # q, qd, qdd at the check's times.
         self._compiled_ruckig = isinstance(self.generator, JerkLimitedGenerator)
         self._states = np.empty((config.check_samples_per_tick + 1, 12))
+        # and with a confident estimate its re-plan too (_jerk_limited_tick); its scratch: the targets (2,), and the
+        # new segment's duration and independent durations (3,)
+        self._target, self._durations = np.empty(2), np.empty(3)
         self.checker.reserve(config.check_samples_per_tick + 1)  # the compiled tick checks into its scratch
         self._hand_constants = robot.hand_solution_constants
         self.reset()
@@ -218,7 +230,7 @@ class HybridPlanner:
             s = min(t - self.swing_start, self.duration)
             point = estimate.point if estimate is not None and estimate.confident else None
             before_impact = s < self.duration - 1e-9
-            if not (before_impact and self._compiled_swing and self._polynomial_tick(s, point)):
+            if not (before_impact and self._compiled_tick(s, point)):
                 if point is not None:
                     self._replan_ht(s, point)
                 self._q_prev[:] = self.command.q
@@ -369,15 +381,19 @@ class HybridPlanner:
             self._event(self.swing_start + s, EventKind.HT_PLAN_KEPT, str(exc))
             return
         if plan.lateness > TICK:  # a late re-plan would miss the ball by more than the correction: keep the old
-            self.kept.append(Refusal(RefusalKind.NO_TRAJECTORY, self.swing_start + s, value=plan.lateness,
-                                     limit=0.0, detail="the re-plan would end after the planned impact"))
-            self._event(self.swing_start + s, EventKind.HT_PLAN_LATE, f"{plan.lateness * 1e3:.3f} ms late: the "
-                                                                      "on-time plan is kept")
+            self._replan_late(s, plan.lateness)
             return
         self.plan = plan
         q_b[HT] = hand.q[HT]
         q_b[4] = hand.q5
         self.command.q5 = hand.q5
+
+    def _replan_late(self, s: float, lateness: float) -> None:
+        """A re-plan at swing time s that would end `lateness` s (> a tick) after the planned impact is not taken."""
+        self.kept.append(Refusal(RefusalKind.NO_TRAJECTORY, self.swing_start + s, value=lateness, limit=0.0,
+                                 detail="the re-plan would end after the planned impact"))
+        self._event(self.swing_start + s, EventKind.HT_PLAN_LATE, f"{lateness * 1e3:.3f} ms late: the on-time plan "
+                                                                  "is kept")
 
     def _command_and_check(self, s: float) -> None:
         """The command at swing time s, checked with `check_samples_per_tick` samples of the remaining
@@ -402,6 +418,49 @@ class HybridPlanner:
         c = self.command
         c.q[:], c.qd[:], c.qdd[:] = q[0], qd[0], qdd[0]
         self.checker.check_many(times, q, qd, qdd, q_prev=self._q_prev, dt=TICK, time_offset=self.swing_start)
+
+    def _compiled_tick(self, s: float, point: np.ndarray | None) -> bool:
+        """A swing tick before impact at swing time s as one compiled call, where there is one: a polynomial swing's,
+        and a Ruckig swing's with a confident estimate's `point` (m). False, with nothing changed, where the
+        step-by-step path takes the tick."""
+        if self._compiled_swing:
+            return self._polynomial_tick(s, point)
+        return point is not None and self._compiled_ruckig and self._jerk_limited_tick(s, point)
+
+    def _jerk_limited_tick(self, s: float, point: np.ndarray) -> bool:
+        """`_replan_ht` with a confident estimate's `point` (m) then `_command_and_check` of a Ruckig swing at swing
+        time s, in one compiled call (kernels.jerk_limited_replan_tick: the hand posture, retarget's re-plan by
+        Ruckig's calculate in C++, the command and the check, in the step-by-step path's order: the same plan,
+        command and checks bit for bit; the plan in force is never more than a tick late, as start and the re-plans
+        refuse that). False, with nothing changed, when the point has no hand posture, or the re-plan's inputs are
+        not the common case, or Ruckig did not plan: the step-by-step path then takes the tick, and records why."""
+        n = self.config.check_samples_per_tick
+        stride = max(int(round((self.duration - s) / TICK)) // n, 1)
+        plan, q_b, c, checker, request = self.plan, self.q_b, self.command, self.checker, self._request
+        ht_planner = plan.planners["ht"]
+        calculator, ruckig_input = ht_planner.replan_addresses
+        upper_arm, a, lo5, hi5 = self._hand_constants
+        tau, rows, margin = checker.scratch
+        outcome, k, fine, lateness = jerk_limited_replan_tick(
+            point, upper_arm, a, float(self.branch.elbow), lo5, hi5, self._hand, q_b, calculator, ruckig_input,
+            plan.sw.address, plan.ht.address, plan.ht_start, ht_planner.spare_address(), plan.duration, request.c_v,
+            request.c_a, self._target, self._durations, s, self.duration + 1e-12, TICK, self._grid_offset % stride,
+            stride, n, self._times, self._states, checker.check_address, self._q_prev, c.q, c.qd, c.qdd, tau, rows,
+            margin)
+        if outcome != REPLANNED and outcome != SAME_TARGET and outcome != REPLAN_LATE:
+            return False
+        self.replans += 1
+        self.hit_points.append((s, np.array(point, float)))
+        if outcome == REPLAN_LATE:
+            self.generator.replanned(plan, s, lateness, taken=False)
+            self._replan_late(s, lateness)
+        else:  # (the kernel moved q_b's HT joints and q5 to the hand posture's)
+            if outcome == REPLANNED:
+                self.plan = self.generator.replanned(plan, s, lateness, taken=True)
+            c.q5 = float(q_b[4])
+        self._grid_offset += 1
+        self._compiled_check_end(fine, k, self._states)
+        return True
 
     def _polynomial_tick(self, s: float, point: np.ndarray | None) -> bool:
         """`_replan_ht` (with a confident estimate's `point`, m) then `_command_and_check` of a polynomial swing at

@@ -3,10 +3,11 @@
 // The ruckig wheel's binding is built with nanobind; an extension built with the nanobind of the same internals ABI
 // (pinned in pyproject.toml's build requirements) shares its type registry, so a ruckig.Trajectory or
 // ruckig.InputParameter passed in from Python arrives here as the binding's C++ object itself. Only ruckig's
-// header-only parts are used (Trajectory::at_time and the InputParameter's vectors): Ruckig's calculate stays the
-// binding's, called from Python. Every float is the one the Python path computes (tests/test_trajectory.py holds
-// side_by_side to the binding's at_time and replan_input, through JerkLimitedPlanner.replan_from, to plan_lists on
-// Ruckig's state lists, bit for bit).
+// header-only parts are compiled here (Trajectory::at_time, the InputParameter's vectors, and the target calculator of
+// Ruckig's calculate, whose compiled step solvers are the binding's own: ruckig_solvers.cpp). Every float is the one
+// the Python path computes (tests/test_trajectory.py holds side_by_side to the binding's at_time, replan_input, through
+// JerkLimitedPlanner.replan_from, to plan_lists on Ruckig's state lists, and Calculator to the binding's calculate,
+// bit for bit).
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -14,9 +15,13 @@
 
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
+#include <nanobind/stl/string.h>
 #include <nanobind/stl/vector.h>
+#include <ruckig/calculator_target.hpp>
 #include <ruckig/input_parameter.hpp>
 #include <ruckig/trajectory.hpp>
+
+#include "ruckig_solvers.hpp"
 
 namespace nb = nanobind;
 
@@ -108,7 +113,65 @@ int replan_input(Input& in, const Trajectory& from, double t, const std::vector<
     return common_case(in) ? INPUT_OK : INPUT_CHECK_IN_PYTHON;
 }
 
+// Ruckig's calculate of a state-to-state trajectory, as the binding's Ruckig(n).calculate(input, trajectory) runs it
+// for an input without intermediate waypoints (its validation, then its target calculator; delta_time -1, as the
+// binding's Ruckig(n) has it), with the binding's own step solvers. Not thread-safe (the calculator's scratch).
+class Calculator {
+  public:
+    explicit Calculator(size_t dofs) : dofs_(dofs), target_(dofs) {}
+
+    size_t dofs() const { return dofs_; }
+
+    // Ruckig's Result (an int), or throws ruckig::RuckigError as the binding's calculate does.
+    int calculate(const Input& in, Trajectory& traj) {
+        if (in.degrees_of_freedom != dofs_ || traj.degrees_of_freedom != dofs_) {
+            throw nb::value_error("Calculator.calculate: the input and the trajectory must have its joints");
+        }
+        if (!in.validate<true>(false, true)) return static_cast<int>(ruckig::Result::ErrorInvalidInput);
+        bool interrupted = false;
+        return static_cast<int>(target_.calculate<true>(in, traj, -1.0, interrupted));
+    }
+
+  private:
+    size_t dofs_;
+    ruckig::TargetCalculator<ruckig::DynamicDOFs> target_;
+};
+
+bool planned(int result) {
+    return result == static_cast<int>(ruckig::Result::Working) || result == static_cast<int>(ruckig::Result::Finished);
+}
+
 }  // namespace
+
+// The 1 kHz re-plan for compiled callers (numba: kernels.jerk_limited_replan_tick): replan_input into the input at
+// address `input` from the trajectory at `from` at time t (s) to the targets qb, vb, ab (n doubles each: rad, rad/s,
+// rad/s^2) in >= min_duration s, then, in the common case, the Calculator at `calculator`'s plan into the trajectory
+// at `out`, whose duration and independent minimum durations (s) go into durations (n + 1). Returns REPLAN_OK; or
+// REPLAN_IN_PYTHON, with `out` not a plan, when the input is not the common case or Ruckig did not plan (the Python
+// path then takes the tick, with its checks and messages); no exception crosses into the caller's frames.
+constexpr int64_t REPLAN_OK = 0, REPLAN_IN_PYTHON = 1;
+
+extern "C" int64_t batbot_ruckig_replan(uintptr_t calculator, uintptr_t input, uintptr_t from, double t,
+                                        const double* qb, const double* vb, const double* ab, double min_duration,
+                                        uintptr_t out, double* durations) noexcept {
+    try {
+        auto& calc = *reinterpret_cast<Calculator*>(calculator);
+        auto& in = *reinterpret_cast<Input*>(input);
+        auto& traj = *reinterpret_cast<Trajectory*>(out);
+        const size_t n = in.degrees_of_freedom;
+        const std::vector<double> q(qb, qb + n), v(vb, vb + n), a(ab, ab + n);
+        if (replan_input(in, *reinterpret_cast<const Trajectory*>(from), t, q, v, a, min_duration) != INPUT_OK) {
+            return REPLAN_IN_PYTHON;
+        }
+        if (!planned(calc.calculate(in, traj))) return REPLAN_IN_PYTHON;
+        durations[0] = traj.get_duration();
+        const auto& independent = traj.get_independent_min_durations();
+        for (size_t j = 0; j < n; ++j) durations[1 + j] = independent[j];
+        return REPLAN_OK;
+    } catch (...) {
+        return REPLAN_IN_PYTHON;
+    }
+}
 
 // side_by_side for compiled callers (numba: planning/kernels.py declares it by the name it registers the address
 // under), on the trajectories at addresses a and b (trajectory_address), into out (k, 3, n_a + n_b, C order), which
@@ -132,6 +195,19 @@ extern "C" int64_t batbot_side_by_side(uintptr_t a, uintptr_t b, double b_start,
 
 NB_MODULE(_ruckig_glue, m) {
     m.doc() = "The Ruckig re-plan's per-tick glue on the ruckig binding's own objects (see ruckig_glue.cpp).";
+    // the binding's step solvers for Calculator, from the binding Python has loaded
+    const std::string path = nb::cast<std::string>(nb::module_::import_("ruckig").attr("__file__"));
+    if (const std::string missing = batbot::bind_ruckig_solvers(path.c_str()); !missing.empty()) {
+        throw nb::import_error(("batbot's Ruckig glue cannot use the ruckig binding: " + missing).c_str());
+    }
+    nb::class_<Calculator>(m, "Calculator")
+        .def(nb::init<size_t>(), nb::arg("dofs"))
+        .def_prop_ro("degrees_of_freedom", &Calculator::dofs)
+        .def("calculate", &Calculator::calculate, nb::arg("input"), nb::arg("trajectory"))
+        .def_prop_ro("address", [](const Calculator& c) { return reinterpret_cast<uintptr_t>(&c); });
+    m.def("input_address", [](const Input& in) { return reinterpret_cast<uintptr_t>(&in); }, nb::arg("input"));
+    m.def("replan_entry", []() { return reinterpret_cast<uintptr_t>(&batbot_ruckig_replan); });
+    m.attr("REPLAN_OK") = REPLAN_OK;
     m.attr("INPUT_OK") = INPUT_OK;
     m.attr("INPUT_CHECK_IN_PYTHON") = INPUT_CHECK_IN_PYTHON;
     m.attr("MIRROR_RTOL") = MIRROR_RTOL;

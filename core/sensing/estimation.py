@@ -24,8 +24,7 @@ estimator; the plain-Python and filterpy versions they reproduce are the tests' 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 from pydantic import Field
@@ -68,9 +67,9 @@ class EstimatorConfig(Frozen):
     # unknown-acceleration states (Magnus from unobserved spin, drag-model error)
 
 
-@dataclass(frozen=True)
-class HitPrediction:
-    """Where and when the ball is predicted to cross the plane x = point[0]."""
+class HitPrediction(NamedTuple):
+    """Where and when the ball is predicted to cross the plane x = point[0] (immutable; a named tuple: one a tick,
+    where a frozen dataclass's construction costs 1 us more)."""
 
     point: np.ndarray  # (3,) m
     time_to_hit: float  # s from the time of the query

@@ -8,6 +8,7 @@ import math
 from collections import deque
 from dataclasses import dataclass
 from enum import StrEnum
+from typing import NamedTuple
 
 import numpy as np
 
@@ -48,9 +49,9 @@ class Status(StrEnum):
     CAMERA_LOST = "camera_lost"  # a camera delivered no image (the configured camera loss)
 
 
-@dataclass(frozen=True)
-class CameraMeasurement:
-    """One camera's part of a stereo measurement."""
+class CameraMeasurement(NamedTuple):
+    """One camera's part of a stereo measurement (immutable; a named tuple: built at 1 kHz, where a frozen
+    dataclass's construction costs 1 us more)."""
 
     u: float  # px, centroid column (delivered: an outlier if `outlier`)
     v: float  # px, centroid row
@@ -66,9 +67,9 @@ class CameraMeasurement:
         return self.u, self.v
 
 
-@dataclass(frozen=True)
-class StereoMeasurement:
-    """A triangulated ball position, as the host receives it."""
+class StereoMeasurement(NamedTuple):
+    """A triangulated ball position, as the host receives it (immutable, its position read-only; a named tuple, as
+    CameraMeasurement)."""
 
     t_capture: float  # s, when both frames were exposed
     t_available: float  # s, when the host receives it (t_capture + latency)
