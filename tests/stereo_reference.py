@@ -28,7 +28,7 @@ from batbot.core.sensing.vision.kernels import (
     V0,
     window_moments,
 )
-from batbot.core.sensing.vision.stereo import Status, StereoMeasurement
+from batbot.core.sensing.vision.stereo import CameraMeasurement, Status, StereoMeasurement
 from batbot.core.sensing.vision.stereo import StereoVision as CompiledStereoVision
 
 TWO_PI = 2.0 * math.pi
@@ -130,7 +130,7 @@ class StereoVision(CompiledStereoVision):
             if outlier:
                 u, v = draws[3 * i + 1] * top, draws[3 * i + 2] * top
                 direction = camera_to_world_dir(pan_m, tilt_m, ((u - c) / f, (v - c) / f, 1.0))
-            cams.append((u, v, pan_m, tilt_m, count, partial, outlier))
+            cams.append(CameraMeasurement(u, v, pan_m, tilt_m, count, partial, outlier))
             rays.append((tuple(self._believed_mounts[i].tolist()), direction))
         p, gap = midpoint(*rays[0], *rays[1])
         return (t, p, gap, cams[0], cams[1]), Status.OK

@@ -152,6 +152,7 @@ def test_kalman_update_equals_filterpys_general_update():
     from filterpy.kalman import ExtendedKalmanFilter
 
     from batbot.core.sensing.estimation import DragKalman
+    from batbot.core.sensing.estimator_kernels import ekf_process_noise, ekf_propagate
 
     rng = np.random.default_rng(3)
     est = DragKalman(EstimatorConfig(gate_chi2=1e6), BALL)
@@ -160,7 +161,9 @@ def test_kalman_update_equals_filterpys_general_update():
     a = rng.normal(size=(9, 9))
     est.P[:] = a @ a.T * 1e-4 + np.eye(9) * 1e-6
     reference = ExtendedKalmanFilter(dim_x=9, dim_z=3)
-    est._propagate(0.002)
+    dt = 0.002 - est.t_last  # the predict to t = 0.002 s on the filter's own arrays, as its update runs it
+    ekf_process_noise(dt, est._accel_var, est._bias_var, est._q)
+    ekf_propagate(est.forces.k_drag, est.x, est.P, est._q, dt, est._f, est._tmp)
     reference.x, reference.P, reference.R = est.x.copy(), est.P.copy(), est.R.copy()
     est.t_last = 0.002  # already propagated: the update below only corrects
     z = est.x[:3] + rng.normal(0.0, 0.003, 3)

@@ -539,11 +539,12 @@ def test_the_cxx_replan_refuses_the_mirror_arc_as_the_python_one():
     _assert_same_replan(_replan_in_cxx(planner, segment, end, [0.2], [-0.5], [-2.0], 0.0), want, [])
 
 
-def _calculated(otg, inp, n: int):
-    """(Ruckig's Result as an int, the trajectory) of a calculate, or the RuckigError's message."""
+def _calculated(otg, inp, n: int, traj=None):
+    """(Ruckig's Result as an int, the trajectory: `traj`, or a new one) of a calculate, or the RuckigError's
+    message."""
     import ruckig
 
-    traj = ruckig.Trajectory(n)
+    traj = ruckig.Trajectory(n) if traj is None else traj
     try:
         return int(otg.calculate(inp, traj)), traj
     except ruckig.RuckigError as exc:
@@ -556,7 +557,8 @@ def test_the_glue_s_calculate_is_the_binding_s_bit_for_bit(inputs, v_frac, case)
     """The glue's Calculator (Ruckig's target calculator compiled in the glue, around the binding's own step solvers:
     ruckig_solvers.cpp) plans what the binding's Ruckig(n).calculate plans, to the last bit: the result, the duration,
     the joints' own durations, the states at times along it and beyond, the jerk profiles; and refuses what it
-    refuses, with its words (a target velocity beyond the bound, a non-finite input)."""
+    refuses, with its words (a target velocity beyond the bound, a non-finite input); also into a trajectory that held
+    another plan."""
     import ruckig
 
     from batbot.core.planning._ruckig_glue import Calculator
@@ -573,7 +575,13 @@ def test_the_glue_s_calculate_is_the_binding_s_bit_for_bit(inputs, v_frac, case)
     elif case == "not finite":
         inp.target_position = [math.nan] + list(inputs["qb"][1:])
     want, want_traj = _calculated(ruckig.Ruckig(n), inp, n)
-    got, got_traj = _calculated(Calculator(n), inp, n)
+    # into a trajectory that held another plan (the compiled re-plan plans into its pool's trajectories again)
+    used = ruckig.Trajectory(n)
+    other = ruckig.InputParameter(n)
+    other.target_position, other.max_velocity, other.max_acceleration = [1.0] * n, [1.0] * n, [2.0] * n
+    other.max_jerk, other.minimum_duration = [10.0] * n, 3.0
+    assert Calculator(n).calculate(other, used) == int(ruckig.Result.Working)
+    got, got_traj = _calculated(Calculator(n), inp, n, used)
     assert got == want
     if want_traj is None or want not in (int(ruckig.Result.Working), int(ruckig.Result.Finished)):
         return

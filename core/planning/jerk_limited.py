@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import weakref
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -221,7 +222,10 @@ class JerkLimitedPlanner:
         self._otg = ruckig.Ruckig(self.n)
         self._inp = ruckig.InputParameter(self.n)
         self._inp.max_velocity, self._inp.max_acceleration, self._inp.max_jerk = self.v_max, self.a_max, self.j_max
-        self._spare: ruckig.Trajectory | None = None  # the compiled re-plan's next trajectory (spare_address)
+        # The compiled re-plan's trajectories (spare_address): [trajectory, its address, a weak reference to the
+        # segment that holds it, or None]; one whose segment is gone is planned into again (no allocation per tick).
+        self._pool: list[list] = []
+        self._spare: list | None = None
 
     def rebound(self, a_max: np.ndarray, j_max: np.ndarray) -> None:
         """Plan with new acceleration and jerk bounds ((n,) rad/s^2, rad/s^3, each finite and > 0) from now on, with
@@ -339,18 +343,31 @@ class JerkLimitedPlanner:
         self._calculator = Calculator(self.n)
         return self._calculator.address, input_address(self._inp)
 
+    POOL = 4  # trajectories kept for the compiled re-plan (a plan in force, its successor, and a spare or two)
+
     def spare_address(self) -> int:
-        """The address of the trajectory the compiled re-plan plans into next (a new one after each `adopt_spare`)."""
-        if self._spare is None:
-            self._spare = ruckig.Trajectory(self.n)
-            self._spare_at = trajectory_address(self._spare)
-        return self._spare_at
+        """The address of the trajectory the compiled re-plan plans into next: one of the pool's whose segment is no
+        longer alive (nobody holds it: the plan it was part of was replaced), else a new one."""
+        spare = self._spare
+        if spare is not None and (spare[2] is None or spare[2]() is None):
+            return spare[1]
+        for entry in self._pool:
+            if entry[2] is None or entry[2]() is None:
+                self._spare = entry
+                return entry[1]
+        traj = ruckig.Trajectory(self.n)
+        self._spare = [traj, trajectory_address(traj), None]
+        if len(self._pool) < self.POOL:  # (more alive at once only if a caller keeps old plans: not pooled)
+            self._pool.append(self._spare)
+        return self._spare[1]
 
     def adopt_spare(self, min_duration: float) -> JerkLimited:
-        """The segment the compiled re-plan planned into the spare trajectory for min_duration (s): the spare is the
-        segment's from now on (the next re-plan gets a new one)."""
-        traj, self._spare = self._spare, None
-        return self._segment(traj, min_duration)
+        """The segment the compiled re-plan planned into the spare trajectory for min_duration (s): the trajectory is
+        the segment's while the segment lives."""
+        spare = self._spare
+        segment = self._segment(spare[0], min_duration)
+        spare[2] = weakref.ref(segment)
+        return segment
 
     def _planned(self, v: dict[str, list[float]], min_duration: float) -> JerkLimited:
         """Ruckig's plan of validated inputs v, or TrajectoryError."""

@@ -32,12 +32,9 @@ from pydantic import Field
 from ..validation import Frozen
 from ..world.ball import BallConfig, ForceModel
 from .estimator_kernels import (
-    crossing_sigma,
-    ekf_correct,
-    ekf_process_noise,
-    ekf_propagate,
+    ekf_crossing,
     ekf_start,
-    flight_to_plane,
+    ekf_step,
     paper_predict,
     paper_update,
 )
@@ -211,14 +208,6 @@ class DragKalman(GatedEstimator):
         self.t_last = t
         self.started = True
 
-    def _propagate(self, t: float) -> None:
-        dt = t - self.t_last
-        if dt <= 0.0:
-            return
-        ekf_process_noise(dt, self._accel_var, self._bias_var, self._q)
-        ekf_propagate(self.forces.k_drag, self.x, self.P, self._q, dt, self._f, self._tmp)
-        self.t_last = t
-
     def _update(self, t: float, position: np.ndarray) -> bool:
         """One measurement through the innovation gate (armed after gate_after samples)."""
         if self.first is None:
@@ -229,10 +218,14 @@ class DragKalman(GatedEstimator):
             self._start(t, position)
             self.count += 1
             return True
-        self._propagate(t)
+        dt = t - self.t_last
         x, y, z = position.tolist()
-        if not ekf_correct(self.x, self.P, self.R, x, y, z, self.count >= self.config.gate_after,
-                           self.config.gate_chi2, self._gain, self._tmp):
+        cfg = self.config
+        accepted = ekf_step(self.forces.k_drag, self.x, self.P, self._q, self.R, dt, self._accel_var, self._bias_var,
+                            x, y, z, self.count >= cfg.gate_after, cfg.gate_chi2, self._f, self._tmp, self._gain)
+        if not dt <= 0.0:  # (the predict ran: the state is at t)
+            self.t_last = t
+        if not accepted:
             self.rejected += 1
             return False
         self.count += 1
@@ -244,13 +237,12 @@ class DragKalman(GatedEstimator):
             return None
         warm = self._arrival
         guess = warm[1] - (self.t_last - warm[0]) if warm is not None and warm[2] == plane_x else -1.0
-        elapsed = flight_to_plane(self.forces.k_drag, self.x, plane_x, self.config.predict_step, guess, 1.0,
-                                  self._end)
+        elapsed = ekf_crossing(self.forces.k_drag, self.x, self.P, plane_x, self.config.predict_step, guess, 1.0,
+                               self._end, self._sigma)
         if elapsed < 0.0:
             self._arrival = None
             return None
         self._arrival = (self.t_last, elapsed, plane_x)
-        crossing_sigma(self.P, self.x, elapsed, self._sigma)
         sy, sz, sigma_t = self._sigma.tolist()
         confident = self.count >= self.config.min_samples and max(sy, sz) <= self.config.max_sigma
         return HitPrediction(np.array((plane_x, self._end[1], self._end[2])), self.t_last + elapsed - t_now,

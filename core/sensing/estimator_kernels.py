@@ -319,3 +319,23 @@ def crossing_sigma(p, x, horizon, out):
     out[0] = math.sqrt(var[1] + (x[4] * sigma_t) ** 2)
     out[1] = math.sqrt(var[2] + (x[5] * sigma_t) ** 2)
     out[2] = sigma_t
+
+
+@njit(cache=True)
+def ekf_step(k_drag, x, p, q, r, dt, accel_var, bias_var, z0, z1, z2, gated, gate_chi2, f, tmp, gain):
+    """One measurement (z0, z1, z2) m of the EKF in one call: unless dt <= 0 s, the step's Q (ekf_process_noise)
+    and the predict over dt (ekf_propagate); then the update through the gate (ekf_correct, its result)."""
+    if not dt <= 0.0:
+        ekf_process_noise(dt, accel_var, bias_var, q)
+        ekf_propagate(k_drag, x, p, q, dt, f, tmp)
+    return ekf_correct(x, p, r, z0, z1, z2, gated, gate_chi2, gain, tmp)
+
+
+@njit(cache=True)
+def ekf_crossing(k_drag, x, p, plane_x, max_step, guess, horizon, end, sigma):
+    """The crossing of x = plane_x in one call: flight_to_plane's time (s, or -1.0) and state in `end`, and, unless it
+    does not cross (-1.0), crossing_sigma's spread in sigma (3,) (NaN from a diverged filter's NaN time too)."""
+    elapsed = flight_to_plane(k_drag, x, plane_x, max_step, guess, horizon, end)
+    if not elapsed < 0.0:
+        crossing_sigma(p, x, elapsed, sigma)
+    return elapsed

@@ -293,6 +293,22 @@ def host_step(heads, layout, blobs, min_pixels, enc, outliers, p_outlier, top, f
 
 
 @njit(cache=True)
+def host_frame(layout, h, w, pixels, threshold, grey, bg, n, mask, grown, blobs, heads, min_pixels, enc, outliers,
+               p_outlier, top, f, c, servo, lost, mounts, cams, found):
+    """What the host computes from one frame pair, in one call: the moments of the windows in pixels (k, h, w) into
+    blobs (window_moments, on the first h w pixels of the flat scratch mask and grown), or, when pixels holds no
+    window (k = 0: neither camera sees the ball), every blob not found; then host_step (its arguments and result)."""
+    if pixels.shape[0] > 0:
+        window_moments(layout, h, w, pixels, threshold, grey, bg, n, mask[:h * w].reshape((h, w)),
+                       grown[:h * w].reshape((h, w)), blobs)
+    else:
+        for i in range(2):
+            blobs[i, FOUND] = 0.0
+    return host_step(heads, layout, blobs, min_pixels, enc, outliers, p_outlier, top, f, c, servo, lost, mounts,
+                     cams, found)
+
+
+@njit(cache=True)
 def _midpoint(mounts, d1, d2, found):
     """geometry.midpoint: the midpoint of the common perpendicular of the rays from mounts[0] along d1 and from
     mounts[1] along d2 (not unit) into found[:3], its length into found[3]."""

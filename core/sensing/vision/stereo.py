@@ -19,7 +19,6 @@ from .kernels import (
     BLOB_COLUMNS,
     CAM_COLUMNS,
     CAMERA_LOST,
-    FOUND,
     HEAD_COLUMNS,
     LAYOUT_COLUMNS,
     MEASURED,
@@ -30,11 +29,10 @@ from .kernels import (
     TILT,
     U0,
     V0,
-    host_step,
+    host_frame,
     layout_windows,
     render_windows,
     unit_rays,
-    window_moments,
 )
 
 # --- measurements ---------------------------------------------------------------------------------------------
@@ -209,6 +207,11 @@ class StereoVision:
         self._mask, self._grown = np.zeros(n * n, bool), np.zeros(n * n, bool)
         self._levels = (float(config.background_level), float(config.ball_level), float(2**config.bit_depth - 1),
                         float(config.threshold))
+        self._no_window = np.zeros((0, 1, 1))  # the pixels of a frame in which neither camera sees the ball
+        # host_frame's constants: (threshold, grey moments, background, image size) and (min pixels, outlier
+        # probability, the last pixel)
+        self._moment_constants = (self._levels[3], config.moments == "grey", self._levels[0], n)
+        self._host_constants = (config.min_pixels, config.outlier_probability, n - 1)
         self._frame: _Exposure | None = None  # the last exposure (kept for last_images)
         self._unprocessed = False  # whether `_frame` still waits for `process`
         self.last_status: Status = Status.PENDING
@@ -323,26 +326,23 @@ class StereoVision:
         if not self._unprocessed or exposure.t != t:
             raise InputError("vision.process", f"needs the frame exposed at t = {t} s: call expose(t, ...) first")
         self._unprocessed = False
-        if exposure.stack is not None:  # the moments of both windows (into self._blobs)
-            _, h, w = exposure.stack.shape
-            window_moments(self._layout, h, w, exposure.stack, self._levels[3], self.config.moments == "grey",
-                           self._levels[0], self.config.image_size, self._mask[:h * w].reshape(h, w),
-                           self._grown[:h * w].reshape(h, w), self._blobs)
-        else:
-            self._blobs[:, FOUND] = 0.0
+        stack = self._no_window if exposure.stack is None else exposure.stack
+        _, h, w = stack.shape
+        threshold, grey, bg, n = self._moment_constants
+        min_pixels, p_outlier, top = self._host_constants
         draws = self._draws
         row = draws.take()
-        cfg = self.config
-        found = host_step(self._heads, self._layout, self._blobs, cfg.min_pixels, draws.encoder[row],
-                          draws.outlier[row], cfg.outlier_probability, cfg.image_size - 1, self._f, self._c,
-                          self._servo, exposure.blind[0] or exposure.blind[1], self._believed_mounts,
-                          self._cam_rows, self._found)
+        # the moments of both windows (into self._blobs), then the host's step (heads, outliers, stereo)
+        found = host_frame(self._layout, h, w, stack, threshold, grey, bg, n, self._mask, self._grown, self._blobs,
+                           self._heads, min_pixels, draws.encoder[row], draws.outlier[row], p_outlier, top, self._f,
+                           self._c, self._servo, exposure.blind[0] or exposure.blind[1], self._believed_mounts,
+                           self._cam_rows, self._found)
         captured, status = None, _STATUS_OF[found]
         if found == MEASURED:
             (u0, v0, pan0, tilt0, n0, part0, out0), (u1, v1, pan1, tilt1, n1, part1, out1) = self._cam_rows.tolist()
             x, y, z, gap = self._found.tolist()
-            captured = (t, (x, y, z), gap, (u0, v0, pan0, tilt0, int(n0), bool(part0), bool(out0)),
-                        (u1, v1, pan1, tilt1, int(n1), bool(part1), bool(out1)))
+            captured = (t, (x, y, z), gap, CameraMeasurement(u0, v0, pan0, tilt0, int(n0), bool(part0), bool(out0)),
+                        CameraMeasurement(u1, v1, pan1, tilt1, int(n1), bool(part1), bool(out1)))
         if self._drop_frame(draws.drop[row]) and captured is not None:
             captured, status = None, Status.DROPPED
         return self._deliver(t, captured, status, draws.spike[row])
@@ -379,8 +379,8 @@ class StereoVision:
         t_capture, p, gap, cam0, cam1 = m
         position = np.array(p)
         position.setflags(write=False)
-        cams = (CameraMeasurement(*cam0), CameraMeasurement(*cam1))
-        return StereoMeasurement(t_capture, t, position, gap, cams, cam0[5] or cam1[5], cam0[6] or cam1[6])
+        return StereoMeasurement(t_capture, t, position, gap, (cam0, cam1), cam0.partial or cam1.partial,
+                                 cam0.outlier or cam1.outlier)
 
     # -- debug --
 
