@@ -27,6 +27,11 @@ def ruckig_include() -> Path:
     return include
 
 
+def ruckig_version() -> str:
+    """The version of the ruckig wheel built against (its headers)."""
+    return distribution("ruckig").version
+
+
 def cmeel_include(wheel: str, sub: str, header: str) -> Path:
     """The C++ headers a cmeel wheel (a build requirement in pyproject.toml) installs under cmeel.prefix/include."""
     include = Path(distribution(wheel).locate_file(Path("cmeel.prefix") / "include" / sub))
@@ -47,7 +52,10 @@ ruckig_glue = Extension(
     sources=["core/planning/ruckig_glue.cpp", "core/planning/ruckig_solvers.cpp",
              str(NANOBIND / "src" / "nb_combined.cpp")],
     include_dirs=[*NANOBIND_INCLUDES, str(ruckig_include())],
-    extra_compile_args=[*FLAGS, "-DWITH_CLOUD_CLIENT"],  # as the ruckig binding is built (its CMake config)
+    # WITH_CLOUD_CLIENT as the ruckig binding is built (its CMake config); the version built against, which the glue
+    # checks at import (its calculate calls the binding's step solvers on objects laid out by these headers)
+    extra_compile_args=[*FLAGS, "-DWITH_CLOUD_CLIENT", f'-DBATBOT_RUCKIG_VERSION="{ruckig_version()}"'],
+    libraries=["dl"],  # dlopen/dlsym (in libc itself from glibc 2.34 on)
     language="c++",
 )
 

@@ -299,6 +299,29 @@ def test_a_ruckig_swing_s_compiled_tick_is_the_step_by_step_one(robot, seed, ste
     assert cu.j23_motor == ou.j23_motor
 
 
+def test_ruckig_plans_kept_by_a_caller_stay_as_they_were_planned(robot):
+    """The compiled re-plan plans into its pooled trajectories again once the segment holding one is gone: a caller
+    that keeps every plan of a swing finds each as it was planned (none planned into again), and a swing whose old
+    plans nobody keeps plans into a few trajectories only."""
+    keeper, other = planner_for(robot, variant="ruckig"), planner_for(robot, variant="ruckig")
+    point = lambda s: NOMINAL + np.array([0.0, 0.02 * s, 0.05 * s])  # noqa: E731
+    grid = np.linspace(0.0, T_B, 7)
+    kept, trajectories = [], {}
+    for k in range(int(round(T_B / TICK))):
+        t = k * TICK
+        estimate = HitEstimate(point(t), T_B - t)
+        keeper.tick(t, estimate)
+        other.tick(t, estimate)
+        if not kept or kept[-1][0] is not keeper.plan:
+            kept.append((keeper.plan, keeper.plan.evaluate(grid)))
+        traj = other.plan.ht._traj
+        trajectories[id(traj)] = traj  # (held here, so that no id is reused; the pool watches the segments)
+    assert len(kept) > 20 and other.replans == keeper.replans
+    for plan, states in kept:
+        assert all(a.tobytes() == b.tobytes() for a, b in zip(plan.evaluate(grid), states, strict=True))
+    assert len(trajectories) <= other.plan.planners["ht"].POOL + 1  # the pool's, and the first plan's own
+
+
 def test_a_ruckig_re_plan_beyond_the_common_case_takes_the_step_by_step_path(robot):
     """A re-plan whose target velocity is beyond the bound (the swing's c_v raised after its start) is not the
     compiled tick's: the step-by-step path takes the tick, keeps the plan with the checks' words (HT_PLAN_KEPT), and

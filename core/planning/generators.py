@@ -295,7 +295,9 @@ class JerkLimitedGenerator:
             except TrajectoryError as exc:
                 return None, Refusal(RefusalKind.NO_TRAJECTORY, t, detail=str(exc))
             late = max(sw.lateness, ht.lateness)
-            if late > TICK:  # gentler bounds only make it later: this point is out of reach in the time
+            # gentler bounds only make it later: this point is out of reach in the time (and so no plan in force is
+            # ever more than a tick late, which the compiled tick's SAME_TARGET relies on: kernels.py)
+            if late > TICK:
                 return None, Refusal(RefusalKind.NO_TRAJECTORY, t, value=r.duration + late, limit=r.duration,
                                      detail=f"the jerk-limited swing needs {late * 1e3:.0f} ms more than "
                                             f"{r.duration:.3f} s")
@@ -312,10 +314,10 @@ class JerkLimitedGenerator:
         target = new_ht.tolist()
         if target == q_b[HT].tolist():
             return plan  # same target: the current plan already ends there on time
-        start = max(s - TICK, 0.0)
+        start, min_duration = replan_window(plan, s)
         # from the state at `start` as Ruckig gives it, each entry + 0.0 as `_segment` adds zeros (-0.0 -> 0.0)
         ht = plan.planners["ht"].replan_from(plan.ht, start - plan.ht_start, target, request.c_v[HT].tolist(),
-                                             request.c_a[HT].tolist(), max(plan.duration - start, 0.0))
+                                             request.c_a[HT].tolist(), min_duration)
         self.lateness.append(ht.lateness)
         return JerkLimitedPlan(plan.sw, ht, start, plan.duration, plan.scale, plan.planners)
 
@@ -326,8 +328,8 @@ class JerkLimitedGenerator:
         if not taken:
             self.lateness.append(lateness)
             return plan
-        start = max(s - TICK, 0.0)
-        ht = plan.planners["ht"].adopt_spare(max(plan.duration - start, 0.0))
+        start, min_duration = replan_window(plan, s)
+        ht = plan.planners["ht"].adopt_spare(min_duration)
         self.lateness.append(ht.lateness)
         return JerkLimitedPlan(plan.sw, ht, start, plan.duration, plan.scale, plan.planners)
 
@@ -337,6 +339,14 @@ class JerkLimitedGenerator:
         planner = self.planners(scale)["all"]
         return planner.plan(q0, v0, np.clip(a0, -planner.a_max, planner.a_max), q_rest, np.zeros(4), np.zeros(4),
                             duration)
+
+
+def replan_window(plan: JerkLimitedPlan, s: float) -> tuple[float, float]:
+    """(start, minimum duration) in s of a Ruckig HT re-plan at swing time s: from the state commanded a tick before
+    (not before the swing's start), for the time left from then (kernels.jerk_limited_replan_tick computes the same
+    two floats for the compiled tick)."""
+    start = max(s - TICK, 0.0)
+    return start, max(plan.duration - start, 0.0)
 
 
 VARIANTS = ("quintic", "septic", "ruckig")

@@ -205,7 +205,8 @@ def _one_line(exc: BaseException) -> str:
 
 
 class JerkLimitedPlanner:
-    """Plans jerk-limited segments for fixed limits, reusing one Ruckig instance (the 1 kHz path).
+    """Plans jerk-limited segments for fixed limits, reusing one Ruckig instance (and, for the compiled swing tick's
+    re-plan, the glue's Calculator: replan_addresses).
 
     The limits are validated once; each `plan` checks only what can change per call. Not thread-safe.
     """
@@ -311,7 +312,8 @@ class JerkLimitedPlanner:
 
     def plan_lists(self, rows: list[list[float]], min_duration: float) -> JerkLimited:
         """`plan` from the six inputs already as n-float lists (q0, v0, a0, qb, vb, ab): the 1 kHz re-plan, whose
-        start state comes from Ruckig as lists. The same checks and errors as `plan`."""
+        start state comes from Ruckig as lists (the step-by-step path's; the compiled tick's oracle). The same checks
+        and errors as `plan`."""
         if len(rows) == 6 and all(len(row) == self.n for row in rows) and self._fine(rows):
             v = dict(zip(("q0", "v0", "a0", "qb", "vb", "ab"), rows, strict=True))
             _check_not_mirror_arc(v)
@@ -321,9 +323,10 @@ class JerkLimitedPlanner:
     def replan_from(self, segment: JerkLimited, t: float, qb: list[float], vb: list[float], ab: list[float],
                     min_duration: float) -> JerkLimited:
         """`plan_lists` from `segment`'s state at time t (s, clamped to its [0, duration], each entry + 0.0) to
-        (qb, vb, ab) (n-float lists; rad, rad/s, rad/s^2) in >= min_duration s: the 1 kHz re-plan. Ruckig's input is
-        built in place in C++ (ruckig_glue.cpp), which also tests the common case of plan_lists' checks; anything
-        else goes through plan_lists itself. The same plan, checks and errors as plan_lists on those lists."""
+        (qb, vb, ab) (n-float lists; rad, rad/s, rad/s^2) in >= min_duration s: the step-by-step 1 kHz re-plan (the
+        compiled tick's oracle, and its fallback). Ruckig's input is built in place in C++ (ruckig_glue.cpp), which
+        also tests the common case of plan_lists' checks; anything else goes through plan_lists itself. The same
+        plan, checks and errors as plan_lists on those lists."""
         inp = self._inp
         if replan_input(inp, segment._traj, t, qb, vb, ab, min_duration) != INPUT_OK:
             return self.plan_lists([inp.current_position, inp.current_velocity, inp.current_acceleration, qb, vb, ab],

@@ -127,7 +127,7 @@ class Calculator {
         if (in.degrees_of_freedom != dofs_ || traj.degrees_of_freedom != dofs_) {
             throw nb::value_error("Calculator.calculate: the input and the trajectory must have its joints");
         }
-        if (!in.validate<true>(false, true)) return static_cast<int>(ruckig::Result::ErrorInvalidInput);
+        in.validate<true>(false, true);  // (throws on an invalid input, as the binding's calculate)
         bool interrupted = false;
         return static_cast<int>(target_.calculate<true>(in, traj, -1.0, interrupted));
     }
@@ -195,8 +195,15 @@ extern "C" int64_t batbot_side_by_side(uintptr_t a, uintptr_t b, double b_start,
 
 NB_MODULE(_ruckig_glue, m) {
     m.doc() = "The Ruckig re-plan's per-tick glue on the ruckig binding's own objects (see ruckig_glue.cpp).";
-    // the binding's step solvers for Calculator, from the binding Python has loaded
-    const std::string path = nb::cast<std::string>(nb::module_::import_("ruckig").attr("__file__"));
+    // the binding's step solvers for Calculator, from the binding Python has loaded: the version built against only
+    // (the solvers fill objects laid out by its headers)
+    nb::module_ ruckig_module = nb::module_::import_("ruckig");
+    const std::string version = nb::cast<std::string>(ruckig_module.attr("__version__"));
+    if (version != BATBOT_RUCKIG_VERSION) {
+        throw nb::import_error(("batbot's Ruckig glue was built against ruckig " BATBOT_RUCKIG_VERSION ", not "
+                                + version + ": reinstall batbot (make install)").c_str());
+    }
+    const std::string path = nb::cast<std::string>(ruckig_module.attr("__file__"));
     if (const std::string missing = batbot::bind_ruckig_solvers(path.c_str()); !missing.empty()) {
         throw nb::import_error(("batbot's Ruckig glue cannot use the ruckig binding: " + missing).c_str());
     }

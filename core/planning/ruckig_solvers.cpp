@@ -66,7 +66,10 @@ std::string bind_ruckig_solvers(const char* binding_path) {
     if (binding == nullptr) return std::string("the ruckig binding is not loaded: ") + binding_path;
     for (int i = 0; i < COUNT; ++i) {
         solvers[i] = dlsym(binding, SYMBOLS[i]);
-        if (solvers[i] == nullptr) return std::string("the ruckig binding exports no ") + SYMBOLS[i];
+        if (solvers[i] == nullptr) {
+            dlclose(binding);
+            return std::string("the ruckig binding exports no ") + SYMBOLS[i];
+        }
     }
     dlclose(binding);  // (NOLOAD took a reference: the binding stays loaded by Python)
     return "";

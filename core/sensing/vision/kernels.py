@@ -1,5 +1,5 @@
 """The compiled 1 kHz vision kernels (numba, cached once per machine): both cameras' windows laid out, rendered
-into preallocated buffers and their moments taken, in two calls per tick.
+into preallocated buffers (one call per tick) and their moments taken with the host's step (one more: host_frame).
 
 The model is exactly `render.window_geometry` + the stacked numpy renderer and moments kept as the tests' oracles
 (tests/vision_reference.py: `render_stack`, `stack_moments`): the same window boxes, the same common window size
