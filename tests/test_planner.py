@@ -274,17 +274,27 @@ def test_a_ruckig_swing_s_compiled_tick_is_the_step_by_step_one(robot, seed, ste
     oracle = planner_for(robot, variant="ruckig", ruckig_bounds=bounds)
     assert compiled._compiled_ruckig
     oracle._compiled_ruckig = False
+    stepwise, now = [], [0.0]  # the trial times (s) of the compiled planner's re-plans left to the step-by-step path
     for k in range(ticks):
-        t = k * TICK
+        t = now[0] = k * TICK
         point = walk[k] + (offset[jump] if t >= jump_at else 0.0)
         estimate = HitEstimate(point, T_B - t, bool(confident[k]))
         a, b = compiled.tick(t, estimate), oracle.tick(t, estimate)
+        if k == 0:  # (the swing starts at t = 0: its HT planner's Python re-plan, counted from now on)
+            ht = compiled.plan.planners["ht"]
+            replan_from = ht.replan_from
+            ht.replan_from = lambda *args, f=replan_from: stepwise.append(now[0]) or f(*args)
         for x, y in ((a.q, b.q), (a.qd, b.qd), (a.qdd, b.qdd)):
             assert x.tobytes() == y.tobytes()
         assert (a.q5, a.phase) == (b.q5, b.phase)
         if a.phase is Phase.DONE:
             break
     assert "replan_addresses" in compiled.first_plan.planners["ht"].__dict__  # the compiled re-plan ran
+    # and took every re-plan of the swing (the impact tick's is the step-by-step path's) but those it cannot plan,
+    # which the step-by-step path refuses (HT_PLAN_KEPT)
+    before_impact = compiled.planned_impact - 1e-9
+    kept = sum(e.name is EventKind.HT_PLAN_KEPT and e.t < before_impact for e in compiled.events)
+    assert sum(t < before_impact for t in stepwise) == kept
     assert compiled.replans == oracle.replans > 0 and compiled.events == oracle.events
     assert compiled.kept == oracle.kept and compiled.violations == oracle.violations
     assert compiled.lateness == oracle.lateness

@@ -49,7 +49,7 @@ class CompiledSwingTicks:
         refuse that). False, with nothing changed, when the point has no hand posture, or the re-plan's inputs are
         not the common case, or Ruckig did not plan: the step-by-step path then takes the tick, and records why."""
         n = self.config.check_samples_per_tick
-        stride = max(int(round((self.duration - s) / TICK)) // n, 1)
+        stride = self._check_stride(s)
         plan, q_b, c, checker, request = self.plan, self.q_b, self.command, self.checker, self._request
         ht_planner = plan.planners["ht"]
         calculator, ruckig_input = ht_planner.replan_addresses
@@ -63,8 +63,7 @@ class CompiledSwingTicks:
             margin)
         if outcome != REPLANNED and outcome != SAME_TARGET and outcome != REPLAN_LATE:
             return False
-        self.replans += 1
-        self.hit_points.append((s, np.array(point, float)))
+        self._record_replan(s, point)
         if outcome == REPLAN_LATE:
             self.generator.replanned(plan, s, lateness, taken=False)
             self._replan_late(s, lateness)
@@ -83,7 +82,7 @@ class CompiledSwingTicks:
         point has no re-plan (no hand posture within the limits, or a non-finite shift): the step-by-step path then
         takes the tick, and records why."""
         n = self.config.check_samples_per_tick
-        stride = max(int(round((self.duration - s) / TICK)) // n, 1)
+        stride = self._check_stride(s)
         plan, q_b, c, checker = self.plan, self.q_b, self.command, self.checker
         poly = plan.polynomial
         replan = point is not None
@@ -104,8 +103,7 @@ class CompiledSwingTicks:
         if status != WITHIN_LIMITS:
             return False
         if replan:  # (the kernel moved q_b's HT joints and q5 to the hand posture's)
-            self.replans += 1
-            self.hit_points.append((s, np.array(point, float)))
+            self._record_replan(s, point)
             self.plan = PolynomialPlan(poly.with_stack(stack), plan.duration)
             c.q5 = float(q_b[4])
         self._grid_offset += 1

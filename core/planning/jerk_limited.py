@@ -155,6 +155,22 @@ class JerkLimited:
         return np.take_along_axis(jerks[None, :, :], k[:, :, None], axis=2)[:, :, 0]
 
 
+class _Pooled:
+    """A trajectory of JerkLimitedPlanner's pool, its address, and a weak reference to the segment holding it."""
+
+    __slots__ = ("trajectory", "address", "segment")
+
+    def __init__(self, trajectory: ruckig.Trajectory):
+        self.trajectory = trajectory
+        self.address = trajectory_address(trajectory)
+        self.segment: weakref.ref | None = None
+
+    @property
+    def free(self) -> bool:
+        """No live segment holds the trajectory: it can be planned into again."""
+        return self.segment is None or self.segment() is None
+
+
 def _check_limits(v: dict[str, np.ndarray]) -> None:
     """Positive limits, and a target inside them; raise TrajectoryError naming the first violation."""
     for name, unit in (("v_max", "rad/s"), ("a_max", "rad/s^2"), ("j_max", "rad/s^3")):
@@ -223,10 +239,10 @@ class JerkLimitedPlanner:
         self._otg = ruckig.Ruckig(self.n)
         self._inp = ruckig.InputParameter(self.n)
         self._inp.max_velocity, self._inp.max_acceleration, self._inp.max_jerk = self.v_max, self.a_max, self.j_max
-        # The compiled re-plan's trajectories (spare_address): [trajectory, its address, a weak reference to the
-        # segment that holds it, or None]; one whose segment is gone is planned into again (no allocation per tick).
-        self._pool: list[list] = []
-        self._spare: list | None = None
+        # The compiled re-plan's trajectories (spare_address): one whose segment is gone is planned into again (no
+        # allocation per tick); `_spare` is the one the next re-plan plans into.
+        self._pool: list[_Pooled] = []
+        self._spare: _Pooled | None = None
 
     def rebound(self, a_max: np.ndarray, j_max: np.ndarray) -> None:
         """Plan with new acceleration and jerk bounds ((n,) rad/s^2, rad/s^3, each finite and > 0) from now on, with
@@ -351,25 +367,20 @@ class JerkLimitedPlanner:
     def spare_address(self) -> int:
         """The address of the trajectory the compiled re-plan plans into next: one of the pool's whose segment is no
         longer alive (nobody holds it: the plan it was part of was replaced), else a new one."""
-        spare = self._spare
-        if spare is not None and (spare[2] is None or spare[2]() is None):
-            return spare[1]
-        for entry in self._pool:
-            if entry[2] is None or entry[2]() is None:
-                self._spare = entry
-                return entry[1]
-        traj = ruckig.Trajectory(self.n)
-        self._spare = [traj, trajectory_address(traj), None]
-        if len(self._pool) < self.POOL:  # (more alive at once only if a caller keeps old plans: not pooled)
-            self._pool.append(self._spare)
-        return self._spare[1]
+        spare = next((entry for entry in self._pool if entry.free), None)
+        if spare is None:
+            spare = _Pooled(ruckig.Trajectory(self.n))
+            if len(self._pool) < self.POOL:  # (more alive at once only if a caller keeps old plans: not pooled)
+                self._pool.append(spare)
+        self._spare = spare
+        return spare.address
 
     def adopt_spare(self, min_duration: float) -> JerkLimited:
         """The segment the compiled re-plan planned into the spare trajectory for min_duration (s): the trajectory is
         the segment's while the segment lives."""
         spare = self._spare
-        segment = self._segment(spare[0], min_duration)
-        spare[2] = weakref.ref(segment)
+        segment = self._segment(spare.trajectory, min_duration)
+        spare.segment = weakref.ref(segment)
         return segment
 
     def _planned(self, v: dict[str, list[float]], min_duration: float) -> JerkLimited:

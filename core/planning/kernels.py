@@ -29,7 +29,7 @@ SHIFT_NOT_FINITE = -3  # polynomial_tick: the re-plan's shift is not finite (han
 REPLANNED = 10  # the new HT segment is taken
 SAME_TARGET = 11  # the hand posture's HT joints are the plan's target: the plan is kept as it is
 REPLAN_LATE = 12  # the new segment would end more than a tick late: the plan is kept
-REPLAN_IN_PYTHON = 13  # not the common case, or Ruckig did not plan: the step-by-step path takes the tick
+REPLAN_STEP_BY_STEP = 13  # not the common case, or Ruckig did not plan: the step-by-step path takes the tick
 
 # The dynamics check's C++ (dynamics_glue.cpp, batbot_sample_check) for the kernels: its address registered under its
 # name for the machine code numba compiles (and loads from its cache: the code refers to the name, not the address).
@@ -171,7 +171,7 @@ def jerk_limited_replan_tick(point, upper_arm, a, sign, lo5, hi5, hand, q_b, cal
 
     Returns (outcome, the number of times, whether nothing broke a limit, the re-plan's lateness s): the outcome is
     REPLANNED, SAME_TARGET or REPLAN_LATE after a tick taken, or hand_solution's status (no hand posture) or
-    REPLAN_IN_PYTHON with nothing changed but the scratch (hand, target, durations, the input, the spare)."""
+    REPLAN_STEP_BY_STEP with nothing changed but the scratch (hand, target, durations, the input, the spare)."""
     status = hand_solution(point, q_b[0], q_b[1], upper_arm, a, sign, lo5, hi5, True, hand)
     if status != WITHIN_LIMITS:
         return status, 0, False, 0.0
@@ -182,7 +182,7 @@ def jerk_limited_replan_tick(point, upper_arm, a, sign, lo5, hi5, hand, q_b, cal
         target[0], target[1] = hand[2], hand[3]
         if ruckig_replan(calculator, ruckig_input, ht, start - ht_start, target.ctypes, c_v[2:].ctypes,
                          c_a[2:].ctypes, min_duration, spare, durations.ctypes) != REPLAN_OK:
-            return REPLAN_IN_PYTHON, 0, False, 0.0
+            return REPLAN_STEP_BY_STEP, 0, False, 0.0
         lateness = max(durations[0] - min_duration, 0.0)
         if lateness > tick:
             outcome = REPLAN_LATE

@@ -347,8 +347,7 @@ class HybridPlanner(CompiledSwingTicks):
             self.kept.append(Refusal.of_reach(exc, self.swing_start + s))
             self._event(self.swing_start + s, EventKind.HT_TARGET_KEPT, str(exc))
             return
-        self.replans += 1
-        self.hit_points.append((s, np.array(point, float)))
+        self._record_replan(s, point)
         try:
             plan = self.generator.retarget(self.plan, s, q_b[:4], hand.q[HT], self._request)
         except TrajectoryError as exc:
@@ -363,6 +362,16 @@ class HybridPlanner(CompiledSwingTicks):
         q_b[4] = hand.q5
         self.command.q5 = hand.q5
 
+    def _record_replan(self, s: float, point: np.ndarray) -> None:
+        """A re-plan at swing time s toward the estimate's `point` (m), with a hand posture for it (taken or not)."""
+        self.replans += 1
+        self.hit_points.append((s, np.array(point, float)))
+
+    def _check_stride(self, s: float) -> int:
+        """Ticks between the remaining plan's check samples at swing time s: (ticks left) // check_samples_per_tick,
+        at least 1."""
+        return max(int(round((self.duration - s) / TICK)) // self.config.check_samples_per_tick, 1)
+
     def _replan_late(self, s: float, lateness: float) -> None:
         """A re-plan at swing time s that would end `lateness` s (> a tick) after the planned impact is not taken."""
         self.kept.append(Refusal(RefusalKind.NO_TRAJECTORY, self.swing_start + s, value=lateness, limit=0.0,
@@ -375,8 +384,7 @@ class HybridPlanner(CompiledSwingTicks):
         plan on a grid of stride (time left) / n that rotates by one tick per tick (over `stride` ticks
         every remaining millisecond is checked once); one evaluation and one check for all of them."""
         n = self.config.check_samples_per_tick
-        ticks_left = int(round((self.duration - s) / TICK))
-        stride = max(ticks_left // n, 1)
+        stride = self._check_stride(s)
         offset = self._grid_offset % stride
         self._grid_offset += 1
         if self._compiled_ruckig:  # the plan's evaluation, the command and the check in one compiled call

@@ -94,23 +94,32 @@ void side_by_side(const Trajectory& a, const Trajectory& b, double b_start, Time
 // A re-plan's input, in place: the current state from `from` at time t (s, clamped to its [0, duration]), each entry
 // + 0.0 (-0.0 -> 0.0, as the Python path adds it), the target (qb, vb, ab) and the minimum duration (s). Returns
 // INPUT_OK, or INPUT_CHECK_IN_PYTHON when the inputs are not the common case (the input is filled all the same).
-int replan_input(Input& in, const Trajectory& from, double t, const std::vector<double>& qb,
-                 const std::vector<double>& vb, const std::vector<double>& ab, double min_duration) {
+// (The targets are in.degrees_of_freedom doubles each, from the trajectory's joints; the input's vectors keep their
+// storage: nothing is allocated, as the compiled re-plan runs this every tick.)
+int fill_replan_input(Input& in, const Trajectory& from, double t, const double* qb, const double* vb, const double* ab,
+                      double min_duration) {
     const size_t n = in.degrees_of_freedom;
-    if (from.degrees_of_freedom != n || qb.size() != n || vb.size() != n || ab.size() != n) {
-        throw nb::value_error("replan_input: the trajectory, the targets and the input must have the same joints");
-    }
     from.at_time(clamped(t, from.get_duration()), in.current_position, in.current_velocity, in.current_acceleration);
     for (size_t j = 0; j < n; ++j) {
         in.current_position[j] += 0.0;
         in.current_velocity[j] += 0.0;
         in.current_acceleration[j] += 0.0;
     }
-    in.target_position = qb;
-    in.target_velocity = vb;
-    in.target_acceleration = ab;
+    in.target_position.assign(qb, qb + n);
+    in.target_velocity.assign(vb, vb + n);
+    in.target_acceleration.assign(ab, ab + n);
     in.minimum_duration = min_duration;
     return common_case(in) ? INPUT_OK : INPUT_CHECK_IN_PYTHON;
+}
+
+// fill_replan_input from Python (JerkLimitedPlanner.replan_from), its joints checked.
+int replan_input(Input& in, const Trajectory& from, double t, const std::vector<double>& qb,
+                 const std::vector<double>& vb, const std::vector<double>& ab, double min_duration) {
+    const size_t n = in.degrees_of_freedom;
+    if (from.degrees_of_freedom != n || qb.size() != n || vb.size() != n || ab.size() != n) {
+        throw nb::value_error("replan_input: the trajectory, the targets and the input must have the same joints");
+    }
+    return fill_replan_input(in, from, t, qb.data(), vb.data(), ab.data(), min_duration);
 }
 
 // Ruckig's calculate of a state-to-state trajectory, as the binding's Ruckig(n).calculate(input, trajectory) runs it
@@ -119,8 +128,6 @@ int replan_input(Input& in, const Trajectory& from, double t, const std::vector<
 class Calculator {
   public:
     explicit Calculator(size_t dofs) : dofs_(dofs), target_(dofs) {}
-
-    size_t dofs() const { return dofs_; }
 
     // Ruckig's Result (an int), or throws ruckig::RuckigError as the binding's calculate does.
     int calculate(const Input& in, Trajectory& traj) {
@@ -158,11 +165,10 @@ extern "C" int64_t batbot_ruckig_replan(uintptr_t calculator, uintptr_t input, u
         auto& calc = *reinterpret_cast<Calculator*>(calculator);
         auto& in = *reinterpret_cast<Input*>(input);
         auto& traj = *reinterpret_cast<Trajectory*>(out);
+        const auto& start = *reinterpret_cast<const Trajectory*>(from);
         const size_t n = in.degrees_of_freedom;
-        const std::vector<double> q(qb, qb + n), v(vb, vb + n), a(ab, ab + n);
-        if (replan_input(in, *reinterpret_cast<const Trajectory*>(from), t, q, v, a, min_duration) != INPUT_OK) {
-            return REPLAN_IN_PYTHON;
-        }
+        if (start.degrees_of_freedom != n || traj.degrees_of_freedom != n) return REPLAN_IN_PYTHON;
+        if (fill_replan_input(in, start, t, qb, vb, ab, min_duration) != INPUT_OK) return REPLAN_IN_PYTHON;
         if (!planned(calc.calculate(in, traj))) return REPLAN_IN_PYTHON;
         durations[0] = traj.get_duration();
         const auto& independent = traj.get_independent_min_durations();
@@ -209,7 +215,6 @@ NB_MODULE(_ruckig_glue, m) {
     }
     nb::class_<Calculator>(m, "Calculator")
         .def(nb::init<size_t>(), nb::arg("dofs"))
-        .def_prop_ro("degrees_of_freedom", &Calculator::dofs)
         .def("calculate", &Calculator::calculate, nb::arg("input"), nb::arg("trajectory"))
         .def_prop_ro("address", [](const Calculator& c) { return reinterpret_cast<uintptr_t>(&c); });
     m.def("input_address", [](const Input& in) { return reinterpret_cast<uintptr_t>(&in); }, nb::arg("input"));
