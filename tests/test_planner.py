@@ -309,6 +309,42 @@ def test_a_ruckig_swing_s_compiled_tick_is_the_step_by_step_one(robot, seed, ste
     assert cu.j23_motor == ou.j23_motor
 
 
+def _plan_state(plan) -> tuple:
+    """What a plan is, as bytes and floats: a polynomial's stack, or Ruckig's segments' durations and HT start."""
+    if hasattr(plan, "polynomial"):
+        return (plan.polynomial.stack.tobytes(), plan.polynomial.end_stack.tobytes(), plan.duration)
+    segments = tuple((s.duration, s.requested_duration, s.independent_min_durations) for s in (plan.sw, plan.ht))
+    return (*segments, plan.ht_start, plan.duration, plan.scale)
+
+
+@pytest.mark.parametrize("variant", ["quintic", "septic", "ruckig"])
+def test_the_plan_built_from_the_compiled_ticks_live_state_is_the_step_by_step_one(robot, variant):
+    """A compiled re-plan builds no plan object; `plan` builds it from the live state when read. Read after every
+    tick, it is the plan the step-by-step path built on that tick (same numbers, same evaluation); and reading it
+    changes nothing: a compiled planner whose plan is read every tick and one whose plan is never read mid-swing
+    command the same swing, bit for bit."""
+    reader, blind, oracle = (planner_for(robot, variant=variant) for _ in range(3))
+    oracle._compiled_swing = oracle._compiled_ruckig = False
+    point = lambda s: NOMINAL + np.array([0.0, 0.03 * s, 0.08 * s])  # noqa: E731
+    grid = np.linspace(0.0, T_B, 9)
+    read = 0
+    for k in range(int(round((T_B + 0.1) / TICK))):
+        t = k * TICK
+        estimate = HitEstimate(point(t), T_B - t)
+        commands = [p.tick(t, estimate) for p in (reader, blind, oracle)]
+        for field in ("q", "qd", "qdd"):
+            a, b, c = (getattr(cmd, field).tobytes() for cmd in commands)
+            assert a == b == c
+        if reader.phase is Phase.SWING:
+            ours, theirs = reader.plan, oracle.plan
+            assert _plan_state(ours) == _plan_state(theirs)
+            assert all(x.tobytes() == y.tobytes() for x, y in zip(ours.evaluate(grid), theirs.evaluate(grid),
+                                                                    strict=True))
+            read += 1
+    assert read > 100 and reader.replans == blind.replans == oracle.replans > 100
+    assert reader.events == blind.events == oracle.events and reader.lateness == blind.lateness == oracle.lateness
+
+
 def test_ruckig_plans_kept_by_a_caller_stay_as_they_were_planned(robot):
     """The compiled re-plan plans into its pooled trajectories again once the segment holding one is gone: a caller
     that keeps every plan of a swing finds each as it was planned (none planned into again), and a swing whose old

@@ -321,17 +321,17 @@ class JerkLimitedGenerator:
         self.lateness.append(ht.lateness)
         return JerkLimitedPlan(plan.sw, ht, start, plan.duration, plan.scale, plan.planners)
 
-    def replanned(self, plan: JerkLimitedPlan, s: float, lateness: float, taken: bool) -> JerkLimitedPlan:
-        """After the compiled re-plan at swing time s (kernels.jerk_limited_replan_tick: retarget's re-plan, in C++,
-        into the HT planner's spare trajectory), its lateness (s) recorded as retarget records it; the plan with the
-        new HT segment if `taken`, else `plan`."""
-        if not taken:
-            self.lateness.append(lateness)
-            return plan
-        start, min_duration = replan_window(plan, s)
-        ht = plan.planners["ht"].adopt_spare(min_duration)
-        self.lateness.append(ht.lateness)
-        return JerkLimitedPlan(plan.sw, ht, start, plan.duration, plan.scale, plan.planners)
+    def replanned(self, lateness: float) -> None:
+        """After a compiled re-plan (kernels.jerk_limited_replan_tick: retarget's re-plan, in C++, into the HT
+        planner's spare trajectory), taken or not, its lateness (s) recorded as retarget records it."""
+        self.lateness.append(lateness)
+
+    @staticmethod
+    def plan_in_force(base: JerkLimitedPlan, ht_start: float, min_duration: float) -> JerkLimitedPlan:
+        """The plan of `base`'s swing whose HT segment is the HT planner's trajectory in force (a compiled re-plan's,
+        taken), starting at swing time ht_start s and planned for min_duration s."""
+        ht = base.planners["ht"].segment_in_force(min_duration)
+        return JerkLimitedPlan(base.sw, ht, ht_start, base.duration, base.scale, base.planners)
 
     def follow_through(self, q0, v0, a0, j0, q_rest, duration: float, scale: float = 1.0):
         """To rest at q_rest in (at least) `duration` s at the swing's bound scale (the impact's jerk is not

@@ -243,6 +243,7 @@ class JerkLimitedPlanner:
         # allocation per tick); `_spare` is the one the next re-plan plans into.
         self._pool: list[_Pooled] = []
         self._spare: _Pooled | None = None
+        self._in_force: _Pooled | None = None  # the pool's trajectory a taken compiled re-plan left in force
 
     def rebound(self, a_max: np.ndarray, j_max: np.ndarray) -> None:
         """Plan with new acceleration and jerk bounds ((n,) rad/s^2, rad/s^3, each finite and > 0) from now on, with
@@ -362,25 +363,37 @@ class JerkLimitedPlanner:
         self._calculator = Calculator(self.n)
         return self._calculator.address, input_address(self._inp)
 
-    POOL = 4  # trajectories kept for the compiled re-plan (a plan in force, its successor, and a spare or two)
+    POOL = 4  # trajectories kept for the compiled re-plan (the one in force, a plan's kept by a caller, a spare or two)
 
     def spare_address(self) -> int:
-        """The address of the trajectory the compiled re-plan plans into next: one of the pool's whose segment is no
-        longer alive (nobody holds it: the plan it was part of was replaced), else a new one."""
-        spare = next((entry for entry in self._pool if entry.free), None)
-        if spare is None:
-            spare = _Pooled(ruckig.Trajectory(self.n))
+        """The address of the trajectory the compiled re-plan plans into next: one of the pool's neither in force nor
+        held by a live segment (the plan it was part of was replaced), else a new one."""
+        for entry in self._pool:
+            if entry.free and entry is not self._in_force:
+                break
+        else:
+            entry = _Pooled(ruckig.Trajectory(self.n))
             if len(self._pool) < self.POOL:  # (more alive at once only if a caller keeps old plans: not pooled)
-                self._pool.append(spare)
-        self._spare = spare
-        return spare.address
+                self._pool.append(entry)
+        self._spare = entry
+        return entry.address
 
-    def adopt_spare(self, min_duration: float) -> JerkLimited:
-        """The segment the compiled re-plan planned into the spare trajectory for min_duration (s): the trajectory is
-        the segment's while the segment lives."""
-        spare = self._spare
-        segment = self._segment(spare.trajectory, min_duration)
-        spare.segment = weakref.ref(segment)
+    def take_spare(self) -> int:
+        """The compiled re-plan into the spare trajectory was taken: it is the one in force now (not planned into
+        again until `release`, or another is taken); its address."""
+        self._in_force = self._spare
+        return self._in_force.address
+
+    def release(self) -> None:
+        """No trajectory of the pool is in force any more (a plan whose HT segment holds its own is)."""
+        self._in_force = None
+
+    def segment_in_force(self, min_duration: float) -> JerkLimited:
+        """The segment of the trajectory in force, which the compiled re-plan planned for min_duration (s): the
+        trajectory is the segment's while the segment lives."""
+        entry = self._in_force
+        segment = self._segment(entry.trajectory, min_duration)
+        entry.segment = weakref.ref(segment)
         return segment
 
     def _planned(self, v: dict[str, list[float]], min_duration: float) -> JerkLimited:

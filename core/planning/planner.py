@@ -57,7 +57,7 @@ from .generators import (
     SwingRequest,
     make_generator,
 )
-from .kernels import check_times, jerk_limited_tick
+from .kernels import check_times
 from .refusal import Refusal, RefusalKind
 from .swing_design import design_swing
 
@@ -159,7 +159,7 @@ class HybridPlanner(CompiledSwingTicks):
         self.kept: list[Refusal] = []  # why a new HT target (or Ruckig re-plan) was not taken, per tick
         self.replans = 0
         self.first_plan: SwingPlan | None = None  # the swing as planned at its start from r_b(0) alone
-        self.plan: SwingPlan | None = None  # the current plan
+        self.plan = None  # the current plan (CompiledSwingTicks.plan)
         self._request: SwingRequest | None = None
         self._follow = None
         self._grid_offset = 0
@@ -370,7 +370,7 @@ class HybridPlanner(CompiledSwingTicks):
     def _check_stride(self, s: float) -> int:
         """Ticks between the remaining plan's check samples at swing time s: (ticks left) // check_samples_per_tick,
         at least 1."""
-        return max(int(round((self.duration - s) / TICK)) // self.config.check_samples_per_tick, 1)
+        return max(int(round((self.duration - s) / TICK)) // self._samples, 1)
 
     def _replan_late(self, s: float, lateness: float) -> None:
         """A re-plan at swing time s that would end `lateness` s (> a tick) after the planned impact is not taken."""
@@ -388,12 +388,7 @@ class HybridPlanner(CompiledSwingTicks):
         offset = self._grid_offset % stride
         self._grid_offset += 1
         if self._compiled_ruckig:  # the plan's evaluation, the command and the check in one compiled call
-            plan, checker, c = self.plan, self.checker, self.command
-            tau, rows, margin = checker.scratch
-            k, fine = jerk_limited_tick(plan.sw.address, plan.ht.address, plan.ht_start, s, self.duration + 1e-12,
-                                        TICK, offset, stride, n, self._times, self._states, checker.check_address,
-                                        self._q_prev, c.q, c.qd, c.qdd, tau, rows, margin)
-            self._compiled_check_end(fine, k, self._states)
+            self._jerk_limited_check(s, offset, stride)
             return
         k = check_times(s, self.duration + 1e-12, TICK, offset, stride, n, self._times)
         times = self._times[:k]
