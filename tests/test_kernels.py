@@ -532,6 +532,26 @@ def test_the_compiled_pd_law_and_rotor_share_are_the_numpy_lines_bit_for_bit(see
     assert np.array_equal(applied, tau - armature * qdd)
 
 
+@settings(max_examples=200, deadline=None)
+@given(v=st.lists(st.floats(-60.0, 60.0), min_size=3, max_size=3), w=st.lists(st.floats(-400.0, 400.0), min_size=3,
+                                                                             max_size=3),
+       drag=st.booleans(), magnus=st.booleans(), slope=st.floats(0.0, 3.0), lift_max=st.floats(0.0, 1.0))
+def test_the_compiled_air_force_is_mass_times_the_force_law_less_gravity_bit_for_bit(v, w, drag, magnus, slope,
+                                                                                     lift_max):
+    """world.kernels.air_force, which the simulator applies to the ball every step, against the force law the throw
+    generator integrates (ForceModel.accel, plain Python): m (a + g e_z), the same floats, for any velocity and spin,
+    with drag and Magnus each on or off (zero vectors included)."""
+    from batbot.core.world.ball import GRAVITY, BallConfig, ForceModel
+    from batbot.core.world.kernels import air_force
+
+    ball = BallConfig(drag=drag, magnus=magnus, lift_slope=slope, lift_max=lift_max)
+    f = ForceModel.of(ball)
+    ax, ay, az = f.accel(*v, *w)
+    m = ball.mass
+    got = air_force(f.k_drag, f.k_lift, f.radius, f.lift_slope, f.lift_max, m, GRAVITY, *v, *w)
+    assert [x.hex() for x in got] == [x.hex() for x in (m * ax, m * ay, m * (az + GRAVITY))]
+
+
 def test_the_compiled_bat_point_speed_is_the_jacobians_to_rounding(robot):
     """Robot.bat_point_speed (Pinocchio's frame Jacobian, then the compiled product) against |bat_jacobian[:, :4] qd|
     (numpy) over random postures and rates."""

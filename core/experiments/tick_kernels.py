@@ -80,12 +80,15 @@ def tick_statistics(acc, peak_ratio, prev_tau, prev_qdd, tau_max, ring, ring_t, 
 
 @njit(cache=True)
 def sanity(q, qd, ball_p, q_min, q_max, slack):
-    """SANE, NOT_FINITE (a joint angle, rate or the ball's position), or STOP + j for the first joint j more than
-    `slack` rad beyond a stop."""
-    for a in (q, qd, ball_p):
+    """SANE, NOT_FINITE (a joint angle, rate or the ball's position, 3 floats), or STOP + j for the first joint j
+    more than `slack` rad beyond a stop."""
+    for a in (q, qd):
         for i in range(a.shape[0]):
             if not math.isfinite(a[i]):
                 return NOT_FINITE
+    for i in range(3):
+        if not math.isfinite(ball_p[i]):
+            return NOT_FINITE
     for j in range(q.shape[0]):
         if q[j] < q_min[j] - slack or q[j] > q_max[j] + slack:
             return STOP + j

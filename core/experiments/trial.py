@@ -205,7 +205,7 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, imag
             vision.resume_at(start.cameras)
             estimator, stats = copy.deepcopy(start.estimator), copy.deepcopy(start.stats)
             first_k, first_seen, forked_pred = start.k, start.first_seen, start.prediction
-    ball_p, ball_v, _ = world.ball_state()
+    ball_p = world.ball_position()  # m, plain floats
     # A recorded trial's log keeps the sensing (its measurements, predictions, heads and images) to the end, unless
     # its recording leaves the sensing out and keeps no images.
     log_sensing = keep_ticks and (recording.sensing or image_every > 0)
@@ -244,7 +244,7 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, imag
         world.servo(cmd.q, cmd.qd)
         mark(5)
         state = world.advance()
-        ball_p, ball_v, _ = world.ball_state()
+        ball_p = world.ball_position()
         mark(6)
         q = state.q
         _sanity(t, q, state.qd, ball_p, q_min, q_max)
@@ -263,7 +263,8 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, imag
         if strobe_every and planner.swing_start is not None and _strobe_due(t, planner, strobe_every, strobe):
             strobe.append((t, world.render()))
         if record:
-            ticks.append(TickRecord(t, ball_p.copy(), ball_v.copy(), m, pred, str(cmd.phase), cmd.q.copy(),
+            ball_p_array, ball_v, _ = world.ball_state()
+            ticks.append(TickRecord(t, ball_p_array.copy(), ball_v.copy(), m, pred, str(cmd.phase), cmd.q.copy(),
                                     cmd.qd.copy(), cmd.qdd.copy(), cmd.q5, q.copy(), state.qd.copy(),
                                     state.tau.copy(), gap, heads, vision.last_images() if images else None))
         mark(7)

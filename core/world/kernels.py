@@ -90,3 +90,22 @@ def hand_solution(point, q1, q2, upper_arm, a, sign, lo5, hi5, check, out):
             if e > excess + 1e-12:
                 worst, excess = j, e
     return worst
+
+
+@njit(cache=True)
+def air_force(k_drag, k_lift, radius, lift_slope, lift_max, mass, gravity, vx, vy, vz, wx, wy, wz):
+    """The aerodynamic force (N, world) on the ball at velocity (vx, vy, vz) m/s and spin (wx, wy, wz) rad/s: mass
+    times ball.ForceModel.accel (its constants k_drag, k_lift 1/m, radius m, lift_slope, lift_max, in its order of
+    operations: the same floats), less gravity (m/s^2, which PyBullet applies itself)."""
+    speed = math.sqrt(vx * vx + vy * vy + vz * vz)
+    d = k_drag * speed
+    ax, ay, az = -d * vx, -d * vy, -d * vz - gravity
+    if k_lift != 0.0 and speed > 1e-9:
+        cx, cy, cz = wy * vz - wz * vy, wz * vx - wx * vz, wx * vy - wy * vx  # w x v
+        cross = math.sqrt(cx * cx + cy * cy + cz * cz)
+        if cross > 1e-12:
+            spin = math.sqrt(wx * wx + wy * wy + wz * wz)
+            c_lift = min(lift_slope * radius * spin / speed, lift_max)
+            f = k_lift * c_lift * speed * speed / cross
+            ax, ay, az = ax + f * cx, ay + f * cy, az + f * cz
+    return mass * ax, mass * ay, mass * (az + gravity)

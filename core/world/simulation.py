@@ -40,8 +40,8 @@ import pinocchio as pin
 from pydantic import Field, field_validator
 
 from ..validation import Frozen, finite_vector
-from .ball import BallConfig, ForceModel
-from .kernels import minus_rotor_share, pd_law
+from .ball import GRAVITY, BallConfig, ForceModel
+from .kernels import air_force, minus_rotor_share, pd_law
 from .quiet_pybullet import pybullet as p
 from .robot import URDF_PATH, Robot
 from .robot_urdf import BAT_LINK
@@ -77,8 +77,8 @@ class ContactEpisode:
     steps: int = 0
     normal_sum: np.ndarray = field(default_factory=lambda: np.zeros(3))  # N s, sum of force x dt x normal
     point_sum: np.ndarray = field(default_factory=lambda: np.zeros(3))  # N s m, sum of force x dt x point on bat
-    before: tuple = ()  # (q, qd, ball position, ball velocity) at the start of the first step
-    after: tuple = ()  # (q, qd, ball position, ball velocity) at the end of the last step
+    before: tuple = ()  # (q, qd, ball position, ball velocity) at the start of the first step (the ball's as
+    after: tuple = ()  # PyBullet's 3-tuples) and at the end of the last step
     open: bool = True
 
     @property
@@ -120,6 +120,8 @@ class BatWorld:
         self.sim = sim
         self.ball_config = ball
         self.forces = ForceModel.of(ball)
+        f = self.forces  # air_force's constants: the force law's, the mass (kg) and gravity (m/s^2)
+        self._air = (f.k_drag, f.k_lift, f.radius, f.lift_slope, f.lift_max, ball.mass, GRAVITY)
         self.dt = dt
         self.client = p.connect(p.DIRECT)
         c = self.client
@@ -147,6 +149,7 @@ class BatWorld:
         p.changeDynamics(self.ball, -1, linearDamping=0.0, angularDamping=0.0, restitution=ball.restitution,
                          lateralFriction=sim.ball_friction, ccdSweptSphereRadius=ball.radius * 0.9,
                          contactProcessingThreshold=0.0, physicsClientId=c)
+        self._substeps, self._gravity_compensation = sim.substeps, sim.gravity_compensation  # (read every tick)
         self.kp = np.asarray(sim.kp, float)
         self.kd = np.asarray(sim.kd, float)
         self.tau_max = np.asarray(robot.limits.torque_max, float)
@@ -212,8 +215,8 @@ class BatWorld:
         self.q = np.array((s1[0], s2[0], s3[0], s4[0]))  # (unrolled: a comprehension per tick costs more)
         self.qd = np.array((s1[1], s2[1], s3[1], s4[1]))
         self._ball_pos, _ = p.getBasePositionAndOrientation(self.ball, physicsClientId=c)
-        self._ball_vel, w = p.getBaseVelocity(self.ball, physicsClientId=c)
-        self._ball = (np.array(self._ball_pos), np.array(self._ball_vel), np.array(w))
+        self._ball_vel, self._ball_angular = p.getBaseVelocity(self.ball, physicsClientId=c)
+        self._ball = None  # (ball_state's arrays, built on request)
 
     def arm_state(self) -> tuple[np.ndarray, np.ndarray]:
         """Joint positions (rad) and velocities (rad/s) now (copies)."""
@@ -221,7 +224,13 @@ class BatWorld:
 
     def ball_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Ball position (m), velocity (m/s), angular velocity (rad/s) now (not to be modified)."""
+        if self._ball is None:
+            self._ball = (np.array(self._ball_pos), np.array(self._ball_vel), np.array(self._ball_angular))
         return self._ball
+
+    def ball_position(self) -> tuple[float, float, float]:
+        """Ball position (m) now, as PyBullet gives it (plain floats: the 1 kHz loop's, without building arrays)."""
+        return self._ball_pos
 
     def ball_near_arm(self) -> bool:
         """The ball is within the arm's reach (plus a margin far above one step's travel): only then can it
@@ -232,7 +241,7 @@ class BatWorld:
     # ---- one control tick ---------------------------------------------------------------------
     def pd_torque(self, q, qd, q_d, qd_d) -> np.ndarray:
         """The paper's PD law, saturated at the torque limits (N m; a new array: the caller keeps it)."""
-        gravity = (pin.computeGeneralizedGravity(self._model, self._data, q) if self.sim.gravity_compensation
+        gravity = (pin.computeGeneralizedGravity(self._model, self._data, q) if self._gravity_compensation
                    else self._no_gravity)
         tau = np.empty(4)
         pd_law(q, qd, q_d, qd_d, self.kp, self.kd, gravity, self._tau_min, self.tau_max, tau)
@@ -249,7 +258,7 @@ class BatWorld:
         """The physics of one 1 ms tick under the torque `servo` set (with substeps, the PD law runs again
         at every substep); returns the state after it."""
         c = self.client
-        for sub in range(self.sim.substeps):
+        for sub in range(self._substeps):
             if sub:
                 self.tau = self.pd_torque(self.q, self.qd, self._q_d, self._qd_d)
             applied = self.tau
@@ -261,11 +270,11 @@ class BatWorld:
                                         physicsClientId=c)
             self._apply_air_forces()
             near = self.ball_near_arm()
-            before = (self.q, self.qd, self._ball[0], self._ball[1]) if near else None
+            before = (self.q, self.qd, self._ball_pos, self._ball_vel) if near else None
             step_start = self.time
             p.stepSimulation(physicsClientId=c)
             self._steps += 1
-            self.time = self._steps * self.dt / self.sim.substeps
+            self.time = self._steps * self.dt / self._substeps
             self._read_state()
             if near:
                 self._record_contact(before, step_start)
@@ -275,7 +284,7 @@ class BatWorld:
         """Add this step's bat-ball normal force to the open contact episode (or open one, or close it)."""
         points = p.getContactPoints(self.body, self.ball, self.bat_link, -1, physicsClientId=self.client)
         self.contact_seen |= bool(points)
-        dt = self.dt / self.sim.substeps
+        dt = self.dt / self._substeps
         force = sum(pt[9] for pt in points)  # N, normal forces applied during the step
         episode = self.contacts[-1] if self.contacts and self.contacts[-1].open else None
         if force <= 0.0:
@@ -290,7 +299,7 @@ class BatWorld:
             episode.point_sum += pt[9] * dt * np.asarray(pt[5])
         episode.impulse += force * dt
         episode.steps += 1
-        episode.after = (self.q, self.qd, self._ball[0], self._ball[1])
+        episode.after = (self.q, self.qd, self._ball_pos, self._ball_vel)
 
     def step(self, q_d: np.ndarray, qd_d: np.ndarray) -> ArmState:
         """Advance one 1 ms tick under PD control toward (q_d, qd_d): `servo`, then `advance`."""
@@ -299,12 +308,9 @@ class BatWorld:
 
     def _apply_air_forces(self) -> None:
         """Drag and Magnus on the ball (its state as read at the end of the last substep)."""
-        vx, vy, vz = self._ball_vel
-        ax, ay, az = self.forces.accel(vx, vy, vz, *self._spin)
-        m = self.ball_config.mass
-        # accel includes gravity, which PyBullet applies itself: pass only the aerodynamic part.
-        p.applyExternalForce(self.ball, -1, [m * ax, m * ay, m * (az + 9.81)], self._ball_pos, p.WORLD_FRAME,
-                             physicsClientId=self.client)
+        # the force law's acceleration (ForceModel.accel, compiled) times the mass, less gravity, which PyBullet applies
+        force = air_force(*self._air, *self._ball_vel, *self._spin)
+        p.applyExternalForce(self.ball, -1, force, self._ball_pos, p.WORLD_FRAME, physicsClientId=self.client)
 
     def bat_distance(self, ball_p: np.ndarray) -> tuple[float, float]:
         """Ball centre to the bat's axis segment (m) and the position along it (0 flange, 1 tip)."""
