@@ -27,7 +27,11 @@ from batbot.core.planning.planner import Phase
 from batbot.core.sensing.vision.config import VisionConfig
 from batbot.core.sensing.vision.kernels import (
     BLOB_COLUMNS,
+    HEAD_COLUMNS,
     LAYOUT_COLUMNS,
+    PAN,
+    TILT,
+    expose_layout,
     layout_windows,
     render_windows,
     unit_rays,
@@ -110,6 +114,35 @@ def test_without_quantisation_the_compiled_pixels_agree_to_float_rounding(u, v, 
     assert origins == ref_origins
     if ref_stack is not None:
         assert np.allclose(stack, ref_stack, rtol=0.0, atol=1e-7)
+
+
+@settings(max_examples=200, deadline=None)
+@given(ball=st.tuples(st.floats(-1.0, 4.0), st.floats(-1.5, 1.5), st.floats(-1.0, 1.5)),
+       heads=st.lists(st.floats(-3.2, 3.2), min_size=4, max_size=4), hidden=st.booleans(),
+       blind=st.tuples(st.booleans(), st.booleans()))
+def test_the_compiled_exposure_layout_is_the_camera_transform_then_the_layout_bit_for_bit(ball, heads, hidden,
+                                                                                          blind):
+    """expose_layout (StereoVision.expose's one call) against geometry.world_to_camera per head that sees the ball,
+    then layout_windows: the same camera-frame points, the same layout, the same common window size."""
+    from batbot.core.sensing.vision.geometry import world_to_camera
+
+    cfg = VisionConfig()
+    n, f, c, bg, contrast = cfg.image_size, cfg.focal_px, cfg.principal_point, cfg.background_level, \
+        cfg.ball_level - cfg.background_level
+    mounts = np.array([cam.position for cam in cfg.cameras], float)
+    head_rows = np.zeros((2, HEAD_COLUMNS))
+    head_rows[:, PAN], head_rows[:, TILT] = heads[0::2], heads[1::2]
+    cams, sees, layout = np.zeros((2, 3)), np.zeros(2, bool), np.zeros((2, LAYOUT_COLUMNS))
+    got = expose_layout(*ball, hidden, *blind, head_rows, mounts, f, c, n, cfg.ball_radius, bg, contrast, cams, sees,
+                        layout)
+    ref_cams, ref_sees, ref_layout = np.zeros((2, 3)), np.zeros(2, bool), np.zeros((2, LAYOUT_COLUMNS))
+    for i in range(2):
+        ref_sees[i] = not (hidden or blind[i])
+        if ref_sees[i]:
+            ref_cams[i] = world_to_camera(tuple(mounts[i]), heads[2 * i], heads[2 * i + 1], ball)
+    assert got == layout_windows(ref_cams, ref_sees, f, c, n, cfg.ball_radius, bg, contrast, ref_layout)
+    assert cams.tobytes() == ref_cams.tobytes() and sees.tolist() == ref_sees.tolist()
+    assert layout.tobytes() == ref_layout.tobytes()
 
 
 def test_a_ball_behind_or_beside_both_cameras_renders_nothing():

@@ -108,6 +108,24 @@ def layout_windows(cams, sees, f, c, n, radius, bg, contrast, layout):
 
 
 @njit(cache=True)
+def expose_layout(x, y, z, hidden, blind0, blind1, heads, mounts, f, c, n, radius, bg, contrast, cams, sees, layout):
+    """`layout_windows` of the ball centre (x, y, z) m (world) as both heads see it: a head sees it unless it is
+    `hidden` (not yet in the field) or the head is blind (camera loss); then the ball in its camera frame is
+    geometry.world_to_camera's (the mount `mounts` (2, 3) m, the head's true pan and tilt, columns PAN, TILT of `heads`:
+    the same floats) into cams (2, 3). Returns layout_windows' (k, h, w)."""
+    for i in range(2):
+        sees[i] = not (hidden or (blind1 if i else blind0))
+        if sees[i]:
+            pan, tilt = heads[i, PAN], heads[i, TILT]
+            cp, sp, ct, st = math.cos(pan), math.sin(pan), math.cos(tilt), math.sin(tilt)
+            dx, dy, dz = x - mounts[i, 0], y - mounts[i, 1], z - mounts[i, 2]
+            cams[i, 0] = sp * dx - cp * dy
+            cams[i, 1] = cp * st * dx + sp * st * dy - ct * dz
+            cams[i, 2] = cp * ct * dx + sp * ct * dy + st * dz
+    return layout_windows(cams, sees, f, c, n, radius, bg, contrast, layout)
+
+
+@njit(cache=True)
 def render_windows(layout, h, w, rays, noise, noise_sd, bg, ball, top, quantise, pixels):
     """Render the laid-out windows into `pixels` (k, h, w), layers in camera order, with the pixel `noise`
     (k, h, w) already drawn (`expose_sensor`'s clip, noise and quantisation, per pixel).

@@ -14,7 +14,6 @@ import numpy as np
 
 from ...errors import InputError
 from .config import VisionConfig, aim_angles
-from .geometry import world_to_camera
 from .kernels import (
     BLOB_COLUMNS,
     CAM_COLUMNS,
@@ -29,8 +28,8 @@ from .kernels import (
     TILT,
     U0,
     V0,
+    expose_layout,
     host_frame,
-    layout_windows,
     render_windows,
     unit_rays,
 )
@@ -88,8 +87,8 @@ class _Exposure:
 
     t: float  # s, exposure time
     blind: tuple[bool, bool]  # per camera: no image at all (camera loss)
-    stack: np.ndarray | None  # (k, H, W) grey levels of the k windows that see the ball (a view of the buffer)
-    origins: list[tuple[int, int] | None]  # per camera: its window's (u0, v0) px in the stack, or None
+    stack: np.ndarray | None  # (k, H, W) grey levels of the k windows that see the ball (a view of the buffer; where
+    # each is in its image: the layout's rows, which stay the last exposure's)
 
 
 @dataclass(frozen=True, slots=True)
@@ -177,6 +176,7 @@ class StereoVision:
         (self._rng_pixels, rng_encoder, rng_drop, rng_outlier, rng_calib,
          rng_spike) = rng.spawn(6)  # the first five as before: adding a stream changes no draw
         self._mounts = [tuple(map(float, cam.position)) for cam in config.cameras]  # m, true
+        self._mount_array = np.array(self._mounts)  # (2, 3) m, for expose_layout
         self._heads = np.zeros((2, HEAD_COLUMNS))  # per head: pan, tilt (rad, true), rates, servo memory (kernels)
         pos_err = config.calibration_position_sd * rng_calib.standard_normal((2, 3))
         ang_err = config.calibration_angle_sd * rng_calib.standard_normal((2, 2))
@@ -280,29 +280,25 @@ class StereoVision:
         one stack. Touches neither servo state nor the delivery pipe; this is the simulation's cost, not the
         host's. It also tops up the pre-drawn per-tick random numbers (`_Draws`) when they are used up.
         """
-        ball = (float(world_p_ball[0]), float(world_p_ball[1]), float(world_p_ball[2]))
+        x, y, z = float(world_p_ball[0]), float(world_p_ball[1]), float(world_p_ball[2])
         cfg = self.config
         loss = cfg.camera_loss
         blind = (False, False) if loss is None else (
             loss.camera == 0 and loss.t_start <= t < loss.t_end, loss.camera == 1 and loss.t_start <= t < loss.t_end)
-        hidden = ball[0] > cfg.visible_from_x  # not yet in the vision system's field
-        cams, sees = self._cams, self._sees
-        for i, (head, mount) in enumerate(zip(self._heads.tolist(), self._mounts, strict=True)):
-            sees[i] = not (hidden or blind[i])
-            if sees[i]:
-                cams[i] = world_to_camera(mount, head[PAN], head[TILT], ball)
-        self._frame, self._unprocessed = self._render(t, blind), True
+        self._frame, self._unprocessed = self._render(t, x, y, z, blind), True
         self._draws.refill()  # here, so that the host's step never pays for a refill
 
-    def _render(self, t: float, blind: tuple[bool, bool]) -> _Exposure:
-        """Both windows into the preallocated buffers: layout, one pixel-noise draw for both, render (no pixel
-        math and no draw while neither camera can see the ball)."""
+    def _render(self, t: float, x: float, y: float, z: float, blind: tuple[bool, bool]) -> _Exposure:
+        """Both windows of the ball centre (x, y, z) m into the preallocated buffers: the layout (the heads' view of
+        it, expose_layout), one pixel-noise draw for both, render (no pixel math and no draw while neither camera can
+        see the ball)."""
         cfg, layout = self.config, self._layout
         bg, ball, top, _ = self._levels
-        k, h, w = layout_windows(self._cams, self._sees, self._f, self._c, cfg.image_size, cfg.ball_radius, bg,
-                                 ball - bg, layout)
+        k, h, w = expose_layout(x, y, z, x > cfg.visible_from_x, blind[0], blind[1], self._heads, self._mount_array,
+                                self._f, self._c, cfg.image_size, cfg.ball_radius, bg, ball - bg, self._cams,
+                                self._sees, layout)
         if k == 0:
-            return _Exposure(t, blind, None, [None, None])
+            return _Exposure(t, blind, None)
         size = k * h * w
         stack = self._pixels[:size].reshape(k, h, w)
         noise = self._noise[:size]
@@ -310,8 +306,7 @@ class StereoVision:
         if noise_sd > 0:
             self._rng_pixels.standard_normal(out=noise)  # one draw for both cameras, as the (k, h, w) stack
         render_windows(layout, h, w, self._rays, noise.reshape(k, h, w), noise_sd, bg, ball, top, True, stack)
-        origins = [(int(layout[i, U0]), int(layout[i, V0])) if layout[i, SEES] else None for i in range(2)]
-        return _Exposure(t, blind, stack, origins)
+        return _Exposure(t, blind, stack)
 
     def process(self, t: float) -> StereoMeasurement | None:
         """What the host computes from the frame pair exposed at t (s) by `expose`, and returns.
@@ -392,8 +387,8 @@ class StereoVision:
                for _ in self._heads]
         if self._frame is not None and self._frame.stack is not None:
             windows = iter(self._frame.stack)
-            for img, origin in zip(out, self._frame.origins, strict=True):
-                if origin is not None:
-                    win, (u0, v0) = next(windows), origin
+            for img, row in zip(out, self._layout, strict=True):  # (the layout of the last exposure: `_frame`'s)
+                if row[SEES]:
+                    win, u0, v0 = next(windows), int(row[U0]), int(row[V0])
                     img[v0:v0 + win.shape[0], u0:u0 + win.shape[1]] = win.astype(np.uint8)
         return out[0], out[1]
