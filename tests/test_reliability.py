@@ -50,15 +50,15 @@ def test_an_early_outlier_does_not_lock_the_estimator_out(kind):
 def test_non_finite_physics_is_an_error_row_not_an_outcome(robot, monkeypatch):
     throw = Throw.from_row(generate_throws(CONFIG.throws, CONFIG.ball, 1, 2).iloc[0].to_dict())
     with BatWorld(robot, CONFIG.sim, CONFIG.ball) as world:
-        real = world.ball_state
+        real = world.ball_position  # (what the trial loop reads every tick)
         calls = {"n": 0}
 
         def broken():
             calls["n"] += 1
-            p, v, w = real()
-            return (p * np.nan, v, w) if calls["n"] > 150 else (p, v, w)
+            p = real()
+            return tuple(x * np.nan for x in p) if calls["n"] > 150 else p
 
-        monkeypatch.setattr(world, "ball_state", broken)
+        monkeypatch.setattr(world, "ball_position", broken)
         row = execute_trial(CONFIG, robot, world, throw, 2, None, SIMULATE_LOGS["none"])
     assert row["outcome"] == "error" and row["error"].startswith("TrialError: ") and "non-finite" in row["error"]
     assert row["hit"] is False

@@ -190,7 +190,7 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, imag
         vision = frames.cameras(vision, throw_key, vision_key)
     world.reset(planner.q_s, throw.position, throw.velocity, throw.spin)
     mark = clock or _no_clock
-    ball_r, bat_r = config.ball.radius, robot.bat_radius
+    ball_r, bat_r, follow_through = config.ball.radius, robot.bat_radius, config.sim.follow_through
     stats = _Stats(robot)
     q_min, q_max = np.asarray(robot.limits.position_min, float), np.asarray(robot.limits.position_max, float)
     ticks: list[TickRecord] = []
@@ -234,7 +234,7 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, imag
             pred = estimator.predict_crossing(t, plane) if sensing else None
         mark(3)
         estimate = None if pred is None else HitEstimate(pred.point, pred.time_to_hit, pred.confident,
-                                                         float(max(pred.sigma)))
+                                                         float(max(pred.sigma.tolist())))
         if keys is not None and planner.would_attempt(estimate):
             if starts.wants(*keys):
                 starts.save(*keys, world, k, first_seen, pred, vision, estimator, stats)
@@ -248,7 +248,7 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, imag
         mark(6)
         q = state.q
         _sanity(t, q, state.qd, ball_p, q_min, q_max)
-        done = _finished(planner, ball_p, world.contacts, t, config.sim.follow_through)
+        done = _finished(planner, ball_p, world.contacts, t, follow_through)
         images = image_every > 0 and k % image_every == 0
         record = keep_ticks and (k % recording.every == 0 or images or done or k == last_k)
         gap = math.inf  # m; the ball is not near the arm: no contact possible, no gap worth measuring
@@ -388,8 +388,10 @@ class _Stats:
         tick_statistics(self._acc, self._peak_tau_ratio, self._prev_tau, self._prev_qdd, self.tau_max, self._ring,
                         self._ring_t, t, TICK, gap, cmd.q, cmd.qd, cmd.qdd, state.q, state.tau, keep, touched, swing,
                         at_impact, speed)
-        if planner.swing_start is not None and self._acc[COMMANDS] == 3:
-            for name, at in (("start", planner.swing_start), ("impact", planner.planned_impact)):
+        start = planner.swing_start
+        if start is not None and (abs(t - start - TICK) < TICK / 2 or abs(t - planner.planned_impact - TICK) < TICK / 2
+                                  ) and self._acc[COMMANDS] == 3:  # (the tick after swing start or impact)
+            for name, at in (("start", start), ("impact", planner.planned_impact)):
                 if abs(t - at - TICK) < TICK / 2:
                     self.torque_rate_jump[name] = _torque_rate_jump(robot, self._commands())
 

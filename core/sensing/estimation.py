@@ -145,24 +145,25 @@ class PaperRLS(GatedEstimator):
         cfg = self.config
         accepted = paper_update(self._lin_p, self._lin_theta, self._lin_ss, self._quad_p, self._quad_theta,
                                 self._quad_ss, self._counts, t - self.t0, self.SCALE, x, y, z,
-                                self.samples >= cfg.gate_after, cfg.forgetting, self._floor_sq, cfg.gate_sigma,
-                                self._phi, self._scratch)
+                                int(self._counts[0]) >= cfg.gate_after, cfg.forgetting, self._floor_sq,
+                                cfg.gate_sigma, self._phi, self._scratch)
         if not accepted:
             self.rejected += 1
         return accepted
 
     def predict_crossing(self, t_now: float, plane_x: float) -> HitPrediction | None:
         """Where the fitted path crosses x = plane_x, and when (from t_now). None if it never does."""
-        if self.samples < 3:
+        samples = int(self._counts[0])  # (self.samples)
+        if samples < 3:
             return None
         out = self._out
         if not paper_predict(self._lin_p, self._lin_theta, self._lin_ss, self._quad_p, self._quad_theta,
                              self._quad_ss, self._counts, self.t0, t_now, plane_x, self.SCALE, self._phi, out):
             return None  # not approaching the robot
         py, pz, time_to_hit, sy, sz, sigma_t = out.tolist()
-        confident = self.samples >= self.config.min_samples and max(sy, sz) <= self.config.max_sigma
-        return HitPrediction(np.array([plane_x, py, pz]), time_to_hit, np.array([0.0, sy, sz]), sigma_t,
-                             self.samples, confident)
+        confident = samples >= self.config.min_samples and max(sy, sz) <= self.config.max_sigma
+        return HitPrediction(np.array([plane_x, py, pz]), time_to_hit, np.array([0.0, sy, sz]), sigma_t, samples,
+                             confident)
 
 
 START_BIAS_VAR = 3.0**2  # m^2/s^4, the first P of b: Magnus of a 25 rad/s ball at 7 m/s is ~3 m/s² (C_L ~ 0.16)

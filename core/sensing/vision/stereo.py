@@ -335,8 +335,10 @@ class StereoVision:
         captured, status = None, _STATUS_OF[found]
         if found == MEASURED:
             (u0, v0, pan0, tilt0, n0, part0, out0), (u1, v1, pan1, tilt1, n1, part1, out1) = self._cam_rows.tolist()
-            x, y, z, gap = self._found.tolist()
-            captured = (t, (x, y, z), gap, CameraMeasurement(u0, v0, pan0, tilt0, int(n0), bool(part0), bool(out0)),
+            position = self._found[:3].copy()  # m, the triangulated centre (read-only from here on)
+            position.flags.writeable = False
+            captured = (t, position, float(self._found[3]),
+                        CameraMeasurement(u0, v0, pan0, tilt0, int(n0), bool(part0), bool(out0)),
                         CameraMeasurement(u1, v1, pan1, tilt1, int(n1), bool(part1), bool(out1)))
         if self._drop_frame(draws.drop[row]) and captured is not None:
             captured, status = None, Status.DROPPED
@@ -371,9 +373,7 @@ class StereoVision:
         _, m, self.last_status = self._pipe.popleft()
         if m is None:
             return None
-        t_capture, p, gap, cam0, cam1 = m
-        position = np.array(p)
-        position.setflags(write=False)
+        t_capture, position, gap, cam0, cam1 = m
         return StereoMeasurement(t_capture, t, position, gap, (cam0, cam1), cam0.partial or cam1.partial,
                                  cam0.outlier or cam1.outlier)
 
