@@ -283,6 +283,8 @@ class BatWorld:
     def _record_contact(self, before: tuple, step_start: float) -> None:
         """Add this step's bat-ball normal force to the open contact episode (or open one, or close it)."""
         points = p.getContactPoints(self.body, self.ball, self.bat_link, -1, physicsClientId=self.client)
+        if not points and not self.contacts:  # (most steps near the arm: no contact yet, nothing to record)
+            return
         self.contact_seen |= bool(points)
         dt = self.dt / self._substeps
         force = sum(pt[9] for pt in points)  # N, normal forces applied during the step
