@@ -374,10 +374,10 @@ class HybridPlanner(CompiledSwingTicks):
 
     def _replan_late(self, s: float, lateness: float) -> None:
         """A re-plan at swing time s that would end `lateness` s (> a tick) after the planned impact is not taken."""
-        self.kept.append(Refusal(RefusalKind.NO_TRAJECTORY, self.swing_start + s, value=lateness, limit=0.0,
-                                 detail="the re-plan would end after the planned impact"))
-        self._event(self.swing_start + s, EventKind.HT_PLAN_LATE, f"{lateness * 1e3:.3f} ms late: the on-time plan "
-                                                                  "is kept")
+        t = self.swing_start + s
+        self.kept.append(Refusal(RefusalKind.NO_TRAJECTORY, t, None, lateness, 0.0,  # (positional: a third cheaper)
+                                 "the re-plan would end after the planned impact"))
+        self._event(t, EventKind.HT_PLAN_LATE, f"{lateness * 1e3:.3f} ms late: the on-time plan is kept")
 
     def _command_and_check(self, s: float) -> None:
         """The command at swing time s, checked with `check_samples_per_tick` samples of the remaining
