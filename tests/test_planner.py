@@ -321,8 +321,9 @@ def _plan_state(plan) -> tuple:
 def test_the_plan_built_from_the_compiled_ticks_live_state_is_the_step_by_step_one(robot, variant):
     """A compiled re-plan builds no plan object; `plan` builds it from the live state when read. Read after every
     tick, it is the plan the step-by-step path built on that tick (same numbers, same evaluation); and reading it
-    changes nothing: a compiled planner whose plan is read every tick and one whose plan is never read mid-swing
-    command the same swing, bit for bit."""
+    changes nothing: a compiled planner whose plan (and events and kept targets: a late re-plan's are built when
+    read) is read every tick and one whose plan is never read mid-swing command the same swing, bit for bit, and
+    record the same events and refusals, in time order."""
     reader, blind, oracle = (planner_for(robot, variant=variant) for _ in range(3))
     oracle._compiled_swing = oracle._compiled_ruckig = False
     point = lambda s: NOMINAL + np.array([0.0, 0.03 * s, 0.08 * s])  # noqa: E731
@@ -335,6 +336,7 @@ def test_the_plan_built_from_the_compiled_ticks_live_state_is_the_step_by_step_o
         for field in ("q", "qd", "qdd"):
             a, b, c = (getattr(cmd, field).tobytes() for cmd in commands)
             assert a == b == c
+        assert reader.events is not None and reader.kept is not None  # (read: the late re-plans' built now)
         if reader.phase is Phase.SWING:
             ours, theirs = reader.plan, oracle.plan
             assert _plan_state(ours) == _plan_state(theirs)
@@ -343,6 +345,12 @@ def test_the_plan_built_from_the_compiled_ticks_live_state_is_the_step_by_step_o
             read += 1
     assert read > 100 and reader.replans == blind.replans == oracle.replans > 100
     assert reader.events == blind.events == oracle.events and reader.lateness == blind.lateness == oracle.lateness
+    assert reader.kept == blind.kept == oracle.kept
+    times = [e.t for e in blind.events]
+    assert times == sorted(times) and [r.t for r in blind.kept] == sorted(r.t for r in blind.kept)
+    if variant == "ruckig":  # late re-plans, and the impact after them
+        late = [e for e in blind.events if e.name is EventKind.HT_PLAN_LATE]
+        assert late and len(late) == len(blind.kept) and blind.events[-1].name is EventKind.PLANNED_IMPACT
 
 
 def test_ruckig_plans_kept_by_a_caller_stay_as_they_were_planned(robot):

@@ -145,7 +145,7 @@ class HybridPlanner(CompiledSwingTicks):
         self.phase = Phase.WAITING
         self.checker.reset()
         self.generator.reset()
-        self.events: list[Event] = []
+        self._events: list[Event] = []  # (read as `events`, `kept`: with the late re-plans recorded so far)
         self.swing_start: float | None = None  # trial time of swing start, s
         self.duration = self.t_b  # s, this swing's start-to-impact time (shorter for a late start)
         self.hit_plane_x: float | None = None  # plane (9): x = r_b(0) . e_x, m
@@ -156,7 +156,8 @@ class HybridPlanner(CompiledSwingTicks):
         self.hit_points: list[tuple[float, np.ndarray]] = []  # (swing time, r_b(t)) per re-plan
         self.refusals: list[Refusal] = []  # every refused swing-start attempt, in order
         self.refusal: Refusal | None = None  # the final no-swing reason
-        self.kept: list[Refusal] = []  # why a new HT target (or Ruckig re-plan) was not taken, per tick
+        self._kept: list[Refusal] = []  # why a new HT target (or Ruckig re-plan) was not taken, per tick
+        self._late: list[tuple[float, float]] = []  # (trial time s, lateness s) of late re-plans not yet in those
         self.replans = 0
         self.first_plan: SwingPlan | None = None  # the swing as planned at its start from r_b(0) alone
         self.plan = None  # the current plan (CompiledSwingTicks.plan)
@@ -169,8 +170,34 @@ class HybridPlanner(CompiledSwingTicks):
         self.command.q5 = 0.0
         self.command.phase = self.phase
 
+    @property
+    def events(self) -> list[Event]:
+        """The planner's events so far, in time order."""
+        self._record_late()
+        return self._events
+
+    @property
+    def kept(self) -> list[Refusal]:
+        """Why each new HT target (or Ruckig re-plan) not taken was not, in time order."""
+        self._record_late()
+        return self._kept
+
     def _event(self, t: float, name: EventKind, detail: str = "") -> None:
-        self.events.append(Event(round(t, 6), name, detail))
+        self._record_late()  # (the late re-plans' events come first: they are older)
+        self._events.append(Event(round(t, 6), name, detail))
+
+    def _keep(self, refusal: Refusal) -> None:
+        self._record_late()
+        self._kept.append(refusal)
+
+    def _record_late(self) -> None:
+        """The late re-plans' refusals and events (`_replan_late`), built when read or before a newer entry."""
+        for t, lateness in self._late:
+            self._kept.append(Refusal(RefusalKind.NO_TRAJECTORY, t, None, lateness, 0.0,
+                                      "the re-plan would end after the planned impact"))
+            self._events.append(Event(round(t, 6), EventKind.HT_PLAN_LATE, f"{lateness * 1e3:.3f} ms late: the on-time "
+                                                                          "plan is kept"))
+        self._late.clear()
 
     @property
     def violations(self) -> list[Violation]:
@@ -344,14 +371,14 @@ class HybridPlanner(CompiledSwingTicks):
         try:
             hand = self.robot.hand_posture(point, q_b[0], q_b[1], self.branch.elbow)
         except ReachError as exc:
-            self.kept.append(Refusal.of_reach(exc, self.swing_start + s))
+            self._keep(Refusal.of_reach(exc, self.swing_start + s))
             self._event(self.swing_start + s, EventKind.HT_TARGET_KEPT, str(exc))
             return
         self._record_replan(s, point)
         try:
             plan = self.generator.retarget(self.plan, s, q_b[:4], hand.q[HT], self._request)
         except TrajectoryError as exc:
-            self.kept.append(Refusal(RefusalKind.NO_TRAJECTORY, self.swing_start + s, detail=str(exc)))
+            self._keep(Refusal(RefusalKind.NO_TRAJECTORY, self.swing_start + s, detail=str(exc)))
             self._event(self.swing_start + s, EventKind.HT_PLAN_KEPT, str(exc))
             return
         if plan.lateness > TICK:  # a late re-plan would miss the ball by more than the correction: keep the old
@@ -373,11 +400,10 @@ class HybridPlanner(CompiledSwingTicks):
         return max(int(round((self.duration - s) / TICK)) // self._samples, 1)
 
     def _replan_late(self, s: float, lateness: float) -> None:
-        """A re-plan at swing time s that would end `lateness` s (> a tick) after the planned impact is not taken."""
-        t = self.swing_start + s
-        self.kept.append(Refusal(RefusalKind.NO_TRAJECTORY, t, None, lateness, 0.0,  # (positional: a third cheaper)
-                                 "the re-plan would end after the planned impact"))
-        self._event(t, EventKind.HT_PLAN_LATE, f"{lateness * 1e3:.3f} ms late: the on-time plan is kept")
+        """A re-plan at swing time s that would end `lateness` s (> a tick) after the planned impact is not taken: its
+        refusal and event are recorded (built when read: a third of the late tick's cost, and the late ticks are the
+        swing's dearest)."""
+        self._late.append((self.swing_start + s, lateness))
 
     def _command_and_check(self, s: float) -> None:
         """The command at swing time s, checked with `check_samples_per_tick` samples of the remaining
