@@ -78,6 +78,7 @@ class CompiledSwingTicks:
             self._end_stack = plan.polynomial.end_stack
         elif self._compiled_ruckig:
             self._ht_planner = plan.planners["ht"]
+            self._ht_planner.prepare_replans()  # (at swing start: its first re-plans then allocate nothing)
             self._sw_address, self._ht_address, self._ht_start = plan.sw.address, plan.ht.address, plan.ht_start
 
     def _plan_from_live_state(self) -> SwingPlan:

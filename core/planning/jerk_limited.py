@@ -365,6 +365,13 @@ class JerkLimitedPlanner:
 
     POOL = 4  # trajectories kept for the compiled re-plan (the one in force, a plan's kept by a caller, a spare or two)
 
+    def prepare_replans(self, spares: int = 2) -> None:
+        """Build what the compiled re-plans need before the first one (the calculator, `spares` pooled trajectories:
+        the one in force and the next): a swing's first ticks then allocate nothing."""
+        _ = self.replan_addresses
+        while len(self._pool) < min(spares, self.POOL):
+            self._pool.append(_Pooled(ruckig.Trajectory(self.n)))
+
     def spare_address(self) -> int:
         """The address of the trajectory the compiled re-plan plans into next: one of the pool's neither in force nor
         held by a live segment (the plan it was part of was replaced), else a new one."""
