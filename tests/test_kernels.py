@@ -569,20 +569,29 @@ def test_the_compiled_pd_law_and_rotor_share_are_the_numpy_lines_bit_for_bit(see
 @given(v=st.lists(st.floats(-60.0, 60.0), min_size=3, max_size=3), w=st.lists(st.floats(-400.0, 400.0), min_size=3,
                                                                              max_size=3),
        drag=st.booleans(), magnus=st.booleans(), slope=st.floats(0.0, 3.0), lift_max=st.floats(0.0, 1.0))
-def test_the_compiled_air_force_is_mass_times_the_force_law_less_gravity_bit_for_bit(v, w, drag, magnus, slope,
-                                                                                     lift_max):
-    """world.kernels.air_force, which the simulator applies to the ball every step, against the force law the throw
-    generator integrates (ForceModel.accel, plain Python): m (a + g e_z), the same floats, for any velocity and spin,
-    with drag and Magnus each on or off (zero vectors included)."""
+def test_the_force_law_is_gravity_quadratic_drag_and_magnus_and_the_simulator_applies_it_less_gravity(
+        v, w, drag, magnus, slope, lift_max):
+    """The compiled force law (ForceModel.accel, the flight's and the simulated ball's) against its formula in numpy
+    vectors, for any velocity and spin, drag and Magnus each on or off (zero vectors included): g down, -k_d |v| v,
+    and k_l C_L |v|^2 along w x v with C_L = min(S r |w| / |v|, C_L,max); and the force the simulator applies to the
+    ball (world.kernels.air_force) is the mass times that acceleration, less gravity, bit for bit."""
     from batbot.core.world.ball import GRAVITY, BallConfig, ForceModel
     from batbot.core.world.kernels import air_force
 
     ball = BallConfig(drag=drag, magnus=magnus, lift_slope=slope, lift_max=lift_max)
     f = ForceModel.of(ball)
-    ax, ay, az = f.accel(*v, *w)
+    vv, ww = np.array(v), np.array(w)
+    speed, axis = np.linalg.norm(vv), np.cross(ww, vv)
+    expected = np.array([0.0, 0.0, -GRAVITY]) - f.k_drag * speed * vv
+    if f.k_lift and speed > 1e-9 and np.linalg.norm(axis) > 1e-12:
+        c_lift = min(f.lift_slope * f.radius * np.linalg.norm(ww) / speed, f.lift_max)
+        expected += f.k_lift * c_lift * speed**2 * axis / np.linalg.norm(axis)
+    got = np.array(f.accel(*v, *w))
+    scale = GRAVITY + f.k_drag * speed**2 + f.k_lift * f.lift_max * speed**2  # m/s^2, the terms' sizes
+    np.testing.assert_allclose(got, expected, rtol=0.0, atol=1e-12 * scale)
     m = ball.mass
-    got = air_force(f.k_drag, f.k_lift, f.radius, f.lift_slope, f.lift_max, m, GRAVITY, *v, *w)
-    assert [x.hex() for x in got] == [x.hex() for x in (m * ax, m * ay, m * (az + GRAVITY))]
+    force = air_force(f.k_drag, f.k_lift, f.radius, f.lift_slope, f.lift_max, m, GRAVITY, *v, *w)
+    assert [x.hex() for x in force] == [x.hex() for x in (m * got[0], m * got[1], m * (got[2] + GRAVITY))]
 
 
 def test_the_compiled_bat_point_speed_is_the_jacobians_to_rounding(robot):

@@ -388,16 +388,24 @@ class _Stats:
         tick_statistics(self._acc, self._peak_tau_ratio, self._prev_tau, self._prev_qdd, self.tau_max, self._ring,
                         self._ring_t, t, TICK, gap, cmd.q, cmd.qd, cmd.qdd, state.q, state.tau, keep, touched, swing,
                         at_impact, speed)
-        start = planner.swing_start
-        if start is not None and (abs(t - start - TICK) < TICK / 2 or abs(t - planner.planned_impact - TICK) < TICK / 2
-                                  ) and self._acc[COMMANDS] == 3:  # (the tick after swing start or impact)
-            for name, at in (("start", start), ("impact", planner.planned_impact)):
-                if abs(t - at - TICK) < TICK / 2:
-                    self.torque_rate_jump[name] = _torque_rate_jump(robot, self._commands())
+        jump = _jump_due(t, planner)
+        if jump is not None and self._acc[COMMANDS] == 3:
+            self.torque_rate_jump[jump] = _torque_rate_jump(robot, self._commands())
 
     def _commands(self) -> list[tuple]:
         """The ring's three commands, oldest first: (t, q_d, qd_d, qdd_d)."""
         return [(float(self._ring_t[k]), *(self._ring[k, i].copy() for i in range(3))) for k in range(3)]
+
+
+def _jump_due(t: float, planner: HybridPlanner) -> str | None:
+    """Which torque-rate jump the three commands up to tick t (s) straddle: "start" on the tick after swing start,
+    "impact" on the tick after the planned impact, else None."""
+    if planner.swing_start is None:
+        return None
+    for name, at in (("start", planner.swing_start), ("impact", planner.planned_impact)):
+        if abs(t - at - TICK) < TICK / 2:
+            return name
+    return None
 
 
 def _torque_rate_jump(robot: Robot, commands) -> float:

@@ -120,12 +120,12 @@ class CompiledSwingTicks:
         if outcome != REPLANNED and outcome != SAME_TARGET and outcome != REPLAN_LATE:
             return False
         self._record_replan(s, point)
-        if outcome == REPLAN_LATE:
+        if outcome != SAME_TARGET:  # (a re-plan was planned, taken or not)
             self.generator.replanned(lateness)
+        if outcome == REPLAN_LATE:
             self._replan_late(s, lateness)
         else:  # (the kernel moved q_b's HT joints and q5 to the hand posture's)
             if outcome == REPLANNED:
-                self.generator.replanned(lateness)
                 self._ht_address = ht_planner.take_spare()
                 self._ht_start, self._ht_min_duration = replan_window(self._base, s)
                 self._plan = None

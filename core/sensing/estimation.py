@@ -145,15 +145,15 @@ class PaperRLS(GatedEstimator):
         cfg = self.config
         accepted = paper_update(self._lin_p, self._lin_theta, self._lin_ss, self._quad_p, self._quad_theta,
                                 self._quad_ss, self._counts, t - self.t0, self.SCALE, x, y, z,
-                                int(self._counts[0]) >= cfg.gate_after, cfg.forgetting, self._floor_sq,
-                                cfg.gate_sigma, self._phi, self._scratch)
+                                self.samples >= cfg.gate_after, cfg.forgetting, self._floor_sq, cfg.gate_sigma,
+                                self._phi, self._scratch)
         if not accepted:
             self.rejected += 1
         return accepted
 
     def predict_crossing(self, t_now: float, plane_x: float) -> HitPrediction | None:
         """Where the fitted path crosses x = plane_x, and when (from t_now). None if it never does."""
-        samples = int(self._counts[0])  # (self.samples)
+        samples = self.samples
         if samples < 3:
             return None
         out = self._out

@@ -30,6 +30,7 @@ import numpy as np
 from pydantic import Field
 
 from ..validation import Frozen
+from .kernels import ball_acceleration
 
 GRAVITY = 9.81  # m/s²
 
@@ -74,20 +75,10 @@ class ForceModel:
     def accel(self, vx: float, vy: float, vz: float, wx: float = 0.0, wy: float = 0.0,
               wz: float = 0.0) -> tuple[float, float, float]:
         """THE force law: acceleration (m/s²) at velocity (m/s) and spin (rad/s): gravity, drag and
-        Magnus. Plain floats, because it runs inside 1 kHz loops (a numpy call per 3-vector costs
-        more than the arithmetic)."""
-        speed = math.sqrt(vx * vx + vy * vy + vz * vz)
-        d = self.k_drag * speed
-        ax, ay, az = -d * vx, -d * vy, -d * vz - GRAVITY
-        if self.k_lift and speed > 1e-9:
-            cx, cy, cz = wy * vz - wz * vy, wz * vx - wx * vz, wx * vy - wy * vx  # w x v
-            cross = math.sqrt(cx * cx + cy * cy + cz * cz)
-            if cross > 1e-12:
-                spin = math.sqrt(wx * wx + wy * wy + wz * wz)
-                c_lift = min(self.lift_slope * self.radius * spin / speed, self.lift_max)
-                f = self.k_lift * c_lift * speed * speed / cross
-                ax, ay, az = ax + f * cx, ay + f * cy, az + f * cz
-        return ax, ay, az
+        Magnus (kernels.ball_acceleration, compiled: the simulated ball runs the same code every step). Plain floats
+        in and out (one compiled signature; the flight's ODE calls it at every step)."""
+        return ball_acceleration(self.k_drag, self.k_lift, self.radius, self.lift_slope, self.lift_max, GRAVITY,
+                                 float(vx), float(vy), float(vz), float(wx), float(wy), float(wz))
 
     def acceleration(self, v, w=(0.0, 0.0, 0.0)) -> np.ndarray:
         """`accel` for (3,) vectors, as an array."""

@@ -93,10 +93,11 @@ def hand_solution(point, q1, q2, upper_arm, a, sign, lo5, hi5, check, out):
 
 
 @njit(cache=True)
-def air_force(k_drag, k_lift, radius, lift_slope, lift_max, mass, gravity, vx, vy, vz, wx, wy, wz):
-    """The aerodynamic force (N, world) on the ball at velocity (vx, vy, vz) m/s and spin (wx, wy, wz) rad/s: mass
-    times ball.ForceModel.accel (its constants k_drag, k_lift 1/m, radius m, lift_slope, lift_max, in its order of
-    operations: the same floats), less gravity (m/s^2, which PyBullet applies itself)."""
+def ball_acceleration(k_drag, k_lift, radius, lift_slope, lift_max, gravity, vx, vy, vz, wx, wy, wz):
+    """THE force law (ball.ForceModel.accel's body, compiled: the throws' flight and the simulated ball both run it):
+    the acceleration (m/s^2) at velocity (vx, vy, vz) m/s and spin (wx, wy, wz) rad/s from gravity (m/s^2), quadratic
+    drag (a = -k_drag |v| v, 1/m) and Magnus (a = k_lift C_L |v|^2 along w x v, C_L = min(lift_slope r |w| / |v|,
+    lift_max) for the radius r m)."""
     speed = math.sqrt(vx * vx + vy * vy + vz * vz)
     d = k_drag * speed
     ax, ay, az = -d * vx, -d * vy, -d * vz - gravity
@@ -108,4 +109,12 @@ def air_force(k_drag, k_lift, radius, lift_slope, lift_max, mass, gravity, vx, v
             c_lift = min(lift_slope * radius * spin / speed, lift_max)
             f = k_lift * c_lift * speed * speed / cross
             ax, ay, az = ax + f * cx, ay + f * cy, az + f * cz
+    return ax, ay, az
+
+
+@njit(cache=True)
+def air_force(k_drag, k_lift, radius, lift_slope, lift_max, mass, gravity, vx, vy, vz, wx, wy, wz):
+    """The aerodynamic force (N, world) on the ball: its mass (kg) times the force law's acceleration
+    (ball_acceleration), less gravity (m/s^2, which PyBullet applies itself)."""
+    ax, ay, az = ball_acceleration(k_drag, k_lift, radius, lift_slope, lift_max, gravity, vx, vy, vz, wx, wy, wz)
     return mass * ax, mass * ay, mass * (az + gravity)

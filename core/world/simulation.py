@@ -77,8 +77,8 @@ class ContactEpisode:
     steps: int = 0
     normal_sum: np.ndarray = field(default_factory=lambda: np.zeros(3))  # N s, sum of force x dt x normal
     point_sum: np.ndarray = field(default_factory=lambda: np.zeros(3))  # N s m, sum of force x dt x point on bat
-    before: tuple = ()  # (q, qd, ball position, ball velocity) at the start of the first step (the ball's as
-    after: tuple = ()  # PyBullet's 3-tuples) and at the end of the last step
+    before: tuple = ()  # (q, qd, ball position, ball velocity) at the start of the first step; the ball's are
+    after: tuple = ()  # (q, qd, ball position, ball velocity) at the end of the last step; PyBullet's 3-tuples
     open: bool = True
 
     @property
