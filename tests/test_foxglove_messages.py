@@ -1,5 +1,6 @@
-"""The refilled per-tick Foxglove messages (foxglove.TickMessages) against the same messages built from their parts
-here: byte-identical serializations, whatever came before (a refilled message keeps nothing of its last tick)."""
+"""The refilled per-tick Foxglove messages (foxglove.TickMessages, foxglove.CameraMessages) against the same
+messages built from their parts here: byte-identical serializations, whatever came before (a refilled message keeps
+nothing of its last tick)."""
 
 import numpy as np
 import pinocchio as pin
@@ -9,7 +10,8 @@ from google.protobuf.timestamp_pb2 import Timestamp
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from batbot.core.experiments.foxglove import TickMessages
+from batbot.core.config import ExperimentConfig
+from batbot.core.experiments.foxglove import CameraMessages, TickMessages, camera_calibration, raw_image
 from batbot.core.sensing.vision.geometry import camera_rotation
 from batbot.core.world.robot_urdf import BAT_LINK, LINK_NAMES
 
@@ -86,3 +88,18 @@ def test_joint_states_carry_this_ticks_values(robot):
     assert [j.name for j in got.joints] == list(robot.joint_names)
     assert [(j.position, j.velocity, j.effort) for j in got.joints] == [(0.1, 1, 5), (0.2, 2, 6), (0.3, 3, 7),
                                                                          (0.0, 4, 8)]
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 1), st.floats(0.0, 2.0), st.integers(0, 2**32 - 1)), min_size=2, max_size=5))
+def test_camera_messages_serialize_as_those_built_from_parts(ticks):
+    """The refilled image and calibration of either camera are byte for byte the ones raw_image and
+    camera_calibration build, whatever image either camera sent before."""
+    config = ExperimentConfig().vision
+    messages = CameraMessages(config)
+    n = config.image_size
+    for camera, t, seed in ticks:
+        image = np.random.default_rng(seed).integers(0, 256, (n, n), dtype=np.uint8)
+        assert messages.image(image, camera, t).SerializeToString() == raw_image(image, camera, t).SerializeToString()
+        assert (messages.calibration(camera, t).SerializeToString()
+                == camera_calibration(config, camera, t).SerializeToString())

@@ -158,6 +158,35 @@ def raw_image(image: np.ndarray, i: int, t: float) -> RawImage:
                     data=image.tobytes())
 
 
+class CameraMessages:
+    """Both cameras' RawImage and CameraCalibration messages of one log, built once and refilled at each image (as
+    TickMessages: a calibration built from its parts costs ~14 us, refilled under 1 us; an image's RawImage keeps its
+    fields but the pixels and the stamp). Each method returns the same message object per camera every call, valid
+    until its next call for that camera: serialize it before asking again."""
+
+    def __init__(self, config: VisionConfig):
+        cameras = range(len(config.cameras))
+        self._calibrations = [camera_calibration(config, i, 0.0) for i in cameras]
+        n = config.image_size
+        self._images = [raw_image(np.zeros((n, n), np.uint8), i, 0.0) for i in cameras]
+
+    def image(self, image: np.ndarray, i: int, t: float) -> RawImage:
+        """`raw_image(image, i, t)`, refilled."""
+        image = np.ascontiguousarray(image, dtype=np.uint8)
+        h, w = image.shape
+        out = self._images[i]
+        out.timestamp.seconds, out.timestamp.nanos = _stamp(t)
+        out.width, out.height, out.step = w, h, w
+        out.data = image.tobytes()
+        return out
+
+    def calibration(self, i: int, t: float) -> CameraCalibration:
+        """`camera_calibration(config, i, t)`, refilled (only its stamp changes)."""
+        out = self._calibrations[i]
+        out.timestamp.seconds, out.timestamp.nanos = _stamp(t)
+        return out
+
+
 def camera_calibration(config: VisionConfig, i: int, t: float) -> CameraCalibration:
     """Camera i's pinhole model: focal length and principal point (px) of the simulated 128 x 128 sensor, no
     distortion (the simulation has none)."""

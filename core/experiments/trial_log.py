@@ -52,6 +52,9 @@ from .records import SUMMARY_EVERY
 # shortest round-trip floats read back as the same float64 (json.dumps's text costs ~15x more: a log's main cost)
 JSON_OPTIONS = orjson.OPT_SORT_KEYS | orjson.OPT_SERIALIZE_NUMPY
 CHUNK_BYTES = 64 * 1024  # small chunks: a file cut short (a power cut) keeps all but its last chunk
+# zstd's fastest level: a 16 kB camera image's chunk share compresses in ~37 us at level 1 against ~60 us at the
+# default 3, to files no larger (the images' background is flat, their noise incompressible at any level)
+ZSTD_LEVEL = 1
 
 
 def _object(properties: dict, title: str) -> dict:
@@ -105,8 +108,8 @@ class TrialLogWriter:
         self.tmp = self.path.with_name(self.path.name + ".tmp")
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._context = foxglove_sdk.Context()
-        options = MCAPWriteOptions(chunk_size=CHUNK_BYTES, compression=MCAPCompression.Zstd, compression_threads=0,
-                                   profile="")
+        options = MCAPWriteOptions(chunk_size=CHUNK_BYTES, compression=MCAPCompression.Zstd,
+                                   compression_level=ZSTD_LEVEL, compression_threads=0, profile="")
         self._writer = foxglove_sdk.open_mcap(self.tmp, allow_overwrite=True, context=self._context,
                                               writer_options=options)
         self._channels: dict[str, foxglove_sdk.Channel] = {}
@@ -194,11 +197,11 @@ def _stereo_payload(m) -> dict:
             "cameras": [{"u": c.u, "v": c.v, "pan": c.pan, "tilt": c.tilt, "pixels": c.pixel_count} for c in m.cameras]}
 
 
-def _write_images(writer: TrialLogWriter, vision, images, t: float) -> None:
+def _write_images(writer: TrialLogWriter, cameras: foxglove.CameraMessages, images, t: float) -> None:
     """Both cameras' images exposed at t (s), each with its calibration."""
     for i, image in enumerate(images):
-        writer.write_proto(IMAGE_TOPICS[i], t, foxglove.raw_image(image, i, t))
-        writer.write_proto(CALIBRATION_TOPICS[i], t, foxglove.camera_calibration(vision, i, t))
+        writer.write_proto(IMAGE_TOPICS[i], t, cameras.image(image, i, t))
+        writer.write_proto(CALIBRATION_TOPICS[i], t, cameras.calibration(i, t))
 
 
 def write_trial_log(path: Path, outcome, config, robot: Robot, metadata: dict, level: str = "all") -> Path:
@@ -213,6 +216,7 @@ def write_trial_log(path: Path, outcome, config, robot: Robot, metadata: dict, l
         v_max = np.asarray(robot.limits.velocity_max)
         tau_max = np.asarray(robot.limits.torque_max)
         messages = foxglove.TickMessages(robot, [cam.position for cam in config.vision.cameras], ball_r)
+        cameras = foxglove.CameraMessages(config.vision)
         for tick in outcome.ticks:
             t = tick.t
             if tick.measurement is not None and level == "all":
@@ -223,7 +227,7 @@ def write_trial_log(path: Path, outcome, config, robot: Robot, metadata: dict, l
                 writer.write("/estimator/hit", t, {"t": t, "point": _vec(point), "time_to_hit": pred.time_to_hit,
                                                    "sigma": _vec(pred.sigma), "confident": bool(pred.confident)})
             if tick.images is not None:
-                _write_images(writer, config.vision, tick.images, t)
+                _write_images(writer, cameras, tick.images, t)
             if round(t / TICK) % every:  # (by the tick's number: a summary's recording keeps only some ticks)
                 continue
             writer.write("/ball/truth", t, {"t": t, "position": _vec(tick.ball_p), "velocity": _vec(tick.ball_v)})
