@@ -263,8 +263,8 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, imag
         if strobe_every and planner.swing_start is not None and _strobe_due(t, planner, strobe_every, strobe):
             strobe.append((t, world.render()))
         if record:
-            ball_p_array, ball_v, _ = world.ball_state()
-            ticks.append(TickRecord(t, ball_p_array.copy(), ball_v.copy(), m, pred, str(cmd.phase), cmd.q.copy(),
+            ball_p_array, ball_v, _ = world.ball_state()  # (this step's own arrays: nothing writes them)
+            ticks.append(TickRecord(t, ball_p_array, ball_v, m, pred, str(cmd.phase), cmd.q.copy(),
                                     cmd.qd.copy(), cmd.qdd.copy(), cmd.q5, q.copy(), state.qd.copy(),
                                     state.tau.copy(), gap, heads, vision.last_images() if images else None))
         mark(7)

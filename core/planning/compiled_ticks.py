@@ -25,7 +25,6 @@ class CompiledSwingTicks:
         """The compiled ticks' scratch and live state, allocated once per planner (after its config, generator and
         checker)."""
         config, robot = self.config, self.robot
-        self._samples = config.check_samples_per_tick  # of the remaining plan, per tick
         # A polynomial swing's tick is one compiled call (_polynomial_tick); its scratch: the hand posture (5,), the
         # re-plan's shift (4,), the plan's q, qd, qdd and jerk blocks at the check's times, a point for no re-plan.
         self._compiled_swing = isinstance(self.generator, PolynomialGenerator)

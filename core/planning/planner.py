@@ -134,7 +134,8 @@ class HybridPlanner(CompiledSwingTicks):
         self.checker = DynamicsChecker(robot, config.limit_fraction)
         self.v_max = np.asarray(robot.limits.velocity_max, float)
         self.command = Command()
-        self._times = np.empty(config.check_samples_per_tick + 1)  # s, the swing times one tick checks
+        self._samples = config.check_samples_per_tick  # of the remaining plan, checked per tick
+        self._times = np.empty(self._samples + 1)  # s, the swing times one tick checks
         self._q_prev = np.zeros(4)  # rad, the previous tick's command (for the command-step check)
         self._init_compiled_ticks()
         self.reset()
@@ -193,8 +194,8 @@ class HybridPlanner(CompiledSwingTicks):
     def _record_late(self) -> None:
         """The late re-plans' refusals and events (`_replan_late`), built when read or before a newer entry."""
         for t, lateness in self._late:
-            self._kept.append(Refusal(RefusalKind.NO_TRAJECTORY, t, None, lateness, 0.0,
-                                      "the re-plan would end after the planned impact"))
+            self._kept.append(Refusal(RefusalKind.NO_TRAJECTORY, t, value=lateness, limit=0.0,
+                                      detail="the re-plan would end after the planned impact"))
             self._events.append(Event(round(t, 6), EventKind.HT_PLAN_LATE, f"{lateness * 1e3:.3f} ms late: the on-time "
                                                                           "plan is kept"))
         self._late.clear()
@@ -409,7 +410,7 @@ class HybridPlanner(CompiledSwingTicks):
         """The command at swing time s, checked with `check_samples_per_tick` samples of the remaining
         plan on a grid of stride (time left) / n that rotates by one tick per tick (over `stride` ticks
         every remaining millisecond is checked once); one evaluation and one check for all of them."""
-        n = self.config.check_samples_per_tick
+        n = self._samples
         stride = self._check_stride(s)
         offset = self._grid_offset % stride
         self._grid_offset += 1

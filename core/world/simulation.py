@@ -70,15 +70,16 @@ class SimConfig(Frozen):
 @dataclass
 class ContactEpisode:
     """Consecutive physics steps in which the bat pushes on the ball (normal force > 0). Times are s since
-    the world's reset; vectors world frame; `normal` is the force-weighted unit normal from bat to ball."""
+    the world's reset; vectors world frame; `normal` is the force-weighted unit normal from bat to ball. In
+    `before` and `after`, the ball's position and velocity are PyBullet's 3-tuples."""
 
     t_start: float  # start of the first step with force (the trial time of the tick whose step pushed)
     impulse: float = 0.0  # N s
     steps: int = 0
     normal_sum: np.ndarray = field(default_factory=lambda: np.zeros(3))  # N s, sum of force x dt x normal
     point_sum: np.ndarray = field(default_factory=lambda: np.zeros(3))  # N s m, sum of force x dt x point on bat
-    before: tuple = ()  # (q, qd, ball position, ball velocity) at the start of the first step; the ball's are
-    after: tuple = ()  # (q, qd, ball position, ball velocity) at the end of the last step; PyBullet's 3-tuples
+    before: tuple = ()  # (q, qd, ball position, ball velocity) at the start of the first step
+    after: tuple = ()  # (q, qd, ball position, ball velocity) at the end of the last step
     open: bool = True
 
     @property
