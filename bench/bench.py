@@ -145,14 +145,16 @@ def _by_phase(ticks: np.ndarray, phases: np.ndarray, trials: int) -> dict:
             for k, name in enumerate(PHASES)}
 
 
-def controller_loop(config: ExperimentConfig, trials: int, seed: int = 7, repeats: int = 3) -> dict:
+def controller_loop(config: ExperimentConfig, trials: int, seed: int = 7, repeats: int = 5) -> dict:
     """Per-stage and whole-controller-loop cost per tick over `trials` closed-loop trials, for every
     planner variant x estimator: {"quintic+rls": {"stages": {...}, "controller loop": {...}}, ...}.
 
     The trials are run `repeats` times (the same ticks each time); the figures are the first run's, and "controller
     loop, least of the runs" takes each tick's smallest loop time over the runs: what the tick's code costs with
-    most of the machine's noise (interrupts, the host's other guests) taken out, beside the jitter figure. The
-    targets are judged on the first run's, noise included."""
+    most of the machine's noise (interrupts, the host's other guests) taken out, beside the jitter figure. "runs"
+    gives each run's loop p99 and its host-slowed share (`host_slowed_share`): a run whose share is above 1 % has its
+    p99 set by the machine, not by the code. The targets are judged on both, the first run's (noise included) and
+    the least of the runs."""
     from batbot.core.experiments.trial import CONTROLLER_STAGES, STAGES, Throw, run_trial
     from batbot.core.throws.aiming import generate_throws
     from batbot.core.world.simulation import BatWorld
@@ -184,14 +186,28 @@ def controller_loop(config: ExperimentConfig, trials: int, seed: int = 7, repeat
                 ticks = runs[0]
                 loop = ticks[:, columns].sum(axis=1)
                 least = np.min([run[:, columns].sum(axis=1) for run in runs], axis=0)
+                least_tick = np.min([run.sum(axis=1) for run in runs], axis=0)  # s, whole ticks, all stages
                 out[f"{variant}+{kind}"] = {
                     "stages": {name: summary(ticks[:, i]) for i, name in enumerate(STAGES)},
                     "controller loop": summary(loop),
                     "controller loop, least of the runs": {**summary(least), "runs": repeats},
+                    "runs": [{"p99_us": float(np.percentile(run[:, columns].sum(axis=1), 99) * 1e6),
+                              "host-slowed share": host_slowed_share(run.sum(axis=1), least_tick)} for run in runs],
                     "p99 share of 1 ms": float(np.percentile(loop, 99) / TICK),
                     "ticks": int(loop.size),
                     "by phase": _by_phase(ticks, np.concatenate(phases), len(throws))}
     return out
+
+
+SLOWED = 1.5  # a tick this many times its least time over identical runs was slowed by the machine
+
+
+def host_slowed_share(ticks: np.ndarray, least: np.ndarray) -> float:
+    """The share of a run's ticks (whole-tick seconds) that took more than SLOWED times their `least` over runs of
+    the same ticks. The runs compute the same thing tick by tick (same seeds, same code path), so such a tick's
+    excess is the machine's: the host running this core slower for a while (its other guests, a sibling hyperthread;
+    the slowed ticks come in runs of tens to a thousand), not an interrupt inside one stage."""
+    return float(np.mean(ticks > SLOWED * least))
 
 
 def trial_throughput(config: ExperimentConfig, trials: int, log: str, tmp: Path, repeats: int = 3) -> dict:
@@ -283,9 +299,11 @@ def pybullet_ceiling(config: ExperimentConfig, seconds: float = 2.0, repeats: in
             "realtime_factor_range": [min(factors), max(factors)], "repeats": repeats}
 
 
-def machine_jitter(n: int = 5000, work: int = 1000) -> dict:
-    """The same pure-Python work (`work` float multiply-adds, ~40 µs) timed `n` times with the collector paused:
-    the spread this machine puts on any per-tick figure, whatever the code (the ratio p99 / median)."""
+def machine_jitter(n: int = 20000, work: int = 1000) -> dict:
+    """The same pure-Python work (`work` float multiply-adds, ~40 µs) timed `n` times (~1 s) with the collector
+    paused: the spread this machine puts on any per-tick figure, whatever the code (the ratio p99 / median), and the
+    share of the timings slowed beyond SLOWED times the least (`host_slowed_share`: the host's slow stretches, which
+    slow every kind of work alike, arithmetic, cache-resident and memory-bound)."""
     times = np.empty(n)
     gc.disable()
     try:
@@ -299,7 +317,38 @@ def machine_jitter(n: int = 5000, work: int = 1000) -> dict:
         gc.enable()
     out = summary(times * 1e-9)
     out["p99 / median"] = out["p99_us"] / out["median_us"]
+    out["host-slowed share"] = host_slowed_share(times, np.full(n, times.min()))
     return out
+
+
+def host_gaps(seconds: float = 2.0, threshold_us: float = 5.0) -> dict:
+    """The time the machine takes from this core unasked: a loop that only reads the clock (~0.1 µs a turn) for
+    `seconds`, and every step between two reads longer than `threshold_us`: how often (per s), how long (median,
+    p99, µs), their share of the time, and the median interval between them (µs). On this project's VM they come
+    every 1 ms, ~10 µs each: the host's, as the guest's own timer ticks at 250 Hz; a loop of D µs then holds one in
+    about D / 1000 of its ticks."""
+    clock = time.perf_counter_ns
+    threshold = int(threshold_us * 1000)
+    starts, lengths = [], []
+    gc.disable()
+    try:
+        begin = last = clock()
+        end = begin + int(seconds * 1e9)
+        while last < end:
+            now = clock()
+            if now - last > threshold:
+                starts.append(last)
+                lengths.append(now - last)
+            last = now
+    finally:
+        gc.enable()
+    span = (last - begin) * 1e-9
+    us = np.array(lengths, float) * 1e-3
+    return {"seconds": span, "threshold_us": threshold_us, "gaps per s": us.size / span,
+            "median_us": float(np.median(us)) if us.size else 0.0,
+            "p99_us": float(np.percentile(us, 99)) if us.size else 0.0,
+            "share of time": float(us.sum() * 1e-6 / span),
+            "median interval_us": float(np.median(np.diff(starts)) * 1e-3) if len(starts) > 1 else math.nan}
 
 
 def summary(seconds: np.ndarray) -> dict:
@@ -489,6 +538,7 @@ def peak_rss_mb() -> float:
 TARGETS = {  # on one core of a 2-core machine like CI's
     "controller loop p99 (us), quintic+rls": 100.0,
     "controller loop p99 (us), worst variant+estimator": 100.0,
+    "controller loop p99 (us), worst variant+estimator, each tick's least of the runs": 100.0,  # the code's own
     "trial throughput, log summary (x real time)": 20.0,
     "trial throughput, log summary / PyBullet alone": 0.5,
     "sweep speed-up, 2 vs 1 worker": 1.8,
@@ -504,6 +554,8 @@ def target_rows(results: dict) -> list[dict]:
         "controller loop p99 (us), quintic+rls": loops["quintic+rls"]["controller loop"]["p99_us"],
         "controller loop p99 (us), worst variant+estimator": max(v["controller loop"]["p99_us"]
                                                                  for v in loops.values()),
+        "controller loop p99 (us), worst variant+estimator, each tick's least of the runs": max(
+            v["controller loop, least of the runs"]["p99_us"] for v in loops.values()),
         "trial throughput, log summary (x real time)": throughput["log summary"]["realtime_factor"],
         "trial throughput, log summary / PyBullet alone": throughput["log summary"]["realtime_factor"]
         / throughput["pybullet alone"]["realtime_factor"],
@@ -537,7 +589,8 @@ def library_bounds(results: dict) -> dict[str, float]:
     p99 = {name: f["controller loop floor, libraries alone, us"]["p99"] for name, f in floor.items()}
     return {"trial throughput, log summary (x real time)": floor[own]["realtime factor ceiling, libraries alone"],
             "controller loop p99 (us), quintic+rls": p99["quintic+rls"],
-            "controller loop p99 (us), worst variant+estimator": max(p99.values())}
+            "controller loop p99 (us), worst variant+estimator": max(p99.values()),
+            "controller loop p99 (us), worst variant+estimator, each tick's least of the runs": max(p99.values())}
 
 
 def run_benchmarks(config: ExperimentConfig, swings: int = 30, trials: int = 10, tmp: Path | None = None,
@@ -576,6 +629,7 @@ def run_benchmarks(config: ExperimentConfig, swings: int = 30, trials: int = 10,
     for name, seconds in floors(config).items():
         results["floors"][name] = summary(seconds)
     results["machine_jitter"] = machine_jitter()
+    results["host_gaps"] = host_gaps()
     say("trial throughput")
     with tempfile.TemporaryDirectory(dir=tmp) as scratch:
         for log in ("none", "summary", "all"):

@@ -5,6 +5,7 @@ from __future__ import annotations
 from rich.console import Console
 from rich.table import Table
 
+from .bench import SLOWED
 from .native_profile import CODE_GROUPS
 
 
@@ -30,6 +31,9 @@ def print_results(results: dict, console: Console) -> None:
                  f"{next(iter(combos.values()))['controller loop, least of the runs']['runs']} runs",
                  *(f"{r['controller loop, least of the runs']['median_us']:.0f} / "
                    f"{r['controller loop, least of the runs']['p99_us']:.0f}" for r in combos.values()))
+    loop.add_row("each run's p99 (host-slowed)",
+                 *(", ".join(f"{run['p99_us']:.0f} ({100 * run['host-slowed share']:.0f} %)" for run in r["runs"])
+                   for r in combos.values()))
     console.print(loop)
     phases = Table(title="The same ticks by phase: median µs of a whole tick (all stages) / ticks per trial / "
                          "share of the trials' time")
@@ -50,7 +54,13 @@ def print_results(results: dict, console: Console) -> None:
     jitter = results["machine_jitter"]
     console.print(f"Machine jitter: the same pure-Python work timed {jitter['samples']} times, "
                   f"{jitter['median_us']:.1f} / {jitter['p99_us']:.1f} µs median / p99 "
-                  f"(p99 {jitter['p99 / median']:.2f}× the median, whatever the code)")
+                  f"(p99 {jitter['p99 / median']:.2f}× the median, whatever the code; "
+                  f"{100 * jitter['host-slowed share']:.1f} % of them slowed, over {SLOWED:g}× the least)")
+    gaps = results["host_gaps"]
+    console.print(f"Host gaps: a clock-reading loop lost the core {gaps['gaps per s']:.0f} times a second for more "
+                  f"than {gaps['threshold_us']:g} µs ({gaps['median_us']:.1f} / {gaps['p99_us']:.1f} µs median / "
+                  f"p99, every {gaps['median interval_us']:.0f} µs at the median, "
+                  f"{100 * gaps['share of time']:.1f} % of the time)")
     speed = Table(title="Trial throughput on one core (simulated seconds per wall second)")
     for col in ("run", "simulated (s)", "× real time (median)", "range"):
         speed.add_column(col, justify="left" if col == "run" else "right")

@@ -8,6 +8,8 @@ from batbot.bench.bench import (
     TARGETS,
     StageClock,
     controller_loop,
+    host_gaps,
+    host_slowed_share,
     machine_jitter,
     reproduce_speedup,
     shared_frames_gain,
@@ -60,6 +62,9 @@ def test_controller_loop_sums_the_controllers_stages():
         # each tick's least of the runs is at most its first run's: so is every order statistic
         assert least["median_us"] <= loop["median_us"] and least["p99_us"] <= loop["p99_us"]
         assert r["p99 share of 1 ms"] == pytest.approx(loop["p99_us"] / 1000.0)
+        assert len(r["runs"]) == 2 and r["runs"][0]["p99_us"] == pytest.approx(loop["p99_us"])
+        assert all(0.0 <= run["host-slowed share"] <= 1.0 for run in r["runs"])
+        assert min(run["p99_us"] for run in r["runs"]) >= least["p99_us"]  # each run's ticks are at least the least
         phases = r["by phase"]
         assert set(phases) == set(PHASES)
         assert sum(p["ticks per trial"] for p in phases.values()) == r["ticks"]  # one trial: every tick has a phase
@@ -84,9 +89,18 @@ def test_tick_phases_follow_the_planners_events(seed, swung):
             assert phase == command[tick.phase], tick.t
 
 
+def test_a_tick_is_host_slowed_only_beyond_the_factor_of_its_least_time():
+    least = np.array([10.0, 10.0, 20.0, 40.0])
+    assert host_slowed_share(least, least) == 0.0  # the run that was the least everywhere
+    assert host_slowed_share(np.array([15.0, 15.1, 20.0, 90.0]), least) == 0.5  # 1.5x exactly is not slowed
+    assert host_slowed_share(2 * least, least) == 1.0
+
+
 def test_targets_are_judged_in_the_right_direction():
-    loop = {"controller loop": {"p99_us": 80.0}}
-    results = {"controller_loop": {"quintic+rls": loop, "ruckig+kalman": {"controller loop": {"p99_us": 120.0}}},
+    loop = {"controller loop": {"p99_us": 80.0}, "controller loop, least of the runs": {"p99_us": 60.0}}
+    results = {"controller_loop": {"quintic+rls": loop,
+                                   "ruckig+kalman": {"controller loop": {"p99_us": 120.0},
+                                                     "controller loop, least of the runs": {"p99_us": 95.0}}},
                "trial_throughput": {"log summary": {"realtime_factor": 25.0},
                                     "pybullet alone": {"realtime_factor": 100.0}},
                "sweep_scaling": {"speed-up 2 vs 1 (dask)": 1.9}}
@@ -94,6 +108,8 @@ def test_targets_are_judged_in_the_right_direction():
     assert set(rows) == set(TARGETS) - {REPRO_TARGET}  # no reproduction timed against the baseline: not judged
     assert rows["controller loop p99 (us), quintic+rls"]["met"]
     assert not rows["controller loop p99 (us), worst variant+estimator"]["met"]
+    least = rows["controller loop p99 (us), worst variant+estimator, each tick's least of the runs"]
+    assert least["met"] and least["measured"] == 95.0  # the worst variant's least, not the first's
     assert rows["trial throughput, log summary (x real time)"]["met"]
     assert not rows["trial throughput, log summary / PyBullet alone"]["met"]  # 0.25 < 0.5
     assert rows["sweep speed-up, 2 vs 1 worker"]["met"]
@@ -116,7 +132,8 @@ def test_the_reproduction_is_compared_with_its_baseline_only_within_a_session(ba
     assert ratio["speed-up"] == pytest.approx(speedup)
     assert ratio["same_session"] is judged
     assert reproduce_speedup(None, baseline) is None and reproduce_speedup(now, None) is None
-    results = {"controller_loop": {"quintic+rls": {"controller loop": {"p99_us": 80.0}}},
+    results = {"controller_loop": {"quintic+rls": {"controller loop": {"p99_us": 80.0},
+                                                   "controller loop, least of the runs": {"p99_us": 60.0}}},
                "trial_throughput": {"log summary": {"realtime_factor": 25.0},
                                     "pybullet alone": {"realtime_factor": 100.0}},
                "sweep_scaling": {"speed-up 2 vs 1 (dask)": 1.9}, "reproduce_speedup": ratio}
@@ -247,6 +264,16 @@ def test_machine_jitter_reports_a_consistent_spread():
     assert 0.0 < out["median_us"] <= out["p99_us"] <= out["max_us"]
     assert out["p99 / median"] == pytest.approx(out["p99_us"] / out["median_us"])
     assert out["p99 / median"] >= 1.0
+    assert 0.0 <= out["host-slowed share"] < 1.0  # the least timing itself is never slowed
+
+
+def test_host_gaps_are_counted_and_measured_consistently():
+    out = host_gaps(seconds=0.05, threshold_us=5.0)
+    assert 0.05 <= out["seconds"] < 0.5 and out["threshold_us"] == 5.0
+    assert out["gaps per s"] >= 0.0 and 0.0 <= out["share of time"] < 1.0
+    if out["gaps per s"] > 0:  # (a machine may leave the core alone for 50 ms)
+        assert 5.0 < out["median_us"] <= out["p99_us"]
+        assert out["share of time"] >= out["gaps per s"] * 5e-6  # each gap is longer than the threshold
 
 
 def test_the_baseline_is_the_named_commit_s_reproduction_timed_from_its_first_step(tmp_path):
