@@ -83,8 +83,9 @@ def test_the_floor_s_figures_add_up_and_bound_the_measured_ones():
 
 
 def test_the_targets_carry_the_libraries_bound():
-    loops = {"quintic+rls": {"controller loop": {"p99_us": 120.0}},
-             "ruckig+rls": {"controller loop": {"p99_us": 190.0}}}
+    least = "controller loop, least of the runs"
+    loops = {"quintic+rls": {"controller loop": {"p99_us": 120.0}, least: {"p99_us": 70.0}},
+             "ruckig+rls": {"controller loop": {"p99_us": 190.0}, least: {"p99_us": 90.0}}}
     floor = {"quintic+rls": {"realtime factor ceiling, libraries alone": 16.0,
                              "controller loop floor, libraries alone, us": {"p99": 20.0}},
              "ruckig+rls": {"realtime factor ceiling, libraries alone": 13.0,
@@ -99,5 +100,7 @@ def test_the_targets_carry_the_libraries_bound():
     assert rows["controller loop p99 (us), quintic+rls"]["libraries_allow"] is True  # 20 us < 100
     worst = rows["controller loop p99 (us), worst variant+estimator"]
     assert worst["libraries_bound"] == 110.0 and worst["libraries_allow"] is False
+    code_own = rows["controller loop p99 (us), worst variant+estimator, each tick's least of the runs"]
+    assert code_own["met"] and code_own["libraries_bound"] == 110.0 and not code_own["libraries_allow"]  # 90, 110
     assert "libraries_bound" not in rows["sweep speed-up, 2 vs 1 worker"]
     assert set(rows) <= set(TARGETS)
