@@ -184,15 +184,16 @@ def controller_loop(config: ExperimentConfig, trials: int, seed: int = 7, repeat
                 finally:
                     gc.enable()
                 ticks = runs[0]
-                loop = ticks[:, columns].sum(axis=1)
-                least = np.min([run[:, columns].sum(axis=1) for run in runs], axis=0)
-                least_tick = np.min([run.sum(axis=1) for run in runs], axis=0)  # s, whole ticks, all stages
+                loops = [run[:, columns].sum(axis=1) for run in runs]  # s, each run's controller loop per tick
+                wholes = [run.sum(axis=1) for run in runs]  # s, each run's whole ticks, all stages
+                loop, least, least_whole = loops[0], np.min(loops, axis=0), np.min(wholes, axis=0)
                 out[f"{variant}+{kind}"] = {
                     "stages": {name: summary(ticks[:, i]) for i, name in enumerate(STAGES)},
                     "controller loop": summary(loop),
                     "controller loop, least of the runs": {**summary(least), "runs": repeats},
-                    "runs": [{"p99_us": float(np.percentile(run[:, columns].sum(axis=1), 99) * 1e6),
-                              "host-slowed share": host_slowed_share(run.sum(axis=1), least_tick)} for run in runs],
+                    "runs": [{"p99_us": float(np.percentile(run_loop, 99) * 1e6),
+                              "host-slowed share": host_slowed_share(whole, least_whole)}
+                             for run_loop, whole in zip(loops, wholes, strict=True)],
                     "p99 share of 1 ms": float(np.percentile(loop, 99) / TICK),
                     "ticks": int(loop.size),
                     "by phase": _by_phase(ticks, np.concatenate(phases), len(throws))}
@@ -202,11 +203,11 @@ def controller_loop(config: ExperimentConfig, trials: int, seed: int = 7, repeat
 SLOWED = 1.5  # a tick this many times its least time over identical runs was slowed by the machine
 
 
-def host_slowed_share(ticks: np.ndarray, least: np.ndarray) -> float:
-    """The share of a run's ticks (whole-tick seconds) that took more than SLOWED times their `least` over runs of
-    the same ticks. The runs compute the same thing tick by tick (same seeds, same code path), so such a tick's
-    excess is the machine's: the host running this core slower for a while (its other guests, a sibling hyperthread;
-    the slowed ticks come in runs of tens to a thousand), not an interrupt inside one stage."""
+def host_slowed_share(ticks: np.ndarray, least: np.ndarray | float) -> float:
+    """The share of a run's ticks (seconds) that took more than SLOWED times their `least` (per tick, or one for all)
+    over runs of the same ticks. The runs compute the same thing tick by tick (same seeds, same code path), so such a
+    tick's excess is the machine's: the host running this core slower for a while (the slowed ticks come in stretches
+    of tens to a thousand, every stage slower alike), not an interrupt inside one stage."""
     return float(np.mean(ticks > SLOWED * least))
 
 
@@ -317,7 +318,7 @@ def machine_jitter(n: int = 20000, work: int = 1000) -> dict:
         gc.enable()
     out = summary(times * 1e-9)
     out["p99 / median"] = out["p99_us"] / out["median_us"]
-    out["host-slowed share"] = host_slowed_share(times, np.full(n, times.min()))
+    out["host-slowed share"] = host_slowed_share(times, times.min())
     return out
 
 
@@ -345,8 +346,8 @@ def host_gaps(seconds: float = 2.0, threshold_us: float = 5.0) -> dict:
     span = (last - begin) * 1e-9
     us = np.array(lengths, float) * 1e-3
     return {"seconds": span, "threshold_us": threshold_us, "gaps per s": us.size / span,
-            "median_us": float(np.median(us)) if us.size else 0.0,
-            "p99_us": float(np.percentile(us, 99)) if us.size else 0.0,
+            "median_us": float(np.median(us)) if us.size else math.nan,  # (no gap: no length)
+            "p99_us": float(np.percentile(us, 99)) if us.size else math.nan,
             "share of time": float(us.sum() * 1e-6 / span),
             "median interval_us": float(np.median(np.diff(starts)) * 1e-3) if len(starts) > 1 else math.nan}
 
@@ -587,10 +588,11 @@ def library_bounds(results: dict) -> dict[str, float]:
     controller loop's library-only p99."""
     floor, own = results["library_floor"], results["config_variant"]
     p99 = {name: f["controller loop floor, libraries alone, us"]["p99"] for name, f in floor.items()}
+    worst = max(p99.values())  # (the least of the runs has the same library calls: the same bound)
     return {"trial throughput, log summary (x real time)": floor[own]["realtime factor ceiling, libraries alone"],
             "controller loop p99 (us), quintic+rls": p99["quintic+rls"],
-            "controller loop p99 (us), worst variant+estimator": max(p99.values()),
-            "controller loop p99 (us), worst variant+estimator, each tick's least of the runs": max(p99.values())}
+            "controller loop p99 (us), worst variant+estimator": worst,
+            "controller loop p99 (us), worst variant+estimator, each tick's least of the runs": worst}
 
 
 def run_benchmarks(config: ExperimentConfig, swings: int = 30, trials: int = 10, tmp: Path | None = None,
