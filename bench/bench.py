@@ -401,7 +401,7 @@ def sweep_scaling(config_name: str, throws: int, tmp: Path, repeats: int = 3) ->
     """Trials per second of the same sweep (both variants on `throws` throws) in-process and on a local
     Dask cluster of 1 and of 2 worker processes. Each cluster is started and warmed up (every worker has
     built its robot and world) before the clock starts: steady-state throughput, as in a long sweep, whose
-    batches (sweep.batch_size) are 24 trials: `throws` must be enough for batches of that order (96 throws, 192
+    batches (cluster.batch_size) are 24 trials: `throws` must be enough for batches of that order (96 throws, 192
     trials: batches of 12; 24 throws gave batches of 2, whose per-task cost no long sweep pays).
     Median over `repeats` runs; the 2-vs-1-worker speed-up is the ratio of the medians."""
     from batbot.core.experiments.cluster import local_cluster

@@ -68,6 +68,8 @@ def simulate(
     = False,
     image_rate: Annotated[float, typer.Option(help="Both cameras' images in each MCAP, per simulated second "
                                                    "(0: none; up to 1000, every frame).")] = 100.0,
+    overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace another run's outputs in --out (by default "
+                                                                "a folder holding another run is refused).")] = False,
 ) -> None:
     """Run trials in PyBullet: vision, estimator, hybrid planner and PD servo closed at 1 kHz."""
     from batbot.core.config import load_config
@@ -88,7 +90,8 @@ def simulate(
     with progress_bar("trials") as bar:
         task = bar.add_task("trials", total=len(df))
         frame = run_simulation(cfg, df, seed, out, log=log, strobe=render,
-                               progress=lambda k: bar.update(task, completed=k), image_rate_hz=image_rate)
+                               progress=lambda k: bar.update(task, completed=k), image_rate_hz=image_rate,
+                               overwrite=overwrite)
     print_run_summary(frame, f"{cfg.planner.variant} + {cfg.estimator.kind} on {len(df)} throws (seed {seed})")
     console.print(f"wrote {out / 'results.parquet'}" + ("" if log == "none" else f" and {out / 'logs'}"))
 
@@ -107,16 +110,23 @@ def sweep(
     image_rate: Annotated[float | None, typer.Option(help="Both cameras' images in each MCAP kept, per simulated "
                                                           "second (0: none); default: the spec's (0).")] = None,
     recompute_stale: Annotated[bool, typer.Option(
-        "--recompute-stale", help="Recompute finished trials in --out that other code computed (by default the "
-                                  "sweep refuses to mix them in).")] = False,
+        "--recompute-stale", help="Recompute finished trials in --out that other code, or another environment (CPU, "
+                                  "BLAS kernel, library versions), computed (by default the sweep refuses to mix them "
+                                  "in).")] = False,
+    overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace another spec's run in --out (by default a "
+                                                                "folder holding another run is refused).")] = False,
+    connect_timeout: Annotated[float, typer.Option(min=0.1, max=600.0, help="Seconds to wait for --scheduler to "
+                                                                            "answer.")] = 10.0,
 ) -> None:
     """Run a grid of configurations x a throw set x a seed, in parallel; resumable; paired variants."""
     import os
 
-    from batbot.core.experiments.cluster import SharedCluster
+    from batbot.core.experiments.cluster import SharedCluster, check_scheduler
     from batbot.core.experiments.executor import SWEEP_LOGS, LogPolicy, log_policy
     from batbot.core.experiments.sweep import load_spec
 
+    if scheduler is not None:
+        scheduler = check_scheduler(scheduler)
     if log is not None:
         log_policy(log, SWEEP_LOGS)
     if image_rate is not None:
@@ -129,7 +139,7 @@ def sweep(
         throws, trials = _ThrowSets(), {}  # trials: the row files of the trials run so far, for the later specs
         for sweep_spec, folder in sweeps:
             _run_one_sweep(sweep_spec, folder, throws, trials, scheduler, workers, log, image_rate, recompute_stale,
-                           cluster)
+                           cluster, overwrite, connect_timeout)
 
 
 def _sweep_outs(specs: list[Path], outs: list[Path] | None) -> list[Path]:
@@ -166,21 +176,20 @@ class _ThrowSets:
 
 
 def _run_one_sweep(sweep_spec, out: Path, throws: _ThrowSets, trials: dict, scheduler, workers, log, image_rate,
-                   recompute_stale, cluster) -> None:
+                   recompute_stale, cluster, overwrite, connect_timeout) -> None:
     """One spec of `batbot sweep`: its throws, its trials (with a progress bar; a trial an earlier spec of the command
     ran, the same config, throw and seed, is taken from it: `trials`, which this spec's join) and its summary
     tables."""
     from batbot.core.experiments.rows import condition_column
     from batbot.core.experiments.sweep import base_config, reusable_trials, run_sweep
-    from batbot.core.throws.files import write_throws
 
     df = throws.of(sweep_spec, base_config(sweep_spec))
-    write_throws(df, out / "throws.parquet")
     with progress_bar(f"{sweep_spec.name} trials") as bar:
         task = bar.add_task("trials", total=None)
         frame = run_sweep(sweep_spec, df, out, scheduler=scheduler, workers=workers, log=log,
                           progress=lambda done, total: bar.update(task, completed=done, total=total),
-                          recompute_stale=recompute_stale, image_rate_hz=image_rate, cluster=cluster, reuse=trials)
+                          recompute_stale=recompute_stale, image_rate_hz=image_rate, cluster=cluster, reuse=trials,
+                          overwrite=overwrite, connect_timeout_s=connect_timeout)
     trials.update(reusable_trials(frame, out))
     variant = condition_column("planner.variant")
     for label, part in frame.groupby([variant, "condition"] if variant in frame else ["condition"], sort=False):
@@ -197,6 +206,9 @@ def export(
     = "parquet",
     images: Annotated[bool, typer.Option("--images/--no-images", help="lerobot: the cameras' images as features "
                                                                       "(frames at the logs' image rate).")] = True,
+    channels: Annotated[int, typer.Option("--channels", help="lerobot: the images' channels: 3 (RGB, the grey in "
+                                                            "each; what LeRobot's writer, tools and vision policies "
+                                                            "take) or 1 (grey, as logged).")] = 3,
 ) -> None:
     """Turn a run's MCAP logs into a dataset: batbot's per-tick table or a LeRobot v3.0 dataset."""
     from batbot.core.experiments.export import export_run
@@ -204,8 +216,11 @@ def export(
 
     if format not in ("parquet", "lerobot"):
         raise InputError("--format", f"{format!r} is not allowed; use parquet or lerobot")
+    if channels not in (1, 3):
+        raise InputError("--channels", f"{channels} is not allowed; use 3 (RGB) or 1 (grey)")
     if format == "lerobot":
-        path, episodes = export_lerobot(run_dir, writable_dir(out or Path("dataset-lerobot")), with_images=images)
+        path, episodes = export_lerobot(run_dir, writable_dir(out or Path("dataset-lerobot")), with_images=images,
+                                        channels=channels)
         console.print(f"wrote {path} (LeRobot v3.0, {episodes} episodes)")
         return
     out = out or Path("dataset.parquet")
@@ -214,6 +229,7 @@ def export(
     out = writable_file(out)
     path, trials = export_run(run_dir, out)
     console.print(f"wrote {path} ({trials} trials)")
+
 
 def report(
     run_dirs: Annotated[list[Path], typer.Argument(help="One or more run folders with results.parquet (sweep or "

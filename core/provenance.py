@@ -13,6 +13,9 @@ from it, so a tree dirtied by the run's reports is still "clean". A resumed swee
 from __future__ import annotations
 
 import hashlib
+import json
+import os
+import platform
 import subprocess
 from functools import cache
 from importlib.metadata import PackageNotFoundError, version
@@ -26,10 +29,13 @@ CORE_DIR = Path(__file__).resolve().parent
 ROBOT_DATA_DIR = CORE_DIR.parent / "data" / "robot"
 
 
+SOURCE_SUFFIXES = (".py", ".cpp", ".hpp", ".h")  # Python, and the C++ of the extensions with their headers
+
+
 def code_files() -> list[Path]:
     """The files whose content defines a row: batbot.core's sources (Python, and the C++ of its extensions) and the
     robot description, sorted."""
-    files = [p for p in CORE_DIR.rglob("*") if p.suffix in (".py", ".cpp")]
+    files = [p for p in CORE_DIR.rglob("*") if p.suffix in SOURCE_SUFFIXES]
     if ROBOT_DATA_DIR.is_dir():
         files += [p for p in ROBOT_DATA_DIR.rglob("*") if p.is_file() and p.suffix in (".toml", ".urdf")]
     return sorted(files)
@@ -53,22 +59,103 @@ def git_commit() -> str:
     try:
         commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True,
                                 timeout=5, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=all", "--", "core/*.py",
-                                "core/**/*.py", "core/**/*.cpp", "data/robot"], cwd=root, capture_output=True,
-                               text=True, timeout=5).stdout.strip()
+        # (a pathspec's * matches across folders: core/*.py is every Python file under core/)
+        sources = [f"core/*{suffix}" for suffix in SOURCE_SUFFIXES]
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=all", "--", *sources, "data/robot"],
+                               cwd=root, capture_output=True, text=True, timeout=5).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return "unknown"
     return commit + ("+dirty" if dirty else "")
 
 
 def row_identity() -> dict[str, str]:
-    """The columns every trial row carries about the code that computed it."""
-    return {"batbot_version": __version__, "git_commit": git_commit(), "code_hash": code_hash()}
+    """The columns every trial row carries about the code and the environment that computed it."""
+    return {"batbot_version": __version__, "git_commit": git_commit(), "code_hash": code_hash(),
+            "env_hash": environment_hash()}
+
+
+# ---- the environment: what can change a row's last bits on the same code (README "Reliability") --------------------
+# The libraries whose arithmetic is in a row (PyBullet, Pinocchio, Ruckig, numba and llvmlite's compiled kernels, numpy
+# and scipy with their BLAS), and Python itself. pandas, pyarrow and the log writers only carry the numbers.
+NUMERIC_PACKAGES = ("numpy", "scipy", "pin", "pybullet", "ruckig", "numba", "llvmlite")
+
+
+def _cpu_model() -> str:
+    """The CPU's model name (Linux's /proc/cpuinfo; platform.processor() elsewhere)."""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as f:
+            for line in f:
+                if line.startswith(("model name", "Processor", "cpu model")):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def _blas_kernels() -> list[str]:
+    """Each loaded BLAS as 'library version kernel' (threadpoolctl's public report; OpenBLAS names the core type its
+    kernels were chosen for, which OPENBLAS_CORETYPE overrides). numpy and scipy.linalg are loaded first, so that the
+    report does not depend on what the caller happened to import. The thread count is left out: the matrices here are
+    far below OpenBLAS's threading threshold, and Dask's workers run one thread."""
+    import numpy  # noqa: F401
+    import scipy.linalg  # noqa: F401
+    from threadpoolctl import threadpool_info
+
+    kernels = {f"{lib.get('internal_api', '?')} {lib.get('version') or '?'} {lib.get('architecture') or '-'}"
+               for lib in threadpool_info() if lib.get("user_api") == "blas"}
+    return sorted(kernels)
+
+
+@cache
+def environment() -> dict[str, object]:
+    """What besides the code can change the last bits of a row: the CPU, the BLAS kernels (and the OpenBLAS core type
+    asked for), the C library, Python and the numeric libraries' versions (once per process)."""
+    packages = {}
+    for name in NUMERIC_PACKAGES:
+        try:
+            packages[name] = version(name)
+        except PackageNotFoundError:
+            packages[name] = "not installed"
+    return {"cpu": _cpu_model(), "machine": platform.machine(), "blas": _blas_kernels(),
+            "openblas_coretype": os.environ.get("OPENBLAS_CORETYPE", ""), "libc": " ".join(platform.libc_ver()),
+            "python": platform.python_version(), "packages": packages}
+
+
+# The determinism contract's tolerance across environments (README "Reliability"): rows computed in two environments
+# (another BLAS kernel, CPU or numeric library version) agree in every float column to within
+# |a - b| <= ATOL + RTOL |b|, and in every other column but env_hash exactly (ids and outcomes included).
+CROSS_ENVIRONMENT_RTOL = 1e-6
+CROSS_ENVIRONMENT_ATOL = 1e-9
+
+
+def fingerprint_hash(fingerprint: dict) -> str:
+    """The short hash of an environment fingerprint (its canonical JSON)."""
+    text = json.dumps(fingerprint, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+@cache
+def environment_hash() -> str:
+    """This process's environment (`environment`) as a short hash: the `env_hash` of the rows it computes."""
+    return fingerprint_hash(environment())
+
+
+def environment_change(old: dict, new: dict) -> str:
+    """What differs between two fingerprints, as 'field old -> new' items ('blas [...] -> [...]', 'packages.numpy
+    2.1 -> 2.2'); '' when they are the same."""
+    changes = []
+    for key in sorted(set(old) | set(new)):
+        a, b = old.get(key), new.get(key)
+        if isinstance(a, dict) and isinstance(b, dict):
+            changes += [f"{key}.{k} {a.get(k)} -> {b.get(k)}" for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)]
+        elif a != b:
+            changes.append(f"{key} {a} -> {b}")
+    return "; ".join(changes)
 
 
 @cache
 def _versions() -> tuple[tuple[str, str], ...]:
-    out = {"batbot": __version__, "git_commit": git_commit(), "code_hash": code_hash()}
+    out = {"batbot": __version__, "git_commit": git_commit(), "code_hash": code_hash(), "env_hash": environment_hash()}
     for name in PACKAGES:
         try:
             out[name] = version(name)

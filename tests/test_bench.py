@@ -206,12 +206,13 @@ def test_the_strike_zone_label_is_setup_and_a_recorded_trial_s_head_angles_are_s
 
 
 def test_py_spy_samples_a_real_simulate_run(tmp_path):
-    out = native_profile(None, trials=4, tmp=tmp_path, rate_hz=50)  # native unwinding is slow on small machines
+    out = native_profile(None, trials=12, tmp=tmp_path, rate_hz=50)  # native unwinding is slow on small machines
     if "Permission" in out.get("skipped", "") or "ptrace" in out.get("skipped", ""):
         pytest.skip(f"this machine does not let py-spy read a process: {out['skipped']}")
     assert "skipped" not in out, out.get("skipped")
     # py-spy's native unwinding stops the run for milliseconds a sample, and on a loaded or slowed host it gets
-    # fewer: 34-53 samples of a 2-trial run here alone, 18 in a clean clone's suite; 4 trials give twice those.
+    # fewer: 34-53 samples of a 2-trial run here alone, 18 in a clean clone's suite, 8 of 4 trials on a faster host
+    # in a loaded suite; 12 trials give three times those.
     assert out["samples"] >= 10
     assert sum(out["by_stage"].values()) == pytest.approx(1.0)
     assert sum(out["by_code"].values()) == pytest.approx(1.0)

@@ -5,13 +5,14 @@ import sys
 
 import pandas as pd
 import pytest
+from cli_env import cli_env
 
 BATBOT = [sys.executable, "-c", "from batbot.cli.main import app; app()"]
 
 
 def run(*args: str, cwd=None) -> subprocess.CompletedProcess:
     return subprocess.run([*BATBOT, *args], capture_output=True, text=True, timeout=300, cwd=cwd,
-                          env={"COLUMNS": "200", "PATH": "/usr/bin:/bin", "MPLBACKEND": "Agg"})
+                          env=cli_env(COLUMNS="200"))
 
 
 @pytest.fixture(scope="module")

@@ -3,12 +3,14 @@
 import subprocess
 import sys
 
+from cli_env import cli_env
+
 BATBOT = [sys.executable, "-c", "from batbot.cli.main import app; app()"]
 
 
 def run(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([*BATBOT, *args], capture_output=True, text=True, timeout=120,
-                          env={"COLUMNS": "150", "PATH": "/usr/bin:/bin", "MPLBACKEND": "Agg"})
+                          env=cli_env(COLUMNS="150"))
 
 
 def test_plan_prints_margins_and_writes_the_plot(tmp_path):

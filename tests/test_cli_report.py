@@ -4,9 +4,10 @@ import subprocess
 import sys
 
 import pytest
+from cli_env import cli_env
 
 BATBOT = [sys.executable, "-c", "from batbot.cli.main import app; app()"]
-ENV = {"COLUMNS": "200", "PATH": "/usr/bin:/bin", "MPLBACKEND": "Agg"}
+ENV = cli_env()
 SPEC = """name = "report-test"
 config = "paper"
 seed = 8

@@ -3,6 +3,7 @@
 import subprocess
 import sys
 
+from cli_env import cli_env
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -15,7 +16,7 @@ BATBOT = [sys.executable, "-c", "from batbot.cli.main import app; app()"]
 
 def run(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([*BATBOT, *args], capture_output=True, text=True, timeout=120,
-                          env={"COLUMNS": "120", "PATH": "/usr/bin:/bin"})
+                          env=cli_env(COLUMNS="120"))
 
 
 def assert_one_line_error(proc: subprocess.CompletedProcess, *fragments: str) -> None:

@@ -5,13 +5,14 @@ import subprocess
 import sys
 
 import pytest
+from cli_env import cli_env
 
 from batbot.core.config import load_config
 from batbot.core.experiments.runs import simulate
 from batbot.core.throws.aiming import generate_throws
 
 BAD = "/dev/null/x"  # under a file: no folder can be made there
-ENV = {"COLUMNS": "200", "PATH": "/usr/bin:/bin", "MPLBACKEND": "Agg"}
+ENV = cli_env()
 
 
 @pytest.fixture(scope="module")

@@ -197,3 +197,18 @@ def test_condition_labels_name_only_what_varies(tmp_path):
     assert label == "estimator.kind=rls"
     with pytest.raises(ValueError, match="report.levels"):
         SweepSpec(name="f", throws={"n": 1}, grid={"estimator.kind": ["rls"]}, report={"levels": "ball.mass"})
+
+
+def test_the_report_counts_error_rows_by_kind_and_flags_rows_of_several_environments(tmp_path):
+    df = synthetic_results(40)
+    df["outcome"] = np.where(df.hit, "batted", "no_swing")
+    df.loc[:2, "outcome"], df.loc[:2, "hit"] = "error", False
+    df["error_kind"] = ""
+    df.loc[:1, "error_kind"], df.loc[2, "error_kind"] = "transient", "physics"
+    df["env_hash"] = np.where(df.throw_id < 30, "aaaaaaaaaaaa", "bbbbbbbbbbbb")
+    text = write_report(df, tmp_path, "Errors")[0].read_text()
+    assert "3 trial(s) ended in an error (2 transient, 1 physics;" in text
+    assert "environments behind the rows: aaaaaaaaaaaa (30 rows), bbbbbbbbbbbb (10 rows)" in text
+    assert "computed in 2 environments" in text
+    one = df.assign(env_hash="aaaaaaaaaaaa")
+    assert "computed in 2 environments" not in write_report(one, tmp_path / "one", "One")[0].read_text()

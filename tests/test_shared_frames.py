@@ -4,7 +4,7 @@ ones every trial gives alone, bit for bit, and the work skipped is really skippe
 import pytest
 from trial_rows import CAMERA_FAULTS, same_row
 
-from batbot.core.experiments import sweep
+from batbot.core.experiments import cluster, sweep
 from batbot.core.experiments.executor import SWEEP_LOGS
 from batbot.core.experiments.trial import TICK, Throw, run_trial
 from batbot.core.sensing.vision.replay import SharedFrames
@@ -136,7 +136,7 @@ def test_tasks_run_throw_by_throw_in_the_grids_order(paper, throw_rows):
 def test_batches_keep_a_throws_trials_together(paper, throw_rows, variants, size, sizes):
     args = _args(paper, throw_rows, variants)
     ordered = sorted(args, key=lambda a: a[2]["throw_id"])
-    batches = sweep.batches_of(ordered, size)
+    batches = cluster.batches_of(ordered, size)
     assert [len(b) for b in batches] == sizes
     assert [a for b in batches for a in b] == ordered  # every trial once, in order
     if size >= len(variants):

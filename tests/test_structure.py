@@ -13,6 +13,7 @@ import pytest
 from batbot.core.config import load_config
 from batbot.core.experiments import rows
 from batbot.core.experiments.executor import SWEEP_LOGS, error_row, execute_trial
+from batbot.core.experiments.outcome import ErrorKind
 from batbot.core.experiments.sweep import run_task
 from batbot.core.experiments.trial import Throw
 from batbot.core.throws.aiming import generate_throws
@@ -52,15 +53,17 @@ def test_a_trial_row_has_exactly_the_declared_columns_with_their_types(trial_row
 
 def test_an_error_row_and_a_sweep_row_are_declared_too(tmp_path):
     throw = Throw.from_row(_throw_row())
-    failed = error_row(CONFIG, throw, 3, "ValueError: nope")
+    failed = error_row(CONFIG, throw, 3, "ValueError: nope", ErrorKind.TRANSIENT)
     assert set(failed) == set(rows.ERROR_COLUMNS)
     _assert_types(failed)
+    assert rows.row_problem(failed, sweep=False) is None
     overrides = {"planner.variant": "septic"}
     config = CONFIG.with_overrides(planner={"variant": "septic"})
     result = run_task(config.model_dump_json(), overrides, _throw_row(), 3, SWEEP_LOGS["all"].with_images(100.0), "s",
                       "septic")
     row = result.row
     assert set(row) == set(rows.TRIAL_COLUMNS) | set(rows.SWEEP) | {rows.condition_column("planner.variant")}
+    assert rows.row_problem(row) is None
     assert row[rows.condition_column("planner.variant")] == "septic" and math.isfinite(row["spin"])
     assert list(result.files) == [f"logs/{row['trial_id']}.mcap"]  # the log comes back as bytes
     assert result.files[f"logs/{row['trial_id']}.mcap"][:8] == b"\x89MCAP0\r\n"

@@ -8,6 +8,7 @@ import time
 
 import pandas as pd
 import pytest
+from cli_env import cli_env
 
 from batbot.core.errors import InputError
 from batbot.core.experiments.sweep import load_spec, run_sweep
@@ -23,7 +24,7 @@ n = {n}
 "planner.variant" = ["quintic", "ruckig"]
 """
 BATBOT = [sys.executable, "-c", "from batbot.cli.main import app; app()"]
-ENV = {"COLUMNS": "200", "PATH": "/usr/bin:/bin", "MPLBACKEND": "Agg"}
+ENV = cli_env()
 
 
 def write_spec(tmp_path, n=3, text=None):
@@ -55,18 +56,25 @@ def test_variants_are_paired_on_the_same_throws_and_seed(reference):
     assert (q.variant == "quintic").all() and (r.variant == "ruckig").all()
 
 
-def test_killed_sweep_resumes_to_exactly_the_uninterrupted_rows(reference, tmp_path):
+@pytest.mark.parametrize("how", [signal.SIGKILL, signal.SIGINT])
+def test_killed_sweep_resumes_to_exactly_the_uninterrupted_rows(reference, tmp_path, how):
+    """Killed outright, or interrupted as by Ctrl-C (one line, exit 130, no Dask noise): the rerun gives exactly the
+    rows of a sweep that never stopped."""
     spec, expected = reference
     spec_path = write_spec(tmp_path, n=6)
     out = tmp_path / "run"
     proc = subprocess.Popen([*BATBOT, "sweep", str(spec_path), "--out", str(out), "--workers", "0"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=ENV)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=ENV,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))  # (a shell's job)
     deadline = time.time() + 120
     while time.time() < deadline and len(list((out / "trials").glob("*.json"))) < 4 if (out / "trials").exists() \
             else time.time() < deadline:
         time.sleep(0.05)
-    os.kill(proc.pid, signal.SIGKILL)
-    proc.wait()
+    os.kill(proc.pid, how)
+    stderr = proc.communicate(timeout=120)[1]
+    if how == signal.SIGINT:
+        assert proc.returncode == 130 and stderr.strip().splitlines() == [
+            "batbot: interrupted; the outputs finished so far are kept (a sweep run again resumes where it stopped)"]
     done_before = len(list((out / "trials").glob("*.json")))
     assert 0 < done_before < 12
     assert not (out / "results.parquet").exists()
@@ -107,8 +115,9 @@ def test_malformed_spec_is_one_line_exit_2(tmp_path, text, fragments):
 
 
 def test_a_dying_worker_takes_only_its_trial_with_it(reference, tmp_path, monkeypatch):
-    """A worker killed outright (as by a segfault) on one throw: that trial becomes an error row, every
-    other trial is as in the uninterrupted run."""
+    """A worker killed outright (as by a segfault) on one throw: that trial becomes a transient error row, every
+    other trial is as in the uninterrupted run; a rerun computes the lost trials again, to the uninterrupted rows."""
+    from batbot.core.experiments import sweep
     from batbot.core.experiments.sweep import CRASH_ENV
 
     spec, expected = reference
@@ -116,21 +125,30 @@ def test_a_dying_worker_takes_only_its_trial_with_it(reference, tmp_path, monkey
     frame = run_sweep(spec, throws_for(spec), tmp_path / "crash", workers=2)
     dead = frame[frame.throw_id == 2]
     assert len(dead) == 2 and (dead.outcome == "error").all() and dead.error.str.startswith("worker lost").all()
-    assert not dead.hit.any()
+    assert (dead.error_kind == "transient").all() and not dead.hit.any()
     alive = frame[frame.throw_id != 2].reset_index(drop=True)
     want = expected[expected.throw_id != 2].reset_index(drop=True)
     pd.testing.assert_frame_equal(alive[want.columns], want, check_dtype=False)  # NaN rows widen ints
+    # a lost worker is the run's failure, not the trial's: the next run computes those trials, and only those
+    monkeypatch.delenv(CRASH_ENV)
+    ran = []
+    one_trial = sweep._one_trial
+    monkeypatch.setattr(sweep, "_one_trial", lambda config, overrides, throw_row, *a, **k: ran.append(
+        throw_row["throw_id"]) or one_trial(config, overrides, throw_row, *a, **k))
+    again = run_sweep(spec, throws_for(spec), tmp_path / "crash", workers=0)
+    assert ran == [2, 2]
+    pd.testing.assert_frame_equal(again, expected, check_exact=True)
 
 
 def test_a_dying_worker_in_a_batch_of_trials_takes_only_its_trial_with_it(reference, tmp_path, monkeypatch):
     """Trials batched six per task: the batch whose worker dies on one throw is run again trial by trial, so only
     that throw's trials are error rows and every other trial, of that batch too, is as in the uninterrupted run."""
-    from batbot.core.experiments import sweep
+    from batbot.core.experiments import cluster
     from batbot.core.experiments.sweep import CRASH_ENV
 
     spec, expected = reference
-    monkeypatch.setattr(sweep, "BATCHES_PER_WORKER", 1)
-    assert sweep.batch_size(len(expected), 2) == 6  # two batches of six trials, one per worker
+    monkeypatch.setattr(cluster, "BATCHES_PER_WORKER", 1)
+    assert cluster.batch_size(len(expected), 2) == 6  # two batches of six trials, one per worker
     monkeypatch.setenv(CRASH_ENV, "2")
     frame = run_sweep(spec, throws_for(spec), tmp_path / "crash", workers=2)
     dead = frame[frame.throw_id == 2]
@@ -141,7 +159,7 @@ def test_a_dying_worker_in_a_batch_of_trials_takes_only_its_trial_with_it(refere
 
 
 def test_batch_sizes_keep_the_tail_short():
-    from batbot.core.experiments.sweep import BATCHES_PER_WORKER, MAX_BATCH, batch_size
+    from batbot.core.experiments.cluster import BATCHES_PER_WORKER, MAX_BATCH, batch_size
 
     assert batch_size(12, 2) == 1 and batch_size(0, 2) == 1
     assert batch_size(6000, 2) == MAX_BATCH
@@ -340,3 +358,52 @@ def test_a_later_spec_takes_over_the_trials_an_earlier_one_ran(tmp_path, monkeyp
     tasks = sweep.plan_tasks(everything, throws_for(everything))
     policy = sweep.log_policy("all", sweep.SWEEP_LOGS)
     assert sweep.take_over(tasks, reuse, policy, everything, tmp_path / "run-c") == set()
+
+
+@pytest.mark.parametrize(("damage", "why"), [
+    (lambda row: {**row, "hit": "yes"}, "a value of the wrong type"),
+    (lambda row: {k: v for k, v in row.items() if k != "outcome"}, "a column missing"),
+    (lambda row: {**row, "outcome": "homerun"}, "an unknown outcome"),
+    (lambda row: [row], "not an object"),
+    (lambda row: {**row, "trial_id": "0" * 16}, "another trial's row"),
+])
+def test_a_resume_computes_again_a_trial_file_that_holds_no_valid_row(reference, tmp_path, damage, why):
+    import json
+
+    spec, expected = reference
+    out = tmp_path / "run"
+    run_sweep(spec, throws_for(spec), out, workers=0)
+    path = out / "trials" / f"{expected.trial_id[3]}.json"
+    path.write_text(json.dumps(damage(json.loads(path.read_text()))))
+    pd.testing.assert_frame_equal(run_sweep(spec, throws_for(spec), out, workers=0), expected, check_exact=True)
+
+
+def test_a_physics_error_row_is_kept_by_a_resume(reference, tmp_path, monkeypatch):
+    """A TrialError is the trial's own (the same every run): the resume keeps its row rather than computing it
+    again."""
+    import json
+
+    from batbot.core.experiments import sweep
+
+    spec, expected = reference
+    out = tmp_path / "run"
+    run_sweep(spec, throws_for(spec), out, workers=0)
+    path = out / "trials" / f"{expected.trial_id[0]}.json"
+    row = json.loads(path.read_text())
+    from batbot.core.experiments.rows import IDENTITY, SWEEP
+
+    kept = {k: row[k] for k in (*IDENTITY, *SWEEP, "cond.planner.variant")}
+    kept |= {"outcome": "error", "hit": False, "contact": False, "swung": False, "error": "TrialError: ball passed "
+             "through the bat", "error_kind": "physics"}
+    path.write_text(json.dumps(kept))
+    monkeypatch.setattr(sweep, "_one_trial", lambda *a, **k: pytest.fail("a kept trial was computed again"))
+    frame = run_sweep(spec, throws_for(spec), out, workers=0)
+    assert frame.outcome[0] == "error" and frame.error_kind[0] == "physics"
+
+
+def test_a_grid_value_given_twice_is_refused():
+    from batbot.core.experiments.sweep import SweepSpec
+
+    with pytest.raises(ValueError, match="grid.planner.variant gives 'quintic' twice"):
+        SweepSpec(name="x", throws={"n": 1}, grid={"planner.variant": ["quintic", "ruckig", "quintic"]})
+

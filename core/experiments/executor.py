@@ -1,8 +1,10 @@
 """One trial as `batbot simulate` and `batbot sweep` both run it: the trial, its MCAP and strobe, one error policy.
 
-Any exception of a trial (a TrialError of the physics, or anything else) becomes that trial's error row, so a
-run or a sweep always goes on to the next throw; KeyboardInterrupt still stops it. Which trials keep an MCAP
-and in how much detail is a `LogPolicy`.
+Any exception of a trial's computation becomes that trial's error row, typed by its kind (`ErrorKind`): a TrialError
+of the physics is the trial's own and kept; anything else is the run's (transient), and the next run of a sweep
+computes the trial again. A run or a sweep always goes on to the next throw; KeyboardInterrupt still stops it. Writing
+is not the trial's: an MCAP or a strobe picture that cannot be written stops the run (OutputError), and is never an
+error row. Which trials keep an MCAP and in how much detail is a `LogPolicy`.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from ..provenance import versions
 from ..sensing.vision.replay import SharedFrames
 from ..world.robot import Robot
 from ..world.simulation import BatWorld
-from .outcome import Outcome
+from .outcome import ErrorKind, Outcome
 from .records import ALL_TICKS, SUMMARY_TICKS, Recording
 from .shared_start import SharedStarts
 from .trial import Throw, TrialError, row_header, run_trial
@@ -94,19 +96,26 @@ def log_policy(value: str, choices: dict[str, LogPolicy], field: str = "--log") 
     return choices[value]
 
 
-def error_row(config: ExperimentConfig, throw: Throw, seed: int, message: str) -> dict:
-    """The row of a trial that failed: its identity, outcome "error" and the message, every figure missing."""
+def error_row(config: ExperimentConfig, throw: Throw, seed: int, message: str, kind: ErrorKind) -> dict:
+    """The row of a trial that failed: its identity, outcome "error", the message and its kind, every figure
+    missing."""
     return {**row_header(config, throw, seed), "outcome": str(Outcome.ERROR), "hit": False, "contact": False,
-            "swung": False, "error": message}
+            "swung": False, "error": message, "error_kind": str(kind)}
+
+
+def trial_error_row(config: ExperimentConfig, throw: Throw, seed: int, exc: Exception) -> dict:
+    """The error row of a trial whose computation raised `exc`: the physics' own (TrialError) or transient."""
+    kind = ErrorKind.PHYSICS if isinstance(exc, TrialError) else ErrorKind.TRANSIENT
+    return error_row(config, throw, seed, f"{type(exc).__name__}: {exc}", kind)
 
 
 def execute_trial(config: ExperimentConfig, robot: Robot, world: BatWorld, throw: Throw, seed: int,
                   out: Path | None, log: LogPolicy, strobe: bool = False, frames: SharedFrames | None = None,
                   starts: SharedStarts | None = None) -> dict:
     """Run one trial in `world`, write its MCAP (out/logs/<id>.mcap) and strobe (out/strobe/<id>.png) if asked,
-    and return its row; any failure, writing included, becomes the trial's error row "<Type>: <message>".
-    `frames`, `starts`: the camera frames and the ticks before the first swing attempt shared with the other trials
-    of its throw (`run_trial`)."""
+    and return its row. A failure of the trial's computation becomes its error row "<Type>: <message>"
+    (`trial_error_row`); a file that cannot be written raises OutputError. `frames`, `starts`: the camera frames and
+    the ticks before the first swing attempt shared with the other trials of its throw (`run_trial`)."""
     try:
         outcome = run_trial(config, robot, throw, seed, keep_ticks=log.keeps_ticks, world=world,
                             strobe_every=STROBE_EVERY if strobe else None,
@@ -115,17 +124,17 @@ def execute_trial(config: ExperimentConfig, robot: Robot, world: BatWorld, throw
         row = outcome.row
         if out is not None and log.wants(row) and not log.keeps_ticks:
             outcome = _recorded_rerun(config, robot, world, throw, seed, log, row, frames)
-        if out is not None and log.wants(row):
-            meta = {"seed": seed, "throw_id": throw.throw_id, "trial_id": row["trial_id"],
-                    "versions": json.dumps(versions(), sort_keys=True)}
-            write_trial_log(Path(out) / "logs" / f"{row['trial_id']}.mcap", outcome, config, robot, meta,
-                            str(log.detail))
-        if out is not None and strobe and outcome.strobe:
-            from ..reporting.figures import strobe_sheet
-
-            strobe_sheet(outcome.strobe, row, Path(out) / "strobe" / f"{row['trial_id']}.png")
     except Exception as exc:  # noqa: BLE001 - one trial's failure is its row; the run goes on
-        return error_row(config, throw, seed, f"{type(exc).__name__}: {exc}")
+        return trial_error_row(config, throw, seed, exc)
+    if out is not None and log.wants(row):
+        meta = {"seed": seed, "throw_id": throw.throw_id, "trial_id": row["trial_id"],
+                "versions": json.dumps(versions(), sort_keys=True)}
+        write_trial_log(Path(out) / "logs" / f"{row['trial_id']}.mcap", outcome, config, robot, meta,
+                        str(log.detail))
+    if out is not None and strobe and outcome.strobe:
+        from ..reporting.figures import strobe_sheet
+
+        strobe_sheet(outcome.strobe, row, Path(out) / "strobe" / f"{row['trial_id']}.png")
     return row
 
 

@@ -48,6 +48,13 @@ class Outcome(StrEnum):
         return self in (Outcome.FOUL, Outcome.GRAZE, Outcome.PARKED_BAT, Outcome.OFF_WINDOW)
 
 
+class ErrorKind(StrEnum):
+    """Why an error row has no outcome, which decides whether the next run of a sweep keeps it."""
+
+    PHYSICS = "physics"  # the simulated physics failed (a TrialError): a function of the trial, the same every run
+    TRANSIENT = "transient"  # a lost worker, or any other failure of the run rather than the trial: recomputed
+
+
 class OutcomeConfig(Frozen):
     """When a contact is a batted ball (SI units, degrees for angles). Each threshold with its reason."""
 

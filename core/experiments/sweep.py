@@ -15,12 +15,17 @@ Spec (TOML, validated; one InputError line per bad field):
 Paired design: every grid point sees the same throws, and a trial's noise comes from (seed,
 throw_id) alone, so the variants meet the same balls and the same camera noise.
 
-Crash safety: each finished trial is written atomically as trials/<trial_id>.json, the id a hash of
-config + throw + seed; a rerun skips the ids already there, so an interrupted sweep resumes losing
-nothing and duplicating nothing. A trial that raises becomes a row with outcome "error" and its message,
-and the sweep goes on. Rows name the code that computed them (code hash): a rerun over rows of other code
-refuses, or with `recompute_stale` recomputes them, so a results table never mixes code silently. At the
-end every trial file of the sweep's grid is gathered into results.parquet, in a fixed order.
+Crash safety: each finished trial is written atomically as trials/<trial_id>.json, the id a hash of the
+config, the throw's identity (its set and index) and the seed; a rerun skips the ids already there, so an
+interrupted sweep resumes losing nothing and duplicating nothing. A trial that raises becomes a row with outcome
+"error", its message and its kind, and the sweep goes on; a transient error (a lost worker) is computed again by the
+next run, a physics error is kept. A trial file that does not hold a valid row is computed again. Rows name the code
+(code hash) and the environment (env hash) that computed them: a rerun over rows of other code or of another
+environment refuses, naming what changed, or with `recompute_stale` recomputes them, so a results table never mixes
+either. At the end every trial file of the sweep's grid is gathered into results.parquet, in a fixed order.
+
+The run folder belongs to one spec (core/experiments/run_folder.py): another spec's sweep into it refuses, unless
+`overwrite`.
 
 Execution: dask.distributed, the same code path everywhere: a LocalCluster of one process per core
 by default, or an existing cluster with `scheduler="tcp://host:8786"` (dask-jobqueue on SLURM gives
@@ -46,14 +51,17 @@ from pydantic import Field, field_validator, model_validator
 from ..atomic import write_atomic, write_text
 from ..config import ExperimentConfig, load_config
 from ..errors import InputError, load_toml_model
-from ..provenance import code_hash
+from ..provenance import code_hash, environment, environment_change, environment_hash
 from ..sensing.vision.replay import SharedFrames
+from ..throws.files import throw_records, write_throws
 from ..validation import Frozen
 from ..world.robot import DATA_DIR, Robot
 from ..world.simulation import BatWorld
-from .cluster import SharedCluster, close_cluster, local_cluster
+from .cluster import Executor, SharedCluster
 from .executor import SWEEP_LOGS, LoggedTrials, LogPolicy, error_row, execute_trial, log_policy
-from .rows import TRIAL_COLUMNS, condition_column
+from .outcome import ErrorKind
+from .rows import TRIAL_COLUMNS, condition_column, row_problem
+from .run_folder import claim, record_environments, recorded_environments
 from .runs import write_results
 from .shared_start import SharedStarts
 from .trial import Throw, trial_id
@@ -112,14 +120,30 @@ class SweepSpec(Frozen):
                 raise ValueError(f"grid.{key} is empty; give at least one value")
             if key.count(".") < 1:
                 raise ValueError(f"grid key {key!r} must name a config field as section.field")
+            seen = []
+            for value in values:
+                if value in seen:
+                    raise ValueError(f"grid.{key} gives {value!r} twice; every grid value must be different (a "
+                                     "value given twice would run, and count, every trial of it twice)")
+                seen.append(value)
         return grid
 
 
 def load_spec(path: str | Path) -> SweepSpec:
-    """Read and validate a sweep spec; a shipped name (data/sweeps/NAME.toml) or a path."""
-    path = Path(path)
-    if path.suffix != ".toml":
-        path = SWEEP_DIR / f"{path}.toml"
+    """Read and validate a sweep spec: a .toml file, or a shipped name (data/sweeps/NAME.toml). Anything else (a
+    folder, another kind of file, a path that does not exist) is an InputError naming the path as given."""
+    given, path = str(path), Path(path)
+    shipped = sorted(p.stem for p in SWEEP_DIR.glob("*.toml"))
+    allowed = f"give a sweep spec (.toml file) or a shipped name: {', '.join(shipped)}"
+    toml = path.suffix.lower() == ".toml"
+    if not toml and len(path.parts) == 1 and path.name in shipped:  # a bare name: the shipped spec, not a local path
+        path = SWEEP_DIR / f"{path.name}.toml"
+    elif path.is_dir():
+        raise InputError("spec", f"{given!r} is a folder; {allowed}")
+    elif not path.exists():
+        raise InputError("spec", f"{given!r} does not exist{'' if toml else ' and is not a shipped name'}; {allowed}")
+    elif not toml:
+        raise InputError("spec", f"{given!r} is not a .toml file; {allowed}")
     spec = load_toml_model(path, SweepSpec, "spec")
     conditions(spec, source=str(path))  # every grid point must be a valid config
     return spec
@@ -169,6 +193,7 @@ class TaskResult:
 
     row: dict
     files: dict[str, bytes] = field(default_factory=dict)
+    environment: dict = field(default_factory=dict)  # the worker's fingerprint (its hash is the row's env_hash)
 
 
 def run_task(config_json: str, overrides: dict, throw_row: dict, seed: int, policy: LogPolicy, sweep_name: str = "",
@@ -210,11 +235,18 @@ def _one_trial(config: ExperimentConfig, overrides: dict, throw_row: dict, seed:
     if policy.trials is LoggedTrials.NONE:
         row = execute_trial(config, robot, world, throw, seed, None, policy, frames=frames, starts=starts)
     else:
-        with tempfile.TemporaryDirectory(prefix="batbot-trial-") as scratch:
-            row = execute_trial(config, robot, world, throw, seed, Path(scratch), policy, frames=frames, starts=starts)
-            files = {p.relative_to(scratch).as_posix(): p.read_bytes() for p in sorted(Path(scratch).rglob("*"))
-                     if p.is_file()}
-    return TaskResult({**row, **sweep_columns(sweep_name, overrides, label), **throw_columns(throw_row)}, files)
+        try:
+            with tempfile.TemporaryDirectory(prefix="batbot-trial-") as scratch:
+                row = execute_trial(config, robot, world, throw, seed, Path(scratch), policy, frames=frames,
+                                    starts=starts)
+                files = {p.relative_to(scratch).as_posix(): p.read_bytes() for p in sorted(Path(scratch).rglob("*"))
+                         if p.is_file()}
+        except OSError as exc:  # (OutputError too) the worker's own scratch space: the run's failure, not the trial's
+            row = error_row(config, throw, seed, f"the worker could not write the trial's log: {exc}",
+                            ErrorKind.TRANSIENT)
+            files = {}
+    return TaskResult({**row, **sweep_columns(sweep_name, overrides, label), **throw_columns(throw_row)}, files,
+                      environment())
 
 
 def throw_columns(throw_row: dict) -> dict:
@@ -228,6 +260,8 @@ def store_result(out: Path, result: TaskResult) -> None:
     its log beside it), each atomically."""
     for relative, data in result.files.items():
         write_atomic(out / relative, lambda tmp, data=data: tmp.write_bytes(data))
+    if result.environment:
+        record_environments(out, {result.row["env_hash"]: result.environment})
     write_row(out / "trials" / f"{result.row['trial_id']}.json", result.row)
 
 
@@ -260,7 +294,7 @@ def _json_default(value):
 def plan_tasks(spec: SweepSpec, throws: pd.DataFrame) -> list[tuple[str, dict, ExperimentConfig, dict]]:
     """(trial id, overrides, config, throw row) for every trial of the sweep, in a fixed order."""
     tasks = []
-    rows = throws.to_dict("records")
+    rows = throw_records(throws)
     for overrides, config in conditions(spec):
         for row in rows:
             tasks.append((trial_id(config, Throw.from_row(row), spec.seed), overrides, config, row))
@@ -271,44 +305,87 @@ def run_sweep(spec: SweepSpec, throws: pd.DataFrame, out: Path, scheduler: str |
               workers: int | None = None, log: str | None = None,
               progress: Callable[[int, int], None] | None = None, recompute_stale: bool = False,
               image_rate_hz: float | None = None, cluster: SharedCluster | None = None,
-              reuse: dict[str, Path] | None = None) -> pd.DataFrame:
+              reuse: dict[str, Path] | None = None, overwrite: bool = False,
+              connect_timeout_s: float = 10.0) -> pd.DataFrame:
     """Run every trial not done yet; gather all into out/results.parquet; return the frame.
 
-    A finished trial computed by other code (another code hash, core/provenance.py) is never reused
-    silently: the sweep stops with an InputError naming how many and which code, unless
-    `recompute_stale`, which recomputes them. `cluster`: a local cluster shared with other sweeps (in place of
-    `scheduler` and `workers`), so that its workers start, and load the code, once for all of them. `reuse`: the row
-    files of trials other sweeps have run ({trial id: trials/<id>.json}, `reusable_trials`), taken over rather than
-    run again (`take_over`)."""
+    `out` must be free or this spec's (`run_folder.claim`; `overwrite` replaces another run's). A finished trial
+    computed by other code (another code hash) or in another environment (another env hash whose fingerprint differs
+    from every executor's: core/provenance.py) is never reused silently: the sweep stops with an InputError naming how
+    many and what changed, unless `recompute_stale`, which recomputes them. `cluster`: a local cluster shared with
+    other sweeps (in place of `scheduler` and `workers`), so that its workers start, and load the code, once for all
+    of them. `reuse`: the row files of trials other sweeps have run ({trial id: trials/<id>.json},
+    `reusable_trials`), taken over rather than run again (`take_over`). `connect_timeout_s`: how long to wait for the
+    scheduler at `scheduler`."""
     policy = log_policy(log or spec.log, SWEEP_LOGS).with_images(
         spec.image_rate_hz if image_rate_hz is None else image_rate_hz)
     out = Path(out).expanduser().absolute()  # the client's --out, whatever the workers' working directories
     out.mkdir(parents=True, exist_ok=True)
+    claim(out, {"command": "sweep", "name": spec.name, "spec": spec.model_dump(mode="json")}, overwrite)
     write_text(out / "spec.json", spec.model_dump_json(indent=2))
+    write_throws(throws, out / "throws.parquet")
     tasks = plan_tasks(spec, throws)
     done = finished_trials(out, {t[0] for t in tasks})
-    stale = {tid for tid, code in done.items() if code != code_hash()}
-    if stale and not recompute_stale:
-        codes = sorted({done[tid] for tid in stale})
+    stale = _other_code(done, out, recompute_stale)
+    with Executor(None if cluster is not None else scheduler, workers, cluster, connect_timeout_s, run_batch,
+                  batch_results, _lost) as executor:
+        stale |= _other_environments(done, stale, out, recompute_stale, executor)
+        todo = [t for t in tasks if t[0] not in done or t[0] in stale]
+        taken = take_over(todo, reuse or {}, policy, spec, out)
+        todo = throw_major([t for t in todo if t[0] not in taken])
+        total, finished = len(tasks), len(tasks) - len(todo)
+        if progress:
+            progress(finished, total)
+        args = [(t[2].model_dump_json(), t[1], t[3], spec.seed, policy, spec.name, condition_label(t[1], spec))
+                for t in todo]
+        for result in executor.results(args):
+            store_result(out, result)
+            finished += 1
+            if progress:
+                progress(finished, total)
+    return gather(out, [t[0] for t in tasks], spec)
+
+
+@dataclass(frozen=True)
+class Finished:
+    """A trial file of the sweep that holds a valid row to keep: which code and which environment computed it."""
+
+    code_hash: str
+    env_hash: str
+
+
+def _other_code(done: dict[str, Finished], out: Path, recompute: bool) -> set[str]:
+    """The finished trials computed by other code, to recompute (`recompute`); InputError naming them otherwise."""
+    stale = {tid for tid, f in done.items() if f.code_hash != code_hash()}
+    if stale and not recompute:
+        codes = sorted({done[tid].code_hash for tid in stale})
         raise InputError("--out", f"{len(stale)} of the {len(done)} finished trials in {str(out)!r} were computed by "
                          f"other code (code hash {', '.join(codes)}; this code is {code_hash()}): rerun with "
                          "--recompute-stale to recompute them, or choose another --out")
-    todo = [t for t in tasks if t[0] not in done or t[0] in stale]
-    taken = take_over(todo, reuse or {}, policy, spec, out)
-    todo = throw_major([t for t in todo if t[0] not in taken])
-    total, finished = len(tasks), len(tasks) - len(todo)
-    if progress:
-        progress(finished, total)
-    args = [(t[2].model_dump_json(), t[1], t[3], spec.seed, policy, spec.name, condition_label(t[1], spec))
-            for t in todo]
-    if cluster is not None and args:
-        scheduler = cluster.address
-    for result in _execute(args, scheduler, workers):
-        store_result(out, result)
-        finished += 1
-        if progress:
-            progress(finished, total)
-    return gather(out, [t[0] for t in tasks], spec)
+    return stale
+
+
+def _other_environments(done: dict[str, Finished], stale: set[str], out: Path, recompute: bool,
+                        executor: Executor) -> set[str]:
+    """The finished trials (of this code) computed in an environment none of the executors has, whose last bits may
+    differ from what they would compute: to recompute (`recompute`); InputError naming what changed otherwise."""
+    other = {tid for tid, f in done.items() if tid not in stale and f.env_hash != environment_hash()}
+    if not other:
+        return set()
+    current = executor.environments()
+    other = {tid for tid in other if done[tid].env_hash not in current}
+    if not other or recompute:
+        return other
+    recorded = recorded_environments(out)
+    old_hash = sorted({done[tid].env_hash for tid in other})[0]
+    new_hash, new = next(iter(current.items()))
+    if isinstance(recorded.get(old_hash), dict):
+        change = environment_change(recorded[old_hash], new)
+    else:
+        change = f"environment {old_hash}, not recorded in {out / 'environments.json'}"
+    raise InputError("--out", f"{len(other)} of the {len(done)} finished trials in {str(out)!r} were computed in "
+                     f"another environment (env hash {old_hash}; this one is {new_hash}: {change}), so their last "
+                     "bits may differ: rerun with --recompute-stale to recompute them, or choose another --out")
 
 
 def reusable_trials(frame: pd.DataFrame, out: Path) -> dict[str, Path]:
@@ -350,101 +427,48 @@ def throw_major(tasks: list[tuple]) -> list[tuple]:
     return sorted(tasks, key=lambda task: first[task[3]["throw_id"]])
 
 
-def finished_trials(out: Path, trial_ids: set[str]) -> dict[str, str]:
-    """{trial id: code hash} of the sweep's trials already written in out/trials (an unreadable file is not
-    finished; a row without a code hash gets "unknown")."""
+def finished_trials(out: Path, trial_ids: set[str]) -> dict[str, Finished]:
+    """{trial id: its code and environment} of the sweep's trials already written in out/trials that stay. Not
+    finished, so computed again: a file that cannot be read or holds no valid row of its trial (`row_problem`), and a
+    transient error row (a lost worker: ErrorKind.TRANSIENT). A row of other code is kept as such, with the
+    environment "unknown" (it is recomputed, or refused, as other code's)."""
     folder = out / "trials"
     found = {}
     for path in folder.glob("*.json") if folder.is_dir() else ():
         if path.stem not in trial_ids:
             continue
         try:
-            found[path.stem] = str(json.loads(path.read_text()).get("code_hash", "unknown"))
+            row = json.loads(path.read_text())
         except (OSError, ValueError):
             continue  # a damaged file: the trial runs again
+        if not isinstance(row, dict):
+            continue  # not a row: the trial runs again
+        if isinstance(row.get("code_hash"), str) and row["code_hash"] != code_hash():
+            found[path.stem] = Finished(row["code_hash"], "unknown")  # other code: recomputed or refused as such
+            continue
+        if row_problem(row) is not None or row.get("trial_id") != path.stem:
+            continue  # not a valid row of this trial: it runs again
+        if row.get("error_kind") == ErrorKind.TRANSIENT:
+            continue
+        found[path.stem] = Finished(row["code_hash"], str(row.get("env_hash", "unknown")))
     return found
-
-
-MAX_BATCH = 24  # trials per Dask task at most (a throw of the 18-condition bat-speed grid fits in one)
-BATCHES_PER_WORKER = 8  # at least this many tasks per worker: the sweep's tail stays a small share of it
-
-
-def batch_size(trials: int, workers: int) -> int:
-    """Trials per task: as many as keep BATCHES_PER_WORKER tasks per worker, 1 to MAX_BATCH."""
-    return max(1, min(MAX_BATCH, trials // max(1, workers * BATCHES_PER_WORKER)))
-
-
-def batches_of(args: list[tuple], size: int) -> list[list[tuple]]:
-    """`args` (run_task's tuples, throw-major) cut into batches of about `size` consecutive trials, between two throws
-    where a throw's trials fit in one batch (they share their frames only within it), else every `size` trials."""
-    batches: list[list[tuple]] = []
-    current: list[tuple] = []
-    for _, group in itertools.groupby(args, key=lambda a: a[2]["throw_id"]):
-        group = list(group)
-        if current and len(current) + len(group) > size:
-            batches.append(current)
-            current = []
-        while len(group) > size:  # a throw with more trials than a batch: whole batches of it
-            batches.append(group[:size])
-            group = group[size:]
-        current.extend(group)
-    if current:
-        batches.append(current)
-    return batches
-
-
-def _execute(args: list[tuple], scheduler: str | None, workers: int | None):
-    """Yield each trial's TaskResult as it finishes: in-process, on a local Dask cluster, or on the cluster at
-    `scheduler`, in batches of consecutive trials. A batch whose worker died is run again trial by trial, so that
-    only a trial that kills its worker (twice: allowed-failures) becomes an error row."""
-    if not args:
-        return
-    if workers == 0 and scheduler is None:
-        for batch in batches_of(args, MAX_BATCH):
-            yield from batch_results(batch)
-        return
-    from dask.distributed import Client, as_completed
-
-    cluster = None if scheduler is not None else local_cluster(workers or os.cpu_count() or 1)
-    client = Client(scheduler or cluster)
-    try:
-        batches = batches_of(args, batch_size(len(args), max(1, len(client.nthreads()))))
-        futures = [client.submit(run_batch, b, pure=False) for b in batches]
-        index = {f.key: b for f, b in zip(futures, batches, strict=True)}
-        pending = as_completed(futures)
-        for future in pending:
-            batch = index.pop(future.key)
-            try:  # fetched at once: a worker that dies later (a crash on its next trial) takes no finished row along
-                results = future.result()
-            except Exception as exc:  # noqa: BLE001 - the worker died or the task could not run
-                if len(batch) > 1:  # again one by one: the trials that did not kill it still get their rows
-                    for a in batch:
-                        single = client.submit(run_batch, [a], pure=False)
-                        index[single.key] = [a]
-                        pending.add(single)
-                    future.release()
-                    continue
-                results = [_lost(batch[0], exc)]
-            yield from results
-            future.release()
-    finally:
-        client.close()
-        if cluster is not None:
-            close_cluster(cluster)
 
 
 def _lost(task_args: tuple, exc: BaseException) -> TaskResult:
     """A trial whose worker died: an error row, so the sweep goes on and the rerun does not repeat it."""
     config_json, overrides, throw_row, seed, _policy, sweep_name, label = task_args
     config = ExperimentConfig.model_validate_json(config_json)
-    row = error_row(config, Throw.from_row(throw_row), seed, f"worker lost: {type(exc).__name__}: {exc}")
-    return TaskResult(row | sweep_columns(sweep_name, overrides, label))
+    row = error_row(config, Throw.from_row(throw_row), seed, f"worker lost: {type(exc).__name__}: {exc}",
+                    ErrorKind.TRANSIENT)
+    return TaskResult(row | sweep_columns(sweep_name, overrides, label) | throw_columns(throw_row), {}, environment())
 
 
 def gather(out: Path, trial_ids: list[str], spec: SweepSpec) -> pd.DataFrame:
     """The sweep's rows in task order, written to out/results.parquet (atomically)."""
     rows = [json.loads((out / "trials" / f"{tid}.json").read_text()) for tid in trial_ids]
     frame = pd.DataFrame(rows)
+    recorded = recorded_environments(out)
+    environments = {h: recorded.get(h, "not recorded") for h in sorted(set(frame.get("env_hash", [])))}
     write_results(frame, out / "results.parquet", {"sweep": spec.name, "seed": spec.seed,
-                                                   "spec": spec.model_dump_json()})
+                                                   "spec": spec.model_dump_json(), "environments": environments})
     return frame

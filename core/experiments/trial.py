@@ -70,17 +70,19 @@ class Throw:
     velocity: np.ndarray  # m/s
     spin: np.ndarray  # rad/s
     crossing: np.ndarray | None = None  # m, the true crossing point of the hitting plane
+    set_id: str = ""  # the identity of the throw's set (core/throws/files.py `throw_set_id`; '': a throw on its own)
 
     @classmethod
     def from_row(cls, row) -> Throw:
-        """From a row of a throws table (core/throws/files.py schema)."""
+        """From a row of a throws table (core/throws/files.py schema; `throw_records` adds its set's id)."""
         crossing = None
         if all(k in row for k in ("cross_x", "cross_y", "cross_z")):
             crossing = np.array([row["cross_x"], row["cross_y"], row["cross_z"]], float)
         return cls(int(row["throw_id"]),
                    np.array([row["release_x"], row["release_y"], row["release_z"]], float),
                    np.array([row["release_vx"], row["release_vy"], row["release_vz"]], float),
-                   np.array([row["spin_x"], row["spin_y"], row["spin_z"]], float), crossing)
+                   np.array([row["spin_x"], row["spin_y"], row["spin_z"]], float), crossing,
+                   str(row.get("throw_set", "") or ""))
 
 
 def trial_rng(seed: int, throw_id: int) -> np.random.Generator:
@@ -96,16 +98,21 @@ def config_hash(config: ExperimentConfig) -> str:
 
 
 def trial_id(config: ExperimentConfig, throw: Throw, seed: int) -> str:
-    """Id of one trial: a hash of the config, the throw's release state and the seed."""
-    parts = [config_hash(config), *(repr(float(v)) for v in (*throw.position, *throw.velocity, *throw.spin)),
-             str(throw.throw_id), str(int(seed))]
-    return hashlib.sha256("|".join(parts).encode()).hexdigest()[:16]
+    """Id of one trial: a hash of the config, the throw's identity and the seed. A throw of a set is its set's id and
+    its index (a drawn set's id hashes its config and seed, a file's its content), so an id never depends on the last
+    bits of a computed float, which another BLAS kernel or CPU changes; a throw on its own (no set) is named by its
+    release state as given."""
+    if throw.set_id:
+        which = [throw.set_id, str(throw.throw_id)]
+    else:
+        which = [*(repr(float(v)) for v in (*throw.position, *throw.velocity, *throw.spin)), str(throw.throw_id)]
+    return hashlib.sha256("|".join([config_hash(config), *which, str(int(seed))]).encode()).hexdigest()[:16]
 
 
 def row_header(config: ExperimentConfig, throw: Throw, seed: int) -> dict:
     """The columns every row starts with: its identity and the code that computed it."""
     return {"trial_id": trial_id(config, throw, seed), "seed": int(seed), "config_hash": config_hash(config),
-            **row_identity(), "throw_id": throw.throw_id, "variant": config.planner.variant,
+            **row_identity(), "throw_set": throw.set_id, "throw_id": throw.throw_id, "variant": config.planner.variant,
             "estimator": config.estimator.kind, "ball_restitution": config.ball.restitution}
 
 
@@ -443,6 +450,7 @@ def _row(planner: HybridPlanner, stats: _Stats, contact: Contact | None, outcome
         **refusal_columns(planner.refusal, "refusal"),
         "refused_attempts": len(planner.refusals),
         "error": "",
+        "error_kind": "",
         "cross_in_zone": (zone_refusal is None) if crossing_known else None,
         **refusal_columns(zone_refusal, "cross_refusal"),
         "first_seen_t": math.nan if first_seen is None else first_seen,

@@ -133,18 +133,29 @@ def section_summary(rep: Report, results: pd.DataFrame) -> None:
         items.append("code behind the rows: " + "; ".join(f"commit {commit}, code hash {code} ({count} rows)"
                                                            for (commit, code), count in codes.items()))
     others = [f"{k} {'/'.join(sorted(v))}" for k, v in sorted(packages.items())
-              if k not in ("batbot", "git_commit", "code_hash")]
+              if k not in ("batbot", "git_commit", "code_hash", "env_hash")]
     if others:
         items.append("packages: " + ", ".join(others))
+    if "env_hash" in results:
+        envs = results["env_hash"].astype(str).value_counts()
+        items.append("environments behind the rows: " + ", ".join(f"{h} ({v} rows)" for h, v in envs.items()))
     rep.bullets(items)
     if len(batbot) > 1:
         rep.warn(f"these results mix batbot versions ({', '.join(batbot)}): differences between conditions may "
                  "come from the code, not the experiment.")
+    if "env_hash" in results and results["env_hash"].nunique() > 1:
+        rep.warn(f"these rows were computed in {results['env_hash'].nunique()} environments (CPU, BLAS kernel or "
+                 "library versions: README \"Reliability\"): they agree within its stated tolerance, not bit for bit.")
     if len({code for _, code in codes}) > 1:
         rep.warn(f"these rows were computed by {len({c for _, c in codes})} versions of the code (code hashes "
                  "above): differences between conditions may come from the code, not the experiment.")
     if errors:
-        rep.warn(f"{errors} trial(s) ended in an error; they count as misses below.")
+        kinds = results.loc[results["outcome"].astype(str) == "error", "error_kind"].astype(str).value_counts() \
+            if "error_kind" in results else pd.Series(dtype=int)
+        by_kind = ", ".join(f"{v} {k or 'unknown'}" for k, v in kinds.items())
+        rep.warn(f"{errors} trial(s) ended in an error ({by_kind or 'kind not recorded'}; physics: the simulated "
+                 "physics failed, the same on every run; transient: a lost worker or another failure of the run, "
+                 "which the next run of the sweep computes again); they count as misses below.")
 
 
 def code_sets(results: pd.DataFrame) -> dict[tuple[str, str], int]:

@@ -12,7 +12,7 @@ import pandas as pd
 from ..errors import DomainError, InputError
 from ..world.ball import GRAVITY, BallConfig, ForceModel, fly, plane_crossing
 from .distributions import DRAWS_PER_THROW, ThrowConfig, draw
-from .files import BALL_FIELDS, GROUPS, SCHEMA
+from .files import BALL_FIELDS, GROUPS, SCHEMA, drawn_set_id
 
 MAX_FLIGHT = 10.0  # s: a throw that has not reached the plane by then is refused
 AIM_TOLERANCE = 1e-6  # m: the aimed flight passes this close to its target
@@ -178,6 +178,7 @@ def generate_throws(config: ThrowConfig, ball: BallConfig, n: int, seed: int,
     df = pd.DataFrame(columns).assign(**_ball_columns(ball))
     df = df[list(SCHEMA)].astype({c: SCHEMA[c][0] for c in SCHEMA})
     df.attrs = {"throw_config": config.model_dump(mode="json"), "ball": ball.model_dump(mode="json"), "seed": seed}
+    df.attrs["throw_set"] = drawn_set_id(df.attrs["throw_config"], df.attrs["ball"], seed)
     return df
 
 
