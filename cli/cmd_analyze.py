@@ -47,8 +47,10 @@ def analyze(
 def _progress():
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    return Progress(TextColumn("{task.fields[what]}"), BarColumn(), TimeElapsedColumn(),
-                    console=Console(stderr=True), transient=True)
+    from .common import err_console
+
+    return Progress(TextColumn("{task.fields[what]}"), BarColumn(), TimeElapsedColumn(), console=err_console,
+                    transient=True, disable=not err_console.is_interactive)  # (common.progress_bar: no blank line)
 
 
 def _print_comparison(rows: list, results) -> None:

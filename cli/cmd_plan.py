@@ -42,7 +42,8 @@ def plan(
     = None,
     move: Annotated[str, typer.Option(
         help="How far r_b moves during the swing, dx,dy,dz in m (paper Fig. 11: 0,0,0.1).")] = "0,0,0",
-    out: Annotated[Path, typer.Option(help="PNG of q, q̇, q̈, τ against the limits.")]
+    out: Annotated[Path, typer.Option(help="Figure of q, q̇, q̈, τ against the limits (.png, or another image "
+                                           "format by its suffix: .pdf, .svg, ...).")]
     = Path("reports/plan.png"),
 ) -> None:
     """One hybrid swing without physics: limit margins, and q, q̇, q̈, τ plotted against the limits."""
@@ -51,10 +52,12 @@ def plan(
     from batbot.core.config import load_config
     from batbot.core.experiments.plan_preview import moving_point, plot_plan, preview
     from batbot.core.planning.planner import HybridPlanner
+    from batbot.core.reporting.figures import check_image_path
     from batbot.core.world.robot import Robot
 
     cfg = load_config(config)
     check_variant(variant)
+    check_image_path(out)  # before any work: matplotlib writes the format its suffix names
     planner_cfg = cfg.planner.model_copy(update={"variant": variant or cfg.planner.variant})
     out = writable_file(out)
     start = np.array(parse_vector("--point", point, 3) if point else planner_cfg.nominal_hit_point)

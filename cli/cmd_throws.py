@@ -44,13 +44,12 @@ def throws(
 
 
 def _generate_with_progress(throw_config, ball, n: int, seed: int):
-    """generate_throws with a rich progress bar on stderr."""
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
-
+    """generate_throws with the commands' progress bar on stderr (none when it is not a terminal)."""
     from batbot.core.throws.aiming import generate_throws
 
-    columns = (TextColumn("aiming throws"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
-    with Progress(*columns, console=Console(stderr=True), transient=True) as bar:
+    from .common import progress_bar
+
+    with progress_bar("aiming throws") as bar:
         task = bar.add_task("throws", total=n)
         return generate_throws(throw_config, ball, n, seed, progress=lambda k: bar.update(task, completed=k),
                                workers=os.cpu_count() or 1)

@@ -24,7 +24,7 @@ def check_variant(variant: str | None) -> None:
 
 def parse_vector(name: str, text: str, n: int) -> list[float]:
     """'x,y,z' -> [x, y, z]; InputError naming the option otherwise."""
-    parts = [p for p in text.replace(" ", "").split(",") if p]
+    parts = text.replace(" ", "").split(",")  # an empty item ("1,,2,3") is refused, not dropped
     try:
         values = [float(p) for p in parts]
     except ValueError:
@@ -46,7 +46,8 @@ def throw_set(cfg, throws: Path | None, n: int, seed: int):
 
 
 def progress_bar(label: str):
-    """A rich progress bar with rate and ETA on stderr."""
+    """A rich progress bar with rate and ETA on stderr; none when stderr is not a terminal (a transient bar draws
+    nothing there, and rich's Progress would end it with a blank line)."""
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,
@@ -57,7 +58,7 @@ def progress_bar(label: str):
     )
 
     return Progress(TextColumn(label), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TextColumn("ETA"),
-                    TimeRemainingColumn(), console=err_console, transient=True)
+                    TimeRemainingColumn(), console=err_console, transient=True, disable=not err_console.is_interactive)
 
 
 def print_run_summary(frame, title: str) -> None:

@@ -32,6 +32,11 @@ class OutputError(InputError):
     like bad input: the user chose the path."""
 
 
+class BatbotWarning(UserWarning):
+    """A warning of batbot's own about the user's data (a truncated log): the CLI shows it as one line, and folds it
+    into the error line when the command then fails; other libraries' warnings only show with --debug."""
+
+
 class DomainError(BatbotError, ValueError):
     """A well-formed request with no valid answer: an unreachable point, a posture beyond a limit."""
 
@@ -59,6 +64,8 @@ def load_toml_model(path: str | Path, model: type[Model], field: str) -> Model:
         raw = tomllib.loads(path.read_text())
     except FileNotFoundError:
         raise InputError(field, f"file {str(path)!r} does not exist") from None
+    except IsADirectoryError:
+        raise InputError(field, f"{str(path)!r} is a folder; give a .toml file") from None
     except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise InputError(str(path), f"not valid TOML ({exc})") from None
     try:

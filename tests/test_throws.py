@@ -239,6 +239,40 @@ def test_refuses_bad_values(small, tmp_path, column, value, fragment):
     assert fragment in _one_line(exc)
 
 
+@pytest.mark.parametrize(("how", "fragment"), [
+    ("csv column", "row 1, column spin_x: True is a boolean, not a number (in rad/s)"),
+    ("csv cell", "row 2, column spin_x: 'true' is not a number (in rad/s)"),
+    ("parquet column", "row 1, column spin_x: True is a boolean, not a number (in rad/s)"),
+    ("frame cell", "row 2, column spin_x: True is a boolean, not a number (in rad/s)"),
+    ("frame id", "row 1, column throw_id: True is a boolean, not a number"),
+])
+def test_a_boolean_in_a_numeric_column_is_not_a_number(small, tmp_path, how, fragment):
+    """pandas would read True as 1.0: a bool-typed column, a bool cell among numbers or CSV text true is refused."""
+    from batbot.core.throws.files import validate_throws
+
+    bad = small.iloc[:3].astype({"spin_x": object})
+    if how == "csv cell":
+        bad.loc[1, "spin_x"] = "true"
+    elif how == "frame cell":
+        bad.loc[1, "spin_x"] = True
+    elif how == "frame id":
+        bad = bad.astype({"throw_id": object}).assign(throw_id=[True, False, 2])
+    else:
+        bad = bad.assign(spin_x=[True, False, True])
+    path = tmp_path / ("t.parquet" if how == "parquet column" else "t.csv")
+    if how.startswith("frame"):
+        with pytest.raises(InputError) as exc:
+            validate_throws(bad)
+    else:
+        if path.suffix == ".parquet":
+            bad.to_parquet(path, index=False)
+        else:
+            bad.to_csv(path, index=False)
+        with pytest.raises(InputError) as exc:
+            read_throws(path)
+    assert fragment in _one_line(exc)
+
+
 def test_refuses_a_plane_behind_the_release(small, tmp_path):
     bad = small.copy()
     bad.loc[3, ["release_x", "cross_x"]] = [1.5, 1.8]

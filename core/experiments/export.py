@@ -24,7 +24,7 @@ import pandas as pd
 
 from ..atomic import write_atomic
 from ..errors import InputError
-from .trial_log import read_log
+from .trial_log import check_mcap, read_log
 
 NAN = math.nan
 TOPICS = ("/ball/truth", "/vision/stereo", "/estimator/hit", "/planner/command", "/arm/state", "/events")
@@ -85,7 +85,15 @@ def export_run(run_dir: Path, out: Path) -> tuple[Path, int]:
     logs = sorted((Path(run_dir) / "logs").glob("*.mcap"))
     if not logs:
         raise InputError("RUN_DIR", f"{str(run_dir)!r} has no logs/*.mcap (run it with --log all or failures)")
-    frame = pd.concat([trial_table(p) for p in logs], ignore_index=True)
+    tables = []
+    for path in logs:
+        table = trial_table(path)
+        if table.empty:  # a whole trial log has ticks: this one is damaged (an export of it would have no rows)
+            whole = "" if check_mcap(path) else f", cut short after {path.stat().st_size} bytes (no MCAP footer)"
+            raise InputError(str(path), f"holds no ticks of a trial{whole}; export needs whole trial logs: remove it "
+                                        "or rerun its trial")
+        tables.append(table)
+    frame = pd.concat(tables, ignore_index=True)
     for column in frame.columns:
         if frame[column].dtype == object and column not in ("trial_id", "phase", "event"):
             frame[column] = pd.to_numeric(frame[column], errors="coerce").astype(np.float64)

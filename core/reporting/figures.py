@@ -1,4 +1,4 @@
-"""Figures drawn from trials (PNG, matplotlib's Agg backend), like the paper's."""
+"""Figures drawn from trials, like the paper's (matplotlib's Agg backend; PNG, or the image format of a suffix)."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import write_atomic
+from ..errors import InputError
 
 
 def pyplot():
@@ -18,11 +19,31 @@ def pyplot():
     return plt
 
 
+# matplotlib's file types that are not image files: LaTeX code (it needs a TeX system), RGBA bytes without a header
+NOT_IMAGES = ("pgf", "raw", "rgba")
+
+
+def image_suffixes() -> list[str]:
+    """The suffixes `save` writes as an image: '.png', '.pdf', '.svg', ... (matplotlib's, but NOT_IMAGES)."""
+    pyplot()
+    from matplotlib.figure import Figure
+
+    return [f".{kind}" for kind in Figure().canvas.get_supported_filetypes() if kind not in NOT_IMAGES]
+
+
+def check_image_path(path: Path, field: str = "--out") -> None:
+    """InputError naming `field` unless `path` ends in one of image_suffixes() (any case)."""
+    suffixes = image_suffixes()
+    if Path(path).suffix.lower() not in suffixes:
+        raise InputError(field, f"{str(path)!r} does not end in an image suffix; use {', '.join(suffixes)}")
+
+
 def save(fig, path: Path) -> Path:
-    """Atomically: a temporary PNG beside the target, then rename."""
+    """Atomically: a temporary file beside the target, then rename; in the format of its suffix (PNG without one)."""
     plt = pyplot()
+    kind = Path(path).suffix.lstrip(".").lower() or "png"
     try:
-        return write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
+        return write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=110, format=kind))
     finally:
         plt.close(fig)
 
@@ -166,10 +187,13 @@ def fig11_velocity_torque(log: dict, path: Path, velocity_max, torque_max) -> Pa
 
 
 def paper_figures(log_path: Path, out: Path, robot) -> dict[str, Path]:
-    """Figs. 7, 8, 9, 11 from one trial's MCAP log (written with --log all)."""
+    """Figs. 7, 8, 9, 11 from one trial's MCAP log (written with --log all); none from a summary log (it has no
+    estimator messages to draw them from)."""
     from ..experiments.trial_log import read_log
 
     log = read_log(log_path)
+    if not log.get("/estimator/hit"):
+        return {}
     lim = robot.limits
     return {
         "Fig. 7 — ball and arm in 3-D": fig7_ball_and_arm(log, out / "fig7_ball_and_arm.png"),

@@ -20,20 +20,76 @@ from .report import PaperRow
 
 
 def load_results(run_dir: Path) -> pd.DataFrame:
-    """results.parquet of a run; InputError if missing or unreadable."""
+    """results.parquet of a run, checked against the declared row schema (check_results); InputError if missing,
+    not Parquet, of another schema or without rows. MEASURED columns the file lacks (results of older code, or a
+    run whose every trial failed) come back all missing, so the report shows "—" for them."""
+    import pyarrow.parquet as pq
+
+    from ..experiments.rows import MEASURED
+
     path = Path(run_dir) / "results.parquet"
     if not path.is_file():
         raise InputError("RUN_DIR", f"{str(run_dir)!r} has no results.parquet (run batbot sweep or simulate)")
     try:
-        frame = pd.read_parquet(path)
+        parquet = pq.ParquetFile(path)
+        check_results(str(path), parquet.schema_arrow, parquet.metadata.num_rows)
+        frame = parquet.read().to_pandas()
+    except InputError:
+        raise
     except Exception as exc:  # noqa: BLE001 - a damaged file is bad input, whatever pyarrow raised
-        raise InputError(str(path), f"not a readable Parquet file ({type(exc).__name__}: {exc})") from None
-    import pyarrow.parquet as pq
-
-    meta = pq.read_schema(path).metadata or {}
+        text = " ".join(str(exc).split())[:200]  # one line: pyarrow's messages may span several
+        raise InputError(str(path), f"not a readable Parquet file ({type(exc).__name__}: {text})") from None
+    for column, (dtype, _, _) in MEASURED.items():
+        if column not in frame:
+            frame[column] = pd.Series(pd.NA if dtype in ("string", "boolean") else math.nan, index=frame.index,
+                                      dtype="object" if dtype in ("string", "boolean") else "float64")
+    meta = parquet.schema_arrow.metadata or {}
     if b"batbot" in meta:
         frame.attrs["versions"] = json.loads(meta[b"batbot"]).get("versions", {})
     return frame
+
+
+def _allowed_types(dtype: str, required: bool) -> tuple[tuple, str]:
+    """The arrow types a results column of row-schema `dtype` may have, as the writer produces them, and their
+    description: pandas' strings are large_string; an integer column outside the identity and outcome reads back
+    as float, and any column there as all-null, when an error row leaves it missing."""
+    import pyarrow as pa
+
+    t = pa.types
+    allowed = {"string": ((t.is_string, t.is_large_string), "string"), "int64": ((t.is_integer,), "integer"),
+               "float64": ((t.is_floating, t.is_integer), "number"), "bool": ((t.is_boolean,), "bool"),
+               "boolean": ((t.is_boolean,), "bool")}[dtype]
+    if required:
+        return allowed
+    tests, what = allowed
+    widened = (t.is_floating,) if dtype == "int64" else ()
+    return (*tests, *widened, t.is_null), what + (" (or float, NaN where a trial failed)" if widened else "")
+
+
+def check_results(name: str, schema, rows: int) -> None:
+    """A results table's arrow `schema` and row count against the row schema of core/experiments/rows.py (read
+    here, not copied: columns added there are checked too). Every IDENTITY and OUTCOME column must be present with
+    its dtype; a MEASURED or SWEEP column, if present, must have a compatible one; `cond.*` and other columns pass.
+    InputError naming `name`, the column, its type and the allowed one; and on 0 rows."""
+    from ..experiments.rows import IDENTITY, OUTCOME, ROW_SCHEMA
+
+    required = (*IDENTITY, *OUTCOME)
+    missing = [c for c in required if c not in schema.names]
+    if missing:
+        also = f" (so are {', '.join(missing[1:])})" if missing[1:] else ""
+        raise InputError(f"{name}: column {missing[0]}", f"is missing{also}; a results file of batbot simulate or "
+                         f"sweep has every identity and outcome column: {', '.join(required)} (results of an older "
+                         "batbot may lack newer ones: rerun it)")
+    for column in schema.names:
+        if column not in ROW_SCHEMA:
+            continue
+        dtype, _, meaning = ROW_SCHEMA[column]
+        tests, what = _allowed_types(dtype, column in required)
+        found = schema.field(column).type
+        if not any(test(found) for test in tests):
+            raise InputError(f"{name}: column {column}", f"has type {found}; allowed: {what} ({meaning})")
+    if rows == 0:
+        raise InputError(name, "holds 0 trials; a report needs at least one result row")
 
 
 def load_runs(run_dirs: list[Path]) -> pd.DataFrame:
@@ -155,6 +211,10 @@ def build_report(run_dirs: Path | list[Path], out: Path, figures_run: Path | Non
     from .report import write_report
 
     run_dirs = [Path(run_dirs)] if isinstance(run_dirs, str | Path) else [Path(d) for d in run_dirs]
+    if figures_run is not None:  # the folders named on the command line, before any work
+        _check_folder("--figures-from", Path(figures_run), needs_outputs=False)
+    for extra in extra_dirs:
+        _check_folder("--include", Path(extra), needs_outputs=True)
     results = load_runs(run_dirs)
     spec = run_spec(run_dirs[0])
     lead = spec.report if spec is not None else None
@@ -165,11 +225,13 @@ def build_report(run_dirs: Path | list[Path], out: Path, figures_run: Path | Non
     source = figures_run or run_dirs[0]
     log = pick_figure_trial(source) if with_paper else None
     if log is not None:
-        figures |= paper_figures(log, out / "figures", Robot(load_config().robot_profile))
+        drawn = paper_figures(log, out / "figures", Robot(load_config().robot_profile))
+        figures |= drawn
         strobe = Path(source) / "strobe" / f"{log.stem}.png"
         if strobe.is_file():
             figures["Fig. 10 — the swing, 30 ms apart (TinyRenderer)"] = _copy(strobe, out / "figures" / "fig10.png")
-        notes.append(f"Figures 7–11 are drawn from trial {log.stem} ({log}).")
+        notes.append(f"Figures 7–11 are drawn from trial {log.stem} ({log})." if drawn else
+                     f"The paper's figures 7–9 and 11 need a trial logged with --log all; {log} is a summary log.")
     elif figures_run is not None:
         notes.append(f"No logged hit was found in {figures_run} for the paper's figures (run with --log all).")
     paper_rows = paper_rows_from_results(results) if with_paper else []
@@ -185,6 +247,18 @@ def build_report(run_dirs: Path | list[Path], out: Path, figures_run: Path | Non
     return write_report(results, out, title, figures=figures, paper_rows=paper_rows, notes=notes,
                         question=lead.question if lead is not None else None,
                         levels=lead.levels if lead is not None else None, paired=own)
+
+
+def _check_folder(field: str, folder: Path, needs_outputs: bool) -> None:
+    """InputError unless `folder` is an existing folder; an --include one must hold what the report takes from it
+    (batbot analyze's comparison.json, or figures: *.png), else it would add nothing without a word."""
+    what = "a file, not a folder" if folder.exists() and not folder.is_dir() else "not an existing folder"
+    if not folder.is_dir():
+        raise InputError(field, f"{str(folder)!r} is {what}; give a folder of batbot "
+                                + ("estimate or analyze outputs" if needs_outputs else "simulate or sweep outputs"))
+    if needs_outputs and not (folder / COMPARISON_FILE).is_file() and not any(folder.glob("*.png")):
+        raise InputError(field, f"{str(folder)!r} holds neither {COMPARISON_FILE} nor any .png figure; give a folder "
+                                "of batbot estimate or analyze outputs")
 
 
 def _copy(source: Path, target: Path) -> Path:

@@ -4,6 +4,7 @@ with deterministic bytes, and read back validated cell by cell (one line naming 
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from dataclasses import dataclass
@@ -206,8 +207,8 @@ def _check_columns(name: str, df: pd.DataFrame) -> None:
 
 
 def _show(value) -> str:
-    if isinstance(value, str):
-        return repr(value)
+    if isinstance(value, str | bool | np.bool_):
+        return repr(value if isinstance(value, str) else bool(value))
     if isinstance(value, int | np.integer) and not isinstance(value, bool | np.bool_):
         return str(int(value))
     try:
@@ -226,6 +227,16 @@ def _bool_column(raw: pd.Series) -> tuple[pd.Series, np.ndarray]:
     return pd.Series(truth, index=raw.index), bad
 
 
+def _boolean_cells(raw: pd.Series) -> np.ndarray:
+    """Mask of the booleans in a column (all of a bool column; the bool cells of a mixed one): no numbers, though
+    pandas would read them as 0.0 and 1.0 (CSV text true/false among numbers stays text, also no number)."""
+    if pd.api.types.is_bool_dtype(raw):
+        return np.ones(len(raw), bool)
+    if raw.dtype == object:
+        return raw.map(lambda v: isinstance(v, bool | np.bool_)).to_numpy(bool)
+    return np.zeros(len(raw), bool)
+
+
 def _numeric_problem(col: str, raw: pd.Series) -> tuple[int, str, pd.Series | None]:
     """(first bad row index or len, message for it, numeric values) of a numeric column."""
     unit = SCHEMA[col][1]
@@ -234,7 +245,8 @@ def _numeric_problem(col: str, raw: pd.Series) -> tuple[int, str, pd.Series | No
         pd.to_numeric(raw.astype(object), errors="coerce")
     x = num.to_numpy(dtype=float, na_value=np.nan)
     empty = raw.isna().to_numpy()
-    not_number = np.isnan(x) & ~empty
+    boolean = _boolean_cells(raw) & ~empty
+    not_number = (np.isnan(x) & ~empty) | boolean
     non_finite = ~np.isfinite(x) & ~empty & ~not_number
     integral = SCHEMA[col][0] == "int64"
     not_int = np.zeros(len(x), bool)
@@ -252,7 +264,7 @@ def _numeric_problem(col: str, raw: pd.Series) -> tuple[int, str, pd.Series | No
     if empty[i]:
         msg = f"the cell is empty or NaN; a finite number{unit_p} is needed"
     elif not_number[i]:
-        msg = f"{_show(value)} is not a number{unit_p}"
+        msg = f"{_show(value)} is {'a boolean, ' if boolean[i] else ''}not a number{unit_p}"
     elif non_finite[i]:
         msg = f"{_show(value)} is not a finite number{unit_p}"
     elif not_int[i]:
@@ -323,6 +335,31 @@ def validate_throws(df: pd.DataFrame, name: str = "throws") -> pd.DataFrame:
     return clean[cols].astype({c: SCHEMA[c][0] for c in cols}).reset_index(drop=True)
 
 
+def content_set_id(df: pd.DataFrame) -> str:
+    """The identity of a throw set read from a file: "f" + a hash of its content (each throw's id and release state,
+    as stored), so that a trial's id names the throws it ran, not the last bits of a computed float."""
+    digest = hashlib.sha256()
+    for col in REQUIRED:
+        dtype = "<i8" if SCHEMA[col][0] == "int64" else "<f8"
+        digest.update(col.encode() + b"\0" + np.ascontiguousarray(df[col].to_numpy(), dtype=dtype).tobytes())
+    return "f" + digest.hexdigest()[:12]
+
+
+def drawn_set_id(throw_config: dict, ball: dict, seed: int) -> str:
+    """The identity of a drawn throw set: "g" + a hash of its throw config, ball and root seed (JSON of the config
+    models), which set every throw of it (throw i does not depend on how many are drawn)."""
+    text = json.dumps({"throw_config": throw_config, "ball": ball, "seed": int(seed)}, sort_keys=True,
+                      separators=(",", ":"))
+    return "g" + hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+def throw_records(df: pd.DataFrame) -> list[dict]:
+    """The throws of a frame as row dicts, each with its set's id (the frame's attrs["throw_set"], '' if it has
+    none) under "throw_set", as a trial's Throw.from_row reads it."""
+    set_id = str(df.attrs.get("throw_set", ""))
+    return [{**row, "throw_set": set_id} for row in df.to_dict("records")]
+
+
 def read_throws(path: str | Path) -> pd.DataFrame:
     """Read and validate a throws file (.parquet or .csv, SCHEMA's columns; the target, crossing and
     ball columns may be absent: see with_crossings). A Parquet file's attrs (throw config, ball,
@@ -331,5 +368,5 @@ def read_throws(path: str | Path) -> pd.DataFrame:
     path = Path(path)
     df, attrs = _load(path, check_suffix(path))
     out = validate_throws(df, str(path))
-    out.attrs = attrs
+    out.attrs = {**attrs, "throw_set": content_set_id(out)}
     return out

@@ -57,10 +57,16 @@ class AnalysisResults:
 
 def parse_selection(which: str, variant: str) -> tuple[list[str], list[str]]:
     """`which` (all or a comma list of swing, zone, track, timing) and `variant` (all, or one of VARIANTS)."""
-    names = list(ANALYSES) if which == "all" else [w.strip() for w in which.split(",") if w.strip()]
+    allowed = f"use all or a comma list of {', '.join(ANALYSES)}"
+    names = list(ANALYSES) if which == "all" else [w.strip() for w in which.split(",")]
+    if "" in names:  # "swing,,zone", "swing,": a slip, not a shorter list
+        raise InputError("--which", f"{which!r} has an empty item (item {names.index('') + 1}); {allowed}")
     bad = [w for w in names if w not in ANALYSES]
-    if bad or not names:
-        raise InputError("--which", f"{which!r} is not allowed; use all or a comma list of {', '.join(ANALYSES)}")
+    if bad:
+        raise InputError("--which", f"{which!r} is not allowed ({bad[0]!r} is not an analysis); {allowed}")
+    twice = [w for w in names if names.count(w) > 1]
+    if twice:
+        raise InputError("--which", f"{which!r} names {twice[0]!r} twice; {allowed}")
     if variant == "all":
         return names, list(VARIANTS)
     if variant in VARIANTS:
