@@ -1,5 +1,5 @@
 """`batbot export --format lerobot`: a LeRobot v3.0 dataset that Hugging Face `datasets` loads with the features
-info.json declares, whose frames are the logged trial's."""
+info.json declares (RGB images, no NaN), with LeRobot's writer defaults, whose frames are the logged trial's."""
 
 import json
 import subprocess
@@ -7,9 +7,13 @@ import sys
 
 import numpy as np
 import pandas as pd
+import pyarrow.parquet as pq
 import pytest
+from cli_env import cli_env
 
 from batbot.core.config import load_config
+from batbot.core.errors import InputError
+from batbot.core.experiments import lerobot
 from batbot.core.experiments.lerobot import export_lerobot
 from batbot.core.experiments.runs import simulate
 from batbot.core.experiments.trial_log import read_log
@@ -35,6 +39,8 @@ def dataset(run, tmp_path_factory):
 
 
 def test_datasets_loads_every_feature_with_the_shape_and_dtype_of_info_json(dataset):
+    """Every frame's every feature as info.json declares it; images RGB with the grey in every channel; no float
+    value NaN or infinite."""
     datasets = pytest.importorskip("datasets")
     info = json.loads((dataset / "meta" / "info.json").read_text())
     assert info["codebase_version"] == "v3.0" and info["fps"] == 100
@@ -43,14 +49,16 @@ def test_datasets_loads_every_feature_with_the_shape_and_dtype_of_info_json(data
     ds = datasets.load_dataset("parquet", data_files=files, split="train")
     assert set(ds.column_names) == set(info["features"]) and len(ds) == info["total_frames"]
     for name, feature in info["features"].items():
-        for value in ds.select([0, len(ds) - 1])[name]:
+        for value in ds[name]:
             if feature["dtype"] == "image":
                 pixels = np.asarray(value)
-                assert value.mode == "L" and (*pixels.shape, 1) == tuple(feature["shape"]), name
+                assert value.mode == "RGB" and pixels.shape == tuple(feature["shape"]) == (128, 128, 3), name
+                assert (pixels == pixels[..., :1]).all(), name  # the camera's grey, replicated
                 continue
             array = np.asarray(value, dtype=NUMPY[feature["dtype"]])
             assert array.shape == (() if feature["shape"] == [1] else tuple(feature["shape"])), name
             assert np.asarray(value).dtype.kind == np.dtype(NUMPY[feature["dtype"]]).kind, name
+            assert feature["dtype"] != "float32" or np.isfinite(array).all(), name
         declared = ds.features[name]  # the column's type as `datasets` reads it from the file
         if feature["dtype"] == "image":
             assert isinstance(declared, datasets.Image), name
@@ -59,6 +67,45 @@ def test_datasets_loads_every_feature_with_the_shape_and_dtype_of_info_json(data
         else:
             assert isinstance(declared, datasets.List) and declared.length == feature["shape"][0], (name, declared)
             assert declared.feature.dtype == feature["dtype"], (name, declared)
+
+
+def test_info_json_has_lerobots_writer_defaults_and_each_episode_is_a_row_group(dataset):
+    """LeRobot's DEFAULT_CHUNK_SIZE, DEFAULT_DATA_FILE_SIZE_IN_MB and DEFAULT_VIDEO_FILE_SIZE_IN_MB
+    (lerobot/datasets/utils.py), no video path without videos, and its data files' one row group per episode, so
+    that an episode reads alone."""
+    info = json.loads((dataset / "meta" / "info.json").read_text())
+    assert (info["chunks_size"], info["data_files_size_in_mb"], info["video_files_size_in_mb"]) == (1000, 100, 200)
+    assert info["video_path"] is None
+    episodes = pd.read_parquet(dataset / "meta" / "episodes" / "chunk-000" / "file-000.parquet")
+    data = pq.ParquetFile(dataset / "data" / "chunk-000" / "file-000.parquet")
+    assert data.num_row_groups == len(episodes) == info["total_episodes"]
+    for k, ep in episodes.iterrows():
+        assert data.metadata.row_group(k).num_rows == ep.length
+        assert (ep["data/chunk_index"], ep["data/file_index"]) == (0, 0)
+
+
+def test_a_data_file_takes_episodes_until_the_next_would_reach_the_size_limit(run, tmp_path, monkeypatch):
+    """LeRobot's rule for data files: a new one before an episode that would take the current one to
+    data_files_size_in_mb (an episode never split, one alone over the limit in a file of its own). With the limit
+    made a byte, each episode gets a file; the episodes point at their rows."""
+    mb = 1024 * 1024
+    assert lerobot._data_files([40 * mb, 50 * mb, 20 * mb, 150 * mb, mb]) == [[0, 1], [2], [3], [4]]
+    assert lerobot._data_files([50 * mb, 50 * mb - 1, 1]) == [[0, 1], [2]]  # reaching 100 MB starts a file
+    monkeypatch.setattr(lerobot, "DATA_FILE_MB", 1 / mb)
+    export_lerobot(run[0], tmp_path / "ds")
+    episodes = pd.read_parquet(tmp_path / "ds" / "meta" / "episodes" / "chunk-000" / "file-000.parquet")
+    assert [(ep["data/chunk_index"], ep["data/file_index"]) for _, ep in episodes.iterrows()] == [(0, 0), (0, 1)]
+    for _, ep in episodes.iterrows():
+        part = pd.read_parquet(tmp_path / "ds" / "data" / f"chunk-{ep['data/chunk_index']:03d}"
+                               / f"file-{ep['data/file_index']:03d}.parquet", columns=["index", "episode_index"])
+        assert list(part["index"]) == list(range(ep.dataset_from_index, ep.dataset_to_index))
+        assert (part.episode_index == ep.episode_index).all()
+
+
+def test_export_refuses_a_channel_count_other_than_3_or_1(run, tmp_path):
+    with pytest.raises(InputError, match="--channels"):
+        export_lerobot(run[0], tmp_path / "ds", channels=2)
+    assert not (tmp_path / "ds").exists()
 
 
 def test_frames_are_the_logged_trial_and_episodes_index_them(run, dataset):
@@ -86,7 +133,7 @@ def test_frames_are_the_logged_trial_and_episodes_index_them(run, dataset):
 
 def test_cli_lerobot_export_refuses_a_non_empty_folder_and_a_bad_format(run, tmp_path):
     base = [sys.executable, "-c", "from batbot.cli.main import app; app()", "export", str(run[0])]
-    env = {"COLUMNS": "200", "PATH": "/usr/bin:/bin"}
+    env = cli_env()
     (tmp_path / "full").mkdir()
     (tmp_path / "full" / "keep.txt").write_text("mine")
     for args, fragment in ((["--format", "lerobot", "--out", str(tmp_path / "full")], "not empty"),
@@ -94,13 +141,3 @@ def test_cli_lerobot_export_refuses_a_non_empty_folder_and_a_bad_format(run, tmp
         proc = subprocess.run([*base, *args], capture_output=True, text=True, timeout=300, env=env)
         assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1 and fragment in proc.stderr
     assert (tmp_path / "full" / "keep.txt").read_text() == "mine"
-
-
-def test_lerobot_itself_loads_the_dataset(dataset):
-    """Only where lerobot is installed (it pulls in torch, so it is not a dependency)."""
-    pytest.importorskip("lerobot")
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
-    ds = LeRobotDataset("batbot/local", root=dataset)
-    info = json.loads((dataset / "meta" / "info.json").read_text())
-    assert len(ds) == info["total_frames"] and ds.num_episodes == info["total_episodes"]

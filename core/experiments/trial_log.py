@@ -1,11 +1,17 @@
 """MCAP logs of trials: everything at 1 kHz, viewable in Foxglove and Rerun.
 
-Two encodings, by who defines the message. Foxglove's well-known types are protobuf with their schemas
-(core/experiments/foxglove.py), as viewers read them best; batbot's own records stay JSON with JSON schemas:
-readable in any viewer's raw-message panel and by any MCAP reader without compiled schemas, and read back by
-`batbot export` and the report's figures.
+Three encodings, by who defines the message. Foxglove's well-known types are protobuf with their schemas
+(core/experiments/foxglove.py), as viewers read them best; the few ROS 2 types that Rerun draws and plots where it
+reads no Foxglove type (the ball and the bat as points, the joints as scalars) are CDR with their ros2msg
+definitions; batbot's own records stay JSON with JSON schemas: readable in any viewer's raw-message panel and by any
+MCAP reader without compiled schemas, and read back by `batbot export` and the report's figures.
 
-Topics (log time = trial time since release, in ns):
+Time: log time = trial time since release, in ns (a duration from t = 0, not a date; the metadata "time" says so),
+and each Foxglove or ROS 2 message's stamp is its log time. Foxglove shows such times as seconds; Rerun reads log
+times as dates (1970-01-01 + trial time) unless told they are durations: `rerun mcap convert --timeline-type
+duration`. The messages are in time order in the file (the events and the first plan among the ticks).
+
+Topics:
 - /ball/truth             ball position and velocity (world, m, m/s)
 - /vision/stereo          triangulated position, ray gap, each camera's centroid and pan/tilt
 - /estimator/hit          predicted hitting point, time to hit, 1-sigma, confidence
@@ -13,15 +19,18 @@ Topics (log time = trial time since release, in ns):
 - /arm/state              measured q, qd and applied tau
 - /arm/limits             margins: rad to each stop, |qd| / omega_max, |tau| / tau_max
 - /arm/joint_states       foxglove.JointStates (protobuf): position, velocity, effort per joint
+- /arm/joints             sensor_msgs/JointState (ROS 2, CDR): the same, which Rerun plots
 - /tf                     foxglove.FrameTransforms (protobuf): world -> each link and the bat (Pinocchio FK of q),
-                          world -> camera0, camera1 (each head's optical frame at its true pan/tilt)
+                          world -> camera0, camera1 (each head's optical frame at its true pan/tilt), world -> ball
 - /scene                  foxglove.SceneUpdate (protobuf): the ball, the predicted hitting point, the bat
+- /ball/points, /bat/points sensor_msgs/PointCloud2 (ROS 2, CDR): the ball's and the bat's surfaces in their frames,
+                          which Rerun draws (it reads no SceneUpdate)
 - /camera{0,1}/image      foxglove.RawImage (protobuf, mono8, 128 x 128) at the log's image rate
 - /camera{0,1}/calibration foxglove.CameraCalibration (protobuf), with each image
 - /events                 the planner's events (swing start, impact, refusals, late plans)
 - /result                 the trial's result row (once, at the end)
 - /planner/first_plan     the swing as planned at its start from r_b(0) alone (once)
-Metadata "trial": the config (JSON), seed, throw, batbot and package versions.
+Metadata "trial": the config (JSON), seed, throw, batbot and package versions; "time": the time base (TIME_BASE).
 
 Files are written to a temporary name and renamed when complete. Reading tolerates a truncated
 file (a power cut): it returns what was complete, with a warning.
@@ -30,8 +39,12 @@ file (a power cut): it returns what was complete, with a warning.
 from __future__ import annotations
 
 import json
+import logging
 import os
+import shutil
 import warnings
+from collections import deque
+from functools import cache
 from pathlib import Path
 
 import foxglove as foxglove_sdk
@@ -40,9 +53,11 @@ import orjson
 from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 from google.protobuf.json_format import MessageToDict
 from mcap.reader import NonSeekingReader
+from mcap.writer import MCAP0_MAGIC
 from mcap_protobuf.decoder import DecoderFactory
 from mcap_protobuf.schema import build_file_descriptor_set
 
+from ..errors import BatbotWarning, InputError, OutputError
 from ..planning.generators import TICK
 from ..world.robot import Robot
 from . import foxglove
@@ -79,14 +94,24 @@ SCHEMAS = {
                                 "batbot.FirstPlan"),
     "batbot.Result": {"type": "object", "title": "batbot.Result"},
 }
-TOPICS = {  # the JSON topics and their schema names; the protobuf topics take their message's type
+TOPICS = {  # the JSON topics and their schema names (a protobuf topic takes its message's type; ROS 2: ROS2_TOPICS)
     "/ball/truth": "batbot.BallTruth", "/vision/stereo": "batbot.Stereo", "/estimator/hit": "batbot.HitEstimate",
     "/planner/command": "batbot.Command", "/arm/state": "batbot.ArmState", "/arm/limits": "batbot.LimitMargins",
     "/events": "batbot.Event", "/result": "batbot.Result", "/planner/first_plan": "batbot.FirstPlan",
 }
-TICK_TOPICS = ("/ball/truth", "/planner/command", "/arm/state", "/arm/limits", "/arm/joint_states", "/tf", "/scene")
+ROS2_TOPICS = {"/arm/joints": foxglove.JOINT_STATE, "/ball/points": foxglove.POINT_CLOUD2,
+               "/bat/points": foxglove.POINT_CLOUD2}
+TICK_TOPICS = ("/ball/truth", "/planner/command", "/arm/state", "/arm/limits", "/arm/joint_states", "/tf", "/scene",
+               *ROS2_TOPICS)
 IMAGE_TOPICS = ("/camera0/image", "/camera1/image")
 CALIBRATION_TOPICS = ("/camera0/calibration", "/camera1/calibration")
+# Trial time, not wall-clock time: identical trials write identical files, and a simulated trial has no date. Rerun
+# takes log times for dates by default (its MCAP importer's timeline type is a reading option, --timeline-type,
+# which no file can set), Foxglove shows times under 20 years as seconds.
+TIME_BASE = {"log_time": "trial time in ns since the ball's release (t = 0): a duration, not a date",
+             "trial_start_ns": "0", "stamps": "each Foxglove or ROS 2 message's timestamp is its log time",
+             "rerun": "rerun mcap convert --timeline-type duration (rerun.chunk.McapReader(path, "
+                      "timeline_type='duration')) shows the log times as durations"}
 
 
 def _ns(t: float) -> int:
@@ -98,6 +123,20 @@ def _vec(a) -> np.ndarray:
     return np.asarray(a, dtype=float)
 
 
+@cache
+def _quiet_sdk() -> None:
+    """Keep the Foxglove SDK from logging (once per process, before its first writer, as it requires): a write that
+    fails (a full disk) would print a line for every message after it; the failure is raised at close instead
+    (`TrialLogWriter.close`). The SDK's set_log_level sets up Python's root logging if nothing has; a handler held
+    there for the call keeps it from changing the root logger of the program that uses batbot."""
+    root, hold = logging.getLogger(), logging.NullHandler()
+    root.addHandler(hold)
+    try:
+        foxglove_sdk.set_log_level("CRITICAL")  # (the SDK never logs at CRITICAL or above: off)
+    finally:
+        root.removeHandler(hold)
+
+
 class TrialLogWriter:
     """Writes one trial's MCAP atomically: `path.tmp` while open, renamed to `path` on `close`. The records are
     written by the Foxglove SDK's native (Rust) MCAP writer, a writing context of its own per file: a Python
@@ -106,7 +145,11 @@ class TrialLogWriter:
     def __init__(self, path: Path):
         self.path = Path(path)
         self.tmp = self.path.with_name(self.path.name + ".tmp")
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise OutputError(str(self.path), f"cannot be written ({exc.strerror or type(exc).__name__})") from exc
+        _quiet_sdk()
         self._context = foxglove_sdk.Context()
         options = MCAPWriteOptions(chunk_size=CHUNK_BYTES, compression=MCAPCompression.Zstd,
                                    compression_level=ZSTD_LEVEL, compression_threads=0, profile="")
@@ -114,63 +157,104 @@ class TrialLogWriter:
                                               writer_options=options)
         self._channels: dict[str, foxglove_sdk.Channel] = {}
 
-    def _channel(self, topic: str) -> foxglove_sdk.Channel:
-        if topic not in self._channels:
-            name = TOPICS[topic]
-            schema = foxglove_sdk.Schema(name=name, encoding="jsonschema", data=json.dumps(SCHEMAS[name]).encode())
-            self._channels[topic] = foxglove_sdk.Channel(topic, message_encoding="json", schema=schema,
-                                                         context=self._context)
+    def _open(self, topic: str, message_encoding: str, name: str, schema_encoding: str,
+              schema: bytes) -> foxglove_sdk.Channel:
+        """The topic's channel, opened at its first message."""
+        self._channels[topic] = foxglove_sdk.Channel(
+            topic, message_encoding=message_encoding, context=self._context,
+            schema=foxglove_sdk.Schema(name=name, encoding=schema_encoding, data=schema))
         return self._channels[topic]
 
-    def _proto_channel(self, topic: str, message) -> foxglove_sdk.Channel:
-        if topic not in self._channels:
-            descriptors = build_file_descriptor_set(message_class=type(message))  # its dependencies included
-            schema = foxglove_sdk.Schema(name=message.DESCRIPTOR.full_name, encoding="protobuf",
-                                         data=descriptors.SerializeToString())
-            self._channels[topic] = foxglove_sdk.Channel(topic, message_encoding="protobuf", schema=schema,
-                                                         context=self._context)
-        return self._channels[topic]
+    # Each write logs through the channel's `base`, the SDK's native channel, whose `log` takes the bytes as they are:
+    # the Python wrapper's checks of each message add ~0.3 us to its ~0.4 (~3 ms of a full log's ~60).
 
     def write(self, topic: str, t: float, payload: dict) -> None:
         """One JSON message (a batbot record: str keys; numbers, strings, lists and numpy arrays) at trial time
         t (s)."""
-        self._channel(topic).log(orjson.dumps(payload, option=JSON_OPTIONS), log_time=_ns(t))
+        channel = self._channels.get(topic)
+        if channel is None:
+            name = TOPICS[topic]
+            channel = self._open(topic, "json", name, "jsonschema", json.dumps(SCHEMAS[name]).encode())
+        channel.base.log(orjson.dumps(payload, option=JSON_OPTIONS), _ns(t))
 
     def write_proto(self, topic: str, t: float, message) -> None:
         """One protobuf message (a Foxglove well-known type) at trial time t (s)."""
-        self._proto_channel(topic, message).log(message.SerializeToString(), log_time=_ns(t))
+        channel = self._channels.get(topic)
+        if channel is None:
+            descriptors = build_file_descriptor_set(message_class=type(message))  # its dependencies included
+            channel = self._open(topic, "protobuf", message.DESCRIPTOR.full_name, "protobuf",
+                                 descriptors.SerializeToString())
+        channel.base.log(message.SerializeToString(), _ns(t))
+
+    def write_ros2(self, topic: str, t: float, data: bytes) -> None:
+        """One ROS 2 message (the CDR bytes of its topic's type, ROS2_TOPICS) at trial time t (s)."""
+        channel = self._channels.get(topic)
+        if channel is None:
+            kind = ROS2_TOPICS[topic]
+            channel = self._open(topic, "cdr", kind.name, "ros2msg", kind.definition.encode())
+        channel.base.log(data, _ns(t))
 
     def metadata(self, name: str, data: dict) -> None:
         self._writer.write_metadata(name, {k: str(v) for k, v in data.items()})
 
     def close(self) -> Path:
-        """Finish the file and move it into place."""
-        self._writer.close()
-        os.replace(self.tmp, self.path)
+        """Finish the file and move it into place. A write that failed on the way (the SDK raises it here) is an
+        OutputError naming the file, the writer's error and the space left on its file system."""
+        try:
+            self._writer.close()
+            os.replace(self.tmp, self.path)
+        except (RuntimeError, OSError) as exc:
+            try:  # (before the partial file is dropped: a full disk shows as one)
+                free = f"; {shutil.disk_usage(self.path.parent).free} bytes free on its file system"
+            except OSError:
+                free = ""
+            self.tmp.unlink(missing_ok=True)
+            raise OutputError(str(self.path), f"cannot be written ({' '.join(str(exc).split())}{free})") from exc
         return self.path
 
     def abort(self) -> None:
-        """Drop the partial file."""
+        """Drop the partial file (whatever its writer says on closing: the error that aborts it is the one raised)."""
         try:
             self._writer.close()
+        except (RuntimeError, OSError):
+            pass
         finally:
             self.tmp.unlink(missing_ok=True)
 
 
 def _decoder(decoders: DecoderFactory, channel, schema):
-    """How to decode a message of this channel: JSON, or protobuf by the schema stored in the file (not by
+    """How to decode a message of this channel: JSON, or protobuf or CDR by the schema stored in the file (not by
     batbot's compiled classes: a reader needs nothing but the file)."""
     if channel.message_encoding == "protobuf":
         decode = decoders.decoder_for(channel.message_encoding, schema)
         return lambda data: MessageToDict(decode(data), preserving_proto_field_name=True,
                                           always_print_fields_with_no_presence=True)
+    if channel.message_encoding == "cdr":
+        return foxglove.cdr_decoder(schema.data.decode())
     return json.loads
+
+
+def check_mcap(path: Path) -> bool:
+    """InputError unless `path` begins with MCAP's magic bytes; returns whether it ends with them too (False: cut
+    short before its footer, as a power cut leaves it)."""
+    size = Path(path).stat().st_size
+    with open(path, "rb") as f:
+        head = f.read(len(MCAP0_MAGIC))
+        f.seek(max(size - len(MCAP0_MAGIC), 0))
+        tail = f.read()
+    if head != MCAP0_MAGIC:
+        what = "is empty (0 bytes)" if size == 0 else f"does not begin with MCAP's magic bytes (it begins {head[:8]!r})"
+        raise InputError(str(path), f"not an MCAP file: it {what}; a trial log written by batbot is needed")
+    return size >= 2 * len(MCAP0_MAGIC) and tail == MCAP0_MAGIC
 
 
 def read_log(path: Path, topics: tuple[str, ...] | None = None) -> dict[str, list[tuple[float, dict]]]:
     """Every message by topic (or those of `topics`) as (trial time s, payload dict), in file order; protobuf
-    messages as their proto3 JSON mapping (field names kept, bytes base64); metadata records under the key
-    '@metadata'. A truncated file (a power cut) gives what was complete, with a warning."""
+    messages as their proto3 JSON mapping (field names kept, bytes base64), ROS 2 ones as their fields (uint8[]
+    base64); metadata records under the key
+    '@metadata'. A truncated file (a power cut) gives what was complete, with a warning; a file that is not MCAP
+    (its first bytes are not MCAP's magic: empty, random, another format) is an InputError naming it."""
+    check_mcap(path)
     out: dict[str, list] = {}
     decoders, by_channel = DecoderFactory(), {}
     with open(path, "rb") as f:
@@ -182,7 +266,7 @@ def read_log(path: Path, topics: tuple[str, ...] | None = None) -> dict[str, lis
                 out.setdefault(channel.topic, []).append((message.log_time * 1e-9, payload))
         except Exception as exc:  # noqa: BLE001 - whatever the damage, keep what was read before it
             warnings.warn(f"{path}: truncated or corrupt MCAP; kept the {sum(map(len, out.values()))} "
-                          f"messages before the damage ({type(exc).__name__}: {exc})", stacklevel=2)
+                          f"messages before the damage ({type(exc).__name__}: {exc})", BatbotWarning, stacklevel=2)
             return out
     with open(path, "rb") as f:
         try:
@@ -204,23 +288,39 @@ def _write_images(writer: TrialLogWriter, cameras: foxglove.CameraMessages, imag
         writer.write_proto(CALIBRATION_TOPICS[i], t, cameras.calibration(i, t))
 
 
+def _once_records(outcome) -> deque:
+    """The trial's once-only records, the first plan and the events, as (topic, t, payload) in time order (the
+    plan first at a tie, the events in their order)."""
+    plan = outcome.first_plan
+    records = [] if plan is None else [("/planner/first_plan", plan["t"][0], plan)]
+    records += [("/events", event.t, {"name": event.name, "detail": event.detail}) for event in outcome.events]
+    return deque(sorted(records, key=lambda record: record[1]))
+
+
 def write_trial_log(path: Path, outcome, config, robot: Robot, metadata: dict, level: str = "all") -> Path:
-    """The MCAP of one trial from its per-tick records. `level`: "all" (every topic every tick) or
+    """The MCAP of one trial from its per-tick records, in time order. `level`: "all" (every topic every tick) or
     "summary" (events and result, and ball, command and arm state at 100 Hz). The cameras' images go in at
     whichever ticks recorded them (the trial's image rate), at either level."""
     writer = TrialLogWriter(path)
     try:
         writer.metadata("trial", {**metadata, "config": json.dumps(config.model_dump(mode="json"), sort_keys=True)})
+        writer.metadata("time", TIME_BASE)
         every = 1 if level == "all" else SUMMARY_EVERY
         ball_r = config.ball.radius
         v_max = np.asarray(robot.limits.velocity_max)
         tau_max = np.asarray(robot.limits.torque_max)
         messages = foxglove.TickMessages(robot, [cam.position for cam in config.vision.cameras], ball_r)
+        ros2 = foxglove.Ros2Messages(robot, ball_r)
         cameras = foxglove.CameraMessages(config.vision)
+        once = _once_records(outcome)
         for tick in outcome.ticks:
             t = tick.t
-            if tick.measurement is not None and level == "all":
-                writer.write("/vision/stereo", tick.measurement.t_available, _stereo_payload(tick.measurement))
+            stereo = tick.measurement if level == "all" else None
+            earliest = t if stereo is None else min(t, stereo.t_available)  # (a measurement is logged when available)
+            while once and once[0][1] <= earliest:  # each once-only record before the first tick message after it
+                writer.write(*once.popleft())
+            if stereo is not None:
+                writer.write("/vision/stereo", stereo.t_available, _stereo_payload(stereo))
             pred = tick.prediction
             point = None if pred is None else pred.point
             if pred is not None and level == "all":
@@ -240,12 +340,13 @@ def write_trial_log(path: Path, outcome, config, robot: Robot, metadata: dict, l
                     "position_margin": _vec(np.minimum(tick.q - robot.q_min, robot.q_max - tick.q)),  # rad
                     "velocity_use": _vec(np.abs(tick.qd) / v_max), "torque_use": _vec(np.abs(tick.tau) / tau_max)})
                 writer.write_proto("/arm/joint_states", t, messages.joint_states(t, tick.q, tick.qd, tick.tau))
-                writer.write_proto("/tf", t, messages.frame_transforms(tick.q, t, tick.heads))
+                writer.write_ros2("/arm/joints", t, ros2.joint_state(t, tick.q, tick.qd, tick.tau))
+                writer.write_proto("/tf", t, messages.frame_transforms(tick.q, t, tick.heads, tick.ball_p))
                 writer.write_proto("/scene", t, messages.scene_update(t, tick.ball_p, point))
-        if outcome.first_plan is not None:
-            writer.write("/planner/first_plan", outcome.first_plan["t"][0], outcome.first_plan)
-        for event in outcome.events:
-            writer.write("/events", event.t, {"name": event.name, "detail": event.detail})
+                writer.write_ros2("/ball/points", t, ros2.ball(t))  # (after /tf: their frames)
+                writer.write_ros2("/bat/points", t, ros2.bat(t))
+        for record in once:  # (any after the last tick)
+            writer.write(*record)
         end = outcome.ticks[-1].t if outcome.ticks else 0.0
         writer.write("/result", end, outcome.row)
         return writer.close()
