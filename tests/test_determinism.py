@@ -16,6 +16,7 @@ import platform
 import subprocess
 import sys
 
+import dask_cluster
 import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
@@ -127,3 +128,21 @@ def test_a_resume_in_another_environment_refuses_then_recomputes_and_never_mixes
     assert list(second.trial_id) == list(first.trial_id) and list(second.outcome) == list(first.outcome)
     assert len(list((tmp_path / "run" / "trials").glob("*.json"))) == 4  # no orphans: the ids did not move
     assert set(blas_of(tmp_path / "run" / "results.parquet")) == set(second.env_hash)
+
+
+def test_rows_of_this_process_are_foreign_to_a_cluster_whose_worker_computes_otherwise(tmp_path):
+    """The environment compared is the executors', not the client's: a sweep begun in this process and resumed on an
+    external cluster whose worker runs the other BLAS kernel refuses, naming the change (the worker is asked)."""
+    spec = tmp_path / "spec.toml"
+    spec.write_text(SPEC.format(throws="n = 1"))
+    sweep = ["sweep", str(spec), "--out", str(tmp_path / "run")]
+    run([*sweep, "--workers", "0"], cli_env(), tmp_path)
+    first = pd.read_parquet(tmp_path / "run" / "results.parquet")
+    (tmp_path / "run" / "trials" / f"{first.trial_id[0]}.json").unlink()
+    (tmp_path / "cluster").mkdir()
+    with dask_cluster.external_cluster(tmp_path / "cluster", other_kernel_env()) as (address, _):
+        refused = run([*sweep, "--scheduler", address], cli_env(), tmp_path, check=False)
+    lines = refused.stderr.strip().splitlines()
+    assert refused.returncode == 2 and len(lines) == 1, refused.stderr
+    assert "1 of the 1 finished trials" in lines[0] and "openblas_coretype" in lines[0], lines[0]
+

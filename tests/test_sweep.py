@@ -6,6 +6,7 @@ import subprocess
 import sys
 import time
 
+import dask_cluster
 import pandas as pd
 import pytest
 from cli_env import cli_env
@@ -205,34 +206,9 @@ def test_cli_sweep_over_stale_rows_is_one_line_exit_2(reference, tmp_path):
 
 @pytest.fixture
 def external_cluster(tmp_path):
-    """A real `dask scheduler` and one `dask worker`, each started in its own working directory (not the
-    client's), as on a cluster without a shared file system."""
-    from dask.distributed import Client
-
-    env = {**os.environ, "DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED": "False"}
-    scheduler_file = tmp_path / "scheduler.json"
-    dirs = {name: tmp_path / name for name in ("scheduler", "worker")}
-    for d in dirs.values():
-        d.mkdir()
-    procs = [subprocess.Popen([sys.executable, "-m", "dask", "scheduler", "--host", "127.0.0.1", "--port", "0",
-                               "--no-dashboard", "--scheduler-file", str(scheduler_file)], cwd=dirs["scheduler"],
-                              env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
-    try:
-        deadline = time.time() + 60
-        while not scheduler_file.exists() and time.time() < deadline:
-            time.sleep(0.1)
-        procs.append(subprocess.Popen([sys.executable, "-m", "dask", "worker", "--scheduler-file", str(scheduler_file),
-                                       "--nthreads", "1", "--nworkers", "1", "--no-dashboard"], cwd=dirs["worker"],
-                                      env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
-        with Client(scheduler_file=str(scheduler_file), timeout=60) as client:
-            client.wait_for_workers(1, timeout=120)
-            address = client.scheduler.address
-        yield address, dirs["worker"]
-    finally:
-        for proc in reversed(procs):
-            proc.terminate()
-        for proc in procs:
-            proc.wait(timeout=30)
+    """A real scheduler and worker (tests/dask_cluster.py) in this run's environment."""
+    with dask_cluster.external_cluster(tmp_path, dict(os.environ)) as cluster:
+        yield cluster
 
 
 def test_a_sweep_on_an_external_cluster_gives_the_in_process_rows_and_resumes_exactly(reference, tmp_path,

@@ -51,7 +51,7 @@ from pydantic import Field, field_validator, model_validator
 from ..atomic import write_atomic, write_text
 from ..config import ExperimentConfig, load_config
 from ..errors import InputError, load_toml_model
-from ..provenance import code_hash, environment, environment_change, environment_hash
+from ..provenance import code_hash, environment, environment_change
 from ..sensing.vision.replay import SharedFrames
 from ..throws.files import throw_records, write_throws
 from ..validation import Frozen
@@ -368,12 +368,14 @@ def _other_code(done: dict[str, Finished], out: Path, recompute: bool) -> set[st
 def _other_environments(done: dict[str, Finished], stale: set[str], out: Path, recompute: bool,
                         executor: Executor) -> set[str]:
     """The finished trials (of this code) computed in an environment none of the executors has, whose last bits may
-    differ from what they would compute: to recompute (`recompute`); InputError naming what changed otherwise."""
-    other = {tid for tid, f in done.items() if tid not in stale and f.env_hash != environment_hash()}
-    if not other:
+    differ from what they would compute: to recompute (`recompute`); InputError naming what changed otherwise. (The
+    executors' environments, not this process's: rows this process computed are foreign to an external cluster whose
+    workers differ from it.)"""
+    kept = [tid for tid in done if tid not in stale]
+    if not kept:
         return set()
     current = executor.environments()
-    other = {tid for tid in other if done[tid].env_hash not in current}
+    other = {tid for tid in kept if done[tid].env_hash not in current}
     if not other or recompute:
         return other
     recorded = recorded_environments(out)
