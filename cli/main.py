@@ -75,9 +75,10 @@ def _allowed(param, rule: str) -> str:
 def _usage_message(exc: typer.TyperException, args: list[str]) -> str:
     """A usage error as one line that names the option and the value given: typer's pydantic check carries the
     value (the error's cause); otherwise it is read from the command line."""
-    from typer._click.exceptions import BadOptionUsage, MissingParameter  # (typer exports neither)
-
-    if isinstance(exc, typer.BadParameter) and not isinstance(exc, MissingParameter) and exc.param is not None:
+    # (typer exports neither MissingParameter nor BadOptionUsage: they are told apart by their public attributes,
+    # param_type and option_name)
+    missing = getattr(exc, "param_type", None) is not None
+    if isinstance(exc, typer.BadParameter) and not missing and exc.param is not None:
         param = exc.param
         name = param.opts[0] if getattr(param, "opts", None) else param.human_readable_name
         errors = getattr(exc.__cause__, "errors", None)
@@ -85,8 +86,9 @@ def _usage_message(exc: typer.TyperException, args: list[str]) -> str:
         value = first.get("input", _given(args, list(getattr(param, "opts", []))))
         shown = "no value" if value is None else repr(value)
         return _one_line(f"{name}: {shown} is not allowed; {_allowed(param, first.get('msg', exc.message))}")
-    if isinstance(exc, BadOptionUsage):
-        given = next((a for a in args if a.startswith(exc.option_name + "=")), None)
+    option_name = getattr(exc, "option_name", None)
+    if option_name:
+        given = next((a for a in args if a.startswith(option_name + "=")), None)
         if given is not None:
             return _one_line(f"{exc.format_message()} (given {given!r})")
     return _one_line(exc.format_message()) or "no command given; the commands are listed above"  # (help printed)

@@ -11,14 +11,12 @@ import sys
 
 import pandas as pd
 import pytest
-from cli_env import cli_env
+from cli_env import BATBOT, cli_env
 
 from batbot.core.errors import InputError
 from batbot.core.experiments.rows import ERROR_COLUMNS, IDENTITY, MEASURED, OUTCOME, SWEEP
 from batbot.core.experiments.runs import write_results
 from batbot.core.reporting.reproduction import load_results
-
-BATBOT = [sys.executable, "-c", "from batbot.cli.main import app; app()"]
 
 
 def run(*args: str, cwd=None) -> subprocess.CompletedProcess:

@@ -1,13 +1,10 @@
 """`batbot throws` and `batbot estimate` end to end; bad throw files give one line and exit code 2."""
 
 import subprocess
-import sys
 
 import pandas as pd
 import pytest
-from cli_env import cli_env
-
-BATBOT = [sys.executable, "-c", "from batbot.cli.main import app; app()"]
+from cli_env import BATBOT, cli_env
 
 
 def run(*args: str, cwd=None) -> subprocess.CompletedProcess:

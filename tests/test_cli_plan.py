@@ -1,11 +1,8 @@
 """`batbot plan`: one swing without physics, its margins and its plot; bad options give exit 2."""
 
 import subprocess
-import sys
 
-from cli_env import cli_env
-
-BATBOT = [sys.executable, "-c", "from batbot.cli.main import app; app()"]
+from cli_env import BATBOT, cli_env
 
 
 def run(*args: str) -> subprocess.CompletedProcess:

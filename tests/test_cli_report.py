@@ -1,12 +1,10 @@
 """`batbot report` and `batbot export` from the command line, on a small sweep with logs."""
 
 import subprocess
-import sys
 
 import pytest
-from cli_env import cli_env
+from cli_env import BATBOT, cli_env
 
-BATBOT = [sys.executable, "-c", "from batbot.cli.main import app; app()"]
 ENV = cli_env()
 SPEC = """name = "report-test"
 config = "paper"

@@ -1,17 +1,14 @@
 """`batbot --help/--version/robot`: the printout, and one-line errors with exit code 2 on bad input."""
 
 import subprocess
-import sys
 
-from cli_env import cli_env
+from cli_env import BATBOT, cli_env
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from batbot.core import __version__
 from batbot.core.errors import InputError
 from batbot.core.world.robot import load_limits
-
-BATBOT = [sys.executable, "-c", "from batbot.cli.main import app; app()"]
 
 
 def run(*args: str) -> subprocess.CompletedProcess:

@@ -14,18 +14,16 @@ CI runs this file under both settings of OPENBLAS_CORETYPE (.ci/run).
 import json
 import platform
 import subprocess
-import sys
 
 import dask_cluster
 import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
-from cli_env import cli_env
+from cli_env import BATBOT, cli_env
 
 from batbot.core.provenance import CROSS_ENVIRONMENT_ATOL, CROSS_ENVIRONMENT_RTOL
 
-BATBOT = [sys.executable, "-c", "from batbot.cli.main import app; app()"]
 KERNEL = "OPENBLAS_CORETYPE"
 SIMULATE = ["simulate", "--n", "3", "--seed", "2006", "--log", "none"]
 SPEC = """name = "determinism"

@@ -142,13 +142,14 @@ def test_every_message_passes_its_crcs_and_decodes_with_the_files_own_schemas(lo
 def test_the_ros2_messages_decode_by_their_definitions_as_foxglove_reads_them(messages):
     """The ros2msg definitions stored in the file are what a viewer parses to decode CDR (Foxglove does): the ROS 2
     reference decoder (mcap-ros2-support) built from them reads every message as the layout reader above does."""
-    dynamic = pytest.importorskip("mcap_ros2._dynamic")
-    decoders = {}
+    from mcap_ros2.decoder import DecoderFactory
+
+    factory, decoders = DecoderFactory(), {}
     for topic, schema, _, data in messages:
         if schema.encoding != "ros2msg":
             continue
         if schema.id not in decoders:
-            decoders[schema.id] = dynamic.generate_dynamic(schema.name, schema.data.decode())[schema.name]
+            decoders[schema.id] = factory.decoder_for("cdr", schema)
         message = decoders[schema.id](data)
         mine = ROS2_READERS[schema.name](data)
         assert (message.header.stamp.sec, message.header.stamp.nanosec) == mine["stamp"], topic

@@ -7,14 +7,13 @@ The files are real: one `simulate` of 2 throws and one sweep trial, shared by th
 import json
 import math
 import subprocess
-import sys
 import tomllib
 from pathlib import Path
 
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
-from cli_env import cli_env
+from cli_env import BATBOT, cli_env
 
 from batbot.core.config import load_config
 from batbot.core.experiments import rows
@@ -27,7 +26,6 @@ from batbot.core.throws.aiming import generate_throws
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = load_config()
-BATBOT = [sys.executable, "-c", "from batbot.cli.main import app; app()"]
 SWEPT = {"planner.variant": "quintic", "planner.bat_speed": 6.0}  # a label and a field with a unit
 
 

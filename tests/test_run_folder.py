@@ -5,18 +5,16 @@ import os
 import shutil
 import socket
 import subprocess
-import sys
 import threading
 import time
 
 import pandas as pd
 import pytest
-from cli_env import cli_env
+from cli_env import BATBOT, cli_env
 
 from batbot.core.errors import InputError
 from batbot.core.experiments.run_folder import claim
 
-BATBOT = [sys.executable, "-c", "from batbot.cli.main import app; app()"]
 SPEC = """name = "{name}"
 config = "paper"
 seed = 3

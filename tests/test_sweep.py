@@ -3,13 +3,12 @@
 import os
 import signal
 import subprocess
-import sys
 import time
 
 import dask_cluster
 import pandas as pd
 import pytest
-from cli_env import cli_env
+from cli_env import BATBOT, cli_env
 
 from batbot.core.errors import InputError
 from batbot.core.experiments.sweep import load_spec, run_sweep
@@ -24,7 +23,6 @@ n = {n}
 [grid]
 "planner.variant" = ["quintic", "ruckig"]
 """
-BATBOT = [sys.executable, "-c", "from batbot.cli.main import app; app()"]
 ENV = cli_env()
 
 

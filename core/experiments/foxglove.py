@@ -17,7 +17,6 @@ which Foxglove reads as well (`Ros2Messages`).
 
 from __future__ import annotations
 
-import base64
 import struct
 from dataclasses import dataclass
 
@@ -349,80 +348,3 @@ class Ros2Messages:
         """The bat's surface in its link's frame, stamped t (s)."""
         _STAMP.pack_into(self._bat, 4, *_stamp(t))
         return bytes(self._bat)
-
-
-_PRIMITIVES = {"bool": "?", "byte": "B", "char": "b", "uint8": "B", "int8": "b", "uint16": "H", "int16": "h",
-               "uint32": "I", "int32": "i", "uint64": "Q", "int64": "q", "float32": "f", "float64": "d"}
-
-
-def _message_fields(definition: str) -> dict[str, list[tuple[str, str]]]:
-    """A ros2msg definition's types: name -> [(field type, field name)] (constants left out), the first ("") the
-    message's own."""
-    types = {}
-    for block in definition.split(_SEPARATOR.strip()):
-        lines = [line.split("#")[0].strip() for line in block.strip().splitlines()]
-        name = lines[0][len("MSG: "):] if lines and lines[0].startswith("MSG: ") else ""
-        types[name] = [tuple(line.split()[:2]) for line in lines[bool(name):] if line and "=" not in line]
-    return types
-
-
-def cdr_decoder(definition: str):
-    """A function of one CDR message (bytes) of the type `definition` (ros2msg) to a dict: numbers, strings, lists,
-    a uint8[] as base64 text (as a protobuf message's bytes in the proto3 JSON mapping). Each field's reader is made
-    once, here: (data, offset) -> (value, the offset after it)."""
-    types = _message_fields(definition)
-    short_names = {name.rsplit("/", 1)[-1]: name for name in types}
-
-    def aligned(offset: int, size: int) -> int:  # (CDR aligns from the end of its 4-byte header)
-        return offset + (-(offset - 4) % size)
-
-    def read_string(data: bytes, offset: int):
-        offset = aligned(offset, 4)
-        n = struct.unpack_from("<I", data, offset)[0]
-        return data[offset + 4:offset + 3 + n].decode(), offset + 4 + n  # (its length counts a final NUL)
-
-    def reader(kind: str):
-        base, array, size = kind.partition("[")
-        code = _PRIMITIVES.get(base)
-        if array:  # a fixed-size array [n], or a sequence [] (its length first)
-            fixed = int(size[:-1]) if size != "]" else None
-            element = None if code is not None else reader(base)
-
-            def read_array(data: bytes, offset: int):
-                n = fixed
-                if n is None:
-                    offset = aligned(offset, 4)
-                    n, offset = struct.unpack_from("<I", data, offset)[0], offset + 4
-                if code == "B":
-                    return base64.b64encode(data[offset:offset + n]).decode(), offset + n
-                if code is not None:
-                    width = struct.calcsize(code)
-                    offset = aligned(offset, width) if n else offset  # (no element: no alignment)
-                    return list(struct.unpack_from(f"<{n}{code}", data, offset)), offset + n * width
-                values = []
-                for _ in range(n):
-                    value, offset = element(data, offset)
-                    values.append(value)
-                return values, offset
-            return read_array
-        if base == "string":
-            return read_string
-        if code is not None:
-            primitive = struct.Struct("<" + code)
-
-            def read_primitive(data: bytes, offset: int):
-                offset = aligned(offset, primitive.size)
-                return primitive.unpack_from(data, offset)[0], offset + primitive.size
-            return read_primitive
-        fields = [(name, reader(field_kind))
-                  for field_kind, name in types[base if base in types else short_names[base.rsplit("/", 1)[-1]]]]
-
-        def read_message(data: bytes, offset: int):
-            out = {}
-            for name, read in fields:
-                out[name], offset = read(data, offset)
-            return out, offset
-        return read_message
-
-    message = reader("")
-    return lambda data: message(data, 4)[0]

@@ -38,6 +38,7 @@ file (a power cut): it returns what was complete, with a warning.
 
 from __future__ import annotations
 
+import base64
 import json
 import logging
 import os
@@ -46,6 +47,7 @@ import warnings
 from collections import deque
 from functools import cache
 from pathlib import Path
+from types import SimpleNamespace
 
 import foxglove as foxglove_sdk
 import numpy as np
@@ -56,6 +58,7 @@ from mcap.reader import NonSeekingReader
 from mcap.writer import MCAP0_MAGIC
 from mcap_protobuf.decoder import DecoderFactory
 from mcap_protobuf.schema import build_file_descriptor_set
+from mcap_ros2.decoder import DecoderFactory as Ros2DecoderFactory
 
 from ..errors import BatbotWarning, InputError, OutputError
 from ..planning.generators import TICK
@@ -230,8 +233,21 @@ def _decoder(decoders: DecoderFactory, channel, schema):
         return lambda data: MessageToDict(decode(data), preserving_proto_field_name=True,
                                           always_print_fields_with_no_presence=True)
     if channel.message_encoding == "cdr":
-        return foxglove.cdr_decoder(schema.data.decode())
+        decode = Ros2DecoderFactory().decoder_for(channel.message_encoding, schema)
+        return lambda data: _plain(decode(data))
     return json.loads
+
+
+def _plain(value):
+    """A decoded ROS 2 message (mcap_ros2's namespaces) as plain data: dicts, lists, numbers, strings, and a uint8[]
+    as base64 text (as the proto3 JSON mapping gives a protobuf message's bytes)."""
+    if isinstance(value, SimpleNamespace):  # (its fields, the definition's, are the class's slots)
+        return {k: _plain(getattr(value, k)) for k in getattr(type(value), "__slots__", ()) or vars(value)}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, bytes | bytearray):
+        return base64.b64encode(value).decode()
+    return value
 
 
 def check_mcap(path: Path) -> bool:
