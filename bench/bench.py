@@ -5,7 +5,8 @@
   "estimator" (update + hitting-point prediction), "planner" (incl. its dynamics check) and "pd": their sum
   per tick is the controller's 1 kHz loop. Image synthesis, physics and bookkeeping are the simulator's.
 - planner tick in isolation: one 1 ms cycle during a swing whose hitting point moves 10 cm (the paper's
-  Fig. 11 case), and the swing-start tick (l^-1, both plans, the whole-plan check);
+  Fig. 11 case), and the swing-start tick (l^-1, both plans, the whole-plan check); the same swing tick in each of
+  the planner's modes (hybrid, sw, ht) for the quintic and Ruckig ("planner_tick_by_mode");
 - floors: one Ruckig calculate, one Pinocchio RNEA, one PyBullet step of the same world;
 - trial throughput: simulated seconds per wall second of whole trials with log none / summary / all,
   beside PyBullet stepping the same world with no controller (the ceiling), repeated;
@@ -59,9 +60,11 @@ def pin_to_one_core() -> int | None:
         return None
 
 
-def planner_tick_times(robot: Robot, config: ExperimentConfig, variant: str, swings: int = 30) -> np.ndarray:
-    """Seconds per planner tick over `swings` swings (swing-start tick excluded: it plans once)."""
-    planner_cfg = config.planner.model_copy(update={"variant": variant})
+def planner_tick_times(robot: Robot, config: ExperimentConfig, variant: str, swings: int = 30,
+                       mode: str = "hybrid") -> np.ndarray:
+    """Seconds per planner tick over `swings` swings (swing-start tick excluded: it plans once), in the planner's
+    `mode` (hybrid, sw, ht)."""
+    planner_cfg = config.planner.model_copy(update={"variant": variant, "mode": mode})
     planner = HybridPlanner(robot, planner_cfg)
     t_b = planner_cfg.hit_time
     start = np.asarray(planner_cfg.nominal_hit_point, float)
@@ -82,6 +85,11 @@ def planner_tick_times(robot: Robot, config: ExperimentConfig, variant: str, swi
     finally:
         gc.enable()
     return times.ravel() * 1e-9
+
+
+MODES = ("hybrid", "sw", "ht")  # the planner's modes, timed per swing tick on the moving point of planner_tick_times
+MODE_VARIANTS = ("quintic", "ruckig")
+MODE_SWINGS = 10  # swings per mode and variant (a few seconds in all)
 
 
 def swing_start_times(robot: Robot, config: ExperimentConfig, variant: str, repeats: int = 30) -> np.ndarray:
@@ -608,7 +616,7 @@ def run_benchmarks(config: ExperimentConfig, swings: int = 30, trials: int = 10,
     all_cores = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
     results = {"batbot": __version__, "python": platform.python_version(), "machine": platform.machine(),
                "cpu_count": os.cpu_count(), "versions": versions(), "planner_tick": {}, "swing_start": {},
-               "floors": {}, "trial_throughput": {},
+               "planner_tick_by_mode": {}, "floors": {}, "trial_throughput": {},
                "config_variant": f"{config.planner.variant}+{config.estimator.kind}"}
     say("sweep scaling (both cores)")
     with tempfile.TemporaryDirectory(dir=tmp) as scratch:
@@ -627,6 +635,12 @@ def run_benchmarks(config: ExperimentConfig, swings: int = 30, trials: int = 10,
     for variant in VARIANTS:
         results["planner_tick"][variant] = summary(planner_tick_times(robot, config, variant, swings))
         results["swing_start"][variant] = summary(swing_start_times(robot, config, variant))
+    say("planner ticks by mode")
+    for mode in MODES:
+        for variant in MODE_VARIANTS:
+            planner_tick_times(robot, config, variant, 1, mode)  # (warm: a mode's first swing builds its paths)
+            results["planner_tick_by_mode"][f"{mode}+{variant}"] = summary(
+                planner_tick_times(robot, config, variant, MODE_SWINGS, mode))
     say("floors")
     for name, seconds in floors(config).items():
         results["floors"][name] = summary(seconds)

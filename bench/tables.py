@@ -46,8 +46,8 @@ def print_results(results: dict, console: Console) -> None:
     table = Table(title=f"Isolated ticks and floors, µs (pinned core: {results['pinned_core']})")
     for col in ("what", "variant", "median", "p99", "max", "samples"):
         table.add_column(col, justify="right" if col not in ("what", "variant") else "left")
-    for what in ("planner_tick", "swing_start", "floors"):
-        for variant, s in results[what].items():
+    for what in ("planner_tick", "planner_tick_by_mode", "swing_start", "floors"):
+        for variant, s in results.get(what, {}).items():
             table.add_row(what.replace("_", " "), variant, f"{s['median_us']:.1f}", f"{s['p99_us']:.1f}",
                           f"{s['max_us']:.1f}", str(s["samples"]))
     console.print(table)

@@ -89,6 +89,11 @@ def describe_plan(planner, record) -> None:
                       f"{u.velocity[j]:.2f}", f"{u.peak_torque[j]:.1f}", f"{u.torque[j]:.2f}",
                       f"{u.position_margin[j]:.3f}")
     console.print(table)
+    clamp = planner.start_clamp
+    if clamp is not None:
+        console.print(f"start point clamped: {np.round(clamp.point, 3).tolist()} m has no plan within the limits "
+                      f"({clamp.refusal.describe()}); the swing aims {clamp.distance * 100:.1f} cm nearer the nominal "
+                      f"point, at {np.round(clamp.target, 3).tolist()} m")
     swing = record.t <= record.hit_time + 1e-12
     cfg = planner.config
     how = "derived: q_b − c_v t_b / 2 at the nominal point" if cfg.start_posture is None else "given"

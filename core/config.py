@@ -50,7 +50,17 @@ class ExperimentConfig(Frozen):
         if abs(self.throws.hit_plane_x - self.estimator.zone_x) > 1e-12:
             raise ValueError(f"throws.hit_plane_x {self.throws.hit_plane_x} m must equal estimator.zone_x "
                              f"{self.estimator.zone_x} m (one hitting plane)")
+        ticks = 1000.0 / self.vision.frame_rate_hz
+        if ticks < 1.0 - 1e-9 or abs(ticks - round(ticks)) > 1e-6 * ticks:
+            raise ValueError(f"vision.frame_rate_hz {self.vision.frame_rate_hz:g} Hz must be 1000 Hz / n for a whole n "
+                             f"(the trial's loop runs at 1 kHz and the cameras expose on its ticks: 1000, 500, 200, "
+                             f"100, 1000/33 ...)")
         return self
+
+    @property
+    def vision_frame_ticks(self) -> int:
+        """1 ms ticks of the trial's loop between two camera frames (1 at 1 kHz)."""
+        return max(1, round(1000.0 / self.vision.frame_rate_hz))
 
     def with_fields(self, overrides: dict[str, Any], source: str = "overrides") -> ExperimentConfig:
         """A validated copy with dotted fields replaced ({"planner.variant": "ruckig"}); one InputError

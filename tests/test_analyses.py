@@ -24,7 +24,13 @@ QUICK = common.Resolution.quick()
 
 
 def planner_for(robot, variant="quintic") -> HybridPlanner:
-    return HybridPlanner(robot, PAPER.model_copy(update={"variant": variant}))
+    return common.planner_for(robot, PAPER, variant)
+
+
+def test_the_zones_verdict_refuses_a_planner_that_clamps():
+    """Under start_policy commit a point beyond the zone is clamped and swung at: no edge could be found."""
+    with pytest.raises(ValueError, match="start_policy wait"):
+        common.Verdict(HybridPlanner(Robot(CONFIG.robot_profile), PAPER.model_copy(update={"start_policy": "commit"})))
 
 
 # ---- 4.2 strike zone ---------------------------------------------------------------------------

@@ -241,7 +241,8 @@ def test_load_spec_names_the_path_and_what_it_is(tmp_path, monkeypatch, make, gi
         load_spec(given)
     text = str(info.value)
     assert info.value.field == "spec" and fragment in text and "\n" not in text
-    assert text.endswith("or a shipped name: faults, paper, paper-printed, pareto, restitution, smoke")
+    assert text.endswith("or a shipped name: breaking, breaking-policy, faults, mismatch, paper, paper-printed, "
+                         "pareto, replan, restitution, smoke")
 
 
 def test_sweep_of_a_folder_is_one_line(tmp_path):

@@ -72,12 +72,13 @@ def test_controller_loop_sums_the_controllers_stages():
         assert phases["swing"]["ticks per trial"] > 0  # the paper config's first throw is swung at
 
 
-@pytest.mark.parametrize(("seed", "swung"), [(7, True), (2006, False)])
-def test_tick_phases_follow_the_planners_events(seed, swung):
+@pytest.mark.parametrize(("seed", "swung", "policy"), [(7, True, "commit"), (2006, False, "wait")])
+def test_tick_phases_follow_the_planners_events(seed, swung, policy):
     """A trial's phases from its events, against its per-tick records (the command's phase of each tick): a swung
-    throw and one not swung at."""
-    throw = Throw.from_row(generate_throws(CONFIG.throws, CONFIG.ball, 1, seed).to_dict("records")[0])
-    outcome = run_trial(CONFIG, Robot(CONFIG.robot_profile), throw, seed, keep_ticks=True)
+    throw and one not swung at (under start_policy wait, which refuses it)."""
+    config = CONFIG.with_fields({"planner.start_policy": policy})
+    throw = Throw.from_row(generate_throws(config.throws, config.ball, 1, seed).to_dict("records")[0])
+    outcome = run_trial(config, Robot(config.robot_profile), throw, seed, keep_ticks=True)
     assert outcome.row["swung"] is swung
     phases = [PHASES[k] for k in tick_phases(outcome.events, len(outcome.ticks))]
     command = {"waiting": None, "swing": "swing", "follow_through": "follow-through", "done": "follow-through",

@@ -172,3 +172,37 @@ def test_kalman_update_equals_filterpys_general_update():
     reference.update(z, HJacobian=lambda _x: h, Hx=lambda x: x[:3])
     np.testing.assert_allclose(est.x, reference.x, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(est.P, reference.P, rtol=1e-7, atol=1e-12)
+
+
+def test_rls_velocity_at_the_crossing_is_the_parabolas_derivative():
+    """On exact parabola data the fit is the path: its velocity at the crossing is the flight's (gravity only)."""
+    flight = fly([2.5, -0.85, 0.35], [-7.0, 0.1, 1.3], [0, 0, 0], ForceModel.of(VACUUM))
+    _, _, v_cross = plane_crossing(flight, 0.33)
+    est = make_estimator(EstimatorConfig(kind="rls"), VACUUM)
+    times, points = observe(flight, 0.2)
+    for t, p in zip(times, points, strict=True):
+        est.update(t, p)
+    pred = est.predict_crossing(times[-1], 0.33)
+    np.testing.assert_allclose(pred.velocity, v_cross, atol=1e-6)
+    assert v_cross[2] < -1.0  # (descending there: a wrong sign or a missing 2 c t term would show)
+
+
+def test_kalman_velocity_at_the_crossing_converges_to_the_flights():
+    flight = fly([2.5, -0.85, 0.35], [-7.0, 0.0, 1.3], [0, 0, 0], ForceModel.of(BALL))
+    truth = plane_crossing(flight, 0.33)
+    _, est = prediction_errors("kalman", flight, truth, noise=0.0005)
+    pred = est.predict_crossing(est.t_last, 0.33)
+    np.testing.assert_allclose(pred.velocity, truth[2], atol=0.05)
+
+
+@pytest.mark.parametrize("error", [0.2, -0.2, 0.5])
+def test_the_mismatched_model_scales_the_drag_by_its_coefficient_over_its_mass(error):
+    """k_drag = rho A C_d / (2 m): with C_d x (1 + e) and m x (1 - e) the Kalman's drag is (1 + e) / (1 - e) x the
+    true one, computed here from the formula, not from the config."""
+    from batbot.core.sensing.estimation import model_ball
+
+    est = make_estimator(EstimatorConfig(kind="kalman", model_error=error), BALL)
+    true_k = 0.5 * BALL.air_density * np.pi * BALL.radius**2 * BALL.drag_coefficient / BALL.mass
+    assert est.forces.k_drag == pytest.approx(true_k * (1 + error) / (1 - error), rel=1e-12)
+    assert est.forces.k_lift == 0.0  # the spin stays unknown to it
+    assert model_ball(EstimatorConfig(kind="kalman"), BALL) is BALL

@@ -187,3 +187,50 @@ def test_the_ruckig_re_plan_from_lists_is_the_plan_from_arrays(robot, s, offset,
     for a, b in zip(got.evaluate(times), want.evaluate(times), strict=True):
         np.testing.assert_array_equal(a, b)
     assert gen.retarget(plan, s, request.q_b, request.q_b[HT].copy(), request) is plan  # the same target: kept
+
+
+@pytest.mark.parametrize("variant", ["quintic", "septic"])
+def test_a_polynomial_retarget_of_every_joint_is_the_plan_built_from_scratch(variant):
+    """Mode "ht": eq. 11 (and the septic's) is linear in q_b, so moving q1, q3, q4 is a rank-one update: the plan
+    equals the one built from scratch to the moved q_b, and q2 stays where it was asked to be held."""
+    from batbot.core.planning.generators import PolynomialGenerator
+
+    generator = PolynomialGenerator(variant)
+    q_s, q_b = np.array([-1.2, 1.35, -1.3, 1.6]), np.array([-0.9, 1.35, -0.9, 0.9])
+    c_v, c_a = np.array([1.5, 0.0, -1.0, 1.5]), np.array([1.5, 0.0, -2.0, 2.5])
+    request = SwingRequest(q_s, q_b, c_v, c_a, T_B)
+    plan, refusal = generator.start(request, lambda plan: [], 0.0)
+    new_q = q_b + np.array([0.07, 0.3, -0.04, 0.05])  # (a q2 shift is ignored: q2 is held)
+    moved = generator.retarget_all(plan, 0.1, q_b, new_q, request)
+    held = new_q.copy()
+    held[1] = q_b[1]
+    fresh, _ = generator.start(SwingRequest(q_s, held, c_v, c_a, T_B), lambda plan: [], 0.0)
+    np.testing.assert_allclose(moved.polynomial.coeffs, fresh.polynomial.coeffs, rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(moved.evaluate(T_B)[0], held, atol=1e-12)
+    assert refusal is None
+
+
+def test_a_ruckig_retarget_of_every_joint_re_plans_both_segments_from_the_previous_tick(robot):
+    """Mode "ht": new SW and HT segments from the plan's state a tick before, both starting then, to the moved q_b
+    with the swing's c_v, c_a, on time; the plan before them is continuous with them at their start."""
+    planner = HybridPlanner(robot, PAPER.model_copy(update={"variant": "ruckig", "ruckig_bounds": "full"}))
+    planner.tick(0.0, HitEstimate(NOMINAL, T_B))
+    plan, request, q_b = planner.plan, planner._request, planner.q_b[:4].copy()
+    generator = planner.generator
+    new_q = q_b + np.array([0.03, 0.0, -0.02, 0.02])
+    s = 0.05
+    moved = generator.retarget_all(plan, s, q_b, new_q, request)
+    assert moved.sw_start == moved.ht_start == pytest.approx(s - TICK)
+    assert moved.lateness <= 1e-6 and generator.lateness[-2:] == [moved.sw.lateness, moved.ht.lateness]
+    for a, b in zip(moved.evaluate(s - TICK), plan.evaluate(s - TICK), strict=True):
+        np.testing.assert_allclose(a, b, atol=1e-9)
+    q, qd, qdd = moved.evaluate(T_B)
+    np.testing.assert_allclose(q, new_q, atol=1e-8)
+    np.testing.assert_allclose(qd, request.c_v, atol=1e-8)
+    np.testing.assert_allclose(qdd, request.c_a, atol=1e-6)
+    times = np.linspace(0.0, T_B, 11)
+    side = moved.evaluate(times)
+    for k, t in enumerate(times):  # the array path (the check's) is the scalar one
+        for a, b in zip(side, moved.evaluate(float(t)), strict=True):
+            np.testing.assert_allclose(a[k], b, atol=1e-12)
+    assert generator.retarget_all(plan, s, q_b, q_b.copy(), request) is plan  # the same target: the plan kept

@@ -21,7 +21,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from vision_reference import render_stack, stack_moments
 
-from batbot.core.experiments import trial
+from batbot.core.experiments import trial, trial_stats
 from batbot.core.planning.generators import TICK
 from batbot.core.planning.planner import Phase
 from batbot.core.sensing.vision.config import VisionConfig
@@ -268,7 +268,7 @@ def test_the_compiled_kalman_start_is_the_numpy_one_bit_for_bit(t0, gap, sigma, 
 # ---- the trial's running statistics ---------------------------------------------------------------------------
 
 class ReferenceStats:
-    """The trial's running figures in plain Python (batbot.core.experiments.trial._Stats before it was compiled)."""
+    """The trial's running figures in plain Python (trial_stats.TrialStats before it was compiled)."""
 
     def __init__(self, robot):
         self.tau_max = robot.limits.torque_max
@@ -299,7 +299,7 @@ class ReferenceStats:
         if planner.swing_start is not None:
             for name, at in (("start", planner.swing_start), ("impact", planner.planned_impact)):
                 if abs(t - at - TICK) < TICK / 2 and len(self._commands) == 3:
-                    self.torque_rate_jump[name] = trial._torque_rate_jump(robot, self._commands)
+                    self.torque_rate_jump[name] = trial_stats.torque_rate_jump(robot, self._commands)
         tau = state.tau.tolist()
         peak = self._peak_tau_ratio
         for j in range(4):
@@ -325,7 +325,7 @@ class ReferenceStats:
             self.swing_ticks += 1
 
 
-COMPILED_STATS = trial._Stats
+COMPILED_STATS = trial.TrialStats
 
 
 class _BothStats:
@@ -356,7 +356,7 @@ def test_the_compiled_trial_statistics_are_the_plain_python_ones_bit_for_bit(mon
     config = load_config().with_fields({"planner.variant": variant, "estimator.kind": estimator})
     robot = Robot(config.robot_profile)
     monkeypatch.setattr(_BothStats, "instances", [])
-    monkeypatch.setattr(trial, "_Stats", _BothStats)
+    monkeypatch.setattr(trial, "TrialStats", _BothStats)
     for row in generate_throws(config.throws, config.ball, 3, 11).to_dict("records"):
         trial.run_trial(config, robot, trial.Throw.from_row(row), 11)
     assert len(_BothStats.instances) == 3

@@ -223,9 +223,10 @@ def test_an_empty_elevation_range_is_refused(lo, hi):
 
 
 def test_touches_are_the_contacts_that_are_not_batted_balls():
-    """is_touch: a foul, a graze, a parked bat, an off-window contact; not a batted ball, a miss, no swing or an
-    error."""
-    assert {o for o in Outcome if o.is_touch} == {Outcome.FOUL, Outcome.GRAZE, Outcome.PARKED_BAT, Outcome.OFF_WINDOW}
+    """is_touch: a foul, a graze, a parked bat, an off-window contact, a contact off the bat; not a batted ball, a
+    miss, an unreachable target (whatever touched), no swing or an error."""
+    assert {o for o in Outcome if o.is_touch} == {Outcome.FOUL, Outcome.GRAZE, Outcome.PARKED_BAT, Outcome.OFF_WINDOW,
+                                                  Outcome.OFF_BAT}
 
 
 def test_the_bat_speed_is_the_magnitude_and_the_normal_speed_the_projection():
@@ -233,3 +234,35 @@ def test_the_bat_speed_is_the_magnitude_and_the_normal_speed_the_projection():
     c = contact(normal=np.array([0.6, 0.8, 0.0]), bat_velocity=np.array([3.0, 4.0, 12.0]))
     assert c.bat_speed == pytest.approx(13.0, rel=1e-12)
     assert c.bat_normal_speed == pytest.approx(5.0, rel=1e-12)
+
+
+# ---- where on the bat, and a target the swing could not reach ---------------------------------------------------
+
+USABLE = (0.375, 0.75)  # m, a q5 range whose ends are exact binary fractions
+
+
+@pytest.mark.parametrize(("q5", "expected"), [(0.375, Outcome.BATTED), (0.75, Outcome.BATTED),
+                                              (0.375 - 2**-20, Outcome.OFF_BAT), (0.75 + 2**-20, Outcome.OFF_BAT),
+                                              (0.0, Outcome.OFF_BAT), (0.5, Outcome.BATTED)])
+def test_a_contact_off_the_bats_usable_length_is_off_bat_however_good(q5, expected):
+    """The range's ends belong to the bat (q5_min <= q5 <= q5_max); a hard, central, on-time contact a hair beyond
+    either end is off_bat, and it is not a success."""
+    assert classify(contact(q5=q5), True, PLANNED, DEFAULT, USABLE) is expected
+    assert classify(contact(q5=q5), True, PLANNED, DEFAULT) is Outcome.BATTED  # no range given: not judged
+    assert Outcome.OFF_BAT.is_touch
+
+
+def test_a_graze_or_a_late_touch_off_the_bat_keeps_its_own_outcome():
+    """off_bat judges contacts that would otherwise count: a graze and an off-window touch stay what they are."""
+    assert classify(contact(q5=0.0, impulse=0.01), True, PLANNED, DEFAULT, USABLE) is Outcome.GRAZE
+    assert classify(contact(q5=0.0, t=PLANNED + 0.1), True, PLANNED, DEFAULT, USABLE) is Outcome.OFF_WINDOW
+
+
+@pytest.mark.parametrize("changes", [None, {"q5": 0.0}, {"impulse": 0.01}, {"bat_velocity": np.array([1.0, 0, 0])}])
+def test_a_swing_toward_a_point_it_could_not_reach_is_unreachable_unless_it_batted(changes):
+    """A clamped final target turns every failure (a miss, off_bat, a graze, a parked bat) into unreachable, so the
+    reason is not hidden among plain misses; a ball batted all the same stays batted; no swing stays no_swing."""
+    c = None if changes is None else contact(**changes)
+    assert classify(c, True, PLANNED, DEFAULT, USABLE, target_unreachable=True) is Outcome.UNREACHABLE
+    assert classify(contact(), True, PLANNED, DEFAULT, USABLE, target_unreachable=True) is Outcome.BATTED
+    assert classify(c, False, PLANNED, DEFAULT, USABLE, target_unreachable=True) is Outcome.NO_SWING

@@ -18,6 +18,7 @@ from cli_env import BATBOT, cli_env
 from batbot.core.config import load_config
 from batbot.core.experiments import rows
 from batbot.core.experiments.executor import SWEEP_LOGS
+from batbot.core.experiments.grid import grid_fields
 from batbot.core.experiments.runs import simulate, write_results
 from batbot.core.experiments.sweep import run_task
 from batbot.core.planning.refusal import RefusalKind
@@ -88,8 +89,9 @@ def test_a_cond_column_names_its_config_field_and_its_unit_where_declared(sweep_
 def test_every_shipped_sweeps_grid_field_is_a_config_field_with_a_declared_unit():
     config = CONFIG.model_dump()
     for spec in sorted((ROOT / "data" / "sweeps").glob("*.toml")):
-        for field in tomllib.loads(spec.read_text())["grid"]:
-            assert field in rows.CONDITION_UNITS, (spec.name, field)
+        for key in tomllib.loads(spec.read_text())["grid"]:
+            for field in grid_fields(key):
+                assert field in rows.CONDITION_UNITS, (spec.name, field)
     for field in rows.CONDITION_UNITS:
         section, name = field.split(".")
         assert name in config[section], field

@@ -14,7 +14,7 @@ from batbot.core.planning.polynomials import Quintic
 from batbot.core.planning.refusal import RefusalKind
 
 CONFIG = load_config()
-PAPER = CONFIG.planner
+PAPER = CONFIG.planner.model_copy(update={"start_policy": "wait"})  # today's policy, the oracle of these tests
 T_B = PAPER.hit_time
 NOMINAL = np.array(PAPER.nominal_hit_point)
 

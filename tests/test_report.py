@@ -123,7 +123,10 @@ def test_write_report_writes_both_files(sweep, tmp_path):
     assert check_markdown_tables(text) >= 6
 
     assert html.count('<img src="data:image/png;base64,') == 2  # the success chart and Fig. 11
-    assert not re.search(r"<link|<script|href=|src=\"(?!data:)|url\(", html)  # no external assets
+    assert not re.search(r"<link|<script|href=(?!\"#)|src=\"(?!data:)|url\(", html)  # no external assets
+    ids = set(re.findall(r' id="([^"]+)"', html))
+    links = re.findall(r'href="#([^"]+)"', html)
+    assert links and set(links) <= ids  # the summary's links land on headings of the page
     assert (tmp_path / "out" / "success_rate.png").is_file()
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["report.html", "report.md", "success_rate.png"]
 

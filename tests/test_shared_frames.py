@@ -48,10 +48,11 @@ def test_trials_of_a_throw_sharing_their_frames_give_the_rows_they_give_alone(pa
 
 
 def test_replays_that_outlive_the_recording_record_the_frames_after_it_for_the_next(paper, throws):
-    """A recording that stops sensing early (its estimator never confident: no swing, its cameras stop when the
-    window closes): the first replay goes on from the recording's last frame and records the frames after it, and
-    the next replay takes those too, up to its own contact. Every row is the row of the trial run alone."""
-    blind = paper.with_fields({"estimator.min_samples": 1000, **CAMERA_FAULTS})
+    """A recording that stops sensing early (its estimator never confident, its planner waiting for it: no swing, its
+    cameras stop when the window closes): the first replay goes on from the recording's last frame and records the
+    frames after it, and the next replay takes those too, up to its own contact. Every row is the row of the trial run
+    alone."""
+    blind = paper.with_fields({"estimator.min_samples": 1000, "planner.start_policy": "wait", **CAMERA_FAULTS})
     swinging = [paper.with_fields({"planner.variant": v, **CAMERA_FAULTS}) for v in ("quintic", "ruckig")]
     robot = Robot(paper.robot_profile)
     with BatWorld(robot, paper.sim, paper.ball) as world:

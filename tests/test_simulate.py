@@ -184,3 +184,22 @@ def test_a_summary_log_recorded_at_100_hz_is_the_one_recorded_at_1_khz(throws, t
             assert len(messages) == len(logs[1][topic]), topic
             for (t0, m0), (t1, m1) in zip(messages, logs[1][topic], strict=True):
                 assert t0 == t1 and m0.keys() == m1.keys() and all(_nan_equal(m0[k], m1[k]) for k in m0), topic
+
+
+def test_slower_cameras_expose_on_every_nth_tick_only(throws):
+    """At 200 Hz the cameras expose every 5th tick of the 1 kHz loop: every measurement the trial receives was
+    captured on a multiple of 5 ms and arrives one frame (5 ms) later, and none arrives in between."""
+    from batbot.core.experiments.trial import Throw, run_trial
+    from batbot.core.world.robot import Robot
+
+    config = CONFIG.with_fields({"vision.frame_rate_hz": 200.0, "vision.latency_ms": 5})
+    assert config.vision_frame_ticks == 5
+    throw = Throw.from_row(throws.to_dict("records")[0])
+    outcome = run_trial(config, Robot(config.robot_profile), throw, 4, keep_ticks=True)
+    arrivals = [(tick.t, tick.measurement) for tick in outcome.ticks if tick.measurement is not None]
+    assert len(arrivals) > 20
+    for t, m in arrivals:
+        assert round(t * 1000) % 5 == 0 and abs(t - round(t * 200) / 200) < 1e-9
+        assert abs(m.t_capture - round(m.t_capture * 200) / 200) < 1e-9 and m.t_available - m.t_capture == \
+            pytest.approx(0.005, abs=1e-9)
+    assert outcome.row["swung"]

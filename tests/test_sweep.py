@@ -381,3 +381,39 @@ def test_a_grid_value_given_twice_is_refused():
     with pytest.raises(ValueError, match="grid.planner.variant gives 'quintic' twice"):
         SweepSpec(name="x", throws={"n": 1}, grid={"planner.variant": ["quintic", "ruckig", "quintic"]})
 
+
+
+def test_a_zipped_grid_key_varies_its_fields_together_not_crossed(tmp_path):
+    from batbot.core.experiments.sweep import SweepSpec, condition_label, conditions
+
+    spec = SweepSpec(name="x", throws={"n": 1}, grid={
+        "planner.replan_period+vision.frame_rate_hz+vision.latency_ms": [[0.001, 1000.0, 1], [0.005, 200.0, 5]],
+        "estimator.kind": ["rls", "kalman"]})
+    points = conditions(spec)
+    assert len(points) == 4  # 2 zipped values x 2 estimators, not 2 x 2 x 2 x 2
+    seen = {(o["planner.replan_period"], o["vision.frame_rate_hz"], o["vision.latency_ms"]) for o, _ in points}
+    assert seen == {(0.001, 1000.0, 1), (0.005, 200.0, 5)}
+    for overrides, config in points:
+        assert config.planner.replan_period == overrides["planner.replan_period"]
+        assert config.vision_frame_ticks == round(1000 * overrides["planner.replan_period"])
+        assert "vision.frame_rate_hz=" in condition_label(overrides, spec)
+
+
+@pytest.mark.parametrize(("grid", "fragment"), [
+    ({"planner.replan_period+vision.frame_rate_hz": [[0.001, 1000.0, 1]]}, "must be a list of 2 values"),
+    ({"planner.replan_period+vision.frame_rate_hz": [0.001]}, "must be a list of 2 values"),
+    ({"planner.replan_period+frame_rate_hz": [[0.001, 1000.0]]}, "must name a config field"),
+])
+def test_a_zipped_grid_key_with_values_of_another_length_is_refused(grid, fragment):
+    from batbot.core.experiments.sweep import SweepSpec
+
+    with pytest.raises(ValueError, match=fragment):
+        SweepSpec(name="x", throws={"n": 1}, grid=grid)
+
+
+@pytest.mark.parametrize("rate", [1500.0, 300.0, 2000.0])
+def test_cameras_off_the_trial_loops_ticks_are_refused_naming_the_field(rate):
+    from batbot.core.config import load_config
+
+    with pytest.raises(InputError, match="vision.frame_rate_hz"):
+        load_config().with_fields({"vision.frame_rate_hz": rate, "vision.latency_ms": 0})

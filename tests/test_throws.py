@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import typer
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
@@ -18,7 +18,7 @@ from batbot.core.config import load_config
 from batbot.core.errors import InputError
 from batbot.core.throws.aiming import check_reachable, generate_throws, summarize_throws, with_crossings
 from batbot.core.throws.distributions import ThrowConfig
-from batbot.core.throws.files import GROUPS, REQUIRED, SCHEMA, read_throws, write_throws
+from batbot.core.throws.files import GROUPS, INFINITE_OK, REQUIRED, SCHEMA, read_throws, write_throws
 from batbot.core.world.ball import BallConfig, ForceModel, fly, plane_crossing
 
 BALL = BallConfig()
@@ -299,7 +299,7 @@ def test_refuses_bad_files(small, tmp_path):
         assert fragment in _one_line(exc), name
 
 
-NUMERIC = [c for c, (dtype, _, _) in SCHEMA.items() if dtype != "bool"]
+NUMERIC = [c for c, (dtype, _, _) in SCHEMA.items() if dtype not in ("bool", "object")]
 NOT_A_NUMBER = st.text(alphabet=st.characters(codec="ascii", exclude_characters="\r\n\x00"), min_size=1,
                        max_size=8).filter(lambda s: not _parses(s))
 
@@ -317,6 +317,7 @@ def _parses(text: str) -> bool:
        value=st.one_of(st.sampled_from([math.nan, math.inf, -math.inf]), NOT_A_NUMBER),
        parquet=st.booleans())
 def test_any_corrupt_cell_is_named(small, tmp_path, row, column, value, parquet):
+    assume(not (column in INFINITE_OK and value == math.inf))  # (a late break that never switches on)
     bad = small.astype({column: object})
     bad.loc[row, column] = value
     if parquet and not isinstance(value, str):

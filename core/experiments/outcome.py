@@ -11,6 +11,11 @@ fair wedge. Everything else that touches the ball is recorded with its kind, but
     GRAZE       contact whose normal impulse is below `min_normal_impulse`
     OFF_WINDOW  contact outside [planned impact - window_before, planned impact + window_after], e.g. the
                 slowing bat in the follow-through, or the ball meeting the bat before the swing is under way
+    OFF_BAT     contact off the bat's usable length (q5 outside the robot's [q5_min, q5_max]: the flange, the
+                upper arm, the bat's end), however hard
+    UNREACHABLE a swing that did not bat a ball whose point it could not reach: the newest estimate's hitting
+                point had no plan within the limits at the swing's end (the planner clamped its target), whatever
+                touched the ball
     PARKED_BAT  contact from a bat moving toward the ball slower than `min_bat_speed` along the normal
     FOUL        batted, but the ball leaves outside the fair wedge (azimuth, elevation)
     BATTED      the success
@@ -38,6 +43,8 @@ class Outcome(StrEnum):
     GRAZE = "graze"
     PARKED_BAT = "parked_bat"
     OFF_WINDOW = "off_window"
+    OFF_BAT = "off_bat"
+    UNREACHABLE = "unreachable"
     MISS = "miss"
     NO_SWING = "no_swing"
     ERROR = "error"
@@ -45,7 +52,7 @@ class Outcome(StrEnum):
     @property
     def is_touch(self) -> bool:
         """Contact that is not a batted ball: a graze, a foul, a near-parked bat, or off the swing window."""
-        return self in (Outcome.FOUL, Outcome.GRAZE, Outcome.PARKED_BAT, Outcome.OFF_WINDOW)
+        return self in (Outcome.FOUL, Outcome.GRAZE, Outcome.PARKED_BAT, Outcome.OFF_WINDOW, Outcome.OFF_BAT)
 
 
 class ErrorKind(StrEnum):
@@ -134,10 +141,20 @@ class Contact:
         return -separation / approach if approach < -1e-9 else math.nan
 
 
-def classify(contact: Contact | None, swung: bool, planned_impact: float, config: OutcomeConfig) -> Outcome:
-    """The outcome of a decided trial (errors are classified by whoever caught them)."""
+def classify(contact: Contact | None, swung: bool, planned_impact: float, config: OutcomeConfig,
+             usable_q5: tuple[float, float] | None = None, target_unreachable: bool = False) -> Outcome:
+    """The outcome of a decided trial (errors are classified by whoever caught them). `usable_q5` (m): the bat's
+    usable length, [q5_min, q5_max] (None: any contact point counts); `target_unreachable`: the swing ended toward a
+    clamped target (the planner's), which makes any outcome but a batted ball UNREACHABLE."""
     if not swung:
         return Outcome.NO_SWING
+    outcome = _contact_outcome(contact, planned_impact, config, usable_q5)
+    return Outcome.UNREACHABLE if target_unreachable and outcome is not Outcome.BATTED else outcome
+
+
+def _contact_outcome(contact: Contact | None, planned_impact: float, config: OutcomeConfig,
+                     usable_q5: tuple[float, float] | None) -> Outcome:
+    """The outcome of a swing's first contact (None: no contact)."""
     if contact is None:
         return Outcome.MISS
     if contact.impulse < config.min_normal_impulse:
@@ -145,6 +162,8 @@ def classify(contact: Contact | None, swung: bool, planned_impact: float, config
     dt = contact.t - planned_impact
     if not -config.window_before <= dt <= config.window_after:
         return Outcome.OFF_WINDOW
+    if usable_q5 is not None and not usable_q5[0] <= contact.q5 <= usable_q5[1]:
+        return Outcome.OFF_BAT
     if contact.bat_normal_speed < config.min_bat_speed:
         return Outcome.PARKED_BAT
     fair = (abs(contact.exit_azimuth) <= config.fair_azimuth

@@ -55,7 +55,8 @@ IDENTITY: dict[str, tuple[str, str, str]] = {
 }
 
 OUTCOME: dict[str, tuple[str, str, str]] = {
-    "outcome": ("string", "-", "typed outcome: batted, foul, graze, parked_bat, off_window, miss, no_swing, error"),
+    "outcome": ("string", "-", "typed outcome: batted, foul, graze, parked_bat, off_window, off_bat, unreachable, "
+                "miss, no_swing, error"),
     "hit": ("bool", "-", "outcome is batted"),
     "contact": ("bool", "-", "the bat touched the ball"),
     "swung": ("bool", "-", "the planner started a swing"),
@@ -73,8 +74,10 @@ MEASURED: dict[str, tuple[str, str, str]] = {
                                                         "the planner swung"),
     "refused_attempts": ("int64", "-", "swing-start attempts the planner refused (each retried on a later tick while "
                                        "there was time), before it swung or its window closed"),
-    "cross_in_zone": ("boolean", "-", "the strike zone's test passes on the throw's true crossing of the hitting plane "
-                                      "(a swing planned to it exactly t_b ahead would start); null: crossing unknown"),
+    "cross_in_zone": ("boolean", "-", "the strike zone's test passes on the throw's true hitting point: its true "
+                                      "crossing of the hitting plane, aimed at as the planner aims (planner.aim "
+                                      "contact: the ball's true centre at the contact instant) (a swing planned to it "
+                                      "exactly t_b ahead would start); null: crossing unknown"),
     "cross_refusal_kind": ("string", "-", "why the strike zone's test refuses the throw's true crossing point (one of "
                                           "the refusal kinds, as refusal_kind); '' when it is in the zone or unknown"),
     "cross_refusal_joint": ("int64", "-", _REFUSAL_JOINT),
@@ -111,6 +114,16 @@ MEASURED: dict[str, tuple[str, str, str]] = {
                                         "re-plan's (nan: no swing)"),
     **{c: ("float64", "-", f"peak |tau|/tau_max of joint {c[-1]} over the trial (applied torque)")
        for c in TAU_RATIO_COLUMNS},
+    "true_shift": ("float64", "m", "truth: how far the throw's true hitting point moves during the swing: the true "
+                                   "crossing of the hitting plane against the one predicted from the true state at "
+                                   "the nominal swing start (crossing time - t_b) by gravity and drag alone (no spin, "
+                                   "no late break; core/throws/aiming.py); nan when the throw does not say"),
+    "clamps": ("int64", "-", "hitting points the planner clamped (start_policy commit): a point with no plan within "
+                             "the limits moved along the line toward the nominal point (at the start) or toward the "
+                             "last reachable target (during the swing) to the farthest that has one"),
+    "clamp_distance": ("float64", "m", "how far the last clamp moved its point (0: none; nan: no swing)"),
+    "target_unreachable": ("bool", "-", "the swing ended toward a point it could not reach: the newest estimate's "
+                                        "hitting point had no plan within the limits (its target clamped, or kept)"),
     "peak_tau_rate": ("float64", "N m/s", "peak over the joints of |dtau/dt| of the applied torque (tick to tick) "
                                           "before contact"),
     "rms_jerk_qd": ("float64", "rad/s^3", "RMS over the swing's ticks of the commanded q_d's jerk (norm over the 4 "
@@ -151,7 +164,8 @@ CONDITION_UNITS: dict[str, str] = {
     "planner.variant": "-", "planner.ruckig_bounds": "-", "planner.bat_speed": "m/s", "planner.hit_time": "s",
     "planner.max_late_start": "s", "planner.limit_fraction": "-", "estimator.kind": "-", "ball.restitution": "-",
     "vision.frame_drop_probability": "-", "vision.frame_drop_mean_burst": "frames",
-    "vision.outlier_probability": "-",
+    "vision.outlier_probability": "-", "planner.mode": "-", "planner.start_policy": "-", "planner.replan_period": "s",
+    "planner.aim": "-", "vision.frame_rate_hz": "Hz", "vision.latency_ms": "ms", "estimator.model_error": "-",
 }
 
 TRIAL_COLUMNS = (*IDENTITY, *OUTCOME, *MEASURED)

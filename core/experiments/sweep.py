@@ -11,6 +11,8 @@ Spec (TOML, validated; one InputError line per bad field):
     [grid]                           # "section.field" = [values]; the product of all lists
     "planner.variant" = ["quintic", "ruckig"]
     "estimator.kind" = ["rls", "kalman"]
+    # fields that vary together: "a+b" = [[a1, b1], [a2, b2]], one grid axis (its values are zipped, not crossed)
+    "planner.replan_period+vision.frame_rate_hz" = [[0.001, 1000.0], [0.005, 200.0]]
 
 Paired design: every grid point sees the same throws, and a trial's noise comes from (seed,
 throw_id) alone, so the variants meet the same balls and the same camera noise.
@@ -59,6 +61,7 @@ from ..world.robot import DATA_DIR, Robot
 from ..world.simulation import BatWorld
 from .cluster import Executor, SharedCluster
 from .executor import SWEEP_LOGS, LoggedTrials, LogPolicy, error_row, execute_trial, log_policy
+from .grid import axis_overrides, grid_fields, varying_fields
 from .outcome import ErrorKind
 from .rows import TRIAL_COLUMNS, condition_column, row_problem
 from .run_folder import claim, record_environments, recorded_environments
@@ -88,7 +91,7 @@ class ReportSpec(Frozen):
 
     title: str | None = None
     question: str | None = None
-    levels: str | None = None  # a grid key
+    levels: str | None = None  # a grid field
     paper: bool = True  # the paper-vs-batbot table and the paper's figures belong in this study's report
 
 
@@ -107,9 +110,10 @@ class SweepSpec(Frozen):
 
     @model_validator(mode="after")
     def _levels_swept(self) -> SweepSpec:
-        if self.report.levels is not None and self.report.levels not in self.grid:
-            raise ValueError(f"report.levels {self.report.levels!r} must be one of the grid's keys "
-                             f"({', '.join(self.grid)})")
+        fields = [f for key in self.grid for f in grid_fields(key)]
+        if self.report.levels is not None and self.report.levels not in fields:
+            raise ValueError(f"report.levels {self.report.levels!r} must be one of the grid's fields "
+                             f"({', '.join(fields)})")
         return self
 
     @field_validator("grid")
@@ -118,8 +122,15 @@ class SweepSpec(Frozen):
         for key, values in grid.items():
             if not values:
                 raise ValueError(f"grid.{key} is empty; give at least one value")
-            if key.count(".") < 1:
-                raise ValueError(f"grid key {key!r} must name a config field as section.field")
+            fields = grid_fields(key)
+            if any(f.count(".") < 1 for f in fields):
+                raise ValueError(f"grid key {key!r} must name a config field as section.field (or several joined "
+                                 "by '+', whose values are zipped)")
+            if len(fields) > 1:
+                bad = [v for v in values if not isinstance(v, list) or len(v) != len(fields)]
+                if bad:
+                    raise ValueError(f"grid.{key} value {bad[0]!r} must be a list of {len(fields)} values, one per "
+                                     f"field ({', '.join(fields)})")
             seen = []
             for value in values:
                 if value in seen:
@@ -161,7 +172,7 @@ def conditions(spec: SweepSpec, source: str = "grid") -> list[tuple[dict[str, An
     keys = list(spec.grid)
     out = []
     for values in itertools.product(*(spec.grid[k] for k in keys)):
-        overrides = dict(zip(keys, values, strict=True))
+        overrides = {f: v for k, value in zip(keys, values, strict=True) for f, v in axis_overrides(k, value).items()}
         out.append((overrides, base.with_fields(overrides, f"{source}: grid")))
     return out
 
@@ -169,7 +180,8 @@ def conditions(spec: SweepSpec, source: str = "grid") -> list[tuple[dict[str, An
 def condition_label(overrides: dict[str, Any], spec: SweepSpec) -> str:
     """The grid point by the fields that vary across the grid, without the planner variant (the pairing key of
     the variants); "all" when nothing else varies."""
-    parts = [f"{k}={v}" for k, v in overrides.items() if k != "planner.variant" and len(spec.grid[k]) > 1]
+    varying = varying_fields(spec.grid)
+    parts = [f"{k}={v}" for k, v in overrides.items() if k != "planner.variant" and k in varying]
     return ", ".join(parts) or "all"
 
 

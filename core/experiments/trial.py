@@ -5,9 +5,12 @@ hybrid planner -> PD servo -> physics. Time t is measured from the ball's releas
 
 The row's outcome (core/experiments/outcome.py) is judged from the simulation's first bat-ball contact episode
 (core/world/simulation.py): its normal impulse, the bat's velocity at the contact point just before it, and the
-ball's velocities just before and just after it. The row also records whether the throw's true crossing of
-the hitting plane lies in the planner's strike zone, so a reader can tell an estimator's refusal from a
-ball no swing could reach.
+ball's velocities just before and just after it. The row also records whether the throw's true hitting point
+(its true crossing of the hitting plane, aimed at as the planner aims: `contact_aim`) lies in the planner's strike
+zone, so a reader can tell an estimator's refusal from a ball no swing could reach.
+
+The cameras expose every `vision_frame_ticks` ticks (1 at 1 kHz; a slower camera's frame period is a whole number of
+ticks), the estimator predicts and the planner and the servo run every tick.
 """
 
 from __future__ import annotations
@@ -30,28 +33,20 @@ from ..provenance import row_identity
 from ..sensing.estimation import make_estimator
 from ..sensing.vision.replay import SharedFrames
 from ..sensing.vision.stereo import StereoVision
+from ..world.ball import LateBreak
 from ..world.robot import Robot
 from ..world.simulation import BatWorld, ContactEpisode
+from .aim import Aim, aim_of
 from .outcome import Contact, Outcome, classify
 from .records import ALL_TICKS, Recording, TickRecord, TrialOutcome
 from .rows import TAU_RATIO_COLUMNS
 from .shared_start import SharedStarts
 from .tick_kernels import (
-    ACCUMULATORS,
-    BAT_SPEED_AT_IMPACT,
-    COMMANDS,
-    JERK_SQ,
-    MIN_GAP,
     NOT_FINITE,
-    PEAK_BAT_SPEED,
-    PEAK_TAU_RATE,
     STOP,
-    SWING_TICKS,
-    TRACK_SQ,
-    new_accumulators,
     sanity,
-    tick_statistics,
 )
+from .trial_stats import TrialStats
 
 MAX_TRIAL_TIME = 1.6  # s after release: the ball is long past the robot by then
 
@@ -62,8 +57,9 @@ class TrialError(BatbotError):
 
 @dataclass(frozen=True)
 class Throw:
-    """Release state of one throw (world frame, SI units), its id, and (if known) where it truly crosses the
-    hitting plane (m)."""
+    """Release state of one throw (world frame, SI units), its id, its late break (if it has one: part of the true
+    physics, applied by the simulator), and (if known) where it truly crosses the hitting plane (m) and how far its
+    hitting point truly moves during the swing (m)."""
 
     throw_id: int
     position: np.ndarray  # m
@@ -71,18 +67,26 @@ class Throw:
     spin: np.ndarray  # rad/s
     crossing: np.ndarray | None = None  # m, the true crossing point of the hitting plane
     set_id: str = ""  # the identity of the throw's set (core/throws/files.py `throw_set_id`; '': a throw on its own)
+    late_break: LateBreak | None = None  # the extra acceleration (m/s²) and its onset (s after release); None: none
+    true_shift: float = math.nan  # m, the true shift of the hitting point during the swing (nan: not known)
+    family: str = ""  # human, magnus or late_break ('': not known)
+    crossing_velocity: np.ndarray | None = None  # m/s, the ball's true velocity at the crossing
 
     @classmethod
     def from_row(cls, row) -> Throw:
-        """From a row of a throws table (core/throws/files.py schema; `throw_records` adds its set's id)."""
-        crossing = None
+        """From a row of a throws table (core/throws/files.py schema; `throw_records` adds its set's id). A row
+        without break columns has no late break; one without shift columns an unknown (nan) true_shift."""
+        crossing = crossing_velocity = None
         if all(k in row for k in ("cross_x", "cross_y", "cross_z")):
             crossing = np.array([row["cross_x"], row["cross_y"], row["cross_z"]], float)
+        if all(k in row for k in ("cross_vx", "cross_vy", "cross_vz")):
+            crossing_velocity = np.array([row["cross_vx"], row["cross_vy"], row["cross_vz"]], float)
         return cls(int(row["throw_id"]),
                    np.array([row["release_x"], row["release_y"], row["release_z"]], float),
                    np.array([row["release_vx"], row["release_vy"], row["release_vz"]], float),
                    np.array([row["spin_x"], row["spin_y"], row["spin_z"]], float), crossing,
-                   str(row.get("throw_set", "") or ""))
+                   str(row.get("throw_set", "") or ""), LateBreak.of_row(row), float(row.get("true_shift", math.nan)),
+                   str(row.get("family", "") or ""), crossing_velocity)
 
 
 def trial_rng(seed: int, throw_id: int) -> np.random.Generator:
@@ -174,31 +178,35 @@ def start_key(config: ExperimentConfig, planner: HybridPlanner) -> str:
 
 
 def _zone_refusal(config: ExperimentConfig, planner: HybridPlanner, throw: Throw, throw_key: tuple,
-                  starts: SharedStarts | None) -> Refusal | None:
-    """The strike zone's verdict on the throw's true crossing (None: in the zone, or no crossing known); with
-    `starts`, computed once per throw (`throw_key`, frames_keys) for the trials of one robot and planner config."""
+                  starts: SharedStarts | None, aim: Aim) -> Refusal | None:
+    """The strike zone's verdict on the throw's true hitting point (None: in the zone, or no crossing known): its
+    true crossing aimed at as the planner aims at an estimate's (`aim`: with planner.aim "contact", the ball's true
+    centre at the contact instant). With `starts`, computed once per throw (`throw_key`, frames_keys) for the trials of
+    one robot, ball and planner config."""
     if throw.crossing is None:
         return None
+    point = aim(throw.crossing, throw.crossing_velocity)
     if starts is None:
-        return planner.zone_refusal(throw.crossing)
-    planner_key = f"{config.robot_profile}|{config.planner.model_dump_json()}"
-    return starts.zone_refusal(throw_key, planner_key, lambda: planner.zone_refusal(throw.crossing))
+        return planner.zone_refusal(point)
+    planner_key = f"{config.robot_profile}|{config.ball.radius!r}|{config.planner.model_dump_json()}"
+    return starts.zone_refusal(throw_key, planner_key, lambda: planner.zone_refusal(point))
 
 
 def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, image_every, frames, seed,
          starts=None, recording: Recording = ALL_TICKS) -> TrialOutcome:
     planner = HybridPlanner(robot, config.planner)
+    aim = aim_of(config, robot, planner)
     throw_key, vision_key = frames_keys(config, throw, seed)
-    zone_refusal = _zone_refusal(config, planner, throw, throw_key, starts)
+    zone_refusal = _zone_refusal(config, planner, throw, throw_key, starts, aim)
     estimator = make_estimator(config.estimator, config.ball)
     vision = StereoVision(config.vision, rng)
     vision.reset(throw.position)
     if frames is not None and not (keep_ticks and image_every):  # (a log's images are its own cameras' exposures)
         vision = frames.cameras(vision, throw_key, vision_key)
-    world.reset(planner.q_s, throw.position, throw.velocity, throw.spin)
+    world.reset(planner.q_s, throw.position, throw.velocity, throw.spin, throw.late_break)
     mark = clock or _no_clock
     ball_r, bat_r, follow_through = config.ball.radius, robot.bat_radius, config.sim.follow_through
-    stats = _Stats(robot)
+    stats = TrialStats(robot)
     q_min, q_max = np.asarray(robot.limits.position_min, float), np.asarray(robot.limits.position_max, float)
     ticks: list[TickRecord] = []
     strobe: list = []
@@ -216,6 +224,7 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, imag
     # A recorded trial's log keeps the sensing (its measurements, predictions, heads and images) to the end, unless
     # its recording leaves the sensing out and keeps no images.
     log_sensing = keep_ticks and (recording.sensing or image_every > 0)
+    frame_ticks = config.vision_frame_ticks  # the cameras expose every frame_ticks ticks (1 at 1 kHz)
     last_k = int(MAX_TRIAL_TIME / TICK) - 1
     for k in range(first_k, last_k + 1):
         t = k * TICK
@@ -228,11 +237,12 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, imag
         if forked_pred is not None:  # this tick's sensing is the source's (its cameras and estimator are taken over)
             pred, forked_pred = forked_pred, None
         else:
-            if sensing:
+            frame = sensing and k % frame_ticks == 0
+            if frame:
                 vision.expose(t, ball_p)
                 heads = vision.pan_tilt() if log_sensing else None  # the angles of this exposure, before the servo step
             mark(1)
-            m = vision.process(t) if sensing else None
+            m = vision.process(t) if frame else None
             mark(2)
             if m is not None:
                 first_seen = t if first_seen is None else first_seen
@@ -240,8 +250,8 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, imag
             plane = planner.hit_plane_x if planner.hit_plane_x is not None else config.estimator.zone_x
             pred = estimator.predict_crossing(t, plane) if sensing else None
         mark(3)
-        estimate = None if pred is None else HitEstimate(pred.point, pred.time_to_hit, pred.confident,
-                                                         float(max(pred.sigma.tolist())))
+        estimate = None if pred is None else HitEstimate(aim(pred.point, pred.velocity), pred.time_to_hit,
+                                                         pred.confident, float(max(pred.sigma.tolist())))
         if keys is not None and planner.would_attempt(estimate):
             if starts.wants(*keys):
                 starts.save(*keys, world, k, first_seen, pred, vision, estimator, stats)
@@ -279,9 +289,10 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, imag
             break
     planner.finish(t)
     contact = contact_of(robot, world.contacts[0]) if world.contacts else None
-    outcome = classify(contact, planner.swing_start is not None, planner.planned_impact, config.outcome)
-    row = _row(planner, stats, contact, outcome, first_seen, zone_refusal, throw.crossing is not None,
-               len(world.contacts))
+    usable = (float(robot.limits.q5_min), float(robot.limits.q5_max))
+    outcome = classify(contact, planner.swing_start is not None, planner.planned_impact, config.outcome, usable,
+                       planner.target_unreachable)
+    row = _row(planner, stats, contact, outcome, first_seen, zone_refusal, throw, len(world.contacts))
     row["sim_time"] = t + TICK  # s of simulated time this trial took
     events = _trial_events(planner, first_seen, contact, outcome)
     return TrialOutcome(row, ticks, events, strobe, _first_plan(planner) if keep_ticks else None, contact)
@@ -355,76 +366,6 @@ def _sanity(t, q, qd, ball_p, q_min, q_max) -> None:
         raise TrialError(f"J{j + 1} at {float(q[j]):+.3f} rad, beyond its stop, at t = {t:.3f} s")
 
 
-class _Stats:
-    """Running figures of a trial (torques, jerk, tracking, distances), kept by the compiled `tick_statistics` on
-    arrays allocated once per trial (tick_kernels.py)."""
-
-    def __init__(self, robot: Robot):
-        self.tau_max = np.asarray(robot.limits.torque_max, float)
-        self._acc = np.zeros(ACCUMULATORS)
-        new_accumulators(self._acc)
-        self._peak_tau_ratio, self._prev_tau, self._prev_qdd = np.zeros(4), np.zeros(4), np.zeros(4)
-        self._ring, self._ring_t = np.zeros((3, 3, 4)), np.zeros(3)  # (t, q_d, qd_d, qdd_d) of the last three ticks
-        self.torque_rate_jump = {"start": math.nan, "impact": math.nan}  # N m/s, see _torque_rate_jump
-
-    @property
-    def peak_tau_ratio(self) -> np.ndarray:
-        """(4,) peak |tau| / tau_max per joint."""
-        return self._peak_tau_ratio.copy()
-
-    min_gap = property(lambda self: float(self._acc[MIN_GAP]), doc="m, the smallest bat-ball gap while near")
-    peak_tau_rate = property(lambda self: float(self._acc[PEAK_TAU_RATE]),
-                             doc="N m/s, max over joints of |d tau / dt| of the applied torque before contact")
-    jerk_sq = property(lambda self: float(self._acc[JERK_SQ]), doc="sum of squared command jerks over the swing")
-    track_sq = property(lambda self: float(self._acc[TRACK_SQ]), doc="sum of squared tracking errors over the swing")
-    swing_ticks = property(lambda self: int(self._acc[SWING_TICKS]), doc="ticks of the swing")
-    peak_bat_speed = property(lambda self: float(self._acc[PEAK_BAT_SPEED]), doc="m/s during the swing")
-    bat_speed_at_impact = property(lambda self: float(self._acc[BAT_SPEED_AT_IMPACT]),
-                                   doc="m/s of the planned contact point at the planned impact")
-
-    def update(self, t, cmd, state, gap, planner: HybridPlanner, robot: Robot, touched: bool = False) -> None:
-        """One tick's figures; `touched`: the ball has hit the bat (its knock is not the controller's torque
-        rate, which is taken until then)."""
-        phase = planner.phase
-        keep = phase in (Phase.WAITING, Phase.SWING) or t <= planner.planned_impact + 1.5 * TICK
-        at_impact = phase is Phase.FOLLOW_THROUGH and math.isnan(self._acc[BAT_SPEED_AT_IMPACT])
-        swing = phase is Phase.SWING
-        speed = math.nan
-        if swing or at_impact:  # speed of the planned contact point on the bat, measured state
-            speed = robot.bat_point_speed(state.q, state.qd, cmd.q5)
-        tick_statistics(self._acc, self._peak_tau_ratio, self._prev_tau, self._prev_qdd, self.tau_max, self._ring,
-                        self._ring_t, t, TICK, gap, cmd.q, cmd.qd, cmd.qdd, state.q, state.tau, keep, touched, swing,
-                        at_impact, speed)
-        jump = _jump_due(t, planner)
-        if jump is not None and self._acc[COMMANDS] == 3:
-            self.torque_rate_jump[jump] = _torque_rate_jump(robot, self._commands())
-
-    def _commands(self) -> list[tuple]:
-        """The ring's three commands, oldest first: (t, q_d, qd_d, qdd_d)."""
-        return [(float(self._ring_t[k]), *(self._ring[k, i].copy() for i in range(3))) for k in range(3)]
-
-
-def _jump_due(t: float, planner: HybridPlanner) -> str | None:
-    """Which torque-rate jump the three commands up to tick t (s) straddle: "start" on the tick after swing start,
-    "impact" on the tick after the planned impact, else None."""
-    if planner.swing_start is None:
-        return None
-    for name, at in (("start", planner.swing_start), ("impact", planner.planned_impact)):
-        if abs(t - at - TICK) < TICK / 2:
-            return name
-    return None
-
-
-def _torque_rate_jump(robot: Robot, commands) -> float:
-    """max over joints of |tau(t+1) - 2 tau(t) + tau(t-1)| / dt (N m/s): the step in the rate of the torque the
-    command asks for (eq. 17 on q_d, qd_d, qdd_d, rotor inertia included) across the middle tick of three. A
-    trajectory whose jerk jumps there (the quintic at swing start, a switch of trajectories at impact) has a
-    step of M(q) times the jerk step; one with continuous jerk (the septic) only the step's curvature, O(dt)."""
-    (_, *first), (_, *middle), (_, *last) = commands
-    tau = [robot.inverse_dynamics(*c) for c in (first, middle, last)]
-    return float(np.max(np.abs(tau[2] - 2.0 * tau[1] + tau[0]))) / TICK
-
-
 def refusal_columns(refusal: Refusal | None, prefix: str) -> dict:
     """A typed refusal as row columns: kind ("" for none), joint (1-4, 5 = q5, 0 = the J2/J3 motors, -1 = none)
     and the amount beyond the limit (in the kind's unit)."""
@@ -434,8 +375,9 @@ def refusal_columns(refusal: Refusal | None, prefix: str) -> dict:
             f"{prefix}_amount": refusal.amount}
 
 
-def _row(planner: HybridPlanner, stats: _Stats, contact: Contact | None, outcome: Outcome, first_seen,
-         zone_refusal: Refusal | None, crossing_known: bool, contacts: int) -> dict:
+def _row(planner: HybridPlanner, stats: TrialStats, contact: Contact | None, outcome: Outcome, first_seen,
+         zone_refusal: Refusal | None, throw: Throw, contacts: int) -> dict:
+    crossing_known = throw.crossing is not None
     swung = planner.swing_start is not None
     nan3 = np.full(3, math.nan)
     exit_v = contact.ball_velocity_out if contact else nan3
@@ -475,6 +417,10 @@ def _row(planner: HybridPlanner, stats: _Stats, contact: Contact | None, outcome
         "exit_elevation": contact.exit_elevation if contact else math.nan,
         "hit_point_moved": moved,
         **{c: float(ratio) for c, ratio in zip(TAU_RATIO_COLUMNS, stats.peak_tau_ratio, strict=True)},
+        "true_shift": throw.true_shift,
+        "clamps": len(planner.clamps),
+        "clamp_distance": planner.clamp_distance if swung else math.nan,
+        "target_unreachable": planner.target_unreachable if swung else False,
         "peak_tau_rate": stats.peak_tau_rate,
         "rms_jerk_qd": math.sqrt(stats.jerk_sq / n),
         "torque_rate_jump_start": stats.torque_rate_jump["start"],

@@ -1,11 +1,17 @@
 """The planner's swing ticks as one compiled call each (kernels.py), beside HybridPlanner's step-by-step path, which
-is their oracle (tests/test_planner.py holds them to it bit for bit) and takes the ticks they leave to it.
+is their oracle (tests/test_planner.py holds them to it bit for bit) and takes the ticks they leave to it: the modes
+"hybrid" and "sw" run here; "ht" re-plans step by step (a polynomial swing's ticks without a re-plan still run here,
+a Ruckig swing's none).
 
 A compiled re-plan builds no plan object. It writes the new plan into the swing's live state, allocated once per
 planner: a polynomial's stack (two buffers, the plan in force's and the next re-plan's) or the Ruckig HT trajectory
 (the HT planner's pooled trajectory in force). The planner's `plan` is built from that state on its first read after a
 re-plan, with the numbers the re-plan wrote, so it is the plan the step-by-step path would have built, bit for bit. A
 swing tick reads none: building one a tick cost 7-9 us, more than the rest of the tick's Python.
+
+Why "ht" is not compiled: its re-plans solve the full inverse kinematics (q1 too), and a Ruckig swing's SW segment,
+once re-planned, starts after swing time 0, which the compiled Ruckig tick does not know. A clamp is always step by
+step (the compiled tick hands a point without a posture to it).
 """
 
 from __future__ import annotations
@@ -31,8 +37,9 @@ class CompiledSwingTicks:
         self._hand, self._shift, self._no_point = np.empty(5), np.zeros(4), np.zeros(3)
         self._values = np.empty((config.check_samples_per_tick + 1, 16))
         # A Ruckig swing's command and check are one compiled call too (_command_and_check); its scratch: the plan's
-        # q, qd, qdd at the check's times.
-        self._compiled_ruckig = isinstance(self.generator, JerkLimitedGenerator)
+        # q, qd, qdd at the check's times. Not in mode "ht": its re-planned SW segment starts after swing time 0, which
+        # the compiled Ruckig tick does not know (the step-by-step path takes its every tick).
+        self._compiled_ruckig = isinstance(self.generator, JerkLimitedGenerator) and config.mode != "ht"
         self._states = np.empty((config.check_samples_per_tick + 1, 12))
         # and with a confident estimate its re-plan too (_jerk_limited_tick); its scratch: the targets (2,), and the
         # new segment's duration and independent durations (3,)

@@ -18,7 +18,11 @@ class PlannerConfig(Frozen):
 
     The swing's terminal state is designed from the bat speed wanted at the hitting point (end_state
     "bat_speed", core/planning/swing_design.py), or given as joint vectors (end_state "joint": the paper's printed
-    c_v and c_a). q_s is derived from the design when start_posture is not given."""
+    c_v and c_a). q_s is derived from the design when start_posture is not given.
+
+    `mode` says which joints re-plan during the swing (the paper's split, or the two alternatives it is measured
+    against), `replan_period` how often, and `start_policy` when a swing starts and which estimates it follows
+    (core/planning/planner.py's module docstring has the whole of each)."""
 
     variant: Literal["quintic", "septic", "ruckig"] = "quintic"  # the trajectory generator (swing_generators.py)
     ruckig_bounds: Literal["lowest", "full"] = "lowest"  # ruckig: the lowest acceleration/jerk scale that is on
@@ -39,6 +43,31 @@ class PlannerConfig(Frozen):
     max_late_start: float = Field(0.03, ge=0.0, le=0.2)  # s: a refused swing start is retried on later ticks,
     # and a late one swings in the time left (at least t_b - max_late_start), for this long after the estimate
     # first reaches t_b
+    mode: Literal["hybrid", "sw", "ht"] = "hybrid"  # hybrid: q1, q2 fixed at swing start, q3, q4 (and q5) re-planned
+    # by eq. 13 (the paper); sw: every joint fixed at swing start (prediction only); ht: every joint but the held q2
+    # re-planned by the full l^-1 of the newest point
+    replan_period: float = 0.001  # s between re-plans during the swing: a whole number of 1 ms ticks, 0.001 to 0.1
+    start_policy: Literal["commit", "wait"] = "commit"  # commit: start at the first due tick toward the best current
+    # point (clamped toward the nominal one when it has no plan), and follow every estimate; wait: retry refused
+    # attempts while there is time, and act on confident estimates only (the behaviour before)
+    aim: Literal["contact", "crossing"] = "contact"  # contact: the bat is aimed at the ball's centre at the contact
+    # instant, the crossing moved back along the ball's predicted path by the time the bat-ball gap of r_ball + r_bat
+    # closes (core/experiments/trial.py `contact_aim`); crossing: at the ball's centre when it crosses the plane at t_b
+    # (the behaviour before: contact then comes that much earlier, on a descending ball higher on its path)
+
+    @field_validator("replan_period")
+    @classmethod
+    def _whole_ticks(cls, value: float) -> float:
+        ticks = round(value / 0.001)
+        if not (0.001 - 1e-9 <= value <= 0.1 + 1e-9) or abs(value - ticks * 0.001) > 1e-9:
+            raise ValueError(f"replan_period must be a whole number of 1 ms ticks from 0.001 to 0.1 s "
+                             f"(a multiple of 0.001 within 1e-9), got {value} s")
+        return value
+
+    @property
+    def replan_ticks(self) -> int:
+        """replan_period in whole 1 ms ticks."""
+        return round(self.replan_period / 0.001)
 
     @field_validator("end_velocity", "end_acceleration")
     @classmethod

@@ -1,11 +1,12 @@
 """The trajectory generators of the hybrid planner: one interface, one class per variant.
 
 A generator turns a swing request (q_s at rest, the hitting posture q_b, the terminal state c_v, c_a and
-the swing's duration) into a plan, re-plans the HT joints (q3, q4) toward a moved q_b^HT during the swing,
-and makes the follow-through to rest. The planner (core/planning/planner.py) does the rest the same way for
-every variant: l^-1, the dynamics checks, the state machine. A plan answers `evaluate(swing times)` for
-all four joints (SW and HT joined) and is immutable: a re-plan returns a new one, so the plan made at
-swing start stays available (paper Fig. 9's first plan).
+the swing's duration) into a plan, re-plans the HT joints (q3, q4) toward a moved q_b^HT during the swing
+(`retarget`; every joint but q2 toward a moved q_b: `retarget_all`, the planner's mode "ht"), and makes the
+follow-through to rest. The planner (core/planning/planner.py) does the rest the same way for every variant:
+l^-1, the dynamics checks, the state machine. A plan answers `evaluate(swing times)` for all four joints (SW and
+HT joined) and is immutable: a re-plan returns a new one, so the plan made at swing start stays available (paper
+Fig. 9's first plan).
 
 - quintic (the paper, eq. 11): one 4-joint quintic from (q_s, 0, 0) to (q_b, c_v, c_a); the SW columns
   never change, an HT re-plan moves q_b^HT, and since eq. 11 is linear in q_b that is a rank-one update
@@ -15,7 +16,8 @@ swing start stays available (paper Fig. 9's first plan).
   impact's state and jerk: jerk is continuous at swing start and at impact, so the torque's rate is too.
 - ruckig (jerk-limited, the paper's future work): SW (2 joints) from rest to (q_b^SW, c_v, c_a) with
   minimum_duration = the swing's duration; HT re-planned each tick from the state commanded at the
-  previous tick to (q_b^HT(t), c_v, c_a) in the time left. Ruckig may need longer: that lateness is kept
+  previous tick to (q_b^HT(t), c_v, c_a) in the time left (in the planner's mode "ht", SW too: `retarget_all`).
+  Ruckig may need longer: that lateness is kept
   per plan, never hidden. At swing start its acceleration and jerk bounds are scaled to the lowest that is
   still on time (or, with bounds "full", kept full unless the plan breaks a limit); the swing keeps its scale.
 """
@@ -102,10 +104,17 @@ class PolynomialPlan:
         shift[HT] = new_ht - q_b[HT]
         return PolynomialPlan(self.polynomial.retarget(shift), self.duration)
 
+    def retargeted_all(self, q_b: np.ndarray, new_q: np.ndarray) -> PolynomialPlan:
+        """The same plan ending at new_q (4,) instead of q_b[:4], q2 held (its shift is 0): the planner's mode "ht"."""
+        shift = np.asarray(new_q, float) - q_b[:4]
+        shift[1] = 0.0
+        return PolynomialPlan(self.polynomial.retarget(shift), self.duration)
+
 
 @dataclass(frozen=True, eq=False)
 class JerkLimitedPlan:
-    """SW and HT Ruckig segments; the HT one starts at swing time `ht_start`."""
+    """SW and HT Ruckig segments; the HT one starts at swing time `ht_start`, the SW one at `sw_start` (0 but in the
+    planner's mode "ht", whose re-plans re-plan the SW segment too)."""
 
     sw: JerkLimited
     ht: JerkLimited
@@ -113,8 +122,11 @@ class JerkLimitedPlan:
     duration: float
     scale: float
     planners: dict[str, JerkLimitedPlanner] = field(repr=False)
+    sw_start: float = 0.0  # s
 
     def evaluate(self, s):
+        if self.sw_start != 0.0:  # (a re-planned SW segment: its own time; the compiled tick never sees one)
+            return self._evaluate_shifted(s)
         if np.ndim(s):  # both segments' states per time, side by side (the 1 kHz path)
             out = self.sw.side_by_side(self.ht, self.ht_start, s)
             return out[:, 0], out[:, 1], out[:, 2]
@@ -122,15 +134,25 @@ class JerkLimitedPlan:
         ht = self.ht.evaluate(s - self.ht_start)
         return tuple(np.concatenate((a, b)) for a, b in zip(sw, ht, strict=True))
 
+    def _evaluate_shifted(self, s):
+        if np.ndim(s):
+            out = self.sw.side_by_side(self.ht, self.ht_start - self.sw_start, np.asarray(s, float) - self.sw_start)
+            return out[:, 0], out[:, 1], out[:, 2]
+        sw = self.sw.evaluate(s - self.sw_start)
+        ht = self.ht.evaluate(s - self.ht_start)
+        return tuple(np.concatenate((a, b)) for a, b in zip(sw, ht, strict=True))
+
     @property
     def lateness(self) -> float:
-        return self.ht.lateness
+        """s by which its later segment ends after the planned impact (the SW segment's is within a tick unless it
+        was re-planned: start refuses more)."""
+        return max(self.sw.lateness, self.ht.lateness)
 
     def jerk(self, s) -> np.ndarray:
-        return np.concatenate((self.sw.jerk(s), self.ht.jerk(s - self.ht_start)))
+        return np.concatenate((self.sw.jerk(s - self.sw_start), self.ht.jerk(s - self.ht_start)))
 
     def switch_times(self) -> np.ndarray:
-        times = np.concatenate((self.sw.switch_times(), self.ht.switch_times() + self.ht_start))
+        times = np.concatenate((self.sw.switch_times() + self.sw_start, self.ht.switch_times() + self.ht_start))
         return times[(times > 0.0) & (times < self.duration)]
 
 
@@ -163,6 +185,12 @@ class PolynomialGenerator:
                  request: SwingRequest) -> PolynomialPlan:
         """The boundary problem with the new q_b^HT: linear in q_b, so a rank-one update (no time dependence)."""
         return plan.retargeted(q_b, new_ht)
+
+    def retarget_all(self, plan: PolynomialPlan, s: float, q_b: np.ndarray, new_q: np.ndarray,
+                     request: SwingRequest) -> PolynomialPlan:
+        """Every joint's end position moved to new_q (4,; q2 held): the planner's mode "ht". Eq. 11 is linear in q_b,
+        so this is the same rank-one update as `retarget`, with a shift on q1 too."""
+        return plan.retargeted_all(q_b, new_q)
 
     def follow_through(self, q0, v0, a0, j0, q_rest, duration: float, scale: float = 1.0):
         """To rest at q_rest in `duration` s from the state (and, for the septic, the jerk) at impact."""
@@ -320,6 +348,23 @@ class JerkLimitedGenerator:
                                              request.c_a[HT].tolist(), min_duration)
         self.lateness.append(ht.lateness)
         return JerkLimitedPlan(plan.sw, ht, start, plan.duration, plan.scale, plan.planners)
+
+    def retarget_all(self, plan: JerkLimitedPlan, s: float, q_b: np.ndarray, new_q: np.ndarray,
+                     request: SwingRequest) -> JerkLimitedPlan:
+        """The planner's mode "ht": new SW and HT segments, each from its state commanded at the previous tick
+        (`replan_window`) to new_q (4,; q2 held at its target) with the swing's c_v, c_a, for the time left from then;
+        both start at that swing time. Two segments rather than one all-joint segment, so that each group keeps its
+        own time synchronisation, as in the first plan. Raises TrajectoryError when Ruckig has none."""
+        target = np.asarray(new_q, float).tolist()
+        if target == q_b[:4].tolist():
+            return plan
+        start, min_duration = replan_window(plan, s)
+        sw = plan.planners["sw"].replan_from(plan.sw, start - plan.sw_start, target[:2], request.c_v[SW].tolist(),
+                                             request.c_a[SW].tolist(), min_duration)
+        ht = plan.planners["ht"].replan_from(plan.ht, start - plan.ht_start, target[2:], request.c_v[HT].tolist(),
+                                             request.c_a[HT].tolist(), min_duration)
+        self.lateness.extend((sw.lateness, ht.lateness))
+        return JerkLimitedPlan(sw, ht, start, plan.duration, plan.scale, plan.planners, sw_start=start)
 
     def replanned(self, lateness: float) -> None:
         """After a compiled re-plan (kernels.jerk_limited_replan_tick: retarget's re-plan, in C++, into the HT

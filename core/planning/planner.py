@@ -1,51 +1,51 @@
-"""The hybrid trajectory planner of the paper (sections 2.2-2.3), for any trajectory generator.
+"""The hybrid trajectory planner of the paper (sections 2.2-2.3), for any trajectory generator, and the two
+alternatives it is measured against.
 
 One state machine, driven once per 1 ms tick by the estimator's newest hitting-point estimate:
 
-    WAITING --(predicted time to the hitting point reaches t_b, point in the strike zone,
-               plan within limits)--> SWING --(t = end of the swing)--> FOLLOW_THROUGH --(at rest)--> DONE
+    WAITING --(predicted time to the hitting point reaches t_b, a plan within limits)--> SWING
+            --(t = end of the swing)--> FOLLOW_THROUGH --(at rest)--> DONE
     WAITING --(no swing can start in time any more)--> NO_SWING, with a typed Refusal
 
-Swing decision. When the estimate's time to hit first reaches t_b, the planner tries to start a swing;
-a refused attempt (the point outside the strike zone on the start posture's branch, a plan beyond a
-limit, an estimate not confident yet) is retried on every later tick while the ball is still at least
-t_b - max_late_start away, because a later estimate is a better one (the RLS's first one is 5-13 cm off).
-A swing started k ms late takes t_b - k ms, so that it still ends when the ball is predicted to arrive.
-When the window closes, the last refusal is the throw's no-swing reason.
+Swing decision (`start_policy`, core/planning/clamping.py): "commit" starts at the first due tick, clamping a point
+with no plan into the zone, and follows every estimate; "wait" retries a refused start while there is time and follows
+confident estimates only.
 
-SW mode (q1, q2): fixed at swing start from q_b^SW = A l^-1(r_b(0)) (eq. 12); never reacts again.
-HT mode (q3, q4, and the virtual q5): every tick q_b^HT = l_HT^-1(T^-1 (r_b(t) - r^SW(t_b))) (eq. 13),
-with r^SW(t_b) and T taken at q_b^SW, the SW state at t_b, known since SW is a fixed function of time.
-Every hitting posture stays on the branch of the nominal one (core/world/robot.py, Branch): l^-1 never
-switches elbow branch.
+Re-plans during the swing (`mode`), on the ticks whose swing tick index is a multiple of `replan_period` (1 ms: every
+tick; the others command and check the plan in force):
+- "hybrid" (the paper). SW (q1, q2): fixed at swing start from q_b^SW = A l^-1(r_b(0)) (eq. 12); never reacts again.
+  HT (q3, q4, and the virtual q5): q_b^HT = l_HT^-1(T^-1 (r_b(t) - r^SW(t_b))) (eq. 13), with r^SW(t_b) and T taken
+  at q_b^SW, the SW state at t_b, known since SW is a fixed function of time.
+- "sw" (prediction only): every joint follows the swing fixed at its start; no re-plan at all.
+- "ht" (every joint re-planned): q_b = l^-1(r_b(t)) (eq. 12, the full inverse kinematics on the swing's branch),
+  q1 moving too (q2 held); c_v and c_a keep the values designed at swing start. A polynomial's re-plan is the same
+  rank-one update as the hybrid's, with a shift on q1 as well; Ruckig re-plans its SW segment as it re-plans the HT
+  one, from the previous tick's commanded state (JerkLimitedGenerator.retarget_all).
+Every hitting posture stays on the branch of the nominal one (core/world/robot.py, Branch): l^-1 never switches elbow
+branch. Every mode works with every generator and is checked the same way, with the same events and refusals.
 
-Terminal state: (c_v, c_a) from the bat velocity wanted at contact, designed at q_b(0) at swing start,
-or the config's joint vectors (core/planning/swing_design.py). The trajectory itself comes from the variant's
-generator (core/planning/generators.py): the paper's quintic, or Ruckig's jerk-limited segments.
+Paths: which ticks are compiled, per mode, in core/planning/compiled_ticks.py. Terminal state: (c_v, c_a) from the bat
+velocity wanted at contact, designed at q_b(0) at swing start, or the config's joint vectors (swing_design.py); the
+trajectory comes from the variant's generator (generators.py). q2 is held at q_s2 for the whole swing (the paper's
+q2 = constant). After impact the generator stops the arm in the follow-through time at q(t_b) + qd(t_b) T / 2.
 
-q2 is held at q_s2 for the whole swing (the paper's q2 = constant). After impact the generator stops the
-arm in the follow-through time at q(t_b) + qd(t_b) T / 2, kept inside the position range.
-
-Dynamics checks (eqs. 15-17): at swing start the whole plan is sampled every `check_step` s (plus the
-generator's switching times) and a plan beyond any limit is refused with the limit it breaks. During
-the swing each tick checks the commanded state plus `check_samples_per_tick` samples of the remaining
-plan on a grid that rotates by one tick each time, so the remaining plan is covered on a ~1 ms grid over
-a few ticks. What it can miss: a limit crossed only between grid points (the quintic's torque peaks are
-broad, tens of ms, so a 1-5 ms grid is close), and a violation that a later re-plan would remove anyway
-(recorded all the same).
+Dynamics checks (eqs. 15-17): at swing start the whole plan is sampled every `check_step` s (plus the generator's
+switching times) and a plan beyond any limit is refused with the limit it breaks. During the swing each tick checks the
+commanded state plus `check_samples_per_tick` samples of the remaining plan on a grid that rotates by one tick each
+time, so the remaining plan is covered on a ~1 ms grid over a few ticks. What it can miss: a limit crossed only
+between grid points (the quintic's torque peaks are broad, tens of ms, so a 1-5 ms grid is close), and a violation
+that a later re-plan would remove anyway (recorded all the same).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from enum import StrEnum
-from typing import NamedTuple
 
 import numpy as np
 
 from ..errors import TrajectoryError
 from ..world.robot import ReachError, Robot
+from .clamping import CLAMP_RESOLUTION, SwingClamps
 from .compiled_ticks import CompiledSwingTicks
 from .config import PlannerConfig
 from .dynamics_check import DynamicsChecker, Violation
@@ -58,69 +58,17 @@ from .generators import (
     make_generator,
 )
 from .kernels import check_times
+from .planner_types import Clamp, Command, Event, EventKind, HitEstimate, Phase, PreparedSwing
 from .refusal import Refusal, RefusalKind
 from .swing_design import design_swing
 
-__all__ = ["SW", "HT", "TICK", "Command", "Event", "EventKind", "HitEstimate", "HybridPlanner", "Phase",
-           "swing_duration_ticks"]
+__all__ = ["SW", "HT", "TICK", "CLAMP_RESOLUTION", "Clamp", "Command", "Event", "EventKind", "HitEstimate",
+           "HybridPlanner", "Phase", "swing_duration_ticks"]
 
 
-class Phase(StrEnum):
-    WAITING = "waiting"
-    SWING = "swing"
-    FOLLOW_THROUGH = "follow_through"
-    DONE = "done"
-    NO_SWING = "no_swing"
-
-
-class EventKind(StrEnum):
-    """What happened at an instant of a trial (the planner's, and the trial's own)."""
-
-    FIRST_DETECTION = "first_detection"  # the cameras first deliver a position
-    SWING_REFUSED = "swing_refused"  # one swing-start attempt refused (it is retried while there is time)
-    NO_SWING = "no_swing"  # the final decision not to swing
-    SWING_START = "swing_start"
-    RUCKIG_LIMITS_SCALED = "ruckig_limits_scaled"  # the jerk-limited swing needed gentler bounds
-    HT_TARGET_KEPT = "ht_target_kept"  # a new estimate has no hand posture: the previous target is kept
-    HT_PLAN_KEPT = "ht_plan_kept"  # Ruckig had no re-plan: the previous one is kept
-    HT_PLAN_LATE = "ht_plan_late"  # a Ruckig re-plan would end after the planned impact: the old one is kept
-    CONTACT = "contact"  # the bat's first contact with the ball (positive normal impulse)
-    PLANNED_IMPACT = "planned_impact"
-    DONE = "done"  # at rest after the follow-through
-    OUTCOME = "outcome"  # the trial's outcome
-
-
-class HitEstimate(NamedTuple):
-    """What the estimator says at one tick: the predicted hitting point (world, m), the predicted
-    time until the ball reaches it (s), whether it is confident enough to act on, and its 1-sigma (m). Immutable;
-    a named tuple (one a tick: a frozen dataclass's construction costs 1 us more)."""
-
-    point: np.ndarray
-    time_to_hit: float
-    confident: bool = True
-    sigma: float = math.nan
-
-
-@dataclass
-class Command:
-    """The planner's output for one tick (overwritten in place every tick; copy to keep)."""
-
-    q: np.ndarray = field(default_factory=lambda: np.zeros(4))  # rad
-    qd: np.ndarray = field(default_factory=lambda: np.zeros(4))  # rad/s
-    qdd: np.ndarray = field(default_factory=lambda: np.zeros(4))  # rad/s²
-    q5: float = 0.0  # m, the virtual joint: where on the bat the ball is to be met
-    phase: Phase = Phase.WAITING
-
-
-@dataclass(frozen=True)
-class Event:
-    t: float  # s, trial time
-    name: EventKind
-    detail: str = ""
-
-
-class HybridPlanner(CompiledSwingTicks):
-    """The paper's hybrid planner as a 1 kHz state machine. Config is immutable; the rest is state."""
+class HybridPlanner(SwingClamps, CompiledSwingTicks):
+    """The paper's hybrid planner as a 1 kHz state machine (and its modes "sw" and "ht"). Config is immutable; the
+    rest is state."""
 
     def __init__(self, robot: Robot, config: PlannerConfig):
         self.robot = robot
@@ -134,6 +82,10 @@ class HybridPlanner(CompiledSwingTicks):
         self.checker = DynamicsChecker(robot, config.limit_fraction)
         self.v_max = np.asarray(robot.limits.velocity_max, float)
         self.command = Command()
+        self.mode = config.mode
+        self._replan_ticks = config.replan_ticks  # re-plans on swing ticks that are multiples of this
+        self._commit = config.start_policy == "commit"
+        self._nominal = np.asarray(config.nominal_hit_point, float)  # m
         self._samples = config.check_samples_per_tick  # of the remaining plan, checked per tick
         self._times = np.empty(self._samples + 1)  # s, the swing times one tick checks
         self._q_prev = np.zeros(4)  # rad, the previous tick's command (for the command-step check)
@@ -160,6 +112,9 @@ class HybridPlanner(CompiledSwingTicks):
         self._kept: list[Refusal] = []  # why a new HT target (or Ruckig re-plan) was not taken, per tick
         self._late: list[tuple[float, float]] = []  # (trial time s, lateness s) of late re-plans not yet in those
         self.replans = 0
+        self.clamps: list[Clamp] = []  # every clamp (start_policy "commit"), in time order
+        self.start_clamp: Clamp | None = None  # the swing start's clamp, if its point was clamped
+        self._unreachable = False  # the newest point considered had no plan within the limits
         self.first_plan: SwingPlan | None = None  # the swing as planned at its start from r_b(0) alone
         self.plan = None  # the current plan (CompiledSwingTicks.plan)
         self._request: SwingRequest | None = None
@@ -183,9 +138,9 @@ class HybridPlanner(CompiledSwingTicks):
         self._record_late()
         return self._kept
 
-    def _event(self, t: float, name: EventKind, detail: str = "") -> None:
+    def _event(self, t: float, name: EventKind, detail: str = "", clamp: Clamp | None = None) -> None:
         self._record_late()  # (the late re-plans' events come first: they are older)
-        self._events.append(Event(round(t, 6), name, detail))
+        self._events.append(Event(round(t, 6), name, detail, clamp))
 
     def _keep(self, refusal: Refusal) -> None:
         self._record_late()
@@ -199,6 +154,18 @@ class HybridPlanner(CompiledSwingTicks):
             self._events.append(Event(round(t, 6), EventKind.HT_PLAN_LATE, f"{lateness * 1e3:.3f} ms late: the on-time "
                                                                           "plan is kept"))
         self._late.clear()
+
+    @property
+    def target_unreachable(self) -> bool:
+        """Whether the newest point the swing considered (at its start, or at its latest re-plan) had no plan within
+        the limits: under start_policy "commit" the target in force is then a clamped point (`clamps`), under "wait"
+        the previous target was kept. Read after the swing: the swing ended aiming short of the newest point."""
+        return self._unreachable
+
+    @property
+    def clamp_distance(self) -> float:
+        """m: how far the last clamp moved its point (0 when nothing was clamped)."""
+        return self.clamps[-1].distance if self.clamps else 0.0
 
     @property
     def violations(self) -> list[Violation]:
@@ -231,11 +198,14 @@ class HybridPlanner(CompiledSwingTicks):
             self._decide(t, estimate)
         elif self.phase is Phase.SWING:
             s = min(t - self.swing_start, self.duration)
-            point = estimate.point if estimate is not None and estimate.confident else None
+            point = self._replan_point(s, estimate)
             before_impact = s < self.duration - 1e-9
-            if not (before_impact and self._compiled_tick(s, point)):
+            if not (before_impact and (point is None or self.mode != "ht") and self._compiled_tick(s, point)):
                 if point is not None:
-                    self._replan_ht(s, point)
+                    if self.mode == "ht":
+                        self._replan_all(s, point)
+                    else:
+                        self._replan_ht(s, point)
                 self._q_prev[:] = self.command.q
                 if before_impact:
                     self._command_and_check(s)
@@ -251,6 +221,19 @@ class HybridPlanner(CompiledSwingTicks):
                 self._write(*self._follow.evaluate(s))
         self.command.phase = self.phase
         return self.command
+
+    def _replan_point(self, s: float, estimate: HitEstimate | None) -> np.ndarray | None:
+        """The point (m) a swing tick at swing time s re-plans toward, or None: none in mode "sw", none off the
+        re-plan period's ticks, an unconfident estimate's only under start_policy "commit" (and only if finite)."""
+        if estimate is None or self.mode == "sw":
+            return None
+        if self._replan_ticks > 1 and int(round(s / TICK)) % self._replan_ticks:
+            return None
+        if estimate.confident:
+            return estimate.point
+        if self._commit and np.isfinite(estimate.point).all():
+            return estimate.point
+        return None
 
     def would_attempt(self, estimate: HitEstimate | None) -> bool:
         """Whether `tick` with this estimate would be the planner's first change of state: a waiting planner tries
@@ -291,12 +274,15 @@ class HybridPlanner(CompiledSwingTicks):
             self._close_window(t, f"the ball is {estimate.time_to_hit:.3f} s away, the shortest swing takes "
                                   f"{shortest:.3f} s", estimate.time_to_hit)
             return
-        if not estimate.confident:
+        if not (estimate.confident or self._commit and np.isfinite(estimate.point).all()):
             self._attempt_refused(Refusal(RefusalKind.NOT_CONFIDENT, t, value=estimate.sigma,
-                                          detail="the estimate is not confident yet"))
+                                          detail="the estimate's point is not finite" if self._commit else
+                                          "the estimate is not confident yet"))
             return
         duration = min(self.t_b, max(shortest, round(estimate.time_to_hit / TICK) * TICK))
         refusal = self._start_swing(t, estimate, duration)
+        if refusal is not None and self._commit:
+            refusal = self._start_clamped(t, np.asarray(estimate.point, float), duration, refusal)
         if refusal is not None:
             self._attempt_refused(refusal)
 
@@ -320,8 +306,18 @@ class HybridPlanner(CompiledSwingTicks):
 
     def _start_swing(self, t: float, estimate: HitEstimate, duration: float) -> Refusal | None:
         """Plan and check a swing to the estimate's point; start it, or return why not."""
+        point = np.asarray(estimate.point, float)
+        prepared = self._swing_plan(t, point, duration)
+        if isinstance(prepared, Refusal):
+            return prepared
+        self._begin_swing(t, point, duration, prepared)
+        return None
+
+    def _swing_plan(self, t: float, point: np.ndarray, duration: float) -> PreparedSwing | Refusal:
+        """A swing to `point` (m) in `duration` s, planned and checked and not started (the generator's lateness of
+        it taken back: `_begin_swing` records it), or why there is none."""
         try:
-            posture = self.robot.hitting_posture(estimate.point, self.config.q2, self.branch)
+            posture = self.robot.hitting_posture(point, self.config.q2, self.branch)
         except ReachError as exc:
             return Refusal.of_reach(exc, t)
         c_v, c_a = self.design.end_velocity_acceleration(self.robot, posture)
@@ -332,28 +328,38 @@ class HybridPlanner(CompiledSwingTicks):
                                                                                * self.v_max[j]),
                            "the terminal velocity c_v itself is beyond the limit")
         request = SwingRequest(self.q_s, posture.q.copy(), c_v, c_a, duration)
+        recorded = self.generator.lateness
+        n = len(recorded)
         try:
             plan, refusal = self.generator.start(request, self._check_whole_plan, t)
         except TrajectoryError as exc:
             return Refusal(RefusalKind.NO_TRAJECTORY, t, detail=str(exc))
+        finally:
+            lateness = recorded[n:]
+            del recorded[n:]
         if refusal is not None:
             return refusal
+        return PreparedSwing(posture, c_v, c_a, request, plan, lateness)
+
+    def _begin_swing(self, t: float, point: np.ndarray, duration: float, prepared: PreparedSwing) -> None:
+        """Start the swing of `_swing_plan` toward `point` (m) at trial time t."""
+        posture, c_v, c_a, request, plan, lateness = prepared
+        self.generator.lateness.extend(lateness)
         if plan.scale < 1.0:
             self._event(t, EventKind.RUCKIG_LIMITS_SCALED, f"acceleration and jerk bounds x {plan.scale}")
         self.phase = Phase.SWING
         self.swing_start, self.duration = t, duration
-        self.hit_plane_x = float(estimate.point[0])
+        self.hit_plane_x = float(point[0])
         self.q_b_initial = posture.q5dof
         self.q_b = posture.q5dof
         self.end_velocity, self.end_acceleration = c_v, c_a
-        self.hit_points.append((0.0, np.asarray(estimate.point, float).copy()))
+        self.hit_points.append((0.0, point.copy()))
         self.plan = self.first_plan = plan
         self._request = request
         self.command.q5 = posture.q5
-        self._event(t, EventKind.SWING_START, f"r_b(0) = {np.round(estimate.point, 4).tolist()}, "
+        self._event(t, EventKind.SWING_START, f"r_b(0) = {np.round(point, 4).tolist()}, "
                                               f"swing {duration * 1e3:.0f} ms")
         self._write(*plan.evaluate(0.0))
-        return None
 
     def _check_whole_plan(self, plan: SwingPlan) -> list:
         """Limits along a whole first plan: every `check_step` s, plus the generator's switching times
@@ -372,10 +378,13 @@ class HybridPlanner(CompiledSwingTicks):
         try:
             hand = self.robot.hand_posture(point, q_b[0], q_b[1], self.branch.elbow)
         except ReachError as exc:
-            self._keep(Refusal.of_reach(exc, self.swing_start + s))
-            self._event(self.swing_start + s, EventKind.HT_TARGET_KEPT, str(exc))
-            return
-        self._record_replan(s, point)
+            found = self._target_clamped(s, point, exc, lambda p: self.robot.hand_posture(p, q_b[0], q_b[1],
+                                                                                          self.branch.elbow))
+            if found is None:
+                return
+            point, hand = found
+        else:
+            self._record_replan(s, point)
         try:
             plan = self.generator.retarget(self.plan, s, q_b[:4], hand.q[HT], self._request)
         except TrajectoryError as exc:
@@ -390,9 +399,39 @@ class HybridPlanner(CompiledSwingTicks):
         q_b[4] = hand.q5
         self.command.q5 = hand.q5
 
+    def _replan_all(self, s: float, point: np.ndarray) -> None:
+        """Mode "ht": the full l^-1 (eq. 12) of the newest r_b(t) on the swing's branch, then a new plan of every joint
+        (q2 held, c_v and c_a the swing's)."""
+        q_b = self.q_b
+        q2, branch = self.config.q2, self.branch
+        try:
+            posture = self.robot.hitting_posture(point, q2, branch)
+        except ReachError as exc:
+            found = self._target_clamped(s, point, exc, lambda p: self.robot.hitting_posture(p, q2, branch))
+            if found is None:
+                return
+            point, posture = found
+        else:
+            self._record_replan(s, point)
+        try:
+            plan = self.generator.retarget_all(self.plan, s, q_b[:4], posture.q, self._request)
+        except TrajectoryError as exc:
+            self._keep(Refusal(RefusalKind.NO_TRAJECTORY, self.swing_start + s, detail=str(exc)))
+            self._event(self.swing_start + s, EventKind.HT_PLAN_KEPT, str(exc))
+            return
+        if plan.lateness > TICK:  # (as _replan_ht)
+            self._replan_late(s, plan.lateness)
+            return
+        self.plan = plan
+        q_b[0], q_b[HT] = posture.q[0], posture.q[HT]
+        q_b[4] = posture.q5
+        self.command.q5 = posture.q5
+
     def _record_replan(self, s: float, point: np.ndarray) -> None:
-        """A re-plan at swing time s toward the estimate's `point` (m), with a hand posture for it (taken or not)."""
+        """A re-plan at swing time s toward `point` (m: the estimate's, or its clamp), with a posture for it (taken or
+        not)."""
         self.replans += 1
+        self._unreachable = False
         self.hit_points.append((s, np.array(point, float)))
 
     def _check_stride(self, s: float) -> int:

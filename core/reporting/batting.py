@@ -50,8 +50,8 @@ def _range(series: pd.Series, scale: float = 1.0, digits: int = 2, lo: float = 0
 
 
 def section_outcomes(rep, results: pd.DataFrame) -> None:
-    """Every trial's typed outcome per group: batted, the touches (foul, graze, parked bat, off the window),
-    miss, no swing, error."""
+    """Every trial's typed outcome per group: batted, the touches (foul, graze, parked bat, off the window, off the
+    bat), unreachable, miss, no swing, error."""
     if "outcome" not in results:
         return
     rep.h(2, "Outcomes")
@@ -59,7 +59,10 @@ def section_outcomes(rep, results: pd.DataFrame) -> None:
           "fair wedge "
           "(|azimuth| > 45°, or elevation outside −30°…60°). Graze: normal impulse below 0.02 N s. Parked bat: the bat "
           "moved toward the ball at less than 2 m/s along the contact normal. Off window: contact more than 48 ms "
-          "from the planned impact (the paper's timing tolerance). Miss: no contact that pushed on the ball (a fly-by "
+          "from the planned impact (the paper's timing tolerance). Off bat: contact off the bat's usable length "
+          "(q5 outside [q5_min, q5_max]: the flange, the upper arm, the bat's end), however hard. Unreachable: a swing "
+          "that did not bat the ball and ended toward a target it could not reach (the newest estimate's point had no "
+          "plan within the limits), whatever touched the ball. Miss: no contact that pushed on the ball (a fly-by "
           "within PyBullet's contact margin is no contact). The first contact decides.")
     kinds = list(Outcome)
     rows = []

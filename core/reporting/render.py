@@ -12,6 +12,7 @@ import base64
 import html
 import math
 import os
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -138,6 +139,7 @@ class Bullets:
 class Table:
     header: list[str]
     rows: list[list[str]]
+    prose: bool = False  # cells of text (left-aligned in HTML), not figures
 
 
 @dataclass(frozen=True)
@@ -146,7 +148,31 @@ class Image:
     caption: str
 
 
-Block = Heading | Paragraph | Caveat | Bullets | Table | Image
+@dataclass(frozen=True)
+class Link:
+    """A table cell that links to a heading of the same report (by its text: the anchor is its slug)."""
+
+    text: str
+    heading: str
+
+    def __str__(self) -> str:
+        return self.text
+
+
+@dataclass(frozen=True)
+class Details:
+    """Blocks shown collapsed (HTML <details>; GitHub renders the same element in Markdown)."""
+
+    summary: str
+    blocks: tuple
+
+
+Block = Heading | Paragraph | Caveat | Bullets | Table | Image | Details
+
+
+def slug(text: str) -> str:
+    """A heading's anchor as GitHub makes it for Markdown: lower case, punctuation dropped, spaces to hyphens."""
+    return re.sub(r"[^\w\- ]", "", text.strip().lower()).replace(" ", "-")
 
 
 @dataclass
@@ -164,8 +190,9 @@ class Report:
     def warn(self, text: str) -> None:
         self.blocks.append(Caveat(text))
 
-    def table(self, header: Sequence[str], rows: Sequence[Sequence[str]]) -> None:
-        self.blocks.append(Table(list(header), [[str(c) for c in r] for r in rows]))
+    def table(self, header: Sequence[str], rows: Sequence[Sequence], prose: bool = False) -> None:
+        self.blocks.append(Table(list(header), [[c if isinstance(c, Link) else str(c) for c in r] for r in rows],
+                                 prose))
 
     def image(self, path: Path, caption: str) -> None:
         self.blocks.append(Image(Path(path), caption))
@@ -173,8 +200,24 @@ class Report:
     def bullets(self, items: Sequence[str]) -> None:
         self.blocks.append(Bullets(tuple(str(i) for i in items)))
 
+    def collapsed(self, summary: str, inner: Report) -> None:
+        """`inner`'s blocks, collapsed under `summary`."""
+        self.blocks.append(Details(summary, tuple(inner.blocks)))
 
-def _md_cell(text: str) -> str:
+    def headings(self) -> list[Heading]:
+        """Every heading, those inside collapsed blocks included, in order."""
+        def walk(blocks):
+            for b in blocks:
+                if isinstance(b, Heading):
+                    yield b
+                elif isinstance(b, Details):
+                    yield from walk(b.blocks)
+        return list(walk(self.blocks))
+
+
+def _md_cell(text) -> str:
+    if isinstance(text, Link):
+        return f"[{_md_cell(text.text)}](#{slug(text.heading)})"
     return str(text).replace("|", "\\|").replace("\n", " ")
 
 
@@ -188,13 +231,16 @@ def _markdown_block(block: Block, out_dir: Path) -> str:
             return f"> **Warning:** {text}"
         case Bullets(items):
             return "\n".join(f"- {item}" for item in items)
-        case Table(header, rows):
+        case Table(header, rows, _):
             lines = ["| " + " | ".join(_md_cell(h) for h in header) + " |", "|" + "|".join("---" for _ in header) + "|"]
             return "\n".join(lines + ["| " + " | ".join(_md_cell(c) for c in row) + " |" for row in rows])
         case Image(path, caption):
             if not path.is_file():
                 return f"*{caption}: figure file missing ({path})*"
             return f"![{caption}]({_relative(path, out_dir)})\n\n*{caption}*"
+        case Details(summary, blocks):
+            inner = "\n\n".join(_markdown_block(b, out_dir) for b in blocks)
+            return f"<details><summary>{html.escape(summary)}</summary>\n\n{inner}\n\n</details>"
     raise TypeError(f"not a report block: {block!r}")
 
 
@@ -219,6 +265,8 @@ th,td{border:1px solid #ccc;padding:.25em .6em;text-align:right}th{background:#f
 td:first-child,th:first-child{text-align:left}tr:nth-child(even) td{background:#fafafa}
 figure{margin:1em 0}figure img{max-width:100%;border:1px solid #eee}figcaption{font-style:italic;color:#555}
 .warn{background:#fff4e5;border-left:4px solid #f0a020;padding:.5em .8em}
+table.prose td,table.prose th{text-align:left;vertical-align:top}
+details{margin:1em 0}details>summary{cursor:pointer;font-weight:600}
 """
 
 
@@ -226,24 +274,34 @@ def _html_block(block: Block) -> str:
     esc = html.escape
     match block:
         case Heading(level, text):
-            return f"<h{level}>{esc(text)}</h{level}>"
+            return f'<h{level} id="{esc(slug(text))}">{esc(text)}</h{level}>'
         case Paragraph(text):
             return f"<p>{esc(text)}</p>"
         case Caveat(text):
             return f'<p class="warn"><strong>Warning:</strong> {esc(text)}</p>'
         case Bullets(items):
             return "<ul>" + "".join(f"<li>{esc(i)}</li>" for i in items) + "</ul>"
-        case Table(header, rows):
+        case Table(header, rows, prose):
             head = "".join(f"<th>{esc(h)}</th>" for h in header)
-            body = "".join("<tr>" + "".join(f"<td>{esc(c)}</td>" for c in r) + "</tr>" for r in rows)
-            return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+            body = "".join("<tr>" + "".join(f"<td>{_html_cell(c)}</td>" for c in r) + "</tr>" for r in rows)
+            cls = ' class="prose"' if prose else ""
+            return f"<table{cls}><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
         case Image(path, caption):
             if not path.is_file():
                 return f"<p><em>{esc(caption)}: figure file missing ({esc(str(path))})</em></p>"
             data = base64.b64encode(path.read_bytes()).decode("ascii")
             return (f'<figure><img src="data:image/png;base64,{data}" alt="{esc(caption)}">'
                     f"<figcaption>{esc(caption)}</figcaption></figure>")
+        case Details(summary, blocks):
+            return (f"<details><summary>{esc(summary)}</summary>\n" + "\n".join(_html_block(b) for b in blocks)
+                    + "\n</details>")
     raise TypeError(f"not a report block: {block!r}")
+
+
+def _html_cell(cell) -> str:
+    if isinstance(cell, Link):
+        return f'<a href="#{html.escape(slug(cell.heading))}">{html.escape(cell.text)}</a>'
+    return html.escape(str(cell))
 
 
 def render_html(report: Report, title: str) -> str:

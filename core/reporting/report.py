@@ -15,7 +15,7 @@ import pandas as pd
 
 from ..atomic import write_atomic, write_text
 from ..experiments.rows import CONDITION_PREFIX, condition_column, condition_columns
-from . import batting, stats
+from . import batting, breaking, stats, studies, summary
 from .render import (
     STRATUM_TITLES,
     Report,
@@ -205,9 +205,9 @@ def success_chart(table: pd.DataFrame, by: list[str], path: Path) -> Path:
         plt.close(fig)
 
 
-def section_success(rep: Report, results: pd.DataFrame, out_dir: Path) -> pd.DataFrame:
-    """2. Success rate per condition, variant and estimator, with Wilson 95 % intervals, and its chart."""
-    rep.h(2, "Success rate")
+def section_success(rep: Report, results: pd.DataFrame, out_dir: Path, title: str = "Success rate") -> pd.DataFrame:
+    """Success rate per condition, variant and estimator, with Wilson 95 % intervals, and its chart."""
+    rep.h(2, title)
     by = _group_columns(results)
     table = stats.success_table(results, by)
     if table.empty:
@@ -218,10 +218,7 @@ def section_success(rep: Report, results: pd.DataFrame, out_dir: Path) -> pd.Dat
     if order:
         ranks = pd.DataFrame({c: table[c].map({v: i for i, v in enumerate(pd.unique(table[c]))}) for c in order})
         table = table.loc[ranks.sort_values(order, kind="stable").index].reset_index(drop=True)
-    rep.p("Success = batted balls / trials: contact during the swing near the planned impact, with a positive normal "
-          "impulse, from a swinging bat, the ball leaving into the fair wedge (core/experiments/outcome.py); a throw "
-          "not swung at, "
-          "a graze, a foul or a touch of a near-parked bat counts as a failure. Interval: Wilson score, 95 %.")
+    rep.p(SUCCESS_DEFINITION)
     rows = [[*(str(r[c]) for c in by), r["n"], r["hits"], fmt_pct(r["rate"]), fmt_ci_pct(r["ci_lo"], r["ci_hi"]),
              r["swung"], fmt_pct(r["rate_swung"])] for _, r in table.iterrows()]
     rep.table([c.capitalize() for c in by] + ["Trials", "Batted", "Success", "95 % CI (%)", "Swung", "Batted / swung"],
@@ -229,6 +226,27 @@ def section_success(rep: Report, results: pd.DataFrame, out_dir: Path) -> pd.Dat
     chart = success_chart(table, by, out_dir / SUCCESS_CHART)
     rep.image(chart, "Success rate per group, with Wilson 95 % intervals")
     return table
+
+
+SUCCESS_DEFINITION = ("Success = batted balls / trials: contact during the swing near the planned impact, with a "
+                      "positive normal impulse, from a swinging bat, on the bat's usable length, the ball leaving into "
+                      "the fair wedge (core/experiments/outcome.py); a throw not swung at, a graze, a foul, a contact "
+                      "off the bat, a swing toward a point it could not reach or a touch of a near-parked bat counts "
+                      "as a failure. Interval: Wilson score, 95 %.")
+
+
+def section_main_success(rep: Report, main: pd.DataFrame, n_groups: int) -> None:
+    """The success of the main run's paper swing per estimator and generator (the long per-group table is in
+    the appendix)."""
+    rep.h(2, "Success rate")
+    by = [c for c in ("estimator", "variant") if c in main.columns]
+    table = stats.success_table(main, by)
+    rep.p(SUCCESS_DEFINITION + f" The main run's paper swing here; every one of the {n_groups} groups in the "
+          "appendix (Success rate of every group).")
+    rep.table([c.capitalize() for c in by] + ["Trials", "Batted", "Success", "95 % CI (%)", "Swung",
+                                              "Batted / swung"],
+              [[*(str(r[c]) for c in by), r["n"], r["hits"], fmt_pct(r["rate"]), fmt_ci_pct(r["ci_lo"], r["ci_hi"]),
+                r["swung"], fmt_pct(r["rate_swung"])] for _, r in table.iterrows()])
 
 
 def _detectable_cell(r: pd.Series, unit: Unit, binary: bool) -> str:
@@ -333,9 +351,38 @@ class PaperRow:
     note: str = ""
 
 
-def section_paper(rep: Report, paper_rows: list[PaperRow]) -> None:
-    """4. Paper vs batbot."""
+@dataclass(frozen=True)
+class PaperQuantity:
+    """One paper quantity: the paper's figure, batbot's in each main condition (PaperTable.columns), a note."""
+
+    quantity: str
+    paper: str
+    values: tuple[str, ...]
+    note: str = ""
+
+
+@dataclass(frozen=True)
+class PaperTable:
+    """The one "Paper vs batbot" table: a row per paper quantity, a column per main condition."""
+
+    columns: tuple[str, ...]
+    rows: tuple[PaperQuantity, ...]
+
+
+def section_paper(rep: Report, paper_rows: list[PaperRow], table: PaperTable | None = None) -> None:
+    """Paper vs batbot: the one table per paper quantity (or, without it, the rows as given)."""
     rep.h(2, "Paper vs batbot")
+    if table is not None:
+        rep.p("The paper's numbers beside batbot's, one row per quantity, one column per main condition (the paper's "
+              "swing of the main run). Every condition's figures: appendix (Paper vs batbot, every condition).")
+        rep.table(["Quantity", "Paper", *(f"batbot: {c}" for c in table.columns), "Note"],
+                  [[_cell(r.quantity), _cell(r.paper), *(_cell(v) for v in r.values), _cell(r.note)]
+                   for r in table.rows])
+        return
+    _paper_rows_table(rep, paper_rows)
+
+
+def _paper_rows_table(rep: Report, paper_rows: list[PaperRow]) -> None:
     rows = [[_cell(r.quantity), _cell(r.paper), _cell(r.batbot), _cell(r.note)] for r in paper_rows]
     rep.table(["Quantity", "Paper", "batbot", "Note"], rows)
 
@@ -355,40 +402,72 @@ def write_report(results: pd.DataFrame, out_dir: Path, title: str, figures: dict
                  paper_rows: list[PaperRow] | None = None, notes: list[str] | None = None, *,
                  question: str | None = None, levels: str | None = None,
                  comparisons: list[tuple[str, str]] | None = None,
-                 paired: pd.DataFrame | None = None) -> tuple[Path, Path]:
+                 paired: pd.DataFrame | None = None, paper_table: PaperTable | None = None,
+                 runs: list[summary.RunInfo] | None = None) -> tuple[Path, Path]:
     """Write out_dir/report.md and a self-contained out_dir/report.html (plus its figures).
 
-    Sections: the study's `question`; with `levels` (a swept field), success across its levels paired on the
-    same throws; run summary (with the code behind the rows); success rate per condition/variant/estimator
-    with Wilson intervals and a chart; the outcomes, the bat and ball at contact (with the exit and timing
-    figures), the no-swing reasons and the strike zone's share of the throws (core/reporting/batting.py); the
-    Ruckig bound scale; bat speed against torque use over a swept bat speed; the paired comparison of each pair
-    in `comparisons` (default: every pair of the variants present; none with one variant) overall and by
-    stratum, on the rows `paired` (default: all of them); "Paper vs batbot"
-    from `paper_rows`; the `figures` (caption -> PNG path); the
-    `notes`. Every file is written atomically. Returns (markdown path, html path).
+    Sections, in order: the summary (each study the rows hold, its question, its one-line answer and the section
+    that shows it: reporting/summary.py); the study's `question`; with `levels` (a swept field), success across
+    its levels paired on the same throws; the run summary (with the code behind the rows); "Paper vs batbot"
+    (`paper_table`, one row per quantity, or `paper_rows` as given); the main run's success (the rows `paired`,
+    default all); the studies found by their grid columns (breaking balls, start policy, re-plan period, model
+    mismatch: reporting/breaking.py), the paper's swing in the strike zone, the side studies (bat speed against
+    torque, restitution, another configuration of `runs` on the same throws); the paired comparison of each pair in
+    `comparisons` (default: every pair of the variants present) overall and by stratum; the outcomes, the bat and
+    ball at contact, the no-swing reasons, the strike zone's share of the throws, the Ruckig bound scale
+    (reporting/batting.py); the `figures` (caption -> PNG path); the `notes`; and the appendix: the success of
+    every group with its chart, and with a `paper_table` the `paper_rows` of every condition (collapsed). Every
+    file is written atomically. Returns (markdown path, html path).
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    paired = results if paired is None else paired
+    pairs = comparison_pairs(paired) if comparisons is None else comparisons
+    found = summary.collect(results, paired, pairs, runs or [], levels)
     rep = Report()
     rep.h(1, title)
+    summary.section_summary(rep, found)
     if question:
         rep.p(question)
     if levels:
         batting.section_levels(rep, results, levels)
     section_summary(rep, results)
-    section_success(rep, results, out_dir)
+    if paper_table is not None or paper_rows:
+        section_paper(rep, paper_rows or [], paper_table)
+    main = studies.main_frame(paired, every_variant=True)
+    if len(main):
+        section_main_success(rep, main, len(stats.success_table(results, _group_columns(results))))
+    if found.breaking is not None:
+        breaking.section_breaking(rep, found.breaking, out_dir)
+    if found.zone:
+        breaking.section_zone(rep, found.zone)
+    if found.start is not None:
+        breaking.section_levels(rep, found.start, breaking.START_TITLE,
+                                "Success per swing-start policy on the same throws, each policy against "
+                                f"{found.start.tests[0].a if found.start.tests else 'the first'} (exact McNemar). "
+                                f"Target (issue 39, batbot's own): a gain of ≥ {100 * studies.START_GAIN_TARGET:g} "
+                                "points with RLS.")
+    if found.replan is not None:
+        path = breaking.section_levels(rep, found.replan, breaking.REPLAN_TITLE,
+                                       "Success against the period of the HT re-planning (s), each period against "
+                                       "the shortest on the same throws (exact McNemar).", out_dir)
+        rep.image(path, "Success against the re-plan period, with Wilson 95 % intervals")
+    if found.mismatch is not None:
+        breaking.section_levels(rep, found.mismatch, breaking.MISMATCH_TITLE,
+                                "The estimator's model of drag, lift and mass off by the given fraction (spin "
+                                "unknown to it), against the exact model on the same throws (exact McNemar).")
+    batting.section_pareto(rep, results, out_dir)
+    if found.restitution:
+        summary.section_restitution(rep, found.restitution)
+    for config in found.configs:
+        summary.section_config(rep, config)
+    for a, b in pairs:
+        section_comparison(rep, paired, a, b)
     batting.section_outcomes(rep, results)
     batting.section_contact(rep, results, out_dir)
     batting.section_no_swing(rep, results)
     batting.section_zone(rep, results)
     batting.section_bound_scale(rep, results)
-    batting.section_pareto(rep, results, out_dir)
-    paired = results if paired is None else paired
-    for a, b in comparison_pairs(paired) if comparisons is None else comparisons:
-        section_comparison(rep, paired, a, b)
-    if paper_rows:
-        section_paper(rep, paper_rows)
     if figures:
         rep.h(2, "Figures")
         for name, path in figures.items():
@@ -396,6 +475,12 @@ def write_report(results: pd.DataFrame, out_dir: Path, title: str, figures: dict
     if notes:
         rep.h(2, "Notes")
         rep.bullets(notes)
+    section_success(rep, results, out_dir, title="Appendix: success rate of every group")
+    if paper_table is not None and paper_rows:
+        inner = Report()
+        inner.h(2, "Appendix: paper vs batbot, every condition")
+        _paper_rows_table(inner, paper_rows)
+        rep.collapsed(f"Paper vs batbot, every condition ({len(paper_rows)} rows)", inner)
     md = write_text(out_dir / "report.md", render_markdown(rep, out_dir))
     page = write_text(out_dir / "report.html", render_html(rep, title))
     return md, page

@@ -16,7 +16,8 @@ import pandas as pd
 from ..atomic import write_atomic
 from ..errors import InputError
 from .analyses.run import COMPARISON_FILE, ComparisonRow, read_comparison
-from .report import PaperRow
+from .report import PaperQuantity, PaperRow, PaperTable
+from .summary import RunInfo
 
 
 def load_results(run_dir: Path) -> pd.DataFrame:
@@ -117,37 +118,61 @@ def _median(series: pd.Series, scale: float = 1.0, digits: int = 2) -> str:
     return "—" if not math.isfinite(value) else f"{value * scale:.{digits}f}"
 
 
+def _paper_quantities(part: pd.DataFrame) -> list[tuple[str, str, str, str]]:
+    """(quantity, the paper's figure, batbot's, note) of the paper's trial-level numbers (section 3.3) in `part`."""
+    swung, batted = part[part.swung.astype(bool)], part[part.hit.astype(bool)]
+    contact = part[part.contact.astype(bool)] if "contact" in part else part.iloc[:0]
+    return [
+        ("success rate", "over 90 %",
+         f"{100 * part.hit.mean():.1f} % of {len(part)} throws batted "
+         f"({100 * len(batted) / max(len(swung), 1):.1f} % of swings)",
+         "a batted ball: contact near the planned impact, positive impulse, swinging bat, fair exit"),
+        ("bat speed near the hitting point", "about 6 m/s",
+         f"at contact {_median(contact.bat_speed_at_contact)} m/s (along the normal "
+         f"{_median(contact.bat_normal_speed)}), peak in the swing {_median(swung.peak_bat_speed)} m/s",
+         "medians; at contact = the bat's surface at the contact point just before it"),
+        ("exit speed of batted balls", "—", f"{_median(batted.exit_speed)} m/s" if len(batted) else "—", "median"),
+        ("swing start after first detection", "about 0.1 s", f"{_median(swung.swing_start_delay, 1000, 0)} ms",
+         "median"),
+        ("time from throw to hit", "0.3–0.4 s",
+         f"{_median(batted.contact_t, 1, 3)} s (median; 5–95 %: "
+         f"{batted.contact_t.quantile(0.05):.3f}–{batted.contact_t.quantile(0.95):.3f} s)" if len(batted) else "—",
+         ""),
+        ("hitting point movement during one swing", "about 15 cm (one throw)",
+         f"median {_median(swung.hit_point_moved, 100, 1)} cm, max {100 * swung.hit_point_moved.max():.1f} cm"
+         if len(swung) else "—", "the drag-heavy ball leaves the fitted parabola"),
+    ]
+
+
 def paper_rows_from_results(results: pd.DataFrame) -> list[PaperRow]:
     """The paper's trial-level numbers (section 3.3) beside each group's (condition, variant, estimator)."""
     from .batting import _groups
 
-    rows = []
-    for label, part in _groups(results):
-        swung, batted = part[part.swung.astype(bool)], part[part.hit.astype(bool)]
-        contact = part[part.contact.astype(bool)] if "contact" in part else part.iloc[:0]
-        rows += [
-            PaperRow(f"success rate ({label})", "over 90 %",
-                     f"{100 * part.hit.mean():.1f} % of {len(part)} throws batted "
-                     f"({100 * len(batted) / max(len(swung), 1):.1f} % of swings)",
-                     "a batted ball: contact near the planned impact, positive impulse, swinging bat, fair exit"),
-            PaperRow(f"bat speed near the hitting point ({label})", "about 6 m/s",
-                     f"at contact {_median(contact.bat_speed_at_contact)} m/s (along the normal "
-                     f"{_median(contact.bat_normal_speed)}), peak in the swing {_median(swung.peak_bat_speed)} m/s",
-                     "medians; at contact = the bat's surface at the contact point just before it"),
-            PaperRow(f"exit speed of batted balls ({label})", "—",
-                     f"{_median(batted.exit_speed)} m/s" if len(batted) else "—", "median"),
-            PaperRow(f"swing start after first detection ({label})", "about 0.1 s",
-                     f"{_median(swung.swing_start_delay, 1000, 0)} ms", "median"),
-            PaperRow(f"time from throw to hit ({label})", "0.3–0.4 s",
-                     f"{_median(batted.contact_t, 1, 3)} s (median; 5–95 %: "
-                     f"{batted.contact_t.quantile(0.05):.3f}–{batted.contact_t.quantile(0.95):.3f} s)"
-                     if len(batted) else "—", ""),
-            PaperRow(f"hitting point movement during one swing ({label})", "about 15 cm (one throw)",
-                     f"median {_median(swung.hit_point_moved, 100, 1)} cm, max "
-                     f"{100 * swung.hit_point_moved.max():.1f} cm" if len(swung) else "—",
-                     "the drag-heavy ball leaves the fitted parabola"),
-        ]
-    return rows
+    return [PaperRow(f"{quantity} ({label})", paper, value, note)
+            for label, part in _groups(results) for quantity, paper, value, note in _paper_quantities(part)]
+
+
+ANALYSIS_VARIANT = "quintic"  # the paper's generator: its figures of the section-4 analyses go in the one table
+
+
+def paper_table(main: pd.DataFrame, comparison: list[ComparisonRow] = ()) -> PaperTable | None:
+    """The one "Paper vs batbot" table: the trial-level quantities in each main condition (reporting/studies.py
+    main_conditions: the paper's swing per estimator) and the section-4 analyses (`batbot analyze`: a model of the
+    arm, the same for every estimator; the paper's quintic's value, every generator's in the appendix)."""
+    from .studies import main_conditions
+
+    conditions = main_conditions(main)
+    if not conditions:
+        return None
+    columns = tuple(label for label, _ in conditions)
+    per = [_paper_quantities(part) for _, part in conditions]
+    rows = [PaperQuantity(q[0], q[1], tuple(p[i][2] for p in per), q[3]) for i, q in enumerate(per[0])]
+    for r in comparison:
+        value = r.values.get(ANALYSIS_VARIANT) or next((v for v in r.values.values() if v), "")
+        note = "; ".join(x for x in (r.note, f"model analysis ({ANALYSIS_VARIANT}), the same for every estimator")
+                         if x)
+        rows.append(PaperQuantity(r.quantity, r.paper, tuple(value for _ in columns), note))
+    return PaperTable(columns, tuple(rows))
 
 
 def analysis_rows(comparison: list[ComparisonRow]) -> list[PaperRow]:
@@ -235,18 +260,34 @@ def build_report(run_dirs: Path | list[Path], out: Path, figures_run: Path | Non
     elif figures_run is not None:
         notes.append(f"No logged hit was found in {figures_run} for the paper's figures (run with --log all).")
     paper_rows = paper_rows_from_results(results) if with_paper else []
+    comparisons: list[ComparisonRow] = []
     for extra in extra_dirs:
         comparison = Path(extra) / COMPARISON_FILE  # batbot analyze
         if comparison.is_file():
-            paper_rows += analysis_rows(read_comparison(comparison))
+            comparisons += read_comparison(comparison)
         for png in sorted(Path(extra).glob("*.png")):
             figures[CAPTIONS.get(png.name, png.stem.replace("_", " "))] = _copy(png, out / "figures" / png.name)
+    paper_rows += analysis_rows(comparisons)
     title = (lead.title if lead is not None and lead.title else
              REPRODUCTION_TITLE if with_paper else f"batbot: {spec.name}")
     own = results[results["run"] == results["run"].iloc[0]] if "run" in results else results
     return write_report(results, out, title, figures=figures, paper_rows=paper_rows, notes=notes,
                         question=lead.question if lead is not None else None,
-                        levels=lead.levels if lead is not None else None, paired=own)
+                        levels=lead.levels if lead is not None else None, paired=own,
+                        paper_table=paper_table(own, comparisons) if with_paper else None,
+                        runs=run_infos(run_dirs, results))
+
+
+def run_infos(run_dirs: list[Path], results: pd.DataFrame) -> list[RunInfo]:
+    """Each run's name (as load_runs put it in the `run` column), the configuration its sweep ran and its
+    report's question (its spec.json; none for a `batbot simulate` run)."""
+    names = list(pd.unique(results["run"])) if "run" in results else [Path(run_dirs[0]).name]
+    out = []
+    for name, run_dir in zip(names, run_dirs, strict=False):
+        spec = run_spec(run_dir)
+        out.append(RunInfo(str(name), spec.config if spec is not None else None,
+                           spec.report.question if spec is not None else None))
+    return out
 
 
 def _check_folder(field: str, folder: Path, needs_outputs: bool) -> None:

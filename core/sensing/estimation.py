@@ -62,6 +62,8 @@ class EstimatorConfig(Frozen):
     forgetting: float = Field(1.0, gt=0.9, le=1.0)  # RLS forgetting factor per sample (1: the paper's plain RLS)
     bias_accel_sigma: float = Field(0.5, ge=0.0, le=100.0)  # m/s² per sqrt(s): random walk of the Kalman's
     # unknown-acceleration states (Magnus from unobserved spin, drag-model error)
+    model_error: float = Field(0.0, ge=-0.5, le=0.5)  # relative error of the Kalman's ball model (`model_ball`):
+    # drag and lift coefficients x (1 + e), mass x (1 - e); 0: the simulated ball's own coefficients
 
 
 class HitPrediction(NamedTuple):
@@ -74,6 +76,7 @@ class HitPrediction(NamedTuple):
     sigma_time: float  # s
     samples: int  # measurements used
     confident: bool
+    velocity: np.ndarray | None = None  # (3,) m/s, the ball's predicted velocity at the crossing
 
 
 class GatedEstimator:
@@ -119,7 +122,7 @@ class PaperRLS(GatedEstimator):
         self._lin_p, self._lin_theta, self._lin_ss = np.zeros((2, 2)), np.zeros((2, 2)), np.zeros(2)
         self._quad_p, self._quad_theta, self._quad_ss = np.zeros((3, 3)), np.zeros((1, 3)), np.zeros(1)
         self._counts = np.zeros(2, np.int64)
-        self._phi, self._scratch, self._out = np.zeros(3), np.zeros(6), np.zeros(6)
+        self._phi, self._scratch, self._out = np.zeros(3), np.zeros(6), np.zeros(9)
         self._floor_sq = config.measurement_sigma ** 2
         self.reset()
 
@@ -160,10 +163,10 @@ class PaperRLS(GatedEstimator):
         if not paper_predict(self._lin_p, self._lin_theta, self._lin_ss, self._quad_p, self._quad_theta,
                              self._quad_ss, self._counts, self.t0, t_now, plane_x, self.SCALE, self._phi, out):
             return None  # not approaching the robot
-        py, pz, time_to_hit, sy, sz, sigma_t = out.tolist()
+        py, pz, time_to_hit, sy, sz, sigma_t = out[:6].tolist()
         confident = samples >= self.config.min_samples and max(sy, sz) <= self.config.max_sigma
         return HitPrediction(np.array([plane_x, py, pz]), time_to_hit, np.array([0.0, sy, sz]), sigma_t, samples,
-                             confident)
+                             confident, out[6:9].copy())
 
 
 START_BIAS_VAR = 3.0**2  # m^2/s^4, the first P of b: Magnus of a 25 rad/s ball at 7 m/s is ~3 m/s² (C_L ~ 0.16)
@@ -247,9 +250,22 @@ class DragKalman(GatedEstimator):
         sy, sz, sigma_t = self._sigma.tolist()
         confident = self.count >= self.config.min_samples and max(sy, sz) <= self.config.max_sigma
         return HitPrediction(np.array((plane_x, self._end[1], self._end[2])), self.t_last + elapsed - t_now,
-                             np.array([0.0, sy, sz]), sigma_t, self.count, confident)
+                             np.array([0.0, sy, sz]), sigma_t, self.count, confident, self._end[3:6].copy())
+
+
+def model_ball(config: EstimatorConfig, ball: BallConfig) -> BallConfig:
+    """The ball as the estimator models it: the simulated ball with its drag and lift coefficients x (1 + e) and its
+    mass x (1 - e), e = config.model_error (a mismatched model: at e = 0.2 the modelled drag deceleration is 1.5 x the
+    true one). The spin is never known to an estimator, whatever e, so the lift coefficient enters none: the Kalman
+    models gravity and drag only."""
+    e = config.model_error
+    if e == 0.0:
+        return ball
+    return ball.model_copy(update={"drag_coefficient": ball.drag_coefficient * (1.0 + e),
+                                   "lift_slope": ball.lift_slope * (1.0 + e), "mass": ball.mass * (1.0 - e)})
 
 
 def make_estimator(config: EstimatorConfig, ball: BallConfig) -> PaperRLS | DragKalman:
-    """The estimator `config.kind` names."""
-    return PaperRLS(config) if config.kind == "rls" else DragKalman(config, ball)
+    """The estimator `config.kind` names, with the ball as it models it (`model_ball`; the paper's RLS has no ball
+    model: a parabola fit)."""
+    return PaperRLS(config) if config.kind == "rls" else DragKalman(config, model_ball(config, ball))

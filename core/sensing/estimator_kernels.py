@@ -112,7 +112,7 @@ def _slope(theta, o, n, xs, scale):
 def paper_predict(lin_p, lin_theta, lin_ss, quad_p, quad_theta, quad_ss, counts, t0, t_now, plane_x, scale,
                   phi, out):
     """Where the fitted path crosses x = plane_x: fills out = (y, z, time to hit from t_now, sigma_y, sigma_z,
-    sigma_t); False when the fitted x does not approach the plane."""
+    sigma_t, vx, vy, vz: the fitted velocity there, m/s); False when the fitted x does not approach the plane."""
     a0, a1 = lin_theta[0, 0], lin_theta[0, 1]
     if a1 >= 0.0:
         return False
@@ -128,6 +128,7 @@ def paper_predict(lin_p, lin_theta, lin_ss, quad_p, quad_theta, quad_ss, counts,
     sz = math.sqrt(_value_variance(quad_p, quad_ss, 0, counts[1], 3, phi)
                    + (_slope(quad_theta, 0, 3, xs, scale) * sigma_t) ** 2)
     out[0], out[1], out[2], out[3], out[4], out[5] = py, pz, t_hit - t_now, sy, sz, sigma_t
+    out[6], out[7], out[8] = vx, _slope(lin_theta, 1, 2, xs, scale), _slope(quad_theta, 0, 3, xs, scale)
     return True
 
 

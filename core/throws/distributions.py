@@ -1,14 +1,50 @@
-"""How a person throws: the distributions of a throw's release, speed, aim and spin, and one throw's draws.
+"""How a person throws: the distributions of a throw's release, speed, aim and spin, and one throw's draws;
+and the breaking balls that move the true hitting point during the swing in a controlled way.
+
+Throw families (the `family` column of a throws table, `Family`):
+
+- "human": the paper's throws: no spin, or (with `spin_probability`) the light spin of a hand, 5-25 rad/s.
+- "magnus": natural breaking balls. The same spin draws, named so by `spin_family = "magnus"`, with a high
+  rate (30-60 rad/s) about backspin, topspin or sidespin. The Magnus acceleration k_lift C_L |v|² (ball.py,
+  k_lift = rho A / 2m = 0.40 1/m for the 9.5 g, 4.5 cm ball) has C_L = r |w| / |v| capped at lift_max = 0.35:
+  at 7 m/s the cap is reached from 54 rad/s, so the light ball carries at most about 7 m/s² of lift, which
+  moves the hitting point about a t_b² / 2 = 18 cm during a 0.23 s swing (10 cm at 30 rad/s).
+- "late_break": a MODEL of a gust or a knuckle-like deflection: a constant extra acceleration b that switches
+  on at a chosen time (ball.LateBreak, part of the true physics: the truth flight and the simulated ball both
+  apply it; the estimators do not know it). A late-break throw has no spin (a knuckle ball's; its deflection
+  is the break's alone). It is set by what a user controls:
+
+  - `break_shift` d (m): the true shift of the hitting point during the swing (below);
+  - `break_onset` delta (s): the onset relative to the nominal swing start t_s = t_c - t_b (t_c the true
+    crossing time, t_b = `swing_time`, 0.23 s); the break switches on at max(0, t_s + delta) after release;
+  - the direction, one of `break_directions` with a random sign: "vertical" (world z), "along_bat" (the bat's
+    axis at the nominal hitting posture, `bat_axis`, projected onto the hitting plane x = const) and
+    "across_bat" (perpendicular to it in that plane: e_x x along_bat). `bat_axis` is a config vector so that
+    the throws need no robot model; its default is the axis Robot.bat_axis gives at the paper's nominal
+    posture (hitting point [0.33, -0.955, -0.10] m, q2 = 1.35 rad, design_swing's branch), which a test checks.
+
+  Without drag, a predictor that starts from the true state at t_s and knows no break misses the crossing by
+  b (t_b - max(delta, 0))² / 2 (ballistic superposition: the break's displacement over the time it acts
+  after t_s), so b = 2 d / (t_b - max(delta, 0))² along the direction. The predicted point then moves at
+  b (t_c - t) at time t once the break is on: a shift d with onset at or before the swing start moves the
+  predicted hitting point at up to 2 d / t_b (3.5 m/s for 40 cm; the paper tracked 2 m/s), a later onset at
+  up to 2 d / (t_b - delta). With drag that is not exact: the aiming (aiming.py) scales b on the true flight
+  until the recorded shift matches d within SHIFT_TOLERANCE.
+
+Every throw records its true shift during the swing (aiming.py `swing_shift`): the true crossing of the
+hitting plane minus the crossing predicted from the true state at the nominal swing start by gravity and
+drag alone (neither Magnus nor the break).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from enum import StrEnum
 from typing import Literal
 
 import numpy as np
-from pydantic import Field, model_validator
+from pydantic import Field, model_serializer, model_validator
 from scipy.special import ndtr, ndtri
 
 from ..validation import Frozen
@@ -16,6 +52,9 @@ from ..validation import Frozen
 MIN_RELEASE_X = 0.4  # m: a release point must lie in front of the hitting plane (x = 0.33 m)
 
 DRAWS_PER_THROW = 14  # uniforms per throw, see draw
+BREAK_DRAWS = 5  # uniforms per throw for the late break, taken from the same generator after the first 14
+MIN_BREAK_TIME = 0.05  # s: a late break acts at least this long before the nominal crossing
+NOMINAL_BAT_AXIS = (-0.0239, -0.9157, -0.4011)  # the bat's axis at the paper's nominal hitting posture (module doc)
 
 # ----------------------------------------------------------------------------------------------- config
 
@@ -66,6 +105,15 @@ class Uniform(Frozen):
 
 
 SpinAxis = Literal["backspin", "topspin", "sidespin", "random"]
+BreakDirection = Literal["vertical", "along_bat", "across_bat"]
+
+
+class Family(StrEnum):
+    """The kind of a throw (module docstring)."""
+
+    HUMAN = "human"
+    MAGNUS = "magnus"
+    LATE_BREAK = "late_break"
 
 
 class ThrowConfig(Frozen):
@@ -89,6 +137,15 @@ class ThrowConfig(Frozen):
     # axis of a spinning throw, chosen uniformly from this list (repeat an entry to weight it):
     # backspin +y (lifts a ball flying along -x), topspin -y, sidespin ±z (random sign), random: uniform on the sphere
     spin_axes: tuple[SpinAxis, ...] = Field(("backspin", "topspin", "sidespin"), min_length=1)
+    # breaking balls (module docstring); the defaults draw none, and every throw of an older config is the same
+    spin_family: Literal["human", "magnus"] = "human"  # the family of a spinning throw without a late break
+    swing_time: float = Field(0.23, gt=0.05, le=1.0)  # s, t_b: the nominal swing start is the true crossing less this
+    break_probability: float = Field(0.0, ge=0.0, le=1.0)  # share of throws that break late (they have no spin)
+    break_shift: Uniform = Uniform(lo=0.0, hi=0.0)  # m, the true shift of the hitting point during the swing
+    break_onset: Uniform = Uniform(lo=0.0, hi=0.0)  # s, onset of the break after the nominal swing start (< 0: before)
+    # direction of a late break, chosen uniformly from this list (repeat an entry to weight it), random sign
+    break_directions: tuple[BreakDirection, ...] = Field(("vertical", "along_bat", "across_bat"), min_length=1)
+    bat_axis: tuple[float, float, float] = NOMINAL_BAT_AXIS  # the bat's axis at the nominal posture (world, any norm)
 
     @model_validator(mode="after")
     def _consistent(self) -> ThrowConfig:
@@ -100,6 +157,16 @@ class ThrowConfig(Frozen):
         if self.release_x.lo <= floor or self.release_x.hi > 20.0:
             raise ValueError(f"release_x draws span {self.release_x.lo:g}-{self.release_x.hi:g} m (mean ± clip·sd); "
                              f"they must stay within {floor:g}-20 m (0.2 m in front of the hitting plane)")
+        if not 0.0 <= self.break_shift.lo <= self.break_shift.hi <= 0.5:
+            raise ValueError(f"break_shift must stay within 0-0.5 m (got {self.break_shift.lo}-{self.break_shift.hi})")
+        latest = self.swing_time - MIN_BREAK_TIME
+        if not -1.0 <= self.break_onset.lo <= self.break_onset.hi <= latest:
+            raise ValueError(f"break_onset must stay within -1 to {latest:g} s of the nominal swing start (the break "
+                             f"acts at least {MIN_BREAK_TIME:g} s before the crossing; got "
+                             f"{self.break_onset.lo}-{self.break_onset.hi})")
+        if math.hypot(self.bat_axis[1], self.bat_axis[2]) < 0.1 * math.hypot(*self.bat_axis):
+            raise ValueError(f"bat_axis {list(self.bat_axis)} lies (nearly) along x: it has no direction in the "
+                             "hitting plane")
         for name in ("release_y", "release_z", "target_y", "target_z"):
             dist: Normal = getattr(self, name)
             if dist.lo < -20.0 or dist.hi > 20.0:
@@ -112,6 +179,30 @@ class ThrowConfig(Frozen):
 # ----------------------------------------------------------------------------------------------- drawing
 
 
+    @model_serializer(mode="wrap")
+    def _without_unset_breaks(self, handler):
+        """The breaking-ball fields are left out of a dump while they keep their defaults: a config without
+        breaking balls dumps, hashes and names its throw sets and trials exactly as before they existed."""
+        data = handler(self)
+        for name in _BREAK_FIELDS:
+            if getattr(self, name) == _BREAK_DEFAULTS[name]:
+                data.pop(name, None)
+        return data
+
+    def break_direction(self, name: str) -> np.ndarray:
+        """The unit vector (world, in the hitting plane or along z) of a named late-break direction."""
+        if name == "vertical":
+            return np.array([0.0, 0.0, 1.0])
+        along = np.array([0.0, self.bat_axis[1], self.bat_axis[2]])
+        along /= np.linalg.norm(along)
+        return along if name == "along_bat" else np.array([0.0, -along[2], along[1]])  # e_x x along
+
+
+_BREAK_FIELDS = ("spin_family", "swing_time", "break_probability", "break_shift", "break_onset", "break_directions",
+                 "bat_axis")
+_BREAK_DEFAULTS = {name: ThrowConfig.model_fields[name].default for name in _BREAK_FIELDS}
+
+
 @dataclass(frozen=True)
 class _Draw:
     release: np.ndarray  # m
@@ -119,6 +210,11 @@ class _Draw:
     target: np.ndarray  # m, (y, z) on the hitting plane
     deflection: np.ndarray  # rad, (elevation, azimuth) scatter
     spin: np.ndarray  # rad/s
+    family: Family = Family.HUMAN
+    break_shift: float = 0.0  # m, the wanted true shift of a late break
+    break_onset: float = 0.0  # s after the nominal swing start
+    break_direction: np.ndarray | None = None  # unit vector (with its sign) of a late break; None: no late break
+    break_direction_name: str = ""
 
 
 def _spin_axis(name: str, u_sign: float, u_a: float, u_b: float) -> np.ndarray:
@@ -136,13 +232,23 @@ def _spin_axis(name: str, u_sign: float, u_a: float, u_b: float) -> np.ndarray:
 def draw(config: ThrowConfig, u: np.ndarray) -> _Draw:
     """One throw from DRAWS_PER_THROW uniforms, each with a fixed role (so streams never shift):
     0-2 release x, y, z; 3 speed; 4-5 target y, z; 6-7 direction scatter; 8 spin or not; 9 spin rate;
-    10 spin axis; 11 sidespin sign; 12-13 random axis."""
+    10 spin axis; 11 sidespin sign; 12-13 random axis; then, if `u` has them, BREAK_DRAWS more for the late
+    break: 14 late break or not; 15 its shift; 16 its onset; 17 its direction; 18 its sign. A late-break throw
+    has no spin; with break_probability 0 (the default) the first 14 decide everything, as before."""
     release = np.array([config.release_x.draw(u[0]), config.release_y.draw(u[1]), config.release_z.draw(u[2])])
     target = np.array([config.target_y.draw(u[4]), config.target_z.draw(u[5])])
     scatter = Normal(mean=0.0, sd=math.radians(config.direction_sd))
     deflection = np.array([scatter.draw(u[6]), scatter.draw(u[7])])
+    speed = config.speed.draw(u[3])
+    if len(u) >= DRAWS_PER_THROW + BREAK_DRAWS and u[14] < config.break_probability:
+        names = config.break_directions
+        name = names[min(int(u[17] * len(names)), len(names) - 1)]
+        direction = config.break_direction(name) * (1.0 if u[18] < 0.5 else -1.0)
+        return _Draw(release, speed, target, deflection, np.zeros(3), Family.LATE_BREAK,
+                     config.break_shift.draw(u[15]), config.break_onset.draw(u[16]), direction, name)
     spin = np.zeros(3)
     if u[8] < config.spin_probability:
         axis = config.spin_axes[min(int(u[10] * len(config.spin_axes)), len(config.spin_axes) - 1)]
         spin = config.spin_rate.draw(u[9]) * _spin_axis(axis, u[11], u[12], u[13])
-    return _Draw(release, config.speed.draw(u[3]), target, deflection, spin)
+    family = Family(config.spin_family) if spin.any() else Family.HUMAN
+    return _Draw(release, speed, target, deflection, spin, family)

@@ -44,6 +44,16 @@ SCHEMA: dict[str, tuple[str, str, str]] = {
     "cross_vx": ("float64", "m/s", "truth: ball velocity x at the crossing"),
     "cross_vy": ("float64", "m/s", "truth: ball velocity y at the crossing"),
     "cross_vz": ("float64", "m/s", "truth: ball velocity z at the crossing"),
+    "family": ("object", "-", "kind of throw: human, magnus (high spin) or late_break (distributions.py)"),
+    "break_direction": ("object", "-", "named direction of a late break: vertical, along_bat, across_bat; none"),
+    "break_ax": ("float64", "m/s^2", "late break: extra constant acceleration x, world frame (0: none)"),
+    "break_ay": ("float64", "m/s^2", "late break: extra constant acceleration y (0: none)"),
+    "break_az": ("float64", "m/s^2", "late break: extra constant acceleration z (0: none)"),
+    "break_onset": ("float64", "s", "late break: time from release it switches on (inf: never)"),
+    "shift_y": ("float64", "m", "truth: crossing y less the one predicted from the true state at the nominal swing "
+                "start (crossing time - swing_time) by gravity and drag alone"),
+    "shift_z": ("float64", "m", "truth: crossing z less the predicted one (see shift_y)"),
+    "true_shift": ("float64", "m", "truth: shift of the hitting point during the swing, |(shift_y, shift_z)|"),
     "ball_mass": ("float64", "kg", "BallConfig.mass used for the truth"),
     "ball_radius": ("float64", "m", "BallConfig.radius used for the truth"),
     "drag_coefficient": ("float64", "-", "BallConfig.drag_coefficient used for the truth"),
@@ -61,7 +71,13 @@ GROUPS = {
     "crossing": ("cross_t", "cross_x", "cross_y", "cross_z", "cross_vx", "cross_vy", "cross_vz"),
     "ball": ("ball_mass", "ball_radius", "drag_coefficient", "lift_slope", "lift_max", "air_density", "drag",
              "magnus"),
+    "break": ("break_ax", "break_ay", "break_az", "break_onset"),  # absent: no late break
+    "shift": ("shift_y", "shift_z", "true_shift"),  # absent: unknown (with_crossings computes them)
 }
+# the allowed values of the text columns (each optional: absent, a throw's family is unknown)
+CHOICES = {"family": ("human", "magnus", "late_break"),
+           "break_direction": ("none", "vertical", "along_bat", "across_bat")}
+INFINITE_OK = ("break_onset",)  # +inf allowed: a break that never switches on
 BALL_FIELDS = {"ball_mass": "mass", "ball_radius": "radius", "drag_coefficient": "drag_coefficient",
                 "lift_slope": "lift_slope", "lift_max": "lift_max", "air_density": "air_density", "drag": "drag",
                 "magnus": "magnus"}
@@ -103,6 +119,9 @@ RULES: dict[str, _Rule] = {
     "target_y": _SPAN, "target_z": _SPAN,
     "cross_t": _Rule(0.0, 60.0, lo_open=True), "cross_x": _Rule(-2.0, 2.0), "cross_y": _SPAN, "cross_z": _SPAN,
     "cross_vx": _Rule(-100.0, 100.0), "cross_vy": _Rule(-100.0, 100.0), "cross_vz": _Rule(-100.0, 100.0),
+    "break_ax": _Rule(-1000.0, 1000.0), "break_ay": _Rule(-1000.0, 1000.0), "break_az": _Rule(-1000.0, 1000.0),
+    "break_onset": _Rule(0.0, 60.0, note=", or inf for none"), "shift_y": _SPAN, "shift_z": _SPAN,
+    "true_shift": _Rule(0.0, 40.0),
     # the bounds of BallConfig
     "ball_mass": _Rule(1e-4, 1.0, lo_open=True), "ball_radius": _Rule(0.005, 0.2, lo_open=True),
     "drag_coefficient": _Rule(0.0, 2.0), "lift_slope": _Rule(0.0, 3.0), "lift_max": _Rule(0.0, 1.0),
@@ -248,6 +267,8 @@ def _numeric_problem(col: str, raw: pd.Series) -> tuple[int, str, pd.Series | No
     boolean = _boolean_cells(raw) & ~empty
     not_number = (np.isnan(x) & ~empty) | boolean
     non_finite = ~np.isfinite(x) & ~empty & ~not_number
+    if col in INFINITE_OK:
+        non_finite &= x != np.inf
     integral = SCHEMA[col][0] == "int64"
     not_int = np.zeros(len(x), bool)
     if integral:
@@ -283,6 +304,11 @@ def _check_cells(name: str, df: pd.DataFrame) -> pd.DataFrame:
             values, bad = _bool_column(df[col])
             i = int(np.argmax(bad)) if bad.any() else len(df)
             msg = f"{_show(df[col].iloc[i])} is not a boolean (true or false)" if i < len(df) else ""
+        elif col in CHOICES:
+            values, allowed = df[col], CHOICES[col]
+            bad = ~values.map(lambda v, allowed=allowed: isinstance(v, str) and v in allowed).to_numpy(bool)
+            i = int(np.argmax(bad)) if bad.any() else len(df)
+            msg = (f"{_show(values.iloc[i])} is not one of {', '.join(CHOICES[col])}" if i < len(df) else "")
         else:
             i, msg, values = _numeric_problem(col, df[col])
         if i < len(df) and (first is None or (i, order) < first[:2]):
@@ -315,6 +341,13 @@ def _check_relations(name: str, df: pd.DataFrame) -> None:
             i = int(np.argmax(behind))
             raise InputError(f"{name}: row {i + 1}, column cross_x", f"{_show(df['cross_x'].iloc[i])} m must be "
                              f"below release_x = {_show(df['release_x'].iloc[i])} m (the plane lies ahead of the ball)")
+    if "true_shift" in df:
+        norm = np.hypot(df["shift_y"].to_numpy(float), df["shift_z"].to_numpy(float))
+        off = np.abs(df["true_shift"].to_numpy(float) - norm) > 1e-9 * np.maximum(1.0, norm)
+        if off.any():
+            i = int(np.argmax(off))
+            raise InputError(f"{name}: row {i + 1}, column true_shift", f"{_show(df['true_shift'].iloc[i])} m "
+                             f"differs from |(shift_y, shift_z)| = {_show(norm[i])} m")
     dup = df["throw_id"].duplicated().to_numpy()
     if dup.any():
         i = int(np.argmax(dup))
@@ -361,8 +394,10 @@ def throw_records(df: pd.DataFrame) -> list[dict]:
 
 
 def read_throws(path: str | Path) -> pd.DataFrame:
-    """Read and validate a throws file (.parquet or .csv, SCHEMA's columns; the target, crossing and
-    ball columns may be absent: see with_crossings). A Parquet file's attrs (throw config, ball,
+    """Read and validate a throws file (.parquet or .csv, SCHEMA's columns; the target, crossing,
+    ball, family, break and shift columns may be absent: see with_crossings; a file written before breaking
+    balls has no break (trial.Throw.from_row: none) and an unknown shift (nan) until with_crossings computes it).
+    A Parquet file's attrs (throw config, ball,
     seed) come back as the frame's attrs. Every problem is one InputError line naming the
     file, the row and the column, the value and what is allowed."""
     path = Path(path)

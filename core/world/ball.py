@@ -19,6 +19,17 @@ parabola (the paper's hitting point moved ~15 cm during one swing). Defaults, wi
 
 `ForceModel.accel` is the single force law: the truth integration here, the simulator (as external
 forces in PyBullet) and the drag-aware Kalman filter all call it.
+
+A throw may add a late break (`LateBreak`, core/throws/distributions.py): a model, not a measured force, of a
+gust or a knuckle-like deflection, as one constant acceleration b (m/s²) that switches on at a time t_on
+(s after release) and stays on:
+
+    a(t) = accel(v, w) + b [t >= t_on]
+
+It is part of the throw's true physics, not of the ball: `fly` takes it (integrated in two pieces, before and
+after t_on, so the solver never steps across the switch) and the simulator applies it as an external force
+with the exact impulse of the step that straddles t_on; both evaluate kernels.late_break_acceleration. The
+estimators build their own ForceModel from the BallConfig and never see it.
 """
 
 from __future__ import annotations
@@ -30,7 +41,7 @@ import numpy as np
 from pydantic import Field
 
 from ..validation import Frozen
-from .kernels import ball_acceleration
+from .kernels import ball_acceleration, late_break_acceleration
 
 GRAVITY = 9.81  # m/s²
 
@@ -86,6 +97,54 @@ class ForceModel:
 
 
 @dataclass(frozen=True)
+class LateBreak:
+    """A throw's late break: the constant acceleration `accel` (m/s², world) on from `onset` s after release (see
+    the module docstring; a model of a gust or a knuckle-like deflection)."""
+
+    accel: tuple[float, float, float]  # m/s²
+    onset: float  # s after release
+
+    @property
+    def active(self) -> bool:
+        """It acts at all: a nonzero acceleration that switches on at a finite time."""
+        return any(a != 0.0 for a in self.accel) and math.isfinite(self.onset)
+
+    @classmethod
+    def of_row(cls, row) -> LateBreak | None:
+        """The late break of a throws-table row (a dict or a namedtuple; columns break_ax, break_ay, break_az m/s²,
+        break_onset s), None if it has none or the row has no break columns (a file written before breaks)."""
+        get = row.get if isinstance(row, dict) else lambda k, default=None: getattr(row, k, default)
+        if get("break_ax") is None:
+            return None
+        late_break = cls((float(get("break_ax")), float(get("break_ay")), float(get("break_az"))),
+                         float(get("break_onset")))
+        return late_break if late_break.active else None
+
+    def mean_acceleration(self, t0: float, t1: float) -> tuple[float, float, float]:
+        """The break's acceleration (m/s²) averaged over [t0, t1] s (t1 = t0: at t0): late_break_acceleration."""
+        return late_break_acceleration(float(self.onset), *map(float, self.accel), float(t0), float(t1))
+
+
+class _Joined:
+    """Two OdeSolutions joined at time `at` (s): the first before it, the second from it on."""
+
+    def __init__(self, first, second, at: float):
+        self.first, self.second, self.at = first, second, at
+
+    def __call__(self, t):
+        if np.ndim(t) == 0:
+            return (self.first if t < self.at else self.second)(t)
+        t = np.asarray(t, float)
+        early = t < self.at
+        out = np.empty((6, t.size))
+        if early.any():
+            out[:, early] = self.first(t[early])
+        if not early.all():
+            out[:, ~early] = self.second(t[~early])
+        return out
+
+
+@dataclass(frozen=True)
 class Flight:
     """A ball's true flight from release (t = 0): dense states from scipy's solve_ivp."""
 
@@ -102,11 +161,14 @@ class Flight:
         return self.state(t)[0]
 
 
-def fly(p0, v0, spin, forces: ForceModel, duration: float = 1.0) -> Flight:
-    """Integrate the flight from release state (p0 m, v0 m/s, spin rad/s) for `duration` s.
+def fly(p0, v0, spin, forces: ForceModel, duration: float = 1.0, late_break: LateBreak | None = None) -> Flight:
+    """Integrate the flight from release state (p0 m, v0 m/s, spin rad/s) for `duration` s, with the throw's
+    `late_break` if it has one.
 
     solve_ivp (DOP853, rtol 1e-10) with dense output; for gravity alone the result is the parabola
-    to ~1e-9 m."""
+    to ~1e-9 m. A late break that switches on within the flight splits it at its onset: the solver integrates
+    the flight before it and the flight after it, each with a smooth right-hand side. A throw without a break
+    takes exactly the same path as before breaks existed."""
     from scipy.integrate import solve_ivp  # (here: the trial's processes never integrate, and it costs 0.25 s)
 
     w = np.asarray(spin, float)
@@ -115,11 +177,29 @@ def fly(p0, v0, spin, forces: ForceModel, duration: float = 1.0) -> Flight:
     def rhs(_t, y):
         return (y[3], y[4], y[5], *forces.accel(y[3], y[4], y[5], wx, wy, wz))
 
+    def solve(f, t0: float, y0: np.ndarray):
+        sol = solve_ivp(f, (t0, duration), y0, method="DOP853", rtol=1e-10, atol=1e-12, dense_output=True)
+        if not sol.success:  # pragma: no cover - only for absurd inputs
+            raise RuntimeError(f"ball flight integration failed: {sol.message}")
+        return sol
+
     y0 = np.concatenate((np.asarray(p0, float), np.asarray(v0, float)))
-    sol = solve_ivp(rhs, (0.0, duration), y0, method="DOP853", rtol=1e-10, atol=1e-12, dense_output=True)
-    if not sol.success:  # pragma: no cover - only for absurd inputs
-        raise RuntimeError(f"ball flight integration failed: {sol.message}")
-    return Flight(sol.sol, duration, w)
+    if late_break is None or not late_break.active or late_break.onset >= duration:
+        return Flight(solve(rhs, 0.0, y0).sol, duration, w)
+
+    def broken(t, y):
+        ax, ay, az = forces.accel(y[3], y[4], y[5], wx, wy, wz)
+        bx, by, bz = late_break.mean_acceleration(t, t)
+        return (y[3], y[4], y[5], ax + bx, ay + by, az + bz)
+
+    onset = float(late_break.onset)
+    if onset <= 0.0:
+        return Flight(solve(broken, 0.0, y0).sol, duration, w)
+    first = solve_ivp(rhs, (0.0, onset), y0, method="DOP853", rtol=1e-10, atol=1e-12, dense_output=True)
+    if not first.success:  # pragma: no cover - only for absurd inputs
+        raise RuntimeError(f"ball flight integration failed: {first.message}")
+    second = solve(broken, onset, first.y[:, -1])
+    return Flight(_Joined(first.sol, second.sol, onset), duration, w)
 
 
 def plane_crossing(flight: Flight, x_plane: float) -> tuple[float, np.ndarray, np.ndarray] | None:

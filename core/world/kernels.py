@@ -118,3 +118,26 @@ def air_force(k_drag, k_lift, radius, lift_slope, lift_max, mass, gravity, vx, v
     (ball_acceleration), less gravity (m/s^2, which PyBullet applies itself)."""
     ax, ay, az = ball_acceleration(k_drag, k_lift, radius, lift_slope, lift_max, gravity, vx, vy, vz, wx, wy, wz)
     return mass * ax, mass * ay, mass * (az + gravity)
+
+
+@njit(cache=True)
+def late_break_acceleration(onset, bx, by, bz, t0, t1):
+    """THE late break's term of the force law (ball.LateBreak; the throws' flight and the simulated ball both run
+    it): the extra constant acceleration (bx, by, bz) m/s^2 switched on at `onset` s after release, averaged over the
+    interval [t0, t1] s (t1 = t0: its value at t0, on from t0 >= onset). The mean over a physics step is the share of
+    the step after the onset times the acceleration, so a step that straddles the onset gets the exact impulse."""
+    if t1 <= t0:
+        share = 1.0 if t0 >= onset else 0.0
+    else:
+        share = min(max((t1 - onset) / (t1 - t0), 0.0), 1.0)
+    return share * bx, share * by, share * bz
+
+
+@njit(cache=True)
+def air_force_with_break(k_drag, k_lift, radius, lift_slope, lift_max, mass, gravity, vx, vy, vz, wx, wy, wz,
+                         onset, bx, by, bz, t0, t1):
+    """air_force plus the mass times the late break's mean acceleration over the step [t0, t1] s
+    (late_break_acceleration): the force (N, world) on a ball whose throw breaks late."""
+    fx, fy, fz = air_force(k_drag, k_lift, radius, lift_slope, lift_max, mass, gravity, vx, vy, vz, wx, wy, wz)
+    ex, ey, ez = late_break_acceleration(onset, bx, by, bz, t0, t1)
+    return fx + mass * ex, fy + mass * ey, fz + mass * ez

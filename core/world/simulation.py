@@ -6,6 +6,10 @@
   profile's torques.
 - Drag and Magnus act on the ball as an external force every substep, from the same force law as
   the throw generator (ball.ForceModel.accel), so the simulated flight matches the truth flight.
+  A throw's late break (ball.LateBreak, given to `reset`) adds to that force the mass times its
+  acceleration averaged over the substep (kernels.late_break_acceleration, the term `fly` integrates):
+  zero before the onset, the whole acceleration after it, and the share after the onset in the one
+  substep that straddles it (the exact impulse). World time is time since `reset`, i.e. since release.
 - Armature (rotor inertia): PyBullet's bodies carry only the link inertias, so the simulator applies
   each rotor's reaction torque -I_a qdd* itself, with qdd* the acceleration of the rotor-loaded arm
   from Pinocchio's ABA at the current state and torque. PyBullet's rigid arm then accelerates exactly
@@ -40,8 +44,8 @@ import pinocchio as pin
 from pydantic import Field, field_validator
 
 from ..validation import Frozen, finite_vector
-from .ball import GRAVITY, BallConfig, ForceModel
-from .kernels import air_force, minus_rotor_share, pd_law
+from .ball import GRAVITY, BallConfig, ForceModel, LateBreak
+from .kernels import air_force, air_force_with_break, minus_rotor_share, pd_law
 from .quiet_pybullet import pybullet as p
 from .robot import URDF_PATH, Robot
 from .robot_urdf import BAT_LINK
@@ -176,14 +180,19 @@ class BatWorld:
         self.close()
 
     # ---- state ----------------------------------------------------------------------------------
-    def reset(self, q: np.ndarray, ball_p: np.ndarray, ball_v: np.ndarray, spin: np.ndarray) -> None:
-        """Arm at rest at q; ball at ball_p (m) with velocity ball_v (m/s) and spin (rad/s)."""
+    def reset(self, q: np.ndarray, ball_p: np.ndarray, ball_v: np.ndarray, spin: np.ndarray,
+              late_break: LateBreak | None = None) -> None:
+        """Arm at rest at q; ball at ball_p (m) with velocity ball_v (m/s) and spin (rad/s), released now (time 0),
+        with the throw's `late_break` (None: the throw has none)."""
         c = self.client
         for j in self.joints:
             p.resetJointState(self.body, j, float(q[j]), 0.0, physicsClientId=c)
         p.resetBasePositionAndOrientation(self.ball, list(map(float, ball_p)), [0, 0, 0, 1], physicsClientId=c)
         p.resetBaseVelocity(self.ball, list(map(float, ball_v)), list(map(float, spin)), physicsClientId=c)
         self._spin = tuple(map(float, spin))  # rad/s, constant: Magnus needs it every substep
+        self._break = None  # (onset s, bx, by, bz m/s²) of an active late break
+        if late_break is not None and late_break.active:
+            self._break = (float(late_break.onset), *map(float, late_break.accel))
         self.contact_seen = False  # any bat-ball contact point reported (for the tunnelling guard)
         self.contacts: list[ContactEpisode] = []
         self.time = 0.0  # s since reset, at the end of the last step
@@ -310,9 +319,14 @@ class BatWorld:
         return self.advance()
 
     def _apply_air_forces(self) -> None:
-        """Drag and Magnus on the ball (its state as read at the end of the last substep)."""
+        """Drag and Magnus, and a late break, on the ball (its state as read at the end of the last substep)."""
         # the force law's acceleration (ForceModel.accel, compiled) times the mass, less gravity, which PyBullet applies
-        force = air_force(*self._air, *self._ball_vel, *self._spin)
+        if self._break is None:
+            force = air_force(*self._air, *self._ball_vel, *self._spin)
+        else:  # with the late break's mean acceleration over this substep (it starts at self.time)
+            t0 = self.time
+            force = air_force_with_break(*self._air, *self._ball_vel, *self._spin, *self._break, t0,
+                                         (self._steps + 1) * self.dt / self._substeps)
         p.applyExternalForce(self.ball, -1, force, self._ball_pos, p.WORLD_FRAME, physicsClientId=self.client)
 
     def bat_distance(self, ball_p: np.ndarray) -> tuple[float, float]:

@@ -58,10 +58,13 @@ class Resolution:
 
 
 def planner_for(robot: Robot, planner_config: PlannerConfig, variant: str | None) -> HybridPlanner:
+    """The analyses' planner: `planner_config` (with `variant` when given) under start_policy "wait"."""
     if variant is not None and variant not in VARIANTS:
         raise InputError("variant", f"{variant!r} is not allowed; use {' or '.join(VARIANTS)}")
-    config = planner_config if variant is None else planner_config.model_copy(update={"variant": variant})
-    return HybridPlanner(robot, config)
+    # The analyses map the planner's own limits (the zone's edges, how far a moving point can be followed): under
+    # start_policy "wait" it refuses a point beyond them, where "commit" would clamp it and hide the edge.
+    update = {"start_policy": "wait"} if variant is None else {"start_policy": "wait", "variant": variant}
+    return HybridPlanner(robot, planner_config.model_copy(update=update))
 
 
 def elbow_for_plane(robot: Robot, planner: HybridPlanner, x: float) -> np.ndarray:
@@ -115,6 +118,9 @@ class Verdict:
     5 ms, and can miss the narrow torque peaks of a jerk-limited plan)."""
 
     def __init__(self, planner: HybridPlanner):
+        if planner.config.start_policy != "wait":
+            raise ValueError(f"the strike zone's verdict needs a planner that refuses a point beyond its limits "
+                             f"(start_policy wait, as planner_for builds), not {planner.config.start_policy!r}")
         self.planner = planner
         self.checker = DynamicsChecker(planner.robot, planner.config.limit_fraction)
         self.times = np.arange(swing_duration_ticks(planner.t_b) + 1) * TICK

@@ -107,7 +107,7 @@ class VisionConfig(Frozen):
     image_size: int = Field(128, ge=16, le=1024)  # px, square image (the CPV chip: 128x128)
     fov_deg: float = Field(16.0, gt=0.5, lt=120.0)  # deg, full field of view across the image
     bit_depth: int = Field(8, ge=1, le=8)  # bits per pixel (images are uint8)
-    frame_rate_hz: float = Field(1000.0, ge=50.0, le=20000.0)  # Hz; one tick() per frame
+    frame_rate_hz: float = Field(1000.0, ge=20.0, le=20000.0)  # Hz; one tick() per frame
     ball_radius: float = Field(0.045, gt=0.001, le=0.5)  # m: must match BallConfig.radius
     # Imaging: a white ball on a dark background. Grey levels of `bit_depth`.
     background_level: float = Field(30.0, ge=0.0)  # grey level
