@@ -171,3 +171,42 @@ def test_the_report_holds_the_studies_it_finds_and_only_those(tmp_path):
     assert order == sorted(order)
     assert "target ≥ 97 %" in text and "McNemar" in text
     assert (tmp_path / "breaking_shift.png").is_file() and (tmp_path / "replan_period.png").is_file()
+
+
+def test_a_field_zipped_with_the_level_does_not_break_the_pairing():
+    """The re-plan period's frame rate varies with it (one zipped grid key): the pairs are the same throws at two
+    periods, not none (the frame-rate column would split every pair if it were a key)."""
+    df = level_rows(REPLAN, [0.001, 0.005], [0.9, 0.6])
+    df["cond.vision.frame_rate_hz"] = np.where(df[REPLAN] == 0.001, 1000.0, 200.0)
+    assert studies.moves_with(df, REPLAN, "cond.vision.frame_rate_hz")
+    assert "cond.vision.frame_rate_hz" not in studies.pair_keys(df, REPLAN)
+    study = studies.level_study(df, REPLAN)
+    rls = df[df.estimator == "rls"]
+    slow, fast = (rls[rls[REPLAN] == v].set_index("throw_id").hit for v in (0.005, 0.001))
+    t = next(t for t in study.tests if t.stratum == {"estimator": "rls"})
+    assert t.n == 150 and (t.b01, t.b10) == (int((slow & ~fast).sum()), int((~slow & fast).sum()))
+    df["cond.other"] = np.arange(len(df)) % 2  # a field that varies within a level is a key
+    assert not studies.moves_with(df, REPLAN, "cond.other")
+
+
+def test_ht_rows_equal_to_hybrids_are_counted_column_for_column():
+    df = breaking_rows(n=40)
+    df["hit_point_moved"] = 0.01
+    hybrid = df[df[MODE] == "hybrid"]
+    ht = df.index[df[MODE] == "ht"]
+    df.loc[ht, ["hit", "outcome", "peak_tau_ratio_j1"]] = hybrid[["hit", "outcome", "peak_tau_ratio_j1"]].to_numpy()
+    others = [f"peak_tau_ratio_j{j}" for j in (2, 3, 4)]
+    df.loc[ht, others] = hybrid[others].to_numpy()
+    changed = df.index[(df[MODE] == "ht") & (df.variant == "septic") & (df.throw_id < 5)]
+    df.loc[changed, "peak_tau_ratio_j2"] += 1e-12  # one float apart, the outcome the same
+    same = {s.variant: s for s in studies.same_as_hybrid(df, "ht")}
+    assert (same["quintic"].pairs, same["quintic"].identical, same["quintic"].same_outcome) == (80, 80, 80)
+    assert (same["septic"].identical, same["septic"].same_outcome) == (80 - 2 * 5, 80)
+
+
+def test_a_target_not_met_says_what_bounds_it():
+    df = level_rows(START, ["commit", "wait"], [0.9, 0.8])
+    target = studies.start_policy_study(df).target
+    rls = df[df.estimator == "rls"]
+    wait = rls[rls[START] == "wait"].hit.mean()
+    assert not target.met and f"no policy can gain more than {100 * (1 - wait):.1f} pp" in target.text()

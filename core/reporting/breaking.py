@@ -36,12 +36,13 @@ def _pct(value: float) -> str:
     return "—" if not math.isfinite(value) else f"{100 * value:.1f} %"
 
 
-def tests_table(rep, tests: list[PairedTest], a_name: str, b_name: str) -> None:
-    rows = [[studies.stratum_text(t.stratum), t.n, _pct(t.rate_a), _pct(t.rate_b), t.b01, t.b10,
-             f"{100 * t.diff:+.1f} [{100 * t.ci_lo:+.1f}, {100 * t.ci_hi:+.1f}]" if t.n else "—",
+def tests_table(rep, tests: list[PairedTest], a_name: str, b_name: str, level: str | None = None) -> None:
+    """Paired tests, one row each; with `level` (a field's name) each row names the level it compares."""
+    rows = [[studies.stratum_text(t.stratum), *([t.b] if level else []), t.n, _pct(t.rate_a), _pct(t.rate_b), t.b01,
+             t.b10, f"{100 * t.diff:+.1f} [{100 * t.ci_lo:+.1f}, {100 * t.ci_hi:+.1f}]" if t.n else "—",
              "<0.001" if t.p_value < 0.001 else f"{t.p_value:.3f}"] for t in tests]
-    rep.table(["Stratum", "Pairs", a_name, b_name, f"{b_name} batted, {a_name} not", f"{a_name} batted, {b_name} not",
-               f"{b_name} − {a_name} (pp) [95 % CI]", "McNemar p (exact)"], rows)
+    rep.table(["Stratum", *([level] if level else []), "Pairs", a_name, b_name, f"{b_name} batted, {a_name} not",
+               f"{a_name} batted, {b_name} not", f"{b_name} − {a_name} (pp) [95 % CI]", "McNemar p (exact)"], rows)
 
 
 def _bin_cell(b: ShiftBin) -> str:
@@ -76,11 +77,26 @@ def section_breaking(rep, study: Breaking, out_dir: Path) -> Path:
         rep.p(f"Where the swing fixed at its start fails: the first shift bin whose success is below "
               f"{100 * FAIL_RATE:g} % (that threshold and the bins set the shift given).")
         rep.bullets([f.text() for f in study.sw_failures])
+        if study.estimate_moves:
+            rep.p("What the swing fixed at its start cannot follow is the estimate's move during the swing, not only "
+                  "the ball's: the paper's swing's hitting point moved a median " + "; ".join(
+                      f"{100 * moved:.1f} cm with {e} (true shift {100 * shift:.1f} cm)"
+                      for e, (moved, shift) in study.estimate_moves.items()) + " from swing start to its last re-plan "
+                  "(hit_point_moved): an estimate still converging at swing start is off even for a ball that does "
+                  "not break.")
     if study.hybrid_vs_sw:
         rep.h(3, "Hybrid against sw, same throws")
         rep.p("Each throw was swung at in both modes (same throw, seed, generator and estimator): exact McNemar test "
               "on the discordant throws, the difference with Newcombe's paired interval.")
         tests_table(rep, study.hybrid_vs_sw, "sw", "hybrid")
+    if study.same_as_hybrid:
+        rep.h(3, "ht against hybrid")
+        rep.p("Re-planning q1 as well (ht) against the paper's split (hybrid), on the same throws. The estimate's "
+              "point always lies on the hitting plane fixed at swing start, x = r_b(0) · e_x, and l^-1's q1 puts the "
+              "elbow in that plane (eq. 14): a new point on it leaves q1 where it was, so ht re-plans q1 to the value "
+              "it has, and where its rows equal hybrid's, that is why (Ruckig's differ: it re-plans its SW segment "
+              "from the previous tick's state).")
+        rep.bullets([s.text() for s in study.same_as_hybrid])
     if study.torque:
         rep.h(3, "Torque cost per mode")
         rep.p("Peak |τ|/τ_max over the joints (the largest of the peak_tau_ratio_j* columns) of every swing: median "
@@ -131,7 +147,7 @@ def section_levels(rep, study: LevelStudy, title: str, text: str, out_dir: Path 
     rep.table(["Stratum", field, "Success [95 % CI]", "Trials"],
               [[studies.stratum_text(r.stratum), r.level, r.rate.text(with_n=False), r.rate.n] for r in study.rates])
     if study.tests:
-        tests_table(rep, study.tests, f"{field} = {study.tests[0].a}", "other level")
+        tests_table(rep, study.tests, f"at {study.tests[0].a}", "at the level", field)
     if study.target is not None:
         rep.bullets([study.target.text()])
     if out_dir is None:

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
@@ -132,12 +132,20 @@ class PairedTest:
                 f"({self.b01}↑ {self.b10}↓ of {self.n} pairs, McNemar p {p})")
 
 
+def moves_with(frame: pd.DataFrame, column: str, other: str) -> bool:
+    """Whether grid column `other` varies together with `column`, one value for each of its levels and back (a
+    zipped grid key's fields: the re-plan period with the cameras' frame rate)."""
+    pairs = frame[[column, other]].astype(str).drop_duplicates()
+    return len(pairs) == pairs[column].nunique() == pairs[other].nunique()
+
+
 def pair_keys(frame: pd.DataFrame, column: str) -> list[str]:
     """What makes two rows the same trial but for `column`: the throw and seed, the identity's variant and
-    estimator, the run, and every other grid column that varies."""
+    estimator, the run, and every other grid column that varies (but those that vary together with `column`)."""
     keys = [k for k in ("throw_id", "seed", "run", "variant", "estimator") if k in frame.columns]
     keys += [c for c in condition_columns(frame.columns)
-             if c != column and c not in REPEATS and frame[c].astype(str).nunique() > 1]
+             if c != column and c not in REPEATS and frame[c].astype(str).nunique() > 1
+             and not moves_with(frame, column, c)]
     return keys
 
 
@@ -237,10 +245,11 @@ class Target:
     met: bool
     sure: bool
     unit: str = "%"  # of the target: "%" (a rate) or "pp" (a gain)
+    bound: str = ""  # what bounds the measured value, measured (said when the target is not met)
 
     def text(self) -> str:
         verdict = ("met" + (", the 95 % interval too" if self.sure else "; the 95 % interval reaches below it")
-                   if self.met else "not met")
+                   if self.met else "not met" + (f": {self.bound}" if self.bound else ""))
         return f"{self.what}: target ≥ {100 * self.target:g} {self.unit}, measured {self.detail}: {verdict}"
 
 
@@ -307,6 +316,45 @@ class Breaking:
     torque: list[TorqueCost]
     targets: list[Target]
     sw_failures: list[Failure]
+    same_as_hybrid: list[SameRows] = ()
+    estimate_moves: dict = field(default_factory=dict)  # estimator -> (median hit_point_moved, median true_shift), m,
+    # of the paper's swing: how far its estimate moved during the swing against how far the ball truly did
+
+
+@dataclass(frozen=True)
+class SameRows:
+    """How many trials of a mode are, column for column, the paper's hybrid swing's on the same throw (same seed,
+    generator and estimator): every measured float equal, the outcome too."""
+
+    mode: str
+    variant: str
+    pairs: int
+    same_outcome: int
+    identical: int  # every float column of the row equal as well
+
+    def text(self) -> str:
+        return (f"{self.mode} ({self.variant}): {self.identical} of {self.pairs} trials identical to hybrid's, column "
+                f"for column ({self.same_outcome} with the same outcome)")
+
+
+def same_as_hybrid(rows: pd.DataFrame, mode: str) -> list[SameRows]:
+    """Per generator, how many of `mode`'s trials equal the hybrid's on the same throw, estimator and seed."""
+    keys = [k for k in ("throw_id", "seed", "estimator") if k in rows]
+    floats = [c for c in rows.columns if rows[c].dtype.kind == "f" and not c.startswith("cond.")
+              and c not in (SHIFT,)]
+    out = []
+    for variant, part in rows.groupby("variant", sort=False):
+        a = part[part[MODE].astype(str) == PAPER_MODE].set_index(keys)
+        b = part[part[MODE].astype(str) == mode].set_index(keys)
+        common = a.index.intersection(b.index)
+        if not len(common):
+            continue
+        a, b = a.loc[common], b.loc[common]
+        same_outcome = a["outcome"].astype(str).to_numpy() == b["outcome"].astype(str).to_numpy()
+        fa, fb = a[floats].to_numpy(float), b[floats].to_numpy(float)
+        equal = ((fa == fb) | (np.isnan(fa) & np.isnan(fb))).all(axis=1) & same_outcome
+        out.append(SameRows(mode, str(variant), len(common), int(same_outcome.sum()), int(equal.sum())))
+    return out
 
 
 def breaking_study(results: pd.DataFrame) -> Breaking | None:
@@ -318,7 +366,19 @@ def breaking_study(results: pd.DataFrame) -> Breaking | None:
     tests = paired_tests(rows, MODE, "sw", PAPER_MODE, ("variant", "estimator")) if {"sw", PAPER_MODE} <= modes \
         else []
     bins = shift_bins(rows)
-    return Breaking(len(rows), bins, tests, torque_costs(rows), shift_targets(rows), failures(bins))
+    same = same_as_hybrid(rows, "ht") if {"ht", PAPER_MODE} <= modes else []
+    return Breaking(len(rows), bins, tests, torque_costs(rows), shift_targets(rows), failures(bins), same,
+                    estimate_moves(rows))
+
+
+def estimate_moves(rows: pd.DataFrame) -> dict[str, tuple[float, float]]:
+    """Per estimator, the paper's swing's median hit_point_moved (its estimate's move from swing start to the last
+    re-plan, m) beside the median true shift (m): what a swing fixed at its start cannot follow."""
+    paper = _paper_swing(rows)
+    if "hit_point_moved" not in paper or "estimator" not in paper:
+        return {}
+    return {str(e): (float(part["hit_point_moved"].median()), float(pd.to_numeric(part[SHIFT]).median()))
+            for e, part in paper.groupby("estimator", sort=False)}
 
 
 # ---------------------------------------------------------------------------------------------- other grid studies
@@ -377,8 +437,10 @@ def start_policy_study(results: pd.DataFrame) -> LevelStudy | None:
     target = None
     if rls:
         t = rls[0]
+        bound = (f"{t.a} already bats {100 * t.rate_a:.1f} % of these throws, so no policy can gain more than "
+                 f"{100 * (1 - t.rate_a):.1f} pp over it; {t.b} leaves {100 * (1 - t.rate_b):.1f} % unbatted")
         target = Target(f"start policy {t.b} over {t.a} with rls", START_GAIN_TARGET, t.diff,
-                        t.text(), t.diff >= START_GAIN_TARGET, t.ci_lo >= START_GAIN_TARGET, "pp")
+                        t.text(), t.diff >= START_GAIN_TARGET, t.ci_lo >= START_GAIN_TARGET, "pp", bound)
     return LevelStudy(study.column, study.rows, study.rates, study.tests, target)
 
 
