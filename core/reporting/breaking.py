@@ -125,7 +125,9 @@ def shift_figure(bins: list[ShiftBin], path: Path) -> Path:
                 y = np.array([100 * b.rate.rate for b in mine])
                 err = np.array([[100 * (b.rate.rate - b.rate.lo) for b in mine],
                                 [100 * (b.rate.hi - b.rate.rate) for b in mine]])
-                ax.errorbar(x + 0.4 * (v_i - (len(variants) - 1) / 2), y, yerr=err, color=f"C{m_i}",
+                # (side by side within a bin, by mode then generator: modes with equal rates stay visible)
+                dx = 1.2 * (m_i - (len(modes) - 1) / 2) + 0.35 * (v_i - (len(variants) - 1) / 2)
+                ax.errorbar(x + dx, y, yerr=err, color=f"C{m_i}",
                             linestyle=styles[v_i % len(styles)], marker="o", markersize=3, capsize=2,
                             label=f"{mode} / {variant}")
         ax.set_title(f"estimator: {estimator}")
@@ -134,6 +136,7 @@ def shift_figure(bins: list[ShiftBin], path: Path) -> Path:
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel("success (batted / trials), %")
     axes[0][-1].legend(fontsize=7, loc="lower left")
+    fig.text(0.5, 0.01, "points of one bin side by side: hybrid, sw, ht from left to right", ha="center", fontsize=7)
     fig.tight_layout()
     return save(fig, path)
 
