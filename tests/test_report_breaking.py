@@ -210,3 +210,17 @@ def test_a_target_not_met_says_what_bounds_it():
     rls = df[df.estimator == "rls"]
     wait = rls[rls[START] == "wait"].hit.mean()
     assert not target.met and f"no policy can gain more than {100 * (1 - wait):.1f} pp" in target.text()
+
+
+def test_the_zone_target_is_judged_only_in_a_report_of_the_papers_setup(tmp_path):
+    """A report with the paper's table judges the main run against the strike-zone target; another (a study of
+    faults) gives the rates without a verdict."""
+    from batbot.core.reporting.report import PaperTable
+
+    df = level_rows(START, ["commit"], [0.9])
+    df["cross_in_zone"] = True
+    plain = write_report(complete(df), tmp_path / "plain", "Faults")[0].read_text()
+    zone = plain[plain.index("## Human-like throws in the strike zone"):]
+    assert "Target" not in zone.split("\n## ")[0] and "(met)" not in plain and "(not met)" not in plain
+    paper = write_report(complete(df), tmp_path / "paper", "Paper", paper_table=PaperTable([], []))[0].read_text()
+    assert "(not met)" in paper[paper.index("## Summary"):paper.index("## Run summary")]

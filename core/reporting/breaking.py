@@ -178,13 +178,17 @@ def level_figure(study: LevelStudy, path: Path, field: str) -> Path:
     return save(fig, path)
 
 
-def section_zone(rep, zone: list[ZoneRate]) -> None:
+def section_zone(rep, zone: list[ZoneRate], judged: bool = True) -> None:
+    """Success on the throws in the strike zone beside every throw's; `judged`: with the target (the main run is the
+    paper's setup, not a study of faults)."""
     rep.h(2, ZONE_TITLE)
     rep.p("The paper's swing on the human-like throws: success among the throws whose true crossing of the hitting "
           "plane is in the strike zone (cross_in_zone), beside the rate over every throw. Only a batted ball counts "
-          "(a contact off the bat's usable length, a swing toward a point it could not reach, a foul: failures). "
-          f"Target (issue 39, batbot's own): ≥ {100 * studies.IN_ZONE_TARGET:g} % in the zone, both estimators.")
-    rep.table(["Condition", "In the zone [95 % CI]", "Throws in the zone", "Every throw [95 % CI]", "Throws", "Target"],
+          "(a contact off the bat's usable length, a swing toward a point it could not reach, a foul: failures)."
+          + (f" Target (issue 39, batbot's own): ≥ {100 * studies.IN_ZONE_TARGET:g} % in the zone, both estimators."
+             if judged else ""))
+    rep.table(["Condition", "In the zone [95 % CI]", "Throws in the zone", "Every throw [95 % CI]", "Throws",
+               *(["Target"] if judged else [])],
               [[z.condition, z.in_zone.text(with_n=False), z.in_zone.n, z.overall.text(with_n=False), z.overall.n,
-                "met" if z.target.met else "not met"] for z in zone])
+                *(["met" if z.target.met else "not met"] if judged else [])] for z in zone])
 

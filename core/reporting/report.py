@@ -423,7 +423,8 @@ def write_report(results: pd.DataFrame, out_dir: Path, title: str, figures: dict
     out_dir.mkdir(parents=True, exist_ok=True)
     paired = results if paired is None else paired
     pairs = comparison_pairs(paired) if comparisons is None else comparisons
-    found = summary.collect(results, paired, pairs, runs or [], levels)
+    found = summary.collect(results, paired, pairs, runs or [], levels,
+                            judged=paper_table is not None or bool(paper_rows))
     rep = Report()
     rep.h(1, title)
     summary.section_summary(rep, found)
@@ -440,7 +441,7 @@ def write_report(results: pd.DataFrame, out_dir: Path, title: str, figures: dict
     if found.breaking is not None:
         breaking.section_breaking(rep, found.breaking, out_dir)
     if found.zone:
-        breaking.section_zone(rep, found.zone)
+        breaking.section_zone(rep, found.zone, found.judged)
     if found.start is not None:
         breaking.section_levels(rep, found.start, breaking.START_TITLE,
                                 "Success per swing-start policy on the same throws, each policy against "

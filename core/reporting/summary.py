@@ -83,6 +83,7 @@ class Studies:
     pareto: pd.DataFrame | None = None
     restitution: list[RestitutionLevel] = field(default_factory=list)
     configs: list[ConfigVariant] = field(default_factory=list)
+    judged: bool = True  # the zone target is judged (the paper's setup is the main run: not a study of faults)
 
 
 def generator_tests(paired: pd.DataFrame, pairs: list[tuple[str, str]]) -> list[GeneratorTest]:
@@ -148,14 +149,16 @@ def config_variants(results: pd.DataFrame, main: pd.DataFrame, runs: list[RunInf
 
 
 def collect(results: pd.DataFrame, paired: pd.DataFrame, pairs: list[tuple[str, str]], runs: list[RunInfo],
-            levels_field: str | None = None) -> Studies:
-    """Every study the rows hold, by their columns (reporting/studies.py)."""
+            levels_field: str | None = None, judged: bool = True) -> Studies:
+    """Every study the rows hold, by their columns (reporting/studies.py); `judged`: the main run is the paper's
+    setup, so the strike-zone target applies to it."""
     main = studies.main_conditions(paired)
     found = Studies(main=main, generators=generator_tests(paired, pairs), zone=studies.zone_rates(paired),
                     breaking=studies.breaking_study(results), start=studies.start_policy_study(results),
                     replan=studies.level_study(results, studies.REPLAN_PERIOD),
                     mismatch=studies.level_study(results, studies.MODEL_ERROR),
-                    restitution=restitution_levels(results), configs=config_variants(results, paired, runs))
+                    restitution=restitution_levels(results), configs=config_variants(results, paired, runs),
+                    judged=judged)
     if levels_field:
         found.levels = studies.level_study(results, studies.condition_column(levels_field))
         found.levels_field = levels_field
@@ -191,12 +194,12 @@ def answers(found: Studies) -> list[Answer]:
                           _join([f"{label}: {studies.rate_of(rows).text()}" for label, rows in found.main])
                           + " (batted / throws, Wilson 95 %)", SUCCESS_TITLE))
     if found.zone:
+        target = f" (target ≥ {100 * studies.IN_ZONE_TARGET:g} %)" if found.judged else ""
         out.append(Answer("Throws in the strike zone",
-                          f"Does the paper's swing bat the throws it can reach (target ≥ "
-                          f"{100 * studies.IN_ZONE_TARGET:g} %)?",
-                          _join([f"{z.condition}: {z.in_zone.text()} in the zone "
-                                 f"({'met' if z.target.met else 'not met'}), {z.overall.text(with_n=False)} overall"
-                                 for z in found.zone]),
+                          f"Does the paper's swing bat the throws it can reach{target}?",
+                          _join([f"{z.condition}: {z.in_zone.text()} in the zone"
+                                 + (f" ({'met' if z.target.met else 'not met'})" if found.judged else "")
+                                 + f", {z.overall.text(with_n=False)} overall" for z in found.zone]),
                           breaking.ZONE_TITLE))
     if found.generators:
         g = found.generators
