@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 from scipy.stats import binomtest, norm
 
-from batbot.core.reporting import studies
+from batbot.core.reporting import paper_setup, studies
 from batbot.core.reporting.report import write_report
 
 MODE, START, REPLAN, ERR = studies.MODE, studies.START_POLICY, studies.REPLAN_PERIOD, studies.MODEL_ERROR
@@ -145,11 +145,11 @@ def test_start_policy_gain_against_its_target_and_the_other_level_studies():
 
 
 def test_zone_rate_counts_only_batted_among_throws_in_the_zone():
-    assert studies.zone_rates(breaking_rows()) == []  # breaking-ball throws are not the human-like ones
+    assert paper_setup.zone_rates(breaking_rows()) == []  # breaking-ball throws are not the human-like ones
     df = breaking_rows().drop(columns="true_shift")  # the paper sweep's throws: no true shift
     df = df[df[MODE] == "hybrid"].copy()
     df["cross_in_zone"] = df["throw_id"] % 4 != 0
-    zone = {z.condition: z for z in studies.zone_rates(df)}
+    zone = {z.condition: z for z in paper_setup.zone_rates(df)}
     rls = df[(df.estimator == "rls") & (df.variant == "quintic")]
     inside = rls[rls.cross_in_zone]
     assert zone["RLS (the paper's setup)"].in_zone.hits == int((inside.outcome == "batted").sum())

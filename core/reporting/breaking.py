@@ -11,6 +11,7 @@ import numpy as np
 
 from . import studies
 from .figures import pyplot, save
+from .paper_setup import ZoneRate
 from .studies import (
     FAIL_RATE,
     SHIFT_EDGES,
@@ -19,7 +20,6 @@ from .studies import (
     LevelStudy,
     PairedTest,
     ShiftBin,
-    ZoneRate,
 )
 
 SHIFT_FIGURE = "breaking_shift.png"

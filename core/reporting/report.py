@@ -15,7 +15,7 @@ import pandas as pd
 
 from ..atomic import write_atomic, write_text
 from ..experiments.rows import CONDITION_PREFIX, condition_column, condition_columns
-from . import batting, breaking, stats, studies, summary
+from . import batting, breaking, paper_setup, stats, studies, summary
 from .render import (
     STRATUM_TITLES,
     Report,
@@ -435,7 +435,7 @@ def write_report(results: pd.DataFrame, out_dir: Path, title: str, figures: dict
     section_summary(rep, results)
     if paper_table is not None or paper_rows:
         section_paper(rep, paper_rows or [], paper_table)
-    main = studies.main_frame(paired, every_variant=True)
+    main = paper_setup.main_frame(paired, every_variant=True)
     if len(main):
         section_main_success(rep, main, len(stats.success_table(results, _group_columns(results))))
     if found.breaking is not None:

@@ -159,7 +159,7 @@ def paper_table(main: pd.DataFrame, comparison: list[ComparisonRow] = ()) -> Pap
     """The one "Paper vs batbot" table: the trial-level quantities in each main condition (reporting/studies.py
     main_conditions: the paper's swing per estimator) and the section-4 analyses (`batbot analyze`: a model of the
     arm, the same for every estimator; the paper's quintic's value, every generator's in the appendix)."""
-    from .studies import main_conditions
+    from .paper_setup import main_conditions
 
     conditions = main_conditions(main)
     if not conditions:

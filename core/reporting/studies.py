@@ -253,12 +253,12 @@ class Target:
         return f"{self.what}: target ≥ {100 * self.target:g} {self.unit}, measured {self.detail}: {verdict}"
 
 
-def _rate_target(what: str, target: float, rate: Rate) -> Target:
+def rate_target(what: str, target: float, rate: Rate) -> Target:
     return Target(what, target, rate.rate, rate.text(), bool(rate.n and rate.rate >= target),
                   bool(rate.n and rate.lo >= target))
 
 
-def _paper_swing(frame: pd.DataFrame) -> pd.DataFrame:
+def paper_swing(frame: pd.DataFrame) -> pd.DataFrame:
     """The rows of the paper's swing (hybrid mode, quintic) where those columns exist."""
     if MODE in frame and frame[MODE].notna().any():
         frame = frame[frame[MODE].astype(str) == PAPER_MODE]
@@ -269,7 +269,7 @@ def _paper_swing(frame: pd.DataFrame) -> pd.DataFrame:
 
 def shift_targets(breaking: pd.DataFrame) -> list[Target]:
     """Hybrid + quintic success on true shifts up to SHIFT_LIMIT, per estimator, against SHIFT_TARGETS."""
-    rows = _paper_swing(breaking)
+    rows = paper_swing(breaking)
     if SHIFT not in rows:
         return []
     rows = rows[pd.to_numeric(rows[SHIFT], errors="coerce") <= SHIFT_LIMIT]
@@ -277,7 +277,7 @@ def shift_targets(breaking: pd.DataFrame) -> list[Target]:
     for estimator, target in SHIFT_TARGETS.items():
         mine = rows[rows["estimator"].astype(str) == estimator]
         if len(mine):
-            out.append(_rate_target(f"{PAPER_MODE} + {PAPER_VARIANT}, {estimator}, shift ≤ {100 * SHIFT_LIMIT:g} cm",
+            out.append(rate_target(f"{PAPER_MODE} + {PAPER_VARIANT}, {estimator}, shift ≤ {100 * SHIFT_LIMIT:g} cm",
                                     target, rate_of(mine)))
     return out
 
@@ -374,7 +374,7 @@ def breaking_study(results: pd.DataFrame) -> Breaking | None:
 def estimate_moves(rows: pd.DataFrame) -> dict[str, tuple[float, float]]:
     """Per estimator, the paper's swing's median hit_point_moved (its estimate's move from swing start to the last
     re-plan, m) beside the median true shift (m): what a swing fixed at its start cannot follow."""
-    paper = _paper_swing(rows)
+    paper = paper_swing(rows)
     if "hit_point_moved" not in paper or "estimator" not in paper:
         return {}
     return {str(e): (float(part["hit_point_moved"].median()), float(pd.to_numeric(part[SHIFT]).median()))
@@ -442,74 +442,3 @@ def start_policy_study(results: pd.DataFrame) -> LevelStudy | None:
         target = Target(f"start policy {t.b} over {t.a} with rls", START_GAIN_TARGET, t.diff,
                         t.text(), t.diff >= START_GAIN_TARGET, t.ci_lo >= START_GAIN_TARGET, "pp", bound)
     return LevelStudy(study.column, study.rows, study.rates, study.tests, target)
-
-
-# ---------------------------------------------------------------------------------------------- the paper's setup
-
-
-def first_run(frame: pd.DataFrame) -> pd.DataFrame:
-    """The rows of the report's first run (load_runs' `run` column; the main study: `make reproduce`'s paper sweep),
-    or every row when the frame names no runs."""
-    if "run" not in frame or frame.empty:
-        return frame
-    return frame[frame["run"] == frame["run"].iloc[0]]
-
-
-def human_like(frame: pd.DataFrame) -> pd.DataFrame:
-    """The rows on the first run's throws (its throw sets: the paper sweep's human-like throws, which the printed
-    c_v, restitution and Pareto runs share); without throw sets, the rows that are not the breaking-ball study's (a
-    swept planner.mode with a true shift)."""
-    if "throw_set" in frame and "run" in frame and not frame.empty:
-        return frame[frame["throw_set"].isin(set(first_run(frame)["throw_set"]))]
-    if MODE not in frame or SHIFT not in frame:
-        return frame
-    return frame[~(frame[MODE].notna() & pd.to_numeric(frame[SHIFT], errors="coerce").notna())]
-
-
-def main_frame(frame: pd.DataFrame, every_variant: bool = False) -> pd.DataFrame:
-    """The rows of the paper's swing on human-like throws: the first run's (hybrid where a mode is swept; quintic where
-    present, unless `every_variant`) at the first level of every other field it sweeps but the estimator."""
-    frame = first_run(human_like(frame))
-    if every_variant:
-        if MODE in frame and frame[MODE].notna().any():
-            frame = frame[frame[MODE].astype(str) == PAPER_MODE]
-    else:
-        frame = _paper_swing(frame)
-    for col in condition_columns(frame.columns):
-        if col in REPEATS or col == MODE or frame[col].isna().all():
-            continue
-        frame = frame[frame[col] == levels(frame[col])[0]]
-    return frame
-
-
-def main_conditions(frame: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
-    """The report's main conditions: main_frame's rows, one per estimator, the paper's RLS first."""
-    frame = main_frame(frame)
-    if "estimator" not in frame:
-        return [("all trials", frame)] if len(frame) else []
-    names = sorted(pd.unique(frame["estimator"].astype(str)), key=lambda e: (e != "rls", e != "kalman", e))
-    label = {"rls": "RLS (the paper's setup)", "kalman": "Kalman filter"}
-    return [(label.get(e, e), frame[frame["estimator"].astype(str) == e]) for e in names]
-
-
-@dataclass(frozen=True)
-class ZoneRate:
-    """The paper's swing on human-like throws: success among the throws whose true crossing is in the strike
-    zone, beside the overall rate."""
-
-    condition: str
-    in_zone: Rate
-    overall: Rate
-    target: Target
-
-
-def zone_rates(frame: pd.DataFrame) -> list[ZoneRate]:
-    if "cross_in_zone" not in frame or frame["cross_in_zone"].isna().all():
-        return []
-    out = []
-    for label, part in main_conditions(frame):
-        inside = part[part["cross_in_zone"].fillna(False).astype(bool)]
-        rate = rate_of(inside)
-        out.append(ZoneRate(label, rate, rate_of(part),
-                            _rate_target(f"{label}, throws in the zone", IN_ZONE_TARGET, rate)))
-    return out

@@ -10,8 +10,9 @@ from dataclasses import dataclass, field
 import pandas as pd
 
 from . import breaking, studies
+from .paper_setup import ZoneRate, main_conditions, zone_rates
 from .render import Link
-from .studies import BAT_SPEED, RESTITUTION, Breaking, LevelStudy, PairedTest, Rate, ZoneRate
+from .studies import BAT_SPEED, RESTITUTION, Breaking, LevelStudy, PairedTest, Rate
 
 SUMMARY_TITLE = "Summary"
 SUCCESS_TITLE = "Success rate"
@@ -152,8 +153,8 @@ def collect(results: pd.DataFrame, paired: pd.DataFrame, pairs: list[tuple[str, 
             levels_field: str | None = None, judged: bool = True) -> Studies:
     """Every study the rows hold, by their columns (reporting/studies.py); `judged`: the main run is the paper's
     setup, so the strike-zone target applies to it."""
-    main = studies.main_conditions(paired)
-    found = Studies(main=main, generators=generator_tests(paired, pairs), zone=studies.zone_rates(paired),
+    main = main_conditions(paired)
+    found = Studies(main=main, generators=generator_tests(paired, pairs), zone=zone_rates(paired),
                     breaking=studies.breaking_study(results), start=studies.start_policy_study(results),
                     replan=studies.level_study(results, studies.REPLAN_PERIOD),
                     mismatch=studies.level_study(results, studies.MODEL_ERROR),
