@@ -38,8 +38,10 @@ def observe(flight, t_end, noise=0.0, seed=0, x_start=2.1):
 
 
 def test_rls_is_exact_on_parabola_data():
+    """On exact parabola data the fit is the path: its crossing, its time and its velocity there are the flight's
+    (gravity only)."""
     flight = fly([2.5, -0.85, 0.35], [-7.0, 0.1, 1.3], [0, 0, 0], ForceModel.of(VACUUM))
-    t_cross, p_cross, _ = plane_crossing(flight, 0.33)
+    t_cross, p_cross, v_cross = plane_crossing(flight, 0.33)
     est = make_estimator(EstimatorConfig(kind="rls"), VACUUM)
     times, points = observe(flight, 0.2)
     for t, p in zip(times, points, strict=True):
@@ -47,6 +49,8 @@ def test_rls_is_exact_on_parabola_data():
     pred = est.predict_crossing(times[-1], 0.33)
     np.testing.assert_allclose(pred.point, p_cross, atol=1e-7)
     assert pred.time_to_hit == pytest.approx(t_cross - times[-1], abs=1e-6)
+    np.testing.assert_allclose(pred.velocity, v_cross, atol=1e-6)
+    assert v_cross[2] < -1.0  # (descending there: a wrong sign or a missing 2 c t term would show)
 
 
 def prediction_errors(kind, flight, truth, noise=0.002, **settings_):
@@ -172,19 +176,6 @@ def test_kalman_update_equals_filterpys_general_update():
     reference.update(z, HJacobian=lambda _x: h, Hx=lambda x: x[:3])
     np.testing.assert_allclose(est.x, reference.x, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(est.P, reference.P, rtol=1e-7, atol=1e-12)
-
-
-def test_rls_velocity_at_the_crossing_is_the_parabolas_derivative():
-    """On exact parabola data the fit is the path: its velocity at the crossing is the flight's (gravity only)."""
-    flight = fly([2.5, -0.85, 0.35], [-7.0, 0.1, 1.3], [0, 0, 0], ForceModel.of(VACUUM))
-    _, _, v_cross = plane_crossing(flight, 0.33)
-    est = make_estimator(EstimatorConfig(kind="rls"), VACUUM)
-    times, points = observe(flight, 0.2)
-    for t, p in zip(times, points, strict=True):
-        est.update(t, p)
-    pred = est.predict_crossing(times[-1], 0.33)
-    np.testing.assert_allclose(pred.velocity, v_cross, atol=1e-6)
-    assert v_cross[2] < -1.0  # (descending there: a wrong sign or a missing 2 c t term would show)
 
 
 def test_kalman_velocity_at_the_crossing_converges_to_the_flights():

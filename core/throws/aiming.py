@@ -22,7 +22,7 @@ import pandas as pd
 
 from ..errors import DomainError, InputError
 from ..world.ball import GRAVITY, BallConfig, ForceModel, LateBreak, fly, plane_crossing
-from .distributions import BREAK_DRAWS, DRAWS_PER_THROW, Family, ThrowConfig, _Draw, draw
+from .distributions import BREAK_DRAWS, DRAWS_PER_THROW, Family, ThrowConfig, ThrowDraw, draw
 from .files import BALL_FIELDS, GROUPS, SCHEMA, drawn_set_id
 
 MAX_FLIGHT = 10.0  # s: a throw that has not reached the plane by then is refused
@@ -145,13 +145,13 @@ def _hardest_throws(config: ThrowConfig) -> tuple[np.ndarray, np.ndarray, list[n
     return np.array([config.release_x.hi, ry, config.release_z.lo]), np.array([ty, config.target_z.hi]), spins
 
 
-def _hardest_breaks(config: ThrowConfig, p0: np.ndarray, target: np.ndarray) -> list[_Draw]:
+def _hardest_breaks(config: ThrowConfig, p0: np.ndarray, target: np.ndarray) -> list[ThrowDraw]:
     """The late breaks a config draws that are hardest to aim: the largest shift at the earliest and at the latest
     onset, along each of its directions with either sign, thrown at the lowest speed from the hardest release to
     the hardest target (_hardest_throws); none if the config draws no late break."""
     if config.break_probability == 0.0 or config.break_shift.hi == 0.0:
         return []
-    return [_Draw(p0, config.speed.lo, target, np.zeros(2), np.zeros(3), Family.LATE_BREAK, config.break_shift.hi,
+    return [ThrowDraw(p0, config.speed.lo, target, np.zeros(2), np.zeros(3), Family.LATE_BREAK, config.break_shift.hi,
                   onset, sign * config.break_direction(name), name)
             for name in dict.fromkeys(config.break_directions) for sign in (1.0, -1.0)
             for onset in dict.fromkeys((config.break_onset.lo, config.break_onset.hi))]

@@ -204,7 +204,9 @@ _BREAK_DEFAULTS = {name: ThrowConfig.model_fields[name].default for name in _BRE
 
 
 @dataclass(frozen=True)
-class _Draw:
+class ThrowDraw:
+    """One throw's draws (`draw`), before it is aimed: what aiming.py turns into a release velocity."""
+
     release: np.ndarray  # m
     speed: float  # m/s
     target: np.ndarray  # m, (y, z) on the hitting plane
@@ -229,7 +231,7 @@ def _spin_axis(name: str, u_sign: float, u_a: float, u_b: float) -> np.ndarray:
     return np.array([r * math.cos(phi), r * math.sin(phi), z])
 
 
-def draw(config: ThrowConfig, u: np.ndarray) -> _Draw:
+def draw(config: ThrowConfig, u: np.ndarray) -> ThrowDraw:
     """One throw from DRAWS_PER_THROW uniforms, each with a fixed role (so streams never shift):
     0-2 release x, y, z; 3 speed; 4-5 target y, z; 6-7 direction scatter; 8 spin or not; 9 spin rate;
     10 spin axis; 11 sidespin sign; 12-13 random axis; then, if `u` has them, BREAK_DRAWS more for the late
@@ -244,11 +246,11 @@ def draw(config: ThrowConfig, u: np.ndarray) -> _Draw:
         names = config.break_directions
         name = names[min(int(u[17] * len(names)), len(names) - 1)]
         direction = config.break_direction(name) * (1.0 if u[18] < 0.5 else -1.0)
-        return _Draw(release, speed, target, deflection, np.zeros(3), Family.LATE_BREAK,
+        return ThrowDraw(release, speed, target, deflection, np.zeros(3), Family.LATE_BREAK,
                      config.break_shift.draw(u[15]), config.break_onset.draw(u[16]), direction, name)
     spin = np.zeros(3)
     if u[8] < config.spin_probability:
         axis = config.spin_axes[min(int(u[10] * len(config.spin_axes)), len(config.spin_axes) - 1)]
         spin = config.spin_rate.draw(u[9]) * _spin_axis(axis, u[11], u[12], u[13])
     family = Family(config.spin_family) if spin.any() else Family.HUMAN
-    return _Draw(release, speed, target, deflection, spin, family)
+    return ThrowDraw(release, speed, target, deflection, spin, family)

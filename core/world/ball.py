@@ -177,8 +177,8 @@ def fly(p0, v0, spin, forces: ForceModel, duration: float = 1.0, late_break: Lat
     def rhs(_t, y):
         return (y[3], y[4], y[5], *forces.accel(y[3], y[4], y[5], wx, wy, wz))
 
-    def solve(f, t0: float, y0: np.ndarray):
-        sol = solve_ivp(f, (t0, duration), y0, method="DOP853", rtol=1e-10, atol=1e-12, dense_output=True)
+    def solve(f, t0: float, y0: np.ndarray, t1: float = duration):
+        sol = solve_ivp(f, (t0, t1), y0, method="DOP853", rtol=1e-10, atol=1e-12, dense_output=True)
         if not sol.success:  # pragma: no cover - only for absurd inputs
             raise RuntimeError(f"ball flight integration failed: {sol.message}")
         return sol
@@ -195,9 +195,7 @@ def fly(p0, v0, spin, forces: ForceModel, duration: float = 1.0, late_break: Lat
     onset = float(late_break.onset)
     if onset <= 0.0:
         return Flight(solve(broken, 0.0, y0).sol, duration, w)
-    first = solve_ivp(rhs, (0.0, onset), y0, method="DOP853", rtol=1e-10, atol=1e-12, dense_output=True)
-    if not first.success:  # pragma: no cover - only for absurd inputs
-        raise RuntimeError(f"ball flight integration failed: {first.message}")
+    first = solve(rhs, 0.0, y0, onset)
     second = solve(broken, onset, first.y[:, -1])
     return Flight(_Joined(first.sol, second.sol, onset), duration, w)
 
