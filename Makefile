@@ -27,20 +27,21 @@ bench: $(STAMP)
 # throws), the paper's printed c_v as its own condition (300 throws), the restitution sensitivity (300 throws x 0.4,
 # 0.8), bat speed against torque (3-8 m/s x the generators, 40 throws), the breaking-ball study (the planner modes x
 # the generators x both estimators on 1000 breaking balls; the start policies, the re-plan period and the Kalman's
-# model mismatch on the same balls), a few fully logged trials for the paper's
+# model mismatch on the same balls), the timing tolerance on trials (100 of the paper's throws, every estimate's time
+# off by -60 to +60 ms, both estimators), a few fully logged trials for the paper's
 # figures, the estimator evaluation, the section-4 analyses, the report in reports/paper-reproduction/, and the
 # sensor-fault study in reports/paper-reproduction/faults/. Rows computed by other code are recomputed.
 REPRO_RUN := runs/paper-reproduction
 REPRO_OUT := reports/paper-reproduction
 reproduce: $(STAMP)
 	@date +%s > .reproduce-started
-	@# The eight sweeps on one local cluster (its workers start and load the code once); the later ones take their
+	@# The nine sweeps on one local cluster (its workers start and load the code once); the later ones take their
 	@# throws from the first sweep of the same throw config and seed (paper, breaking: throw i does not depend on how
 	@# many are drawn).
-	$(BIN)/batbot sweep paper paper-printed restitution pareto breaking breaking-policy replan mismatch \
+	$(BIN)/batbot sweep paper paper-printed restitution pareto breaking breaking-policy replan mismatch timing \
 		--out $(REPRO_RUN) --out $(REPRO_RUN)-printed --out $(REPRO_RUN)-restitution --out $(REPRO_RUN)-pareto \
 		--out $(REPRO_RUN)-breaking --out $(REPRO_RUN)-policy --out $(REPRO_RUN)-replan --out $(REPRO_RUN)-mismatch \
-		--recompute-stale
+		--out $(REPRO_RUN)-timing --recompute-stale
 	@# The figures' trials and the estimator evaluation (one process each) beside the analyses (one per core, whose
 	@# tail leaves a core idle); their output is printed when all three are done.
 	$(BIN)/batbot simulate --n 6 --seed 2006 --log all --render --out $(REPRO_RUN)/figures \
@@ -52,7 +53,7 @@ reproduce: $(STAMP)
 	@# The main report (one process) beside the sensor-fault sweep; the faults report, which goes into the main
 	@# report's folder, after both.
 	$(BIN)/batbot report $(REPRO_RUN) $(REPRO_RUN)-printed $(REPRO_RUN)-restitution $(REPRO_RUN)-pareto \
-		$(REPRO_RUN)-breaking $(REPRO_RUN)-policy $(REPRO_RUN)-replan $(REPRO_RUN)-mismatch \
+		$(REPRO_RUN)-breaking $(REPRO_RUN)-policy $(REPRO_RUN)-replan $(REPRO_RUN)-mismatch $(REPRO_RUN)-timing \
 		--figures-from $(REPRO_RUN)/figures --include $(REPRO_RUN)/estimate --include $(REPRO_RUN)/analyses \
 		--out $(REPRO_OUT) > $(REPRO_RUN)/report.log 2>&1 & rep=$$!; \
 	$(BIN)/batbot sweep faults --out $(REPRO_RUN)-faults --recompute-stale; sw=$$?; \

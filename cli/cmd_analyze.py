@@ -62,7 +62,7 @@ def _print_comparison(rows: list, results) -> None:
     for col in ("quantity", "paper", *(f"batbot {v}" for v in variants), "note"):
         table.add_column(col, overflow="fold")
     for r in rows:
-        table.add_row(r.quantity, r.paper, *(r.values[v] for v in variants), r.note)
+        table.add_row(r.quantity, r.paper, *(r.value(v) for v in variants), r.note)
     console.print(table)
     times = Table(title="Runtime per analysis (s)")
     for col in ("analysis", *variants):

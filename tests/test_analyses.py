@@ -98,7 +98,7 @@ def test_timing_window_of_a_translating_straight_bat_matches_the_closed_form(u):
     middle = r_b + np.outer(t - t_b, [u, 0.0, 0.0])
     half = np.array([0.0, length / 2, 0.0])
     w = timings.contact_window(t, middle - half, middle + half, r_b, t_b, timings.ball_velocity(0.0, speed), contact,
-                         dt_step=0.001, dt_tol=1e-5, dt_max=1.0, upsample=10)
+                         dt_max=1.0, upsample=10)
     plus = ((speed + u) * (window - t_b) + contact) / speed
     minus = -((speed + u) * t_b + contact) / speed
     assert w.contact_at_zero
@@ -120,7 +120,7 @@ def test_timing_window_of_a_bat_that_sweeps_across_the_ball_path(u):
     middle = r_b + np.outer(t - t_b, [0.0, 0.0, u])
     half = np.array([0.0, 0.2, 0.0])
     w = timings.contact_window(t, middle - half, middle + half, r_b, t_b, timings.ball_velocity(0.0), contact,
-                         dt_step=0.001, dt_tol=1e-5, upsample=20)
+                         upsample=20)
     edge = contact * math.sqrt(36.0 + u * u) / (6.0 * u)
     assert w.dt_plus == pytest.approx(edge, abs=2e-5)
     assert w.dt_minus == pytest.approx(-edge, abs=2e-5)
@@ -141,10 +141,10 @@ def test_timing_window_by_eq_20_counts_the_ball_only_on_its_approach(u):
     middle = r_b + np.outer(t - t_b, [u, 0.0, 0.0])
     half = np.array([0.0, length / 2, 0.0])
     w = timings.contact_window(t, middle - half, middle + half, r_b, t_b, timings.ball_velocity(0.0, speed), contact,
-                         dt_step=0.001, dt_tol=1e-5, dt_max=1.0, upsample=10, past_plane=contact)
+                         dt_max=1.0, upsample=10, past_plane=contact)
     assert w.dt_plus == pytest.approx(((speed + u) * margin + contact) / speed, abs=3e-5)
-    # the approach rule is applied at the 0.1 ms samples: the ball's last counted position comes up to a sample early
-    assert w.dt_minus == pytest.approx(-contact * (2 * speed + u) / (speed * u), abs=2.5e-4)
+    # the contact is sampled every 0.1 ms, and between samples the edge's dt moves by up to h (1 + u / 6)
+    assert w.dt_minus == pytest.approx(-contact * (2 * speed + u) / (speed * u), abs=1e-4 * (1 + u / speed))
     assert (w.limit_minus, w.limit_plus) == ("ball past the plane", "window end")
 
 
@@ -155,9 +155,13 @@ def test_timing_tolerance_of_the_designed_swing(robot):
     assert (table.dt_minus < 0).all() and (table.dt_plus > 0).all()
     assert (table.tolerance == np.minimum(-table.dt_minus, table.dt_plus)).all()
     assert timing.bat_speed_at_impact > 5.0
-    # no edge is the scan bound or a ball already behind the robot at the swing's start
+    # no edge is the scan bound; the swing-alone readings end at t_b, so their late edge is the window's
     assert not (table[["limit_minus", "limit_plus"]] == "scan bound").any().any()
-    assert (table.dt_minus > -0.2).all() and (table.dt_plus < 0.2).all()
+    alone = table[table.definition.str.endswith(", swing")]
+    assert (alone.limit_plus == timings.EdgeLimit.WINDOW_END).all() and (alone.dt_plus < 0.03).all()
+    rule = timing.rows(timings.ALLOWANCE_RULE)  # its allowance ends the early side of the shallow balls
+    shallow = rule[rule.alpha_deg <= 23.0]
+    assert (shallow.limit_minus == timings.EdgeLimit.PAST_PLANE).all() and (rule.dt_minus > -0.06).all()
 
 
 # ---- 4.3 trackable region -----------------------------------------------------------------------
@@ -167,8 +171,9 @@ def test_trackable_distance_shrinks_with_the_q5_range(robot):
     narrow = Robot(robot.limits.model_copy(update={"name": "narrow", "q5_min": 0.45, "q5_max": 0.62}))
     res = common.Resolution.quick()
     starts = {"nominal": NOMINAL}
-    wide_rays = track.trackable_region(robot, PAPER, "quintic", res, starts=starts).rays
-    narrow_rays = track.trackable_region(narrow, PAPER, "quintic", res, starts=starts).rays
+    paper = dict(starts=starts, speeds=[2.0], modes=["hybrid"])
+    wide_rays = track.trackable_region(robot, PAPER, "quintic", res, **paper).rays
+    narrow_rays = track.trackable_region(narrow, PAPER, "quintic", res, **paper).rays
     assert len(wide_rays) == len(narrow_rays) == res.track_directions
     assert narrow_rays.distance.sum() < wide_rays.distance.sum()
     # outward along the radius and both ways along the circle the q5 range bounds the narrow arm
@@ -178,6 +183,10 @@ def test_trackable_distance_shrinks_with_the_q5_range(robot):
         assert (narrow_pick.distance.to_numpy() < wide_pick.distance.to_numpy()).all()
         assert set(narrow_pick.bound) == {"q5 range"}
     assert (narrow_rays.distance <= 2.0 * PAPER.hit_time + 1e-12).all()
+    # the wide arm's rays that end at 2 m/s x t_b are said to (a cut-off), the others end on a limit of the swing
+    capped = wide_rays.distance >= 2.0 * PAPER.hit_time - 1e-12
+    assert (wide_rays.at_time_limit == capped).all() and set(wide_rays[capped].bound) <= {common.TIME_LIMIT}
+    assert common.TIME_LIMIT not in set(wide_rays[~capped].bound)
 
 
 def test_trackable_region_rejects_a_start_outside_the_zone(robot):
@@ -234,15 +243,20 @@ def test_paper_comparison_and_outputs(tmp_path, robot):
     rows = run.paper_comparison(results)
     assert all(list(r.values) == ["quintic"] for r in rows)  # one value per variant analysed
     names = {r.quantity for r in rows}
-    assert {"timing tolerance at α = 0° (ball early / late)", "timing tolerance at α = 23° (ball early / late)",
-            "tolerance flat up to (saturation angle)", "peak torque use in the 10 cm swing"} <= names
+    assert {"timing tolerance at α = 0°, eq. 20 as bat segment, swing",
+            "timing tolerance at α = 0°, eq. 20 as point r_e, swing + follow-through",
+            "timing tolerance at α = 0°, the previous report's allowance rule",
+            "a reading of eq. 20 that gives the paper's 48 ms and 23°", "peak torque use in the 10 cm swing"} <= names
+    bounds = {r.quantity: r.bounds["quintic"] for r in rows if "quintic" in r.bounds}
+    assert bounds["timing tolerance at α = 0°, the previous report's allowance rule"].cutoff  # its P and window
+    assert bounds["timing tolerance at α = 0°, eq. 20 as bat segment, swing"].cutoff  # the window end at t_b
     paths = run.write_results(results, tmp_path, robot)
     names = {p.name for p in paths}
     assert {"swing_series.parquet", "swing_peaks.parquet", "swing_torques.png", "timing_tolerance.parquet",
             "timing_tolerance.png", "comparison.csv", run.COMPARISON_FILE, "summary.json"} <= names
     assert run.read_comparison(tmp_path / run.COMPARISON_FILE) == rows  # the typed rows, read back whole
     assert (tmp_path / "swing_torques.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert len(pd.read_parquet(tmp_path / "timing_tolerance.parquet")) == 3
+    assert len(pd.read_parquet(tmp_path / "timing_tolerance.parquet")) == 3 * 5  # 3 angles x 5 definitions
     assert not [p for p in tmp_path.iterdir() if "tmp" in p.name]
 
 

@@ -242,7 +242,7 @@ def test_load_spec_names_the_path_and_what_it_is(tmp_path, monkeypatch, make, gi
     text = str(info.value)
     assert info.value.field == "spec" and fragment in text and "\n" not in text
     assert text.endswith("or a shipped name: breaking, breaking-policy, faults, mismatch, paper, paper-printed, "
-                         "pareto, replan, restitution, smoke")
+                         "pareto, replan, restitution, smoke, timing")
 
 
 def test_sweep_of_a_folder_is_one_line(tmp_path):

@@ -119,7 +119,7 @@ def test_a_ball_passing_beyond_the_tip_is_in_contact_with_the_tip_only(alpha_deg
     seg_a, seg_b = np.tile(A, (len(t), 1)), np.tile(B, (len(t), 1))
     crossing = B + np.array([0.0, -beyond, 0.0])
     w = timings.contact_window(t, seg_a, seg_b, crossing, t_b, timings.ball_velocity(math.radians(alpha_deg)),
-                               contact, dt_step=0.001, dt_tol=1e-6, dt_max=1.0, upsample=10)
+                               contact, dt_max=1.0, upsample=10)
     tau = math.sqrt(contact**2 - beyond**2) / 6.0
     assert w.contact_at_zero
     assert w.dt_plus == pytest.approx(window - t_b + tau, abs=3e-6)
@@ -148,7 +148,7 @@ def test_contact_needs_the_ball_within_the_contact_distance_not_the_bats_radius(
     seg = (np.tile(A, (len(t), 1)), np.tile(B, (len(t), 1)))
     args = (t, *seg, middle + [0.0, 0.0, 0.07], 0.2, timings.ball_velocity(0.0))
     assert not timings.contact_window(*args, 0.06).contact_at_zero
-    w = timings.contact_window(*args, 0.08, dt_tol=1e-6)
+    w = timings.contact_window(*args, 0.08)
     assert w.dt_plus == pytest.approx(0.1 + math.sqrt(0.08**2 - 0.07**2) / 6.0, abs=3e-6)
 
 
@@ -164,7 +164,7 @@ def test_the_bat_speed_at_a_graze_is_that_of_the_bats_closest_point():
     seg_b = A + length * np.column_stack([np.sin(phi), -np.cos(phi), np.zeros_like(phi)])
     crossing = A + [0.0, -rho, 0.0]
     w = timings.contact_window(t, seg_a, seg_b, crossing, t_b, timings.ball_velocity(math.pi / 2), 0.02,
-                               dt_tol=1e-6, upsample=20)
+                               upsample=20)
     assert w.contact_at_zero and (w.limit_minus, w.limit_plus) == ("swing", "swing")
     for speed, t_graze in ((w.speed_minus, w.t_minus), (w.speed_plus, w.t_plus)):
         arc = omega * (t_graze - t_b)  # the bat has turned this far from the crossing: the graze point is
@@ -206,35 +206,93 @@ def test_bat_segments_run_from_the_flange_for_the_bats_length(robot):
         np.testing.assert_allclose(b - a, robot.bat_length * frame.rotation[:, 2], atol=1e-12)
 
 
-def test_contact_counts_until_t_b_plus_the_margin(robot):
-    """The late edge of the designed swing's window is the window's end, t_b + margin: its graze is on that last
-    sample (so t_graze_plus - margin is the same t_b for every margin), and a longer margin only widens the late
-    side; the early side does not depend on it. The default margin is the outcome's 48 ms after the impact."""
+def test_each_definition_counts_contact_over_its_own_window(robot):
+    """The swing-alone readings end at t_b: their late edge is that window's end, its graze on the last sample, t_b.
+    With the follow-through the late edge is the swing's own (a graze inside the window) and later; the early edge
+    does not depend on the window's end. The allowance rule's window is the outcome's 48 ms after t_b."""
     quick = common.Resolution.quick()
-    rows = {m: timings.timing_tolerance(robot, PAPER, "quintic", quick, alphas_deg=[0.0], margin=m).table.iloc[0]
-            for m in (0.0, 0.02)}
-    assert timings.timing_tolerance(robot, PAPER, "quintic", quick, alphas_deg=[0.0]).margin == 0.048
-    t_b = {m: r.t_graze_plus - m for m, r in rows.items()}
-    assert t_b[0.0] == pytest.approx(t_b[0.02], abs=1e-9) and t_b[0.0] > 0.1
-    assert all(r.limit_plus == "window end" for r in rows.values())
-    assert rows[0.0].dt_plus < rows[0.02].dt_plus and rows[0.0].dt_minus == rows[0.02].dt_minus
+    timing = timings.timing_tolerance(robot, PAPER, "quintic", quick, alphas_deg=[0.0])
+    t_b = PAPER.hit_time
+    rule = timing.definition(timings.ALLOWANCE_RULE)
+    assert rule.window_after == 0.048 and rule.past_plane and rule.cutoff
+    for body in ("bat segment", "point r_e"):
+        alone, follow = (timing.at(0.0, f"{body}, {w}") for w in ("swing", "swing + follow-through"))
+        assert alone.limit_plus == timings.EdgeLimit.WINDOW_END
+        assert alone.t_graze_plus == pytest.approx(t_b, abs=1e-9)
+        assert follow.limit_plus == timings.EdgeLimit.SWING and t_b < follow.t_graze_plus < t_b + 0.6
+        assert follow.dt_plus > alone.dt_plus and follow.dt_minus == alone.dt_minus
 
 
 def tolerance_table() -> timings.TimingTolerance:
-    table = pd.DataFrame({"alpha_deg": [40.0, 0.0, 10.0, 20.0, 30.0], "tolerance": [0.050, 0.050, 0.049, 0.048, 0.046]})
-    return timings.TimingTolerance("quintic", np.zeros(3), 0.1, 0.048, 6.0, table)
+    table = pd.DataFrame({"alpha_deg": [40.0, 0.0, 10.0, 20.0, 30.0], "tolerance": [0.050, 0.050, 0.049, 0.048, 0.046],
+                          "definition": "d"})
+    d = timings.TimingDefinition("d", "segment", 0.0)
+    return timings.TimingTolerance("quintic", np.zeros(3), 0.1, 6.0, (d,), table, pd.DataFrame(), pd.DataFrame())
 
 
 def test_the_plateau_ends_at_the_last_angle_before_the_tolerance_first_drops():
     """Tolerance 50, 49, 48, 46, 50 ms at alpha 0..40 deg: within 5 % of 50 ms (>= 47.5 ms) up to 20 deg; the
     recovery at 40 deg does not extend the plateau. With 10 %: every angle, the last is 40 deg; with 1 %: 0 deg."""
     t = tolerance_table()
-    assert t.plateau_end(0.05) == 20.0
-    assert t.plateau_end(0.10) == 40.0
-    assert t.plateau_end(0.01) == 0.0
-    assert t.plateau_end(0.04) == 20.0  # 48 ms is exactly 96 % of 50 ms: still on the plateau
+    assert t.plateau_end("d", 0.05) == 20.0
+    assert t.plateau_end("d", 0.10) == 40.0
+    assert t.plateau_end("d", 0.01) == 0.0
+    assert t.plateau_end("d", 0.04) == 20.0  # 48 ms is exactly 96 % of 50 ms: still on the plateau
 
 
 def test_a_row_is_found_by_the_nearest_angle():
     t = tolerance_table()
-    assert t.at(12.0).alpha_deg == 10.0 and t.at(26.0).alpha_deg == 30.0 and t.at(-5.0).alpha_deg == 0.0
+    assert t.at(12.0, "d").alpha_deg == 10.0 and t.at(26.0, "d").alpha_deg == 30.0
+    assert t.at(-5.0, "d").alpha_deg == 0.0
+
+
+# ---- the designed swing's eq.-20 edges against a brute-force search ------------------------------------------------
+
+def _touches(t, a, b, point, t_b, velocity, contact, dt) -> bool:
+    """Brute force: the ball at dt within `contact` of the bat at some sample, the bat sampled every 1 mm along
+    its axis (end points included), independent of the analysis' closed-form capsule and its union of intervals."""
+    n = max(int(np.linalg.norm(b[0] - a[0]) / 0.001), 1) + 1
+    u = np.linspace(0.0, 1.0, n)[None, :, None]
+    bat = a[:, None, :] + u * (b - a)[:, None, :]
+    ball = np.asarray(point) + np.outer(t - t_b - dt, velocity)
+    return bool((np.linalg.norm(bat - ball[:, None, :], axis=2) <= contact).any())
+
+
+@pytest.fixture(scope="module")
+def designed(robot):
+    """The quintic's designed swing to the nominal point with its follow-through: 1 ms samples, the bat's axis and
+    the point r_e the swing aims at r_b."""
+    from batbot.core.experiments.plan_preview import preview
+
+    planner = common.planner_for(robot, PAPER, "quintic")
+    point = np.asarray(PAPER.nominal_hit_point, float)
+    record = preview(planner, lambda s: point)
+    near, far = timings.bat_segments(robot, record.q)
+    r_e = np.array([robot.bat_point(q, planner.q_b_initial[4]) for q in record.q])
+    return record.t, near, far, r_e, point, planner.t_b
+
+
+@pytest.mark.parametrize(("body", "alpha_deg", "beyond"), [("segment", 0.0, 0.0), ("segment", 30.0, 0.0),
+                                                            ("point", 0.0, 0.0), ("point", 30.0, 0.0),
+                                                            ("segment", 0.0, 0.03), ("segment", 30.0, 0.03)])
+def test_the_designed_swings_edges_match_a_brute_force_search(designed, robot, body, alpha_deg, beyond):
+    """Unequal radii (the bat's 5 cm, a 2 cm ball); the ball's path through r_b, or 3 cm beyond the bat's tip along
+    its axis at t_b (contact then only through the tip's cap). Each reported edge is where the brute force's
+    contact ends: in contact 0.5 ms inside it, none 0.5 ms beyond it, and in contact at every 2 ms from 0 to it."""
+    t, near, far, r_e, point, t_b = designed
+    a, b = (near, far) if body == "segment" else (r_e, r_e)
+    i_b = int(np.argmin(np.abs(t - t_b)))
+    if beyond:
+        axis = (far[i_b] - near[i_b]) / np.linalg.norm(far[i_b] - near[i_b])
+        point = far[i_b] + beyond * axis
+    contact = robot.bat_radius + 0.02
+    v = timings.ball_velocity(math.radians(alpha_deg))
+    w = timings.contact_window(t, a, b, point, t_b, v, contact, dt_max=0.6, upsample=1)
+    assert w.contact_at_zero == _touches(t, a, b, point, t_b, v, contact, 0.0)
+    if not w.contact_at_zero:
+        return
+    for edge in (w.dt_minus, w.dt_plus):
+        sign = 1.0 if edge > 0 else -1.0
+        assert _touches(t, a, b, point, t_b, v, contact, edge - sign * 5e-4)
+        assert not _touches(t, a, b, point, t_b, v, contact, edge + sign * 5e-4)
+        assert all(_touches(t, a, b, point, t_b, v, contact, dt) for dt in np.arange(0.0, edge, sign * 0.005))

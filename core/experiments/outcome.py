@@ -134,10 +134,21 @@ class Contact:
 
     @property
     def restitution(self) -> float:
-        """The effective coefficient of restitution along the normal: -(separating speed) / (approach speed),
-        bat and ball velocities both taken at the contact point, before and after."""
+        """The effective coefficient of restitution along the normal, Newton's (and Bullet's): -(separating speed) /
+        (approach speed), bat and ball velocities both taken at the contact point, before and after."""
+        return self._restitution(self.bat_velocity_after)
+
+    @property
+    def restitution_bat_before(self) -> float:
+        """The same with the bat's velocity before the contact in the separating speed too: -(v_ball_out -
+        v_bat_in) . n / ((v_ball_in - v_bat_in) . n). Lower than `restitution` by the bat's own loss of speed along
+        the normal over the approach speed (the arm's recoil): the figure a bat-ball test on a fixed swing reports."""
+        return self._restitution(self.bat_velocity)
+
+    def _restitution(self, bat_after: np.ndarray) -> float:
+        """-(separating speed) / (approach speed) along the normal, the bat's velocity `bat_after` in the former."""
         approach = float((self.ball_velocity_in - self.bat_velocity) @ self.normal)
-        separation = float((self.ball_velocity_out - self.bat_velocity_after) @ self.normal)
+        separation = float((self.ball_velocity_out - bat_after) @ self.normal)
         return -separation / approach if approach < -1e-9 else math.nan
 
 

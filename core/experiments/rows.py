@@ -98,8 +98,13 @@ MEASURED: dict[str, tuple[str, str, str]] = {
     "bat_speed_at_contact": ("float64", "m/s", "bat speed at the contact point just before contact"),
     "bat_normal_speed": ("float64", "m/s", "bat speed along the contact normal, into the ball"),
     "normal_impulse": ("float64", "N s", "normal impulse of the first contact episode (normal force x step, summed)"),
-    "contact_cor": ("float64", "-", "restitution measured at the contact: -(separating speed)/(approach speed) along "
-                                    "the normal"),
+    "contact_cor": ("float64", "-", "restitution measured at the contact, Newton's (and Bullet's): -(separating "
+                                    "speed)/(approach speed) along the normal, the bat's velocity at the contact point "
+                                    "after contact in the separating speed"),
+    "contact_cor_bat_before": ("float64", "-", "the same with the bat's velocity before contact in the separating "
+                                               "speed too: -(v_ball_after - v_bat_before).n / ((v_ball_before - "
+                                               "v_bat_before).n); lower by the bat's loss of normal speed (the arm's "
+                                               "recoil)"),
     "bat_speed_at_impact": ("float64", "m/s", "speed of the planned contact point of the bat at the planned impact"),
     "peak_bat_speed": ("float64", "m/s", "peak speed of the planned contact point of the bat in the swing"),
     "exit_speed": ("float64", "m/s", "ball speed just after the first contact"),
@@ -166,6 +171,7 @@ CONDITION_UNITS: dict[str, str] = {
     "vision.frame_drop_probability": "-", "vision.frame_drop_mean_burst": "frames",
     "vision.outlier_probability": "-", "planner.mode": "-", "planner.start_policy": "-", "planner.replan_period": "s",
     "planner.aim": "-", "vision.frame_rate_hz": "Hz", "vision.latency_ms": "ms", "estimator.model_error": "-",
+    "estimator.arrival_delay": "s",
 }
 
 TRIAL_COLUMNS = (*IDENTITY, *OUTCOME, *MEASURED)

@@ -206,6 +206,7 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, imag
     world.reset(planner.q_s, throw.position, throw.velocity, throw.spin, throw.late_break)
     mark = clock or _no_clock
     ball_r, bat_r, follow_through = config.ball.radius, robot.bat_radius, config.sim.follow_through
+    arrival_delay = config.estimator.arrival_delay  # s, the estimates' timing error (eq. 20's Δt; 0: none)
     stats = TrialStats(robot)
     q_min, q_max = np.asarray(robot.limits.position_min, float), np.asarray(robot.limits.position_max, float)
     ticks: list[TickRecord] = []
@@ -250,8 +251,9 @@ def _run(config, robot, throw, rng, world, keep_ticks, strobe_every, clock, imag
             plane = planner.hit_plane_x if planner.hit_plane_x is not None else config.estimator.zone_x
             pred = estimator.predict_crossing(t, plane) if sensing else None
         mark(3)
-        estimate = None if pred is None else HitEstimate(aim(pred.point, pred.velocity), pred.time_to_hit,
-                                                         pred.confident, float(max(pred.sigma.tolist())))
+        estimate = None if pred is None else HitEstimate(aim(pred.point, pred.velocity),
+                                                         pred.time_to_hit - arrival_delay, pred.confident,
+                                                         float(max(pred.sigma.tolist())))
         if keys is not None and planner.would_attempt(estimate):
             if starts.wants(*keys):
                 starts.save(*keys, world, k, first_seen, pred, vision, estimator, stats)
@@ -409,6 +411,7 @@ def _row(planner: HybridPlanner, stats: TrialStats, contact: Contact | None, out
         "bat_normal_speed": contact.bat_normal_speed if contact else math.nan,
         "normal_impulse": contact.impulse if contact else math.nan,
         "contact_cor": contact.restitution if contact else math.nan,
+        "contact_cor_bat_before": contact.restitution_bat_before if contact else math.nan,
         "bat_speed_at_impact": stats.bat_speed_at_impact,
         "peak_bat_speed": stats.peak_bat_speed if swung else math.nan,
         "exit_speed": float(np.linalg.norm(exit_v)),

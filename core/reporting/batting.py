@@ -81,29 +81,49 @@ def section_contact(rep, results: pd.DataFrame, out_dir: Path) -> list[Path]:
     rep.p("Medians over the trials with a contact (5–95 % range in brackets where given). The bat's speed is that "
           "of its surface at the contact point just before contact (Pinocchio's kinematics at the simulated state); "
           "along the normal is its speed toward the ball. The timing error is contact time − planned impact: with "
-          "a perfect estimate about −7 ms, as the 9.5 cm bat–ball contact distance closes at ~13 m/s. The restitution "
-          "is measured at each contact from the states just before and after (−separating / approach speed along "
-          "the normal, bat and ball at the contact point), beside the configured one.")
+          "a perfect estimate about −7 ms, as the 9.5 cm bat–ball contact distance closes at ~13 m/s. The contact's "
+          "q5 offset is where the ball met the bat less where the plan put it (contact_q5 − planned_q5, along the "
+          "bat). The restitution is measured at each contact from the states just before and after, beside the "
+          f"configured one, both ways: {RESTITUTION_NOTE}")
     rows = []
     for label, part in _groups(results):
         hit = part[part["contact"].astype(bool)]
         batted = part[part["hit"].astype(bool)]
         configured = (f"{float(part['ball_restitution'].dropna().iloc[0]):.2f}"
                       if "ball_restitution" in part and part["ball_restitution"].notna().any() else "—")
+        q5_offset = _column(hit, "contact_q5") - _column(hit, "planned_q5")
         rows.append([label, len(hit), _med(hit.bat_speed_at_contact), _med(hit.bat_normal_speed),
                      f"{_med(hit.timing_error, 1e3, 1)} [{_range(hit.timing_error, 1e3, 0)}]",
-                     _med(hit.timing_error.abs(), 1e3, 1), f"{_med(batted.exit_speed)} [{_range(batted.exit_speed)}]",
+                     _med(hit.timing_error.abs(), 1e3, 1), f"{_med(q5_offset, 1e3, 1)} [{_range(q5_offset, 1e3, 0)}]",
+                     f"{_med(batted.exit_speed)} [{_range(batted.exit_speed)}]",
                      _med(batted.exit_azimuth, 1, 1), _med(batted.exit_elevation, 1, 1),
-                     f"{_med(hit.contact_cor, 1, 3)} [{_range(hit.contact_cor, 1, 3)}]", configured])
+                     *(f"{_med(_column(hit, c), 1, 3)} [{_range(_column(hit, c), 1, 3)}]" for c in RESTITUTION_COLUMNS),
+                     configured])
     rep.table(["Group", "Contacts", "Bat speed (m/s)", "Along normal (m/s)", "Timing error (ms)", "|Timing error| (ms)",
-               "Exit speed, batted (m/s)", "Exit azimuth (°)", "Exit elevation (°)", "Restitution measured",
-               "configured"], rows)
+               "Contact q5 − planned (mm)", "Exit speed, batted (m/s)", "Exit azimuth (°)", "Exit elevation (°)",
+               *RESTITUTION_COLUMNS.values(), "configured"], rows)
     figures = [exit_figure(results, out_dir / EXIT_FIGURE), timing_figure(results, out_dir / TIMING_FIGURE)]
     rep.image(figures[0], "Exit velocity of every contact: direction (azimuth from +x toward +y, elevation) coloured "
                           "by exit speed, with the fair wedge; and exit-speed distributions of batted balls per group")
     rep.image(figures[1], "Timing error (contact − planned impact) of every contact, per group; the paper's ±48 ms "
                           "tolerance dashed")
     return figures
+
+
+# The measured restitution's two definitions (row column -> table header) and the note that tells them apart.
+RESTITUTION_COLUMNS = {"contact_cor": "Restitution measured (bat after)",
+                       "contact_cor_bat_before": "Restitution (bat before)"}
+RESTITUTION_NOTE = ("−separating / approach speed along the normal, bat and ball at the contact point, with the bat's "
+                    "velocity after contact in the separating speed (Newton's definition, and Bullet's: it equals "
+                    "the configured coefficient), or with the bat's velocity before contact (lower by the bat's loss "
+                    "of normal speed, the arm's recoil).")
+
+
+def _column(part: pd.DataFrame, column: str) -> pd.Series:
+    """A numeric column of `part`, all NaN when absent (results written before the column existed)."""
+    if column not in part:
+        return pd.Series(np.nan, index=part.index)
+    return pd.to_numeric(part[column], errors="coerce")
 
 
 def section_no_swing(rep, results: pd.DataFrame) -> None:

@@ -15,7 +15,7 @@ import pandas as pd
 
 from ..atomic import write_atomic, write_text
 from ..experiments.rows import CONDITION_PREFIX, condition_column, condition_columns
-from . import batting, breaking, paper_setup, stats, studies, summary
+from . import batting, breaking, paper_setup, stats, studies, summary, timing_trials
 from .render import (
     STRATUM_TITLES,
     Report,
@@ -359,6 +359,7 @@ class PaperQuantity:
     paper: str
     values: tuple[str, ...]
     note: str = ""
+    bound: str = "trials"  # what sets the values: the trials' rows, or (section 4) a limit of the swing or a cut-off
 
 
 @dataclass(frozen=True)
@@ -374,9 +375,12 @@ def section_paper(rep: Report, paper_rows: list[PaperRow], table: PaperTable | N
     rep.h(2, "Paper vs batbot")
     if table is not None:
         rep.p("The paper's numbers beside batbot's, one row per quantity, one column per main condition (the paper's "
-              "swing of the main run). Every condition's figures: appendix (Paper vs batbot, every condition).")
-        rep.table(["Quantity", "Paper", *(f"batbot: {c}" for c in table.columns), "Note"],
-                  [[_cell(r.quantity), _cell(r.paper), *(_cell(v) for v in r.values), _cell(r.note)]
+              "swing of the main run). \"Bounded by\" says what sets each number: the trials, a limit of the swing, "
+              "or, marked †, a cut-off of the analysis (a cap, a window or an allowance it chose), which makes the "
+              "number a bound on the swing's own value rather than a measurement of it. Every condition's figures: "
+              "appendix (Paper vs batbot, every condition).")
+        rep.table(["Quantity", "Paper", *(f"batbot: {c}" for c in table.columns), "Bounded by", "Note"],
+                  [[_cell(r.quantity), _cell(r.paper), *(_cell(v) for v in r.values), _cell(r.bound), _cell(r.note)]
                    for r in table.rows])
         return
     _paper_rows_table(rep, paper_rows)
@@ -403,7 +407,7 @@ def write_report(results: pd.DataFrame, out_dir: Path, title: str, figures: dict
                  question: str | None = None, levels: str | None = None,
                  comparisons: list[tuple[str, str]] | None = None,
                  paired: pd.DataFrame | None = None, paper_table: PaperTable | None = None,
-                 runs: list[summary.RunInfo] | None = None) -> tuple[Path, Path]:
+                 runs: list[summary.RunInfo] | None = None, section4: list[str] | None = None) -> tuple[Path, Path]:
     """Write out_dir/report.md and a self-contained out_dir/report.html (plus its figures).
 
     Sections, in order: the summary (each study the rows hold, its question, its one-line answer and the section
@@ -424,7 +428,7 @@ def write_report(results: pd.DataFrame, out_dir: Path, title: str, figures: dict
     paired = results if paired is None else paired
     pairs = comparison_pairs(paired) if comparisons is None else comparisons
     found = summary.collect(results, paired, pairs, runs or [], levels,
-                            judged=paper_table is not None or bool(paper_rows))
+                            judged=paper_table is not None or bool(paper_rows), section4=section4)
     rep = Report()
     rep.h(1, title)
     summary.section_summary(rep, found)
@@ -457,6 +461,8 @@ def write_report(results: pd.DataFrame, out_dir: Path, title: str, figures: dict
         breaking.section_levels(rep, found.mismatch, breaking.MISMATCH_TITLE,
                                 "The estimator's model of drag, lift and mass off by the given fraction (spin "
                                 "unknown to it), against the exact model on the same throws (exact McNemar).")
+    if found.timing:
+        timing_trials.section(rep, found.timing, out_dir)
     batting.section_pareto(rep, results, out_dir)
     if found.restitution:
         summary.section_restitution(rep, found.restitution)

@@ -15,9 +15,11 @@ import pandas as pd
 
 from ..atomic import write_atomic
 from ..errors import InputError
+from . import studies
 from .analyses.run import COMPARISON_FILE, ComparisonRow, read_comparison
 from .report import PaperQuantity, PaperRow, PaperTable
 from .summary import RunInfo
+from .timing_trials import TrialTiming, trial_timing
 
 
 def load_results(run_dir: Path) -> pd.DataFrame:
@@ -155,7 +157,8 @@ def paper_rows_from_results(results: pd.DataFrame) -> list[PaperRow]:
 ANALYSIS_VARIANT = "quintic"  # the paper's generator: its figures of the section-4 analyses go in the one table
 
 
-def paper_table(main: pd.DataFrame, comparison: list[ComparisonRow] = ()) -> PaperTable | None:
+def paper_table(main: pd.DataFrame, comparison: list[ComparisonRow] = (),
+                timing: list[TrialTiming] = ()) -> PaperTable | None:
     """The one "Paper vs batbot" table: the trial-level quantities in each main condition (reporting/studies.py
     main_conditions: the paper's swing per estimator) and the section-4 analyses (`batbot analyze`: a model of the
     arm, the same for every estimator; the paper's quintic's value, every generator's in the appendix)."""
@@ -167,18 +170,57 @@ def paper_table(main: pd.DataFrame, comparison: list[ComparisonRow] = ()) -> Pap
     columns = tuple(label for label, _ in conditions)
     per = [_paper_quantities(part) for _, part in conditions]
     rows = [PaperQuantity(q[0], q[1], tuple(p[i][2] for p in per), q[3]) for i, q in enumerate(per[0])]
-    for r in comparison:
-        value = r.values.get(ANALYSIS_VARIANT) or next((v for v in r.values.values() if v), "")
-        note = "; ".join(x for x in (r.note, f"model analysis ({ANALYSIS_VARIANT}), the same for every estimator")
-                         if x)
-        rows.append(PaperQuantity(r.quantity, r.paper, tuple(value for _ in columns), note))
+    rows += _trials_timing_rows(conditions, timing)
+    rows += [analysis_quantity(r, len(columns)) for r in comparison]
     return PaperTable(columns, tuple(rows))
+
+
+def analysis_quantity(r: ComparisonRow, columns: int) -> PaperQuantity:
+    """A section-4 row in the one table: the paper's generator's value (the same in each of `columns`: a model of the
+    arm), with what bounds it, marked † when an analysis cut-off does."""
+    variant = ANALYSIS_VARIANT if ANALYSIS_VARIANT in r.values else next(iter(r.values), None)
+    value = r.value(variant) if variant is not None else ""
+    note = "; ".join(x for x in (r.note, f"model analysis ({variant}), the same for every estimator") if x)
+    bound = r.bounds.get(variant)
+    bound_text = "" if bound is None else bound.by + (" (analysis cut-off) †" if bound.cutoff else "")
+    return PaperQuantity(r.quantity, r.paper, tuple(value for _ in range(columns)), note, bound_text)
+
+
+def _trials_timing_rows(conditions: list[tuple[str, pd.DataFrame]], timing: list[TrialTiming]) -> list[PaperQuantity]:
+    """The timing tolerance on trials, per main condition's estimator (the paper's generator's stratum)."""
+    if not timing:
+        return []
+    by_estimator = {str(t.stratum.get("estimator")): t for t in timing
+                    if str(t.stratum.get("variant", ANALYSIS_VARIANT)) == ANALYSIS_VARIANT}
+    values = []
+    for _label, part in conditions:
+        t = by_estimator.get(str(part["estimator"].iloc[0])) if len(part) else None
+        values.append("—" if t is None else f"{t.tolerance.text(signed=False)}: Δt {t.dt_minus.text()} … "
+                                            f"{t.dt_plus.text()}" + (" †" if t.at_grid_end else ""))
+    ends = "; ".join(f"{studies.stratum_text(t.stratum)}: {t.ends_text('minus')} / {t.ends_text('plus')}"
+                     for t in timing)
+    return [PaperQuantity("timing tolerance on trials (the estimate's time off by Δt)", "48 ms", tuple(values),
+                          "per throw the run of batted Δt around 0 (median [quartiles]); the sweep's timing study",
+                          f"the outcome beyond each edge (early / late): {ends}")]
+
+
+def section4_answers(comparison: list[ComparisonRow]) -> list[str]:
+    """The headline section-4 rows, the paper's generator's value with what bounds it, for the report's summary."""
+    out = []
+    for r in comparison:
+        variant = ANALYSIS_VARIANT if ANALYSIS_VARIANT in r.values else next(iter(r.values), None)
+        if not r.headline or variant is None:
+            continue
+        bound = r.bounds.get(variant)
+        by = f", bounded by {bound.by}" if bound is not None else ""
+        out.append(f"{r.quantity}: {r.value(variant)}{by} (paper: {r.paper})")
+    return out
 
 
 def analysis_rows(comparison: list[ComparisonRow]) -> list[PaperRow]:
     """The section-4 comparison (one value per variant) as report rows."""
-    return [PaperRow(r.quantity, r.paper, "; ".join(f"{v}: {value}" for v, value in r.values.items() if value), r.note)
-            for r in comparison]
+    return [PaperRow(r.quantity, r.paper, "; ".join(f"{v}: {r.value(v)}" for v, value in r.values.items() if value),
+                     r.note) for r in comparison]
 
 
 def pick_figure_trial(run_dir: Path) -> Path | None:
@@ -203,9 +245,12 @@ CAPTIONS = {
     "strike_zone.png": "Fig. 12 — the strike zone: the points of the hitting plane the planner swings at within the "
                        "limits, per variant, coloured by what bounds it",
     "trackable_region.png": "Fig. 13 — the trackable region: how far the hitting point may move at 2 m/s during the "
-                            "swing in each direction and still be hit, and what stops it",
-    "timing_tolerance.png": "Fig. 14 — the timing tolerance by eq. 20 against the incidence angle: both edges, with "
-                            "the paper's 48 ms and its saturation at 23°",
+                            "swing in each direction and still be hit, what stops it, and (open markers) where "
+                            "the rays end at 4 and 6 m/s, when the time limit no longer does",
+    "timing_tolerance.png": "Fig. 14 — the timing tolerance by eq. 20 against the incidence angle for each reading "
+                            "(bat segment or point r_e, swing alone or with the follow-through) and the previous "
+                            "report's allowance rule (dashed), with the paper's 48 ms and its saturation at 23°; "
+                            "open markers: set by a window's end or a rule, not the swing",
     "estimator_eval.png": "The estimators against the truth: hitting-point and arrival-time error before impact, "
                           "with and without drag and spin",
 }
@@ -274,8 +319,8 @@ def build_report(run_dirs: Path | list[Path], out: Path, figures_run: Path | Non
     return write_report(results, out, title, figures=figures, paper_rows=paper_rows, notes=notes,
                         question=lead.question if lead is not None else None,
                         levels=lead.levels if lead is not None else None, paired=own,
-                        paper_table=paper_table(own, comparisons) if with_paper else None,
-                        runs=run_infos(run_dirs, results))
+                        paper_table=paper_table(own, comparisons, trial_timing(results)) if with_paper else None,
+                        runs=run_infos(run_dirs, results), section4=section4_answers(comparisons))
 
 
 def run_infos(run_dirs: list[Path], results: pd.DataFrame) -> list[RunInfo]:

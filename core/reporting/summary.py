@@ -9,10 +9,11 @@ from dataclasses import dataclass, field
 
 import pandas as pd
 
-from . import breaking, studies
+from . import batting, breaking, studies, timing_trials
 from .paper_setup import ZoneRate, main_conditions, zone_rates
 from .render import Link
 from .studies import BAT_SPEED, RESTITUTION, Breaking, LevelStudy, PairedTest, Rate
+from .timing_trials import TrialTiming, trial_timing
 
 SUMMARY_TITLE = "Summary"
 SUCCESS_TITLE = "Success rate"
@@ -54,7 +55,8 @@ class RestitutionLevel:
     level: str
     rate: Rate
     exit_speed: float  # m/s, median of the batted balls
-    measured: float  # median restitution measured at contact
+    measured: float  # median restitution measured at contact (Newton's: the bat's velocity after contact)
+    measured_bat_before: float = math.nan  # the same with the bat's velocity before contact
 
 
 @dataclass(frozen=True)
@@ -84,6 +86,8 @@ class Studies:
     pareto: pd.DataFrame | None = None
     restitution: list[RestitutionLevel] = field(default_factory=list)
     configs: list[ConfigVariant] = field(default_factory=list)
+    timing: list[TrialTiming] = field(default_factory=list)  # the timing tolerance on trials (timing_trials.py)
+    section4: list[str] = field(default_factory=list)  # the section-4 analyses' headline figures, with their bounds
     judged: bool = True  # the zone target is judged (the paper's setup is the main run: not a study of faults)
 
 
@@ -117,9 +121,10 @@ def restitution_levels(results: pd.DataFrame) -> list[RestitutionLevel]:
         batted = part[part["hit"].astype(bool)]
         exit_speed = pd.to_numeric(batted.get("exit_speed", pd.Series(dtype=float)), errors="coerce").median()
         contact = part[part["contact"].astype(bool)] if "contact" in part else part.iloc[:0]
-        cor = pd.to_numeric(contact.get("contact_cor", pd.Series(dtype=float)), errors="coerce").median()
+        cor, cor_before = (pd.to_numeric(contact.get(c, pd.Series(dtype=float)), errors="coerce").median()
+                           for c in batting.RESTITUTION_COLUMNS)
         out.append(RestitutionLevel(studies.level_text(level), studies.rate_of(part), float(exit_speed),
-                                    float(cor)))
+                                    float(cor), float(cor_before)))
     return out
 
 
@@ -150,7 +155,7 @@ def config_variants(results: pd.DataFrame, main: pd.DataFrame, runs: list[RunInf
 
 
 def collect(results: pd.DataFrame, paired: pd.DataFrame, pairs: list[tuple[str, str]], runs: list[RunInfo],
-            levels_field: str | None = None, judged: bool = True) -> Studies:
+            levels_field: str | None = None, judged: bool = True, section4: list[str] | None = None) -> Studies:
     """Every study the rows hold, by their columns (reporting/studies.py); `judged`: the main run is the paper's
     setup, so the strike-zone target applies to it."""
     main = main_conditions(paired)
@@ -159,7 +164,7 @@ def collect(results: pd.DataFrame, paired: pd.DataFrame, pairs: list[tuple[str, 
                     replan=studies.level_study(results, studies.REPLAN_PERIOD),
                     mismatch=studies.level_study(results, studies.MODEL_ERROR),
                     restitution=restitution_levels(results), configs=config_variants(results, paired, runs),
-                    judged=judged)
+                    timing=trial_timing(results), judged=judged, section4=list(section4 or []))
     if levels_field:
         found.levels = studies.level_study(results, studies.condition_column(levels_field))
         found.levels_field = levels_field
@@ -228,6 +233,14 @@ def answers(found: Studies) -> list[Answer]:
                           "How much does a wrong drag/lift/mass model in the estimator cost, on the same throws?",
                           _tests_answer(found.mismatch.tests) or _level_answer(found.mismatch),
                           breaking.MISMATCH_TITLE))
+    if found.section4:
+        out.append(Answer("Section 4 (model analyses)",
+                          "What do the paper's section-4 analyses give, and what sets each number (†: a cut-off of "
+                          "the analysis, not the swing)?", _join(found.section4), PAPER_TITLE))
+    if found.timing:
+        out.append(Answer("Timing tolerance on trials",
+                          "How large a timing error of the estimate does the swing tolerate, throw by throw?",
+                          _join([t.answer() for t in found.timing]), timing_trials.TITLE))
     if found.levels is not None:
         out.append(Answer(f"Success against {found.levels_field}",
                           f"How does success fall with {found.levels_field}?", _level_answer(found.levels),
@@ -311,10 +324,11 @@ def section_summary(rep, found: Studies) -> None:
 def section_restitution(rep, levels: list[RestitutionLevel]) -> None:
     rep.h(2, RESTITUTION_TITLE)
     rep.p("The bat-ball restitution (ball.restitution) on the same throws: success, the median exit speed of the "
-          "batted balls and the median restitution measured at contact.")
-    rep.table(["ball.restitution", "Success [95 % CI]", "Trials", "Exit speed (m/s)", "Restitution measured"],
-              [[r.level, r.rate.text(with_n=False), r.rate.n, _num(r.exit_speed), _num(r.measured, 3)]
-               for r in levels])
+          "batted balls and the median restitution measured at contact, both ways: " + batting.RESTITUTION_NOTE)
+    rep.table(["ball.restitution", "Success [95 % CI]", "Trials", "Exit speed (m/s)",
+               *batting.RESTITUTION_COLUMNS.values()],
+              [[r.level, r.rate.text(with_n=False), r.rate.n, _num(r.exit_speed), _num(r.measured, 3),
+                _num(r.measured_bat_before, 3)] for r in levels])
 
 
 def section_config(rep, c: ConfigVariant) -> None:

@@ -64,6 +64,8 @@ class EstimatorConfig(Frozen):
     # unknown-acceleration states (Magnus from unobserved spin, drag-model error)
     model_error: float = Field(0.0, ge=-0.5, le=0.5)  # relative error of the Kalman's ball model (`model_ball`):
     # drag and lift coefficients x (1 + e), mass x (1 - e); 0: the simulated ball's own coefficients
+    arrival_delay: float = Field(0.0, ge=-0.2, le=0.2)  # s: the ball crosses the plane this much later than every
+    # estimate tells the planner (eq. 20's Δt: a timing error of the estimate, unknown to the planner); 0: none
 
 
 class HitPrediction(NamedTuple):

@@ -13,10 +13,20 @@
 - Armature (rotor inertia): PyBullet's bodies carry only the link inertias, so the simulator applies
   each rotor's reaction torque -I_a qdd* itself, with qdd* the acceleration of the rotor-loaded arm
   from Pinocchio's ABA at the current state and torque. PyBullet's rigid arm then accelerates exactly
-  as the armature-loaded arm would (up to the light ball's contact force during the few contact
-  steps). `plant_armature_scale` scales the plant's rotor inertia against the planner's model: 1 is
-  the same arm; anything else is a deliberate model-mismatch experiment (the paper keeps torque
-  margins for such errors), 0 removes the rotors from the plant.
+  as the armature-loaded arm would, but for the ball's contact force (next bullet). `plant_armature_scale`
+  scales the plant's rotor inertia against the planner's model: 1 is the same arm; anything else is a
+  deliberate model-mismatch experiment (the paper keeps torque margins for such errors), 0 removes the
+  rotors from the plant.
+- Rotors in the impact (`_rotor_correction`): Bullet resolves the bat-ball impulse P_b on the link-only arm,
+  whose inverse mass at the contact point, W = J M^-1 J^T, is 1.4-1.6x the rotor-loaded arm's along the
+  normal (the reflected rotor inertia: off a held bat, the ball's exit normal speed came out 1-3 % low). In each
+  (sub)step the bat pushes, the impulse is replaced by P* = (K_ball + W_rotor)^-1 (K_ball + W_link) P_b,
+  which keeps Bullet's change of the contact velocity (its restitution and friction result), and the arm's
+  and ball's velocities take the difference (resetJointState, resetBaseVelocity); the contact record holds
+  P*'s normal impulse and the corrected states. Approximated: J, M and the ball's lever arm are the step's
+  start's, the step's positions are Bullet's (integrated with the uncorrected velocities, not
+  re-integrated: ~1e-4 rad, ~0.05 mm), and a sliding P* may leave Bullet's friction cone by a few per cent.
+  No rotors (scale 0): no correction, and none outside the contact steps.
 - Contact that matches its config. Bullet combines two bodies' restitution and friction by
   multiplying them, so the bat link gets 1.0 for both and the ball the configured bat-ball values
   (ball.restitution, sim.ball_friction): the product is the coefficient meant. Two solver settings make
@@ -26,8 +36,8 @@
   error-reduction velocity (contactERP 0; it added up to +0.06 to the coefficient). Measured head-on at
   5-15 m/s: the configured value to 1e-4 (a test), against 0.33-0.37 for 0.6 x 0.6 before.
 - Every substep with a positive normal force between bat and ball belongs to a contact episode
-  (`contacts`): its normal impulse (force x step), force-weighted normal, and the states just before and
-  just after. Contact points at a positive distance (within the contact margin, zero force) are no contact.
+  (`contacts`): its normal impulse (force x step, rotor-corrected), force-weighted normal, and the states just
+  before and just after. Contact points at a positive distance (within the contact margin, zero force) are no contact.
 - Tunnelling guard: the ball has continuous collision detection (a swept sphere of its radius), and
   every step the simulator measures the ball's distance to the bat's axis segment: a ball centre
   that came closer than the bat's radius without any contact point is an error (it passed through).
@@ -306,12 +316,47 @@ class BatWorld:
         if episode is None:
             episode = ContactEpisode(step_start, before=before)
             self.contacts.append(episode)
+        scale = self._rotor_correction(points, before, force * dt) if self._has_armature else 1.0
         for pt in points:  # contactNormalOnB points from the ball (B) toward the bat (A); positionOnA is on the bat
-            episode.normal_sum -= pt[9] * dt * np.asarray(pt[7])
-            episode.point_sum += pt[9] * dt * np.asarray(pt[5])
-        episode.impulse += force * dt
+            episode.normal_sum -= scale * pt[9] * dt * np.asarray(pt[7])
+            episode.point_sum += scale * pt[9] * dt * np.asarray(pt[5])
+        episode.impulse += scale * force * dt
         episode.steps += 1
         episode.after = (self.q, self.qd, self._ball_pos, self._ball_vel)
+
+    def _rotor_correction(self, points: list, before: tuple, impulse: float) -> float:
+        """The rotors' share of this step's contact impulse (module docstring): Bullet resolved it on the link-only arm;
+        the impulse P* that gives the same change of the contact velocity on the rotor-loaded arm replaces Bullet's P_b
+        in the arm's and the ball's velocities (positions stay Bullet's). `impulse` (N s) is Bullet's normal impulse;
+        returns P*'s normal component over it, the factor on the step's contact record."""
+        dt = self.dt / self._substeps
+        p_b, on_bat, on_ball = np.zeros(3), np.zeros(3), np.zeros(3)
+        for pt in points:  # the force on the bat (A): normal along contactNormalOnB, friction along its directions
+            p_b += dt * (pt[9] * np.asarray(pt[7]) + pt[10] * np.asarray(pt[11]) + pt[12] * np.asarray(pt[13]))
+            on_bat += pt[9] * dt * np.asarray(pt[5])
+            on_ball += pt[9] * dt * np.asarray(pt[6])
+        q0, normal = before[0], -sum(pt[9] * np.asarray(pt[7]) for pt in points)
+        normal /= np.linalg.norm(normal)  # bat -> ball, force-weighted
+        # the bat point's Jacobian (its velocity per unit joint rate) and the mass matrices, at the step's start
+        jac = np.column_stack([self.robot.bat_point_velocity(q0, e, on_bat / impulse) for e in np.eye(4)])
+        m_link = self.robot.mass_matrix(q0, armature=False)
+        m_rotor = m_link + np.diag(self.armature)
+        w_link, w_rotor = (jac @ np.linalg.solve(m, jac.T) for m in (m_link, m_rotor))
+        mass, radius = self.ball_config.mass, self.ball_config.radius
+        inertia = 0.4 * mass * radius * radius  # Bullet's solid sphere
+        r = on_ball / impulse - np.asarray(before[2])  # ball centre -> contact point, ~ -radius n
+        k_ball = np.eye(3) / mass + pin.skew(r).T @ pin.skew(r) / inertia
+        p_star = np.linalg.solve(k_ball + w_rotor, (k_ball + w_link) @ p_b)
+        extra = p_star - p_b
+        dqd = np.linalg.solve(m_rotor, jac.T @ p_star) - np.linalg.solve(m_link, jac.T @ p_b)
+        c = self.client
+        for j in self.joints:
+            p.resetJointState(self.body, j, float(self.q[j]), float(self.qd[j] + dqd[j]), physicsClientId=c)
+        v = np.asarray(self._ball_vel) - extra / mass
+        w = np.asarray(self._ball_angular) - np.cross(r, extra) / inertia
+        p.resetBaseVelocity(self.ball, v.tolist(), w.tolist(), physicsClientId=c)
+        self._read_state()
+        return float(-p_star @ normal) / impulse
 
     def step(self, q_d: np.ndarray, qd_d: np.ndarray) -> ArmState:
         """Advance one 1 ms tick under PD control toward (q_d, qd_d): `servo`, then `advance`."""

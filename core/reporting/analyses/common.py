@@ -20,6 +20,9 @@ from ...world.robot import Robot
 ANALYSES = ("swing", "zone", "track", "timing")
 PAPER_MOVE = (0.0, 0.0, 0.10)  # m: section 4.1, the hitting point moves 10 cm up during the swing
 TRACK_SPEED = 2.0  # m/s: section 4.3, the fastest hitting-point movement seen in the experiments
+TRACK_SPEEDS = (2.0, 4.0, 6.0)  # m/s: the paper's speed, and faster, so that every ray ends on a limit of the swing
+TIME_LIMIT = "speed × t_b"  # a ray's bound when the point cannot move further in the swing at that speed
+MODES = ("hybrid", "sw", "ht")  # planner.mode: the paper's split, all joints fixed at swing start, all re-planned
 TRACK_TOLERANCE = 1e-3  # m: the bat point at t_b must be this close to the moved hitting point
 BALL_SPEED = 6.0  # m/s: section 4.4
 DELTA_2 = 0.05  # m: section 4.4, the paper's ball radius in eq. 20 (the bat's Delta_1 comes from the model)
@@ -44,26 +47,36 @@ class Resolution:
     track_directions: int = 24  # rays per start point (a multiple of 4 includes both tangents)
     track_scan_step: float = 0.04  # m, first scan along a ray, then bisection
     track_tol: float = 0.005  # m, bisection resolution of the trackable distance
+    track_mode_directions: int = 24  # rays per start point of the modes other than the paper's hybrid (sw, ht)
+    zone_line_step: float = 0.005  # m, samples along the lines through the nominal point, then bisection
+    zone_line_tol: float = 0.001  # m, bisection resolution of the ends of those lines
     timing_alpha_step: float = 1.0  # deg
     timing_alpha_max: float = 60.0  # deg
-    timing_dt_step: float = 0.001  # s, scan step outward from dt = 0, then bisection
-    timing_dt_tol: float = 0.0001  # s, resolution of the tolerance edges
     timing_upsample: int = 10  # samples per 1 ms tick for the bat-ball distance (linear interpolation)
+    timing_throws: int = 100  # throws of the config's distribution whose own eq.-20 window is computed
 
     @classmethod
     def quick(cls) -> Resolution:
         return cls(zone_l_step=0.04, zone_phi_step=10.0, zone_slices=2, zone_slice_l_step=0.06,
                    zone_slice_phi_step=20.0, track_directions=8, track_scan_step=0.1, track_tol=0.02,
-                   timing_alpha_step=15.0, timing_dt_step=0.004, timing_dt_tol=0.0005, timing_upsample=4)
+                   track_mode_directions=4, zone_line_step=0.02, zone_line_tol=0.001,
+                   timing_alpha_step=15.0, timing_upsample=4, timing_throws=4)
 
 
-def planner_for(robot: Robot, planner_config: PlannerConfig, variant: str | None) -> HybridPlanner:
-    """The analyses' planner: `planner_config` (with `variant` when given) under start_policy "wait"."""
+def planner_for(robot: Robot, planner_config: PlannerConfig, variant: str | None,
+                mode: str | None = None) -> HybridPlanner:
+    """The analyses' planner: `planner_config` (with `variant` and `mode` when given) under start_policy "wait"."""
     if variant is not None and variant not in VARIANTS:
         raise InputError("variant", f"{variant!r} is not allowed; use {' or '.join(VARIANTS)}")
+    if mode is not None and mode not in MODES:
+        raise InputError("mode", f"{mode!r} is not allowed; use {' or '.join(MODES)}")
     # The analyses map the planner's own limits (the zone's edges, how far a moving point can be followed): under
     # start_policy "wait" it refuses a point beyond them, where "commit" would clamp it and hide the edge.
-    update = {"start_policy": "wait"} if variant is None else {"start_policy": "wait", "variant": variant}
+    update: dict = {"start_policy": "wait"}
+    if variant is not None:
+        update["variant"] = variant
+    if mode is not None:
+        update["mode"] = mode
     return HybridPlanner(robot, planner_config.model_copy(update=update))
 
 

@@ -12,16 +12,17 @@ from ...errors import DomainError
 from ...planning.planner import Phase
 from ...world.robot import Robot
 from ..figures import pyplot, save
-from .common import cm
+from .common import TIME_LIMIT, cm
 from .swing import SwingTorques
-from .timing import TimingTolerance
+from .timing import EdgeLimit, TimingTolerance
 from .track import TrackableRegion
 from .zone import StrikeZone
 
 COLORS = ["tab:blue", "tab:orange", "tab:green", "tab:red"]
-BOUND_COLORS = {"time": "tab:green", "q5 range": "tab:blue", "joint range": "tab:purple", "velocity": "tab:orange",
-                "torque": "tab:red", "torque (J2/J3 motors)": "darkred", "tracking": "tab:gray",
-                "time (late plan)": "gold", "trajectory": "black", "reach": "tab:brown", "other": "k"}
+BOUND_COLORS = {TIME_LIMIT: "tab:green", "time": "tab:green", "q5 range": "tab:blue", "joint range": "tab:purple",
+                "velocity": "tab:orange", "torque": "tab:red", "torque (J2/J3 motors)": "darkred",
+                "tracking": "tab:gray", "time (late plan)": "gold", "trajectory": "black", "reach": "tab:brown",
+                "other": "k"}
 
 
 def plot_swing_torque_overlay(swings: dict[str, SwingTorques], path: Path) -> Path:
@@ -126,13 +127,24 @@ def plot_strike_zone(zones: dict[str, StrikeZone], path: Path) -> Path:
         ax2.plot(*z.elbow[1:], "k+", markersize=10, label="elbow r^SW")
         e = z.extent()
         if e["points"]:
-            ax2.add_patch(plt.Rectangle((e["y_min"], e["z_min"]), e["width"], e["height"], fill=False, linestyle="--"))
+            ax2.add_patch(plt.Rectangle((e["y_min"], e["z_min"]), e["width"], e["height"], fill=False, linestyle="--",
+                                        label="bounding box"))
+        lines = z.through_nominal()
+        for name, line in lines.items():
+            ax2.plot([line["y_minus"], line["y_plus"]], [line["z_minus"], line["z_plus"]], "-", color="k",
+                     linewidth=1.2, marker="|" if name == "horizontal" else "_", markersize=8,
+                     label="through the nominal point" if name == "vertical" else None)
+        if z.nominal is not None:
+            ax2.plot(*z.nominal[1:], "r*", markersize=10, label="nominal hitting point")
         ax2.set_aspect("equal")
         ax2.set_xlabel("y (m)")
         ax2.set_ylabel("z (m)")
         ax2.invert_xaxis()  # seen from the pitcher (looking along -x): +y is to the left
-        ax2.set_title(f"{v}: seen from the pitcher, x = {z.plane_x:.2f} m: {cm(e['height'])} high, "
-                      f"{cm(e['width'])} wide, {e['area']:.2f} m²", fontsize=10)
+        through = (f"through the nominal point {cm(lines['vertical']['length'])} high, "
+                   f"{cm(lines['horizontal']['length'])} wide, radial {cm(lines['radial']['length'])}\n"
+                   if lines else "")
+        ax2.set_title(f"{v}: seen from the pitcher, x = {z.plane_x:.2f} m\n{through}bounding box "
+                      f"{cm(e['height'])} high, {cm(e['width'])} wide; {e['area']:.2f} m²", fontsize=9)
         ax2.legend(fontsize=7, loc="lower left", markerscale=2)
         ax2.grid(alpha=0.3)
     fig.suptitle("Strike zone (paper Fig. 12): points where the planner starts an on-time swing within the limits")
@@ -173,11 +185,16 @@ def plot_trackable_region(tracks: dict[str, TrackableRegion], robot: Robot | Non
             ax.plot(e[1] + radius * np.cos(phi), e[2] + radius * np.sin(phi), "k--", linewidth=0.8)
         ax.plot(e[1], e[2], "k+", markersize=10)
         seen = set()
-        for r in tr.rays.itertuples():
+        for r in tr.select("hybrid", tr.speed).itertuples():
             label = r.bound if r.bound not in seen else None
             seen.add(r.bound)
             ax.plot([r.start_y, r.end_y], [r.start_z, r.end_z], color=BOUND_COLORS.get(r.bound, "k"), linewidth=1.4,
                     label=label)
+        for speed, marker in zip(tr.speeds[1:], ("o", "s", "^", "D"), strict=False):
+            ends = tr.select("hybrid", speed)
+            ax.scatter(ends.end_y, ends.end_z, s=14, marker=marker, facecolors="none",
+                       edgecolors=[BOUND_COLORS.get(b, "k") for b in ends.bound], linewidths=0.9,
+                       label=f"end at {speed:g} m/s")
         for name, s in tr.starts.items():
             ax.plot(s[1], s[2], "ko", markersize=5)
             ax.annotate(name, (s[1], s[2]), textcoords="offset points", xytext=(6, 6), fontsize=8)
@@ -185,9 +202,11 @@ def plot_trackable_region(tracks: dict[str, TrackableRegion], robot: Robot | Non
         ax.invert_xaxis()
         ax.set_xlabel("y (m)")
         ax.set_ylabel("z (m)")
-        circ = ", ".join(f"{k} {cm(d)}" for k, d in tr.along_circle().items())
-        ax.set_title(f"{v}: trackable movement at {tr.speed:g} m/s (along the circle: {circ})\n"
-                     "dashed: W of eq. 19; grey: domain of l_HT⁻¹", fontsize=10)
+        circ = "; ".join(f"{speed:g} m/s " + ", ".join(
+            f"{k} {'≥ ' if tr.circle_at_time_limit('hybrid', speed)[k] else ''}{cm(d)}"
+            for k, d in tr.along_circle("hybrid", speed).items()) for speed in tr.speeds)
+        ax.set_title(f"{v}, hybrid: rays at {tr.speed:g} m/s, open markers: their ends at higher speeds\n"
+                     f"along the circle: {circ}\ndashed: W of eq. 19; grey: domain of l_HT⁻¹", fontsize=9)
         ax.legend(fontsize=8, loc="lower left", title="bounded by", title_fontsize=8)
         ax.grid(alpha=0.3)
     fig.suptitle(f"Trackable region (paper Fig. 13), seen from the pitcher, plane x = {tr.elbow[0]:.2f} m")
@@ -196,29 +215,28 @@ def plot_trackable_region(tracks: dict[str, TrackableRegion], robot: Robot | Non
 
 
 def plot_timing_tolerance(timings: dict[str, TimingTolerance], path: Path) -> Path:
-    """Fig. 14: the tolerated timing error against the incidence angle per variant, both edges (ball early,
-    ball late) and the tolerance, beside the paper's 48 ms and its saturation at 23°. Open markers: an edge set
-    by the approach rule or the contact window rather than by the swing."""
+    """Fig. 14: per variant, the tolerated timing error against the incidence angle for each reading of eq. 20 (and
+    the previous report's allowance rule, dashed), beside the paper's 48 ms and its saturation at 23°. Open markers:
+    a tolerance whose nearer edge a window's end or a rule closes, not the swing."""
     plt = pyplot()
     fig, axes = plt.subplots(1, len(timings), figsize=(5.5 * len(timings), 4.6), squeeze=False, sharey=True)
     for ax, (v, t) in zip(axes[0], timings.items(), strict=True):
-        d = t.table
-        ax.plot(d.alpha_deg, 1e3 * d.tolerance, "-", color="k", linewidth=2, label="tolerance min(|Δt−|, Δt+)")
-        for side, color, sign, name in (("plus", "tab:red", 1, "Δt+ (ball late)"),
-                                        ("minus", "tab:blue", -1, "|Δt−| (ball early)")):
-            ax.plot(d.alpha_deg, sign * 1e3 * d[f"dt_{side}"], "-", color=color, linewidth=1, label=name)
-            odd = d[d[f"limit_{side}"] != "swing"]
-            ax.plot(odd.alpha_deg, sign * 1e3 * odd[f"dt_{side}"], "o", mfc="none", color=color, markersize=4)
+        for k, d in enumerate(t.definitions):
+            rows = t.rows(d.name)
+            color = "k" if d.cutoff else COLORS[k % len(COLORS)]
+            ax.plot(rows.alpha_deg, 1e3 * rows.tolerance, "--" if d.cutoff else "-", color=color, linewidth=1.3,
+                    label=d.name)
+            nearer = np.where(-rows.dt_minus <= rows.dt_plus, rows.limit_minus, rows.limit_plus)
+            odd = rows[[EdgeLimit(x) is not EdgeLimit.SWING for x in nearer]]
+            ax.plot(odd.alpha_deg, 1e3 * odd.tolerance, "o", mfc="none", color=color, markersize=3)
         ax.axhline(48, color="gray", linestyle=":", label="paper: 48 ms")
         ax.axvline(23, color="gray", linestyle="-.", linewidth=0.8, label="paper: saturates at 23°")
         ax.set_title(f"{v}: bat {t.bat_speed_at_impact:.1f} m/s at t_b", fontsize=10)
         ax.set_xlabel("incidence angle α (deg, ball coming down)")
         ax.grid(alpha=0.3)
-    axes[0, 0].set_ylabel("tolerated timing error (ms)")
+    axes[0, 0].set_ylabel("tolerated timing error min(|Δt−|, Δt+) (ms)")
     axes[0, 0].legend(fontsize=7)
-    margin = next(iter(timings.values())).margin
-    fig.suptitle("Timing tolerance (paper Fig. 14, eq. 20): bat axis to ball centre ≤ Δ1 + Δ2 = 10 cm, during the "
-                 f"swing (to t_b + {margin * 1e3:.0f} ms), ball on its approach; open: edge not set by the swing",
-                 fontsize=9)
+    fig.suptitle("Timing tolerance (paper Fig. 14, eq. 20): ball centre within Δ1 + Δ2 = 10 cm of the bat; "
+                 "open: the nearer edge is a window's end or a rule, not the swing", fontsize=9)
     fig.tight_layout()
     return save(fig, path)

@@ -19,7 +19,9 @@ from ...planning.planner import HitEstimate, HybridPlanner, Phase
 from ...world.robot import Robot
 from .common import (
     LATE,
-    TRACK_SPEED,
+    MODES,
+    TIME_LIMIT,
+    TRACK_SPEEDS,
     TRACK_TOLERANCE,
     Resolution,
     Verdict,
@@ -27,6 +29,7 @@ from .common import (
     bound_of_violation,
     elbow_for_plane,
     planner_for,
+    swing_start,
 )
 
 # ---------------------------------------------------------------------------------------------------
@@ -36,29 +39,93 @@ from .common import (
 
 @dataclass
 class TrackableRegion:
-    """Section 4.3 for one variant. `rays`: per start point and direction theta (in the plane, from +y
-    toward +z) the largest distance d (m) the hitting point can move at `speed` and still be hit, and
-    the bound: "time" (d reached speed * t_b), "q5 range"/"joint range" (the moved point leaves l_HT^-1's
+    """Section 4.3 for one variant. `rays`: per planner mode, speed, start point and direction theta (in the
+    plane, from +y toward +z) the largest distance d (m) the hitting point can move at `speed` and still be hit,
+    and the bound: TIME_LIMIT, "speed × t_b" (d reached speed * t_b: the point cannot move further in the swing at
+    that speed; an analysis cut-off, `at_time_limit`), "q5 range"/"joint range" (the moved point leaves l_HT^-1's
     domain), "velocity"/"torque"/... (a limit violation), "tracking" (bat point > 1 mm off at t_b)."""
 
     variant: str
     elbow: np.ndarray  # r^SW(t_b): the elbow point on the plane (9)
     q_sw: np.ndarray  # (q1, q2) at t_b, rad
     starts: dict[str, np.ndarray]
-    speed: float
-    cap: float  # m, speed * t_b
+    speeds: tuple[float, ...]  # m/s, the first is the paper's
+    modes: tuple[str, ...]  # planner modes, the first is the paper's hybrid
+    t_b: float  # s
     rays: pd.DataFrame
     elbow_branch: int = 1  # the swing's elbow branch (core/world/robot.py, Branch)
     elapsed: float = 0.0
     robot: Robot | None = field(default=None, repr=False)
 
-    def along_circle(self) -> dict[str, float]:
-        """Per start point, the mean distance of its two tangential rays (orthogonal to r_b(0) - r^SW)."""
-        r = self.rays[self.rays.tangential]
-        return {name: float(g.distance.mean()) for name, g in r.groupby("start")}
+    @property
+    def speed(self) -> float:
+        """The paper's speed (the first analysed)."""
+        return self.speeds[0]
 
-    def bounds(self) -> dict[str, int]:
-        return dict(Counter(self.rays.bound).most_common())
+    @property
+    def cap(self) -> float:
+        """m, the paper's speed * t_b."""
+        return self.speed * self.t_b
+
+    def select(self, mode: str = "hybrid", speed: float | None = None, tangential: bool = False) -> pd.DataFrame:
+        r = self.rays
+        r = r[(r["mode"] == mode) & np.isclose(r.speed, self.speed if speed is None else speed)]
+        return r[r.tangential] if tangential else r
+
+    def along_circle(self, mode: str = "hybrid", speed: float | None = None) -> dict[str, float]:
+        """Per start point, the mean distance of its two tangential rays (orthogonal to r_b(0) - r^SW)."""
+        return {name: float(g.distance.mean()) for name, g in self.select(mode, speed, True).groupby("start")}
+
+    def circle_at_time_limit(self, mode: str = "hybrid", speed: float | None = None) -> dict[str, bool]:
+        """Per start point, whether one of its tangential rays reaches speed * t_b (its mean is then a lower bound)."""
+        return {name: bool(g.at_time_limit.any()) for name, g in self.select(mode, speed, True).groupby("start")}
+
+    def circle_bounds(self, mode: str = "hybrid", speed: float | None = None) -> dict[str, str]:
+        """Per start point, what ends its two tangential rays ("q5 range", "speed × t_b", ... joined by " / ")."""
+        return {name: " / ".join(dict.fromkeys(g.bound)) for name, g in self.select(mode, speed, True).groupby("start")}
+
+    def bounds(self, mode: str = "hybrid", speed: float | None = None) -> dict[str, int]:
+        """Rays per bound, of one mode and speed (default: hybrid at the paper's speed)."""
+        return dict(Counter(self.select(mode, speed).bound).most_common())
+
+    def table(self) -> list[dict]:
+        """Per (mode, speed): along the circle (and whether at the time limit, what ends it) and the rays per bound."""
+        per_start = max(len(self.starts), 1)
+        return [dict(mode=m, speed=v, cap=v * self.t_b, directions=len(self.select(m, v)) // per_start,
+                     along_circle=self.along_circle(m, v), at_time_limit=self.circle_at_time_limit(m, v),
+                     circle_bounds=self.circle_bounds(m, v), bounds=self.bounds(m, v))
+                for m in self.modes for v in self.speeds]
+
+    def circle_text(self, mode: str = "hybrid", speed: float | None = None) -> str:
+        """Along the circle per start point, "≥ " where a ray reaches speed * t_b (then a lower bound), and both
+        rays where only one does, e.g. "high ≥ 46 cm, low ≥ 35 cm (24 cm / ≥ 46 cm)"."""
+        out = []
+        for name, g in self.select(mode, speed, True).groupby("start"):
+            text = f"{name} {'≥ ' if g.at_time_limit.any() else ''}{length(g.distance.mean())}"
+            if g.at_time_limit.any() and not g.at_time_limit.all():
+                text += " (" + " / ".join(f"{'≥ ' if r.at_time_limit else ''}{length(r.distance)}"
+                                          for r in g.itertuples()) + ")"
+            out.append(text)
+        return ", ".join(out)
+
+    def circle_bound(self, mode: str = "hybrid", speed: float | None = None) -> tuple[str, bool]:
+        """(what ends the tangential rays, whether the time limit speed * t_b ends one of them: a cut-off)."""
+        per = self.circle_bounds(mode, speed)
+        names = set(per.values())
+        by = next(iter(names)) if len(names) == 1 else "; ".join(f"{k}: {b}" for k, b in per.items())
+        return by, any(self.circle_at_time_limit(mode, speed).values())
+
+    def mode_difference(self, a: str, b: str) -> float:
+        """m: the largest |d_a - d_b| over the rays both modes ran (same speed, start and direction); nan if none."""
+        key = ["speed", "start", "theta_deg"]
+        ra, rb = (self.rays[self.rays["mode"] == m].assign(theta_deg=lambda r: r.theta_deg.round(6)) for m in (a, b))
+        both = ra.merge(rb, on=key, suffixes=("_a", "_b"))
+        return float((both.distance_a - both.distance_b).abs().max()) if len(both) else math.nan
+
+
+def length(d: float) -> str:
+    """A distance in cm, or in mm below 1 cm (a mode that follows ~nothing)."""
+    return f"{1e3 * d:.1f} mm" if d < 0.01 else f"{100 * d:.0f} cm"
 
 
 def _track_once(planner: HybridPlanner, start: np.ndarray, unit: np.ndarray, d: float,
@@ -91,7 +158,8 @@ def _track_once(planner: HybridPlanner, start: np.ndarray, unit: np.ndarray, d: 
 
 
 def _ray_distance(planner, start, unit, speed, cap, scan_step, tol) -> tuple[float, str, str]:
-    """Largest d <= cap such that every scanned d' <= d is followed (scan, then bisection)."""
+    """Largest d <= cap such that every scanned d' <= d is followed (scan, then bisection; below the first scan
+    step, on to the tracking tolerance, so that a mode that follows ~nothing says how little)."""
     ok_d, fail = 0.0, None
     d = scan_step
     while ok_d < cap - 1e-12:
@@ -103,9 +171,9 @@ def _ray_distance(planner, start, unit, speed, cap, scan_step, tol) -> tuple[flo
         ok_d = d
         d += scan_step
     if fail is None:
-        return cap, "time", f"{speed:g} m/s x t_b"
+        return cap, TIME_LIMIT, f"{speed:g} m/s × t_b"
     lo, (hi, bound, detail) = ok_d, fail
-    while hi - lo > tol:
+    while hi - lo > tol or (lo == 0.0 and hi > TRACK_TOLERANCE):
         mid = (lo + hi) / 2
         ok, b, det, _ = _track_once(planner, start, unit, mid, speed)
         if ok:
@@ -139,43 +207,53 @@ def default_track_starts(robot: Robot, planner: HybridPlanner, turn_deg: float =
 
 def trackable_region(robot: Robot, planner_config: PlannerConfig, variant: str | None = None,
                      resolution: Resolution | None = None, starts: dict[str, Sequence[float]] | None = None,
-                     speed: float = TRACK_SPEED, progress: Callable[[float], None] | None = None) -> TrackableRegion:
-    """Section 4.3 / Fig. 13: per start point (default: `default_track_starts`) and direction in the plane
-    x = r_b(0) . e_x, the largest distance the hitting point may move at `speed` during the swing and still
-    be hit without a limit violation. Raises DomainError if a start point is outside the strike zone."""
+                     speeds: Sequence[float] = TRACK_SPEEDS, modes: Sequence[str] = MODES,
+                     progress: Callable[[float], None] | None = None) -> TrackableRegion:
+    """Section 4.3 / Fig. 13: per planner mode, speed, start point (default: `default_track_starts`) and direction
+    in the plane x = r_b(0) . e_x, the largest distance the hitting point may move at that speed during the swing
+    and still be hit without a limit violation, up to speed * t_b (where it cannot move further in the swing).
+    The paper's hybrid mode runs `resolution.track_directions` rays per start point, the others
+    `track_mode_directions` (a subset of them when it divides that number). Raises DomainError if a start point is
+    outside the strike zone."""
     clock = time.perf_counter()
     res = resolution or Resolution()
+    speeds, modes = tuple(float(v) for v in speeds), tuple(modes)
     planner = planner_for(robot, planner_config, variant)
     starts = {k: np.asarray(v, float) for k, v in (starts or default_track_starts(robot, planner)).items()}
-    cap = speed * planner.t_b
-    rows = []
-    n_dir = res.track_directions
-    elbow = None
     verdict = Verdict(planner)
-    for s_idx, (name, start) in enumerate(starts.items()):
-        v = verdict(start)
-        if not v["in_zone"]:
-            raise DomainError(f"track start {name} {start.round(3).tolist()} is outside the strike zone: "
-                              f"{v['why']}: {v['bound']} ({v['detail']})")
-        q_b = planner.q_b_initial
-        q_sw = q_b[:2].copy()
-        elbow = robot.elbow_point(q_b[0], q_b[1])
-        radial = (start - elbow)[1:] / np.linalg.norm((start - elbow)[1:])
-        tangent = math.atan2(radial[0], -radial[1])  # radial turned by +90 deg in the (y, z) plane
-        for k in range(n_dir):
-            if progress:
-                progress((s_idx * n_dir + k) / (len(starts) * n_dir))
-            theta = tangent + 2 * math.pi * k / n_dir
-            unit = np.array([0.0, math.cos(theta), math.sin(theta)])
-            d, bound, detail = _ray_distance(planner, start, unit, speed, cap, res.track_scan_step, res.track_tol)
-            cos_radial = float(unit[1:] @ radial)
-            end = start + unit * d
-            rows.append(dict(start=name, start_x=start[0], start_y=start[1], start_z=start[2],
-                             theta_deg=math.degrees(theta) % 360.0, dir_y=unit[1], dir_z=unit[2],
-                             cos_radial=cos_radial, tangential=abs(cos_radial) < 1e-6, distance=d,
-                             end_y=end[1], end_z=end[2], end_r=float(np.linalg.norm(end - elbow)), bound=bound,
-                             detail=detail))
+    rows = []
+    elbow = q_sw = None
+    jobs = [(m, v) for m in modes for v in speeds]
+    for j, (mode, speed) in enumerate(jobs):
+        planner = planner_for(robot, planner_config, variant, mode)
+        cap = speed * planner.t_b
+        n_dir = res.track_directions if mode == "hybrid" else res.track_mode_directions
+        for s_idx, (name, start) in enumerate(starts.items()):
+            if j == 0:
+                v = verdict(start)
+                if not v["in_zone"]:
+                    raise DomainError(f"track start {name} {start.round(3).tolist()} is outside the strike zone: "
+                                      f"{v['why']}: {v['bound']} ({v['detail']})")
+            swing_start(planner, start)
+            q_b = planner.q_b_initial
+            q_sw = q_b[:2].copy()
+            elbow = robot.elbow_point(q_b[0], q_b[1])
+            radial = (start - elbow)[1:] / np.linalg.norm((start - elbow)[1:])
+            tangent = math.atan2(radial[0], -radial[1])  # radial turned by +90 deg in the (y, z) plane
+            for k in range(n_dir):
+                if progress:
+                    progress((j + (s_idx + k / n_dir) / len(starts)) / len(jobs))
+                theta = tangent + 2 * math.pi * k / n_dir
+                unit = np.array([0.0, math.cos(theta), math.sin(theta)])
+                d, bound, detail = _ray_distance(planner, start, unit, speed, cap, res.track_scan_step, res.track_tol)
+                cos_radial = float(unit[1:] @ radial)
+                end = start + unit * d
+                rows.append(dict(mode=mode, speed=speed, cap=cap, start=name, start_x=start[0], start_y=start[1],
+                                 start_z=start[2], theta_deg=math.degrees(theta) % 360.0, dir_y=unit[1],
+                                 dir_z=unit[2], cos_radial=cos_radial, tangential=abs(cos_radial) < 1e-6, distance=d,
+                                 at_time_limit=bound == TIME_LIMIT, end_y=end[1], end_z=end[2],
+                                 end_r=float(np.linalg.norm(end - elbow)), bound=bound, detail=detail))
     rays = pd.DataFrame(rows)
     rays.insert(0, "variant", planner.variant)
-    return TrackableRegion(planner.variant, elbow, q_sw, starts, speed, cap, rays, planner.branch.elbow,
-                           time.perf_counter() - clock, robot)
+    return TrackableRegion(planner.variant, elbow, q_sw, starts, speeds, modes, planner.t_b, rays,
+                           planner.branch.elbow, time.perf_counter() - clock, robot)

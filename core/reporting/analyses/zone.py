@@ -7,11 +7,12 @@ import math
 import time
 from collections import Counter
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
 
+from ...errors import DomainError
 from ...planning.config import PlannerConfig
 from ...planning.planner import HybridPlanner
 from ...world.robot import Robot
@@ -20,6 +21,9 @@ from .common import Resolution, Verdict, elbow_for_plane, planner_for
 # ---------------------------------------------------------------------------------------------------
 # 4.2 Strike zone (Fig. 12)
 # ---------------------------------------------------------------------------------------------------
+
+
+END_NAMES = {"vertical": ("lower", "upper"), "horizontal": ("−y", "+y"), "radial": ("inner", "outer")}
 
 
 @dataclass
@@ -40,14 +44,50 @@ class StrikeZone:
     l_step: float
     phi_step: float  # rad
     elapsed: float = 0.0
+    nominal: np.ndarray | None = None  # the nominal hitting point on the hitting plane (its y, z; x = plane_x)
+    lines: pd.DataFrame = field(default_factory=pd.DataFrame)  # the in-zone segments through it (`zone_lines`)
+
+    def through_nominal(self) -> dict[str, dict]:
+        """Per line through the nominal point ("vertical": the height, "horizontal": the width, "radial": from the
+        elbow point through it), the contiguous in-zone segment containing it: length (m), both ends and what
+        bounds each (the Verdict's bound of the first refused point beyond it)."""
+        return {r["line"]: {k: (float(v) if isinstance(v, np.floating) else v) for k, v in r.items() if k != "line"}
+                for r in self.lines.drop(columns="variant", errors="ignore").to_dict("records")}
+
+    def line_bound(self, line: str) -> str:
+        """What bounds the two ends of a line through the nominal point, e.g. "q5 range" (both ends) or
+        "lower: q5 range, upper: joint range"."""
+        r = self.through_nominal()[line]
+        ends = END_NAMES[line]
+        if r["bound_minus"] == r["bound_plus"]:
+            return f"{r['bound_minus']} (both ends)"
+        return f"{ends[0]}: {r['bound_minus']}, {ends[1]}: {r['bound_plus']}"
+
+    def radial_extents(self) -> pd.DataFrame:
+        """Per angle phi of the polar grid on the hitting plane with a zone point: the zone's radial extent
+        (in-zone grid points x l_step, m) and its L range."""
+        z = self._plane()
+        g = z.groupby("k")
+        return pd.DataFrame({"phi_deg": np.degrees(g.phi.first()), "extent": g.size() * self.l_step,
+                             "L_min": g.L.min(), "L_max": g.L.max()}).reset_index(drop=True)
+
+    def radial_width(self) -> dict[str, float]:
+        """The band's radial width: the median over the grid's angles of the in-zone radial extent, and the
+        angular span (deg) of the angles with a zone point."""
+        r = self.radial_extents()
+        if r.empty:
+            return dict(median=0.0, min=0.0, max=0.0, span_deg=0.0, angles=0)
+        return dict(median=float(r.extent.median()), min=float(r.extent.min()), max=float(r.extent.max()),
+                    span_deg=float(len(r) * math.degrees(self.phi_step)), angles=len(r))
 
     def _plane(self, column: str = "in_zone") -> pd.DataFrame:
         p = self.points
         return p[p.on_plane & p[column]]
 
     def extent(self, column: str = "in_zone") -> dict[str, float]:
-        """Height (z) and width (y) in m of the zone's grid points on the hitting plane, the area (m^2)
-        of their polar cells, and the z/y range."""
+        """The bounding box of the zone's grid points on the hitting plane: its height (z) and width (y) in m,
+        and the z/y range; and the area (m^2) of their polar cells. (Not the zone's height and width through
+        the nominal point, `through_nominal`: the zone is a band around the elbow point.)"""
         z = self._plane(column)
         if z.empty:
             return dict(height=0.0, width=0.0, area=0.0, z_min=np.nan, z_max=np.nan, y_min=np.nan, y_max=np.nan,
@@ -78,6 +118,64 @@ def in_strike_zone(planner: HybridPlanner, point: Sequence[float]) -> dict:
     """The zone's criterion for any point: {accepted (the planner swings), in_zone (and on time and within
     the limits on a 1 ms grid), bound, detail, why, lateness, refusal}."""
     return Verdict(planner)(np.asarray(point, float))
+
+
+def _line_end(verdict: Verdict, origin: np.ndarray, unit: np.ndarray, s_max: float, step: float,
+              tol: float) -> tuple[float, dict | None]:
+    """How far along `unit` from `origin` (in the zone) the zone goes contiguously: sampled every `step` up to
+    `s_max`, then the last in-zone and the first refused sample bisected to `tol`. (The middle of the final
+    bracket, the Verdict of its refused end); (s_max, None) when no sample up to s_max is refused."""
+    lo, hi, out = 0.0, None, None
+    s = step
+    while s <= s_max + 1e-12:
+        v = verdict(origin + s * unit)
+        if not v["in_zone"]:
+            hi, out = s, v
+            break
+        lo = s
+        s += step
+    if hi is None:
+        return s_max, None
+    while hi - lo > tol:
+        mid = (lo + hi) / 2
+        v = verdict(origin + mid * unit)
+        if v["in_zone"]:
+            lo = mid
+        else:
+            hi, out = mid, v
+    return (lo + hi) / 2, out
+
+
+def zone_lines(robot: Robot, verdict: Verdict, point: np.ndarray, step: float, tol: float) -> pd.DataFrame:
+    """The contiguous in-zone segments containing `point` (a zone point on a hitting plane) along the vertical
+    (z), the horizontal (y) and the radial line from the elbow point through it: per line its ends (s along the
+    unit, y, z) and length, and per end ("minus": down, toward -y, toward the elbow; "plus") the bound of the
+    first refused point beyond it ("scan range" where none was refused up to where no zone can be)."""
+    v = verdict(point)
+    if not v["in_zone"]:
+        raise DomainError(f"{point.round(3).tolist()} is not in the strike zone ({v['why']}: {v['bound']})")
+    elbow = elbow_for_plane(robot, verdict.planner, float(point[0]))
+    rel = point - elbow
+    L0 = float(np.linalg.norm(rel))
+    a = robot.elbow_offset
+    reach = a + math.hypot(a, robot.limits.q5_max)  # beyond this distance from the elbow: out of the q5 range
+    far = L0 + reach + 2 * step
+    rows = []
+    for line, unit, minus_max in (("vertical", np.array([0.0, 0.0, 1.0]), far),
+                                  ("horizontal", np.array([0.0, 1.0, 0.0]), far),
+                                  ("radial", rel / L0, L0 - 1e-6)):
+        row = dict(line=line, dir_y=unit[1], dir_z=unit[2], origin_y=point[1], origin_z=point[2], L_origin=L0)
+        for end, sign, s_max in (("minus", -1.0, minus_max), ("plus", 1.0, far)):
+            s, out = _line_end(verdict, point, sign * unit, s_max, step, tol)
+            p = point + sign * s * unit
+            row.update({f"s_{end}": sign * s, f"y_{end}": p[1], f"z_{end}": p[2],
+                        f"L_{end}": float(np.linalg.norm(p - elbow)),
+                        f"bound_{end}": "scan range" if out is None else out["bound"],
+                        f"detail_{end}": "" if out is None else out["detail"],
+                        f"why_{end}": "" if out is None else out["why"]})
+        row["length"] = row["s_plus"] - row["s_minus"]
+        rows.append(row)
+    return pd.DataFrame(rows)
 
 
 def _zone_grid(robot: Robot, verdict: Verdict, x: float, l_step: float, phi_step: float,
@@ -123,7 +221,8 @@ def strike_zone(robot: Robot, planner_config: PlannerConfig, variant: str | None
                 progress: Callable[[float], None] | None = None) -> StrikeZone:
     """Section 4.2 / Fig. 12: the grid points of the hitting plane x = `plane_x` (default: the nominal
     hitting point's x) and of `slices` further planes (default: evenly between 0.05 m and the elbow's reach)
-    at which the planner starts a swing that reaches them on time, with the reasons of every refusal."""
+    at which the planner starts a swing that reaches them on time, with the reasons of every refusal; and the
+    zone's segments through the nominal hitting point (on the hitting plane), `zone_lines`."""
     clock = time.perf_counter()
     res = resolution or Resolution()
     planner = planner_for(robot, planner_config, variant)
@@ -142,7 +241,10 @@ def strike_zone(robot: Robot, planner_config: PlannerConfig, variant: str | None
         for r in more:
             r["edge"] = ""
         rows += more
+    nominal = np.array([x0, *planner.config.nominal_hit_point[1:]], float)
+    lines = zone_lines(robot, verdict, nominal, res.zone_line_step, res.zone_line_tol)
     points = pd.DataFrame(rows)
-    points.insert(0, "variant", planner.variant)
+    for table in (points, lines):
+        table.insert(0, "variant", planner.variant)
     return StrikeZone(planner.variant, x0, elbow_for_plane(robot, planner, x0), points, res.zone_l_step,
-                      math.radians(res.zone_phi_step), time.perf_counter() - clock)
+                      math.radians(res.zone_phi_step), time.perf_counter() - clock, nominal, lines)
