@@ -28,7 +28,7 @@ bench: $(STAMP)
 # 0.8), bat speed against torque (3-8 m/s x the generators, 40 throws), the breaking-ball study (the planner modes x
 # the generators x both estimators on 1000 breaking balls; the start policies, the re-plan period and the Kalman's
 # model mismatch on the same balls), the timing tolerance on trials (100 of the paper's throws, every estimate's time
-# off by -60 to +60 ms, both estimators), a few fully logged trials for the paper's
+# off by -50 to +100 ms, both estimators), a few fully logged trials for the paper's
 # figures, the estimator evaluation, the section-4 analyses, the report in reports/paper-reproduction/, and the
 # sensor-fault study in reports/paper-reproduction/faults/. Rows computed by other code are recomputed.
 REPRO_RUN := runs/paper-reproduction
