@@ -31,3 +31,11 @@ def test_the_paper_table_says_what_bounds_each_row():
 def test_only_headline_rows_reach_the_summary():
     (line,) = reproduction.section4_answers([CAPPED, MEASURED])
     assert line.startswith("trackable distance (2 m/s): ≥ 46 cm †") and "speed × t_b" in line
+
+
+def test_a_headline_without_a_paper_figure_gives_none():
+    faster = ComparisonRow("trackable distance (6 m/s)", "— (the paper: 2 m/s only)", {"quintic": "50 cm"}, "",
+                           {"quintic": Bound("q5 range")}, headline=True)
+    assert reproduction.section4_answers([CAPPED, faster]) == [
+        "trackable distance (2 m/s): ≥ 46 cm †, bounded by speed × t_b (paper: about 40 cm)",
+        "trackable distance (6 m/s): 50 cm, bounded by q5 range"]

@@ -213,7 +213,8 @@ def section4_answers(comparison: list[ComparisonRow]) -> list[str]:
             continue
         bound = r.bounds.get(variant)
         by = f", bounded by {bound.by}" if bound is not None else ""
-        out.append(f"{r.quantity}: {r.value(variant)}{by} (paper: {r.paper})")
+        paper = "" if r.paper.startswith(("—", "(")) else f" (paper: {r.paper})"  # (no figure of the paper's own)
+        out.append(f"{r.quantity}: {r.value(variant)}{by}{paper}")
     return out
 
 

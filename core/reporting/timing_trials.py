@@ -77,7 +77,8 @@ class TrialTiming:
         return ", ".join(f"{k} {n}" for k, n in ends.items()) or "—"
 
     def answer(self) -> str:
-        cut = f"; {self.at_grid_end} edges at the sweep's last level" if self.at_grid_end else ""
+        n = self.at_grid_end
+        cut = f"; {n} edge{'' if n == 1 else 's'} at the sweep's last level" if n else ""
         return (f"{studies.stratum_text(self.stratum)}: per throw Δt from {self.dt_minus.text()} to "
                 f"{self.dt_plus.text()} (width {self.width.text(signed=False)}), tolerance "
                 f"{self.tolerance.text(signed=False)} (median [quartiles] of "
