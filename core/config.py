@@ -16,14 +16,14 @@ from pydantic import ValidationError, model_validator
 
 from .errors import InputError, input_error_from_validation, load_toml_model
 from .experiments.outcome import OutcomeConfig
+from .paths import DATA_DIR
 from .planning.config import PlannerConfig
-from .sensing.estimation import EstimatorConfig
+from .sensing.estimator_config import EstimatorConfig
 from .sensing.vision.config import VisionConfig
 from .throws.distributions import ThrowConfig
 from .validation import Frozen
-from .world.ball import BallConfig
-from .world.robot import DATA_DIR
-from .world.simulation import SimConfig
+from .world.ball_config import BallConfig
+from .world.sim_config import SimConfig
 
 CONFIG_DIR = DATA_DIR / "configs"
 DEFAULT_CONFIG = CONFIG_DIR / "paper.toml"

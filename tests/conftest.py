@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 
 from batbot.core.config import ExperimentConfig, load_config
-from batbot.core.world.robot import DATA_DIR, Robot
+from batbot.core.paths import DATA_DIR
+from batbot.core.world.robot import Robot
 
 
 @pytest.fixture(scope="session")

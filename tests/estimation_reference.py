@@ -12,8 +12,10 @@ import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
 from batbot.core.sensing import estimation as core
-from batbot.core.sensing.estimation import EstimatorConfig, GatedEstimator, HitPrediction
-from batbot.core.world.ball import BallConfig, ForceModel
+from batbot.core.sensing.estimation import GatedEstimator, HitPrediction
+from batbot.core.sensing.estimator_config import EstimatorConfig
+from batbot.core.world.ball import ForceModel
+from batbot.core.world.ball_config import BallConfig
 
 
 class RecursiveLeastSquares:

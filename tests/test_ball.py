@@ -6,7 +6,8 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from batbot.core.world.ball import GRAVITY, BallConfig, ForceModel, fly, plane_crossing
+from batbot.core.world.ball import GRAVITY, ForceModel, fly, plane_crossing
+from batbot.core.world.ball_config import BallConfig
 
 BALL = BallConfig()
 FORCES = ForceModel.of(BALL)

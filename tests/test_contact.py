@@ -10,8 +10,9 @@ from batbot.core.config import load_config
 from batbot.core.experiments.outcome import Contact, Outcome, OutcomeConfig, classify
 from batbot.core.experiments.trial import contact_of
 from batbot.core.planning.swing_design import design_swing
-from batbot.core.world.ball import BallConfig
-from batbot.core.world.simulation import BatWorld, SimConfig
+from batbot.core.world.ball_config import BallConfig
+from batbot.core.world.sim_config import SimConfig
+from batbot.core.world.simulation import BatWorld
 
 CONFIG = load_config()
 NO_AIR = dict(drag=False, magnus=False)

@@ -17,8 +17,9 @@ from test_contact import NO_AIR, link_state, make_contact, point_velocity, postu
 
 from batbot.core.config import load_config
 from batbot.core.experiments.trial import contact_of
-from batbot.core.world.ball import BallConfig
-from batbot.core.world.simulation import BatWorld, SimConfig
+from batbot.core.world.ball_config import BallConfig
+from batbot.core.world.sim_config import SimConfig
+from batbot.core.world.simulation import BatWorld
 
 CONFIG = load_config()
 RESTITUTION = 0.6

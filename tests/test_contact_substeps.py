@@ -8,8 +8,9 @@ import pytest
 
 from batbot.core.config import load_config
 from batbot.core.planning.swing_design import design_swing
-from batbot.core.world.ball import BallConfig
-from batbot.core.world.simulation import BatWorld, SimConfig
+from batbot.core.world.ball_config import BallConfig
+from batbot.core.world.sim_config import SimConfig
+from batbot.core.world.simulation import BatWorld
 
 CONFIG = load_config()
 NO_AIR = dict(drag=False, magnus=False)  # no drag, no Magnus: gravity and the bat are the only forces

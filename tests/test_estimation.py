@@ -6,8 +6,10 @@ from estimation_reference import RecursiveLeastSquares
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from batbot.core.sensing.estimation import EstimatorConfig, make_estimator
-from batbot.core.world.ball import BallConfig, ForceModel, fly, plane_crossing
+from batbot.core.sensing.estimation import make_estimator
+from batbot.core.sensing.estimator_config import EstimatorConfig
+from batbot.core.world.ball import ForceModel, fly, plane_crossing
+from batbot.core.world.ball_config import BallConfig
 
 BALL = BallConfig()
 VACUUM = BALL.model_copy(update={"drag": False, "magnus": False})

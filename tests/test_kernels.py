@@ -185,7 +185,8 @@ def test_the_compiled_rls_is_the_plain_python_rls_bit_for_bit(seed, n, outlier_r
     and the two round apart now and then (found by this test: seed 5145, n 151)."""
     from estimation_reference import PaperRLS as ReferenceRLS
 
-    from batbot.core.sensing.estimation import EstimatorConfig, PaperRLS
+    from batbot.core.sensing.estimation import PaperRLS
+    from batbot.core.sensing.estimator_config import EstimatorConfig
 
     cfg = EstimatorConfig(kind="rls")
     est, ref = PaperRLS(cfg), ReferenceRLS(cfg)
@@ -209,8 +210,9 @@ def test_the_compiled_kalman_is_the_filterpy_kalman_to_rounding(seed, n, outlier
     summed in another order than BLAS's)."""
     from estimation_reference import DragKalman as ReferenceKalman
 
-    from batbot.core.sensing.estimation import DragKalman, EstimatorConfig
-    from batbot.core.world.ball import BallConfig
+    from batbot.core.sensing.estimation import DragKalman
+    from batbot.core.sensing.estimator_config import EstimatorConfig
+    from batbot.core.world.ball_config import BallConfig
 
     cfg, ball = EstimatorConfig(kind="kalman"), BallConfig()
     est, ref = DragKalman(cfg, ball), ReferenceKalman(cfg, ball)
@@ -235,7 +237,7 @@ def test_the_compiled_process_noise_is_the_numpy_one_bit_for_bit(dt, accel_sigma
     the filter's predict then gets the same Q whatever the step (a frame drop makes a 2 ms one)."""
     from estimation_reference import process_noise
 
-    from batbot.core.sensing.estimation import EstimatorConfig
+    from batbot.core.sensing.estimator_config import EstimatorConfig
     from batbot.core.sensing.estimator_kernels import ekf_process_noise
 
     cfg = EstimatorConfig(kind="kalman", process_accel_sigma=accel_sigma, bias_accel_sigma=bias_sigma)
@@ -252,8 +254,9 @@ def test_the_compiled_kalman_start_is_the_numpy_one_bit_for_bit(t0, gap, sigma, 
     """The first (x, P) from two measurements (a gap below 1 ms counts as 1 ms), as the numpy build it replaced."""
     from estimation_reference import start_state
 
-    from batbot.core.sensing.estimation import DragKalman, EstimatorConfig
-    from batbot.core.world.ball import BallConfig
+    from batbot.core.sensing.estimation import DragKalman
+    from batbot.core.sensing.estimator_config import EstimatorConfig
+    from batbot.core.world.ball_config import BallConfig
 
     cfg = EstimatorConfig(kind="kalman", measurement_sigma=sigma)
     kf = DragKalman(cfg, BallConfig())
@@ -575,7 +578,8 @@ def test_the_force_law_is_gravity_quadratic_drag_and_magnus_and_the_simulator_ap
     vectors, for any velocity and spin, drag and Magnus each on or off (zero vectors included): g down, -k_d |v| v,
     and k_l C_L |v|^2 along w x v with C_L = min(S r |w| / |v|, C_L,max); and the force the simulator applies to the
     ball (world.kernels.air_force) is the mass times that acceleration, less gravity, bit for bit."""
-    from batbot.core.world.ball import GRAVITY, BallConfig, ForceModel
+    from batbot.core.world.ball import GRAVITY, ForceModel
+    from batbot.core.world.ball_config import BallConfig
     from batbot.core.world.kernels import air_force
 
     ball = BallConfig(drag=drag, magnus=magnus, lift_slope=slope, lift_max=lift_max)

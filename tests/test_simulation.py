@@ -4,8 +4,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from batbot.core.world.ball import BallConfig, ForceModel, fly
-from batbot.core.world.simulation import BatWorld, SimConfig, segment_distance
+from batbot.core.world.ball import ForceModel, fly
+from batbot.core.world.ball_config import BallConfig
+from batbot.core.world.sim_config import SimConfig
+from batbot.core.world.simulation import BatWorld, segment_distance
 
 Q_REST = np.array([-1.41, 1.35, -1.30, 1.34])
 

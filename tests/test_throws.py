@@ -19,7 +19,8 @@ from batbot.core.errors import InputError
 from batbot.core.throws.aiming import check_reachable, generate_throws, summarize_throws, with_crossings
 from batbot.core.throws.distributions import ThrowConfig
 from batbot.core.throws.files import GROUPS, INFINITE_OK, REQUIRED, SCHEMA, read_throws, write_throws
-from batbot.core.world.ball import BallConfig, ForceModel, fly, plane_crossing
+from batbot.core.world.ball import ForceModel, fly, plane_crossing
+from batbot.core.world.ball_config import BallConfig
 
 BALL = BallConfig()
 N = 200

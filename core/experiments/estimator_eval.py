@@ -22,7 +22,8 @@ from ..planning.generators import TICK
 from ..sensing.estimation import make_estimator
 from ..sensing.vision.stereo import StereoVision
 from ..throws.aiming import with_crossings
-from ..world.ball import BallConfig, ForceModel, fly
+from ..world.ball import ForceModel, fly
+from ..world.ball_config import BallConfig
 
 KINDS = ("rls", "kalman")
 

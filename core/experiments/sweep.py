@@ -53,11 +53,12 @@ from pydantic import Field, field_validator, model_validator
 from ..atomic import write_atomic, write_text
 from ..config import ExperimentConfig, load_config
 from ..errors import InputError, load_toml_model
+from ..paths import DATA_DIR
 from ..provenance import code_hash, environment, environment_change
 from ..sensing.vision.replay import SharedFrames
 from ..throws.files import throw_records, write_throws
 from ..validation import Frozen
-from ..world.robot import DATA_DIR, Robot
+from ..world.robot import Robot
 from ..world.simulation import BatWorld
 from .cluster import Executor, SharedCluster
 from .executor import SWEEP_LOGS, LoggedTrials, LogPolicy, error_row, execute_trial, log_policy

@@ -21,7 +21,8 @@ import numpy as np
 import pandas as pd
 
 from ..errors import DomainError, InputError
-from ..world.ball import GRAVITY, BallConfig, ForceModel, LateBreak, fly, plane_crossing
+from ..world.ball import GRAVITY, ForceModel, LateBreak, fly, plane_crossing
+from ..world.ball_config import BallConfig
 from .distributions import BREAK_DRAWS, DRAWS_PER_THROW, Family, ThrowConfig, ThrowDraw, draw
 from .files import BALL_FIELDS, GROUPS, SCHEMA, drawn_set_id
 

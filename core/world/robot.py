@@ -26,7 +26,6 @@ import tomllib
 from dataclasses import dataclass
 from enum import StrEnum
 from functools import cached_property
-from importlib.resources import files
 from pathlib import Path
 
 import numpy as np
@@ -34,12 +33,12 @@ import pinocchio as pin
 from pydantic import field_validator, model_validator
 
 from ..errors import DomainError, InputError, load_toml_model
+from ..paths import DATA_DIR
 from ..validation import Frozen, finite_vector
 from .kernels import NO_SOLUTION, WITHIN_LIMITS, bat_point_speed, hand_solution
 from .robot_urdf import BAT_LINK, JOINT_NAMES, LINK_NAMES
 
 N_JOINTS = 4
-DATA_DIR = Path(str(files("batbot.data")))
 ROBOT_DIR = DATA_DIR / "robot"
 PARAMS_PATH = ROBOT_DIR / "wam4.toml"
 URDF_PATH = ROBOT_DIR / "wam4_bat.urdf"
