@@ -52,7 +52,7 @@ def plan(
     from batbot.core.config import load_config
     from batbot.core.experiments.plan_preview import moving_point, plot_plan, preview
     from batbot.core.planning.planner import HybridPlanner
-    from batbot.core.reporting.figures import check_image_path
+    from batbot.core.plotting import check_image_path
     from batbot.core.world.robot import Robot
 
     cfg = load_config(config)

@@ -15,12 +15,12 @@ from typing import Any
 from pydantic import ValidationError, model_validator
 
 from .errors import InputError, input_error_from_validation, load_toml_model
-from .experiments.outcome import OutcomeConfig
+from .experiments.outcome_config import OutcomeConfig
 from .paths import DATA_DIR
 from .planning.config import PlannerConfig
 from .sensing.estimator_config import EstimatorConfig
 from .sensing.vision.config import VisionConfig
-from .throws.distributions import ThrowConfig
+from .throws.throw_config import ThrowConfig
 from .validation import Frozen
 from .world.ball_config import BallConfig
 from .world.sim_config import SimConfig

@@ -7,7 +7,8 @@ import pybullet as p
 import pytest
 
 from batbot.core.config import load_config
-from batbot.core.experiments.outcome import Contact, Outcome, OutcomeConfig, classify
+from batbot.core.experiments.outcome import Contact, Outcome, classify
+from batbot.core.experiments.outcome_config import OutcomeConfig
 from batbot.core.experiments.trial import contact_of
 from batbot.core.planning.swing_design import design_swing
 from batbot.core.world.ball_config import BallConfig

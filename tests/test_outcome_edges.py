@@ -12,7 +12,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from batbot.core.experiments.outcome import Contact, Outcome, OutcomeConfig, classify
+from batbot.core.experiments.outcome import Contact, Outcome, classify
+from batbot.core.experiments.outcome_config import OutcomeConfig
 
 PLANNED = 0.5  # s, the planned impact of every contact below
 

@@ -17,8 +17,8 @@ from batbot.cli.cmd_throws import throws as throws_command
 from batbot.core.config import load_config
 from batbot.core.errors import InputError
 from batbot.core.throws.aiming import check_reachable, generate_throws, summarize_throws, with_crossings
-from batbot.core.throws.distributions import ThrowConfig
 from batbot.core.throws.files import GROUPS, INFINITE_OK, REQUIRED, SCHEMA, read_throws, write_throws
+from batbot.core.throws.throw_config import ThrowConfig
 from batbot.core.world.ball import ForceModel, fly, plane_crossing
 from batbot.core.world.ball_config import BallConfig
 

@@ -112,7 +112,7 @@ def summary_table(result: EvalResult) -> pd.DataFrame:
 
 def plot_evaluation(result: EvalResult, path: Path) -> Path:
     """Hitting-point and arrival-time error against time before impact (median and quartiles)."""
-    from ..reporting.figures import pyplot, save
+    from ..plotting import pyplot, save
 
     plt = pyplot()
 

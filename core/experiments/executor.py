@@ -132,7 +132,7 @@ def execute_trial(config: ExperimentConfig, robot: Robot, world: BatWorld, throw
         write_trial_log(Path(out) / "logs" / f"{row['trial_id']}.mcap", outcome, config, robot, meta,
                         str(log.detail))
     if out is not None and strobe and outcome.strobe:
-        from ..reporting.figures import strobe_sheet
+        from ..plotting import strobe_sheet
 
         strobe_sheet(outcome.strobe, row, Path(out) / "strobe" / f"{row['trial_id']}.png")
     return row

@@ -69,7 +69,7 @@ def _first_plan(planner: HybridPlanner, t: np.ndarray) -> np.ndarray:
 
 def plot_plan(record: PlanRecord, planner: HybridPlanner, path: Path, title: str) -> Path:
     """q, qd, qdd and tau per joint against the limits (PNG, Agg backend)."""
-    from ..reporting.figures import pyplot, save
+    from ..plotting import pyplot, save
 
     plt = pyplot()
 

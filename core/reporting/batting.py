@@ -16,7 +16,7 @@ import pandas as pd
 from ..experiments.outcome import Outcome
 from ..experiments.rows import TAU_RATIO_COLUMNS, condition_column
 from ..planning.refusal import RefusalKind
-from .figures import pyplot, save
+from ..plotting import pyplot, save
 
 EXIT_FIGURE = "exit_velocity.png"
 TIMING_FIGURE = "timing_error.png"

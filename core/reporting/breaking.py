@@ -9,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..plotting import pyplot, save
 from . import studies
-from .figures import pyplot, save
 from .paper_setup import ZoneRate
 from .studies import (
     FAIL_RATE,

@@ -18,8 +18,8 @@ import numpy as np
 import pandas as pd
 
 from ..experiments.rows import condition_column
+from ..plotting import pyplot, save
 from . import studies
-from .figures import pyplot, save
 from .studies import Rate
 
 ARRIVAL = condition_column("estimator.arrival_delay")

@@ -23,8 +23,9 @@ import pandas as pd
 from ..errors import DomainError, InputError
 from ..world.ball import GRAVITY, ForceModel, LateBreak, fly, plane_crossing
 from ..world.ball_config import BallConfig
-from .distributions import BREAK_DRAWS, DRAWS_PER_THROW, Family, ThrowConfig, ThrowDraw, draw
+from .distributions import BREAK_DRAWS, DRAWS_PER_THROW, ThrowDraw, draw
 from .files import BALL_FIELDS, GROUPS, SCHEMA, drawn_set_id
+from .throw_config import Family, ThrowConfig
 
 MAX_FLIGHT = 10.0  # s: a throw that has not reached the plane by then is refused
 AIM_TOLERANCE = 1e-6  # m: the aimed flight passes this close to its target

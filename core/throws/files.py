@@ -15,7 +15,7 @@ import pandas as pd
 
 from ..atomic import write_atomic
 from ..errors import InputError
-from .distributions import MIN_RELEASE_X
+from .throw_config import MIN_RELEASE_X
 
 SUFFIXES = (".parquet", ".csv")
 

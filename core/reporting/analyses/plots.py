@@ -10,8 +10,8 @@ import numpy as np
 
 from ...errors import DomainError
 from ...planning.planner import Phase
+from ...plotting import pyplot, save
 from ...world.robot import Robot
-from ..figures import pyplot, save
 from .common import TIME_LIMIT, cm
 from .swing import SwingTorques
 from .timing import EdgeLimit, TimingTolerance

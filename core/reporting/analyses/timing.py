@@ -24,7 +24,7 @@ import pandas as pd
 
 from ...config import ExperimentConfig
 from ...errors import DomainError
-from ...experiments.outcome import OutcomeConfig
+from ...experiments.outcome_config import OutcomeConfig
 from ...experiments.plan_preview import preview
 from ...planning.config import PlannerConfig
 from ...throws.aiming import generate_throws
