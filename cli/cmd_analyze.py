@@ -30,7 +30,7 @@ def analyze(
     """The section-4 analyses: swing torques, strike zone, trackable region, timing tolerance."""
     from batbot.core.atomic import writable_dir
     from batbot.core.config import load_config
-    from batbot.core.reporting.analyses.run import paper_comparison, parse_selection, run_analyses, write_results
+    from batbot.core.experiments.analyses.run import paper_comparison, parse_selection, run_analyses, write_results
 
     parse_selection(which, variant)  # InputError (exit 2) before any work
     cfg = load_config(config)

@@ -1,4 +1,4 @@
-"""The section-4 analyses (core/reporting/analyses/) on quick grids, and `batbot analyze`."""
+"""The section-4 analyses (core/experiments/analyses/) on quick grids, and `batbot analyze`."""
 
 import math
 from collections import Counter
@@ -10,11 +10,11 @@ import pytest
 from batbot.cli.cmd_analyze import analyze
 from batbot.core.config import load_config
 from batbot.core.errors import DomainError, InputError
+from batbot.core.experiments.analyses import common, run, swing, track
+from batbot.core.experiments.analyses import timing as timings
+from batbot.core.experiments.analyses import zone as zones
 from batbot.core.planning.generators import VARIANTS
 from batbot.core.planning.planner import HybridPlanner
-from batbot.core.reporting.analyses import common, run, swing, track
-from batbot.core.reporting.analyses import timing as timings
-from batbot.core.reporting.analyses import zone as zones
 from batbot.core.world.robot import Robot
 
 CONFIG = load_config()

@@ -6,10 +6,10 @@ import pytest
 
 from batbot.core.config import load_config
 from batbot.core.errors import InputError
+from batbot.core.experiments.analyses import common, run, track
+from batbot.core.experiments.analyses import zone as zones
 from batbot.core.planning.generators import TICK
 from batbot.core.planning.planner import HitEstimate, Phase
-from batbot.core.reporting.analyses import common, run, track
-from batbot.core.reporting.analyses import zone as zones
 
 CONFIG = load_config()
 PAPER = CONFIG.planner

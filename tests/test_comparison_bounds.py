@@ -1,8 +1,8 @@
 """The section-4 rows carry what bounds each number: a number an analysis cut-off sets is marked † wherever it is
 shown, the marks survive the comparison file, and only the headline rows reach the report's summary."""
 
+from batbot.core.experiments.analyses.run import Bound, ComparisonRow, read_comparison
 from batbot.core.reporting import reproduction
-from batbot.core.reporting.analyses.run import Bound, ComparisonRow, read_comparison
 
 CAPPED = ComparisonRow("trackable distance (2 m/s)", "about 40 cm", {"quintic": "≥ 46 cm"}, "",
                        {"quintic": Bound("speed × t_b", cutoff=True)}, headline=True)

@@ -55,7 +55,8 @@ def _imported(path: Path) -> set[tuple[str, ...]]:
 
 
 def test_no_lower_package_imports_a_higher_one():
-    """world < sensing, throws, planning (side by side, apart) < experiments < reporting."""
+    """world < sensing, throws, planning (side by side, apart) < experiments (with the section-4 analyses, which run
+    planners) < reporting."""
     wrong = []
     for path in sorted(CORE.rglob("*.py")):
         parts = path.relative_to(CORE).parts

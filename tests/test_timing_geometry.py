@@ -1,4 +1,4 @@
-"""The distances behind the eq.-20 timing analysis (core/reporting/analyses/timing.py) and the simulator's own
+"""The distances behind the eq.-20 timing analysis (core/experiments/analyses/timing.py) and the simulator's own
 ball-to-bat-axis distance (core/world/simulation.py), against geometry written here: a point's distance to a
 segment by the cross product (perpendicular foot inside the segment) or to the nearer end point, and the closest
 approach of a straight ball path to the bat's tip when the path passes beyond it."""
@@ -12,8 +12,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from batbot.core.config import load_config
-from batbot.core.reporting.analyses import common
-from batbot.core.reporting.analyses import timing as timings
+from batbot.core.experiments.analyses import common
+from batbot.core.experiments.analyses import timing as timings
 from batbot.core.world import simulation
 
 PAPER = load_config().planner

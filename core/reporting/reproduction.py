@@ -15,8 +15,8 @@ import pandas as pd
 
 from ..atomic import write_atomic
 from ..errors import InputError
+from ..experiments.analyses.run import COMPARISON_FILE, ComparisonRow, read_comparison
 from . import studies
-from .analyses.run import COMPARISON_FILE, ComparisonRow, read_comparison
 from .report import PaperQuantity, PaperRow, PaperTable
 from .summary import RunInfo
 from .timing_trials import TrialTiming, trial_timing

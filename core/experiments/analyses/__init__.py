@@ -1,4 +1,5 @@
-"""The paper's section-4 analyses (Senoo, Namiki, Ishikawa 2006, Figs. 11-14), for every trajectory generator.
+"""The paper's section-4 analyses (Senoo, Namiki, Ishikawa 2006, Figs. 11-14), for every trajectory generator:
+experiments on the model that run the planner without physics (the report reads their rows).
 
 Each analysis drives the real HybridPlanner (core/planning/planner.py) tick by tick, without physics, so what
 it measures is what the simulated arm is commanded to do:
