@@ -19,6 +19,7 @@ from .studies import (
     Breaking,
     LevelStudy,
     PairedTest,
+    Rate,
     ShiftBin,
 )
 
@@ -159,17 +160,28 @@ def section_levels(rep, study: LevelStudy, title: str, text: str, out_dir: Path 
 
 
 def level_figure(study: LevelStudy, path: Path, field: str) -> Path:
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(6.5, 3.8))
+    curves = []
     for key in dict.fromkeys(studies.stratum_text(r.stratum) for r in study.rates):
         mine = [r for r in study.rates if studies.stratum_text(r.stratum) == key]
-        x = np.array([float(r.level) for r in mine]) * 1e3
-        y = np.array([100 * r.rate.rate for r in mine])
-        err = np.array([[100 * (r.rate.rate - r.rate.lo) for r in mine],
-                        [100 * (r.rate.hi - r.rate.rate) for r in mine]])
-        ax.errorbar(x, y, yerr=err, marker="o", capsize=2, label=key)
-    ax.set_xscale("log")
-    ax.set_xlabel(f"{field} (ms)")
+        curves.append((key, np.array([float(r.level) for r in mine]) * 1e3, [r.rate for r in mine]))
+    return success_figure(curves, path, f"{field} (ms)", log_x=True)
+
+
+def success_figure(curves: list[tuple[str, np.ndarray, list[Rate]]], path: Path, xlabel: str, log_x: bool = False,
+                   band: tuple[float, float, str] | None = None) -> Path:
+    """Success (%) with its Wilson 95 % interval against a level (ms), one curve per (label, x, rates); `band`
+    (lo, hi, label) shades a range of the level."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(6.5, 3.8))
+    for label, x, rates in curves:
+        y = np.array([100 * r.rate for r in rates])
+        err = np.array([[100 * (r.rate - r.lo) for r in rates], [100 * (r.hi - r.rate) for r in rates]])
+        ax.errorbar(x, y, yerr=err, marker="o", capsize=2, label=label)
+    if band is not None:
+        ax.axvspan(band[0], band[1], color="gray", alpha=0.08, label=band[2])
+    if log_x:
+        ax.set_xscale("log")
+    ax.set_xlabel(xlabel)
     ax.set_ylabel("success (batted / trials), %")
     ax.set_ylim(0, 102)
     ax.grid(alpha=0.3)

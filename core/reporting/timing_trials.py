@@ -18,8 +18,8 @@ import numpy as np
 import pandas as pd
 
 from ..experiments.rows import condition_column
-from ..plotting import pyplot, save
 from . import studies
+from .breaking import success_figure
 from .studies import Rate
 
 ARRIVAL = condition_column("estimator.arrival_delay")
@@ -162,18 +162,6 @@ def section(rep, found: list[TrialTiming], out_dir: Path) -> None:
 
 
 def figure(found: list[TrialTiming], path: Path) -> Path:
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(6.5, 3.8))
-    for t in found:
-        x = 1e3 * np.array(t.levels)
-        y = np.array([100 * r.rate for r in t.rates])
-        err = np.array([[100 * (r.rate - r.lo) for r in t.rates], [100 * (r.hi - r.rate) for r in t.rates]])
-        ax.errorbar(x, y, yerr=err, marker="o", capsize=2, label=studies.stratum_text(t.stratum))
-    ax.axvspan(-48, 48, color="gray", alpha=0.08, label="paper: ±48 ms")
-    ax.set_xlabel("Δt: the ball arrives this much later than the estimate says (ms)")
-    ax.set_ylabel("success (batted / trials), %")
-    ax.set_ylim(0, 102)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    return save(fig, path)
+    curves = [(studies.stratum_text(t.stratum), 1e3 * np.array(t.levels), list(t.rates)) for t in found]
+    return success_figure(curves, path, "Δt: the ball arrives this much later than the estimate says (ms)",
+                          band=(-48, 48, "paper: ±48 ms"))
