@@ -10,8 +10,8 @@ $(BIN)/python:
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 
-# (the C++ extensions are built by the install: a change of their sources or build reinstalls)
-$(STAMP): pyproject.toml setup.py $(wildcard core/*/*.cpp) | $(BIN)/python
+# (nothing is compiled: a change of the dependencies reinstalls)
+$(STAMP): pyproject.toml | $(BIN)/python
 	$(BIN)/pip install --quiet -e '.[dev]'
 	touch $@
 

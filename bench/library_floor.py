@@ -3,20 +3,19 @@
 A trial is run twice on the same throws and seed (the ticks are the same, so are the calls):
 - once with the benchmark's stage clock alone, for the true time of every stage of every tick;
 - once with every entry point into PyBullet, Pinocchio and Ruckig, the pixel-noise draws (numpy's Generator) and
-  batbot's compiled kernels (numba's, and the C++ Ruckig glue's functions) wrapped in a perf_counter_ns timer, each
+  batbot's compiled kernels (numba's) wrapped in a perf_counter_ns timer, each
   call's time charged to its stage of its tick.
 
-Libraries a trial cannot do without are PyBullet (the physics), Pinocchio (dynamics and kinematics; the dynamics
-check's RNEA called from batbot's C++, whose one call per check from Python is charged to it: inside a swing tick's
-compiled call (kernels.polynomial_tick, jerk_limited_tick), which calls the check itself, it is counted with
+Libraries a trial cannot do without are PyBullet (the physics), Pinocchio (the model, kinematics, Jacobians and the
+contact's mass matrix; the dynamics check's RNEA is batbot's compiled kernel over Pinocchio's model, counted with
 batbot's kernels), Ruckig (the jerk-limited plans) and numpy's Generator (the pixel noise's stream). Their time,
 binding layer included, is the floor no rewrite of batbot's own per-tick code can go below while they are called as
-they are now; the rest of a tick is batbot's: its compiled kernels (dispatch included; the C++ glue's Ruckig
-evaluations among them) and its Python and numpy glue, which a compiled tick would remove. The ceilings are the
-real-time factor and the controller loop's p99 with that rest taken away.
+they are now; the rest of a tick is batbot's: its compiled kernels (dispatch included) and its Python and numpy
+glue, which a compiled tick would remove. The ceilings are the real-time factor and the controller loop's p99 with
+that rest taken away.
 
-The wrappers replace module attributes of batbot's modules (`pybullet`, `pinocchio`, the kernels), Ruckig's and the
-dynamics check's class methods and the cameras' noise generator for the time of the measured trials only, and put
+The wrappers replace module attributes of batbot's modules (`pybullet`, `pinocchio`, the kernels), Ruckig's class
+methods and the cameras' noise generator for the time of the measured trials only, and put
 them back after.
 """
 
@@ -37,7 +36,7 @@ from batbot.core.planning.generators import TICK
 from batbot.core.world.robot import Robot
 
 LIBRARIES = ("PyBullet", "Pinocchio", "Ruckig", "numpy pixel noise")  # what a trial cannot do without
-KERNELS = "batbot's compiled kernels"  # numba's, and the C++ Ruckig glue's (core/planning/ruckig_glue.cpp)
+KERNELS = "batbot's compiled kernels"  # numba's
 CATEGORIES = (*LIBRARIES, KERNELS)
 OUTSIDE = -1  # the stage of a call made outside the ticks (trial setup, the row)
 
@@ -102,8 +101,6 @@ def timed_libraries(tally: CallTally):
     import pinocchio
     import ruckig
 
-    from batbot.core.planning import _ruckig_glue
-    from batbot.core.planning._dynamics_glue import SampleCheck
     from batbot.core.sensing.vision.stereo import StereoVision
     from batbot.core.world.quiet_pybullet import pybullet
 
@@ -116,21 +113,18 @@ def timed_libraries(tally: CallTally):
         setattr(owner, name, value)
 
     kernel = CATEGORIES.index(KERNELS)
-    glue = {id(f) for f in (_ruckig_glue.side_by_side, _ruckig_glue.replan_input)}
     for module_name, module in list(sys.modules.items()):
         if not module_name.startswith("batbot.core") or module is None:
             continue
         for name, value in list(vars(module).items()):
             if isinstance(value, ModuleType) and value in modules:
                 swap(module, name, modules[value])
-            elif isinstance(value, numba.core.registry.CPUDispatcher) or id(value) in glue:
+            elif isinstance(value, numba.core.registry.CPUDispatcher):
                 swap(module, name, tally.timed(value, kernel, f"{module_name.rsplit('.', 1)[-1]}.{name}"))
     ruckig_category = LIBRARIES.index("Ruckig")
-    # Pinocchio's RNEA is called from batbot's C++, inside the dynamics check's one call per check: that call is
-    # charged to Pinocchio whole (its usage loop around the RNEA is a few multiplications a sample)
+    # (the dynamics check's RNEA is batbot's compiled kernel over Pinocchio's model: charged to batbot's kernels)
     for cls, method, category in ((ruckig.Ruckig, "calculate", ruckig_category),
-                                  (ruckig.Trajectory, "at_time", ruckig_category),
-                                  (SampleCheck, "check", LIBRARIES.index("Pinocchio"))):
+                                  (ruckig.Trajectory, "at_time", ruckig_category)):
         original = getattr(cls, method)
         swap(cls, method, tally.timed(lambda self, *a, _f=original: _f(self, *a), category,
                                       f"{cls.__name__}.{method}"))

@@ -20,7 +20,7 @@ WHERE = (  # (class, column, parts of the location, prefixes of the file name)
     ("numpy (call machinery and array work)", "numpy", ("numpy/", "_multiarray_umath", "_umath"), ()),
     ("PyBullet / Bullet physics", "PyBullet, Pinocchio, Ruckig, BLAS", ("pybullet",), ("bt", "b3", "Physics")),
     ("Pinocchio (with eigenpy, Boost.Python)", "PyBullet, Pinocchio, Ruckig, BLAS",
-     ("pinocchio", "eigenpy", "boost_python", "_dynamics_glue"), ()),  # (the glue: the check's RNEA, from C++)
+     ("pinocchio", "eigenpy", "boost_python"), ()),
     ("Ruckig", "PyBullet, Pinocchio, Ruckig, BLAS", ("ruckig",), ()),
     ("BLAS", "PyBullet, Pinocchio, Ruckig, BLAS", ("openblas",), ()),
     ("CPython runtime (objects, calls, GC)", "Python", ("libpython",), ()),

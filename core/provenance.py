@@ -2,7 +2,7 @@
 
 Every trial row carries `batbot_version`, `git_commit` and `code_hash`; every output file carries the
 package versions too. `code_hash` is the SHA-256 (first 12 hex digits) of the files that compute a row:
-the Python and C++ sources of batbot.core and the robot description (data/robot). It does not depend on git, so
+the Python sources of batbot.core and the robot description (data/robot). It does not depend on git, so
 an installed wheel has one too; it leaves out what cannot change a row: the CLI, the shipped experiment
 configs and sweep specs (a trial's id already hashes its config's content), tests, docs, and the run's
 own outputs. `git_commit` is the commit with "+dirty" only when one of those same source files differs
@@ -29,12 +29,11 @@ CORE_DIR = Path(__file__).resolve().parent
 ROBOT_DATA_DIR = CORE_DIR.parent / "data" / "robot"
 
 
-SOURCE_SUFFIXES = (".py", ".cpp", ".hpp", ".h")  # Python, and the C++ of the extensions with their headers
+SOURCE_SUFFIXES = (".py",)  # batbot compiles no C++: its kernels are numba's, compiled from this Python
 
 
 def code_files() -> list[Path]:
-    """The files whose content defines a row: batbot.core's sources (Python, and the C++ of its extensions) and the
-    robot description, sorted."""
+    """The files whose content defines a row: batbot.core's Python sources and the robot description, sorted."""
     files = [p for p in CORE_DIR.rglob("*") if p.suffix in SOURCE_SUFFIXES]
     if ROBOT_DATA_DIR.is_dir():
         files += [p for p in ROBOT_DATA_DIR.rglob("*") if p.is_file() and p.suffix in (".toml", ".urdf")]

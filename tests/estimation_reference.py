@@ -1,6 +1,6 @@
 """The estimators as they were before the compiled path (pure Python, numpy and filterpy's ExtendedKalmanFilter),
 kept here as the tests' oracles: batbot.core.sensing.estimation's PaperRLS and DragKalman (compiled kernels,
-core/sensing/estimator_kernels.py) must reproduce them (RLS bit for bit; the Kalman to float rounding, its matrix
+core/sensing/filter_updates.py) must reproduce them (RLS bit for bit; the Kalman to float rounding, its matrix
 products summed in another order than BLAS's). The outlier gate's reacquisition (GatedEstimator) is the core's."""
 
 from __future__ import annotations
@@ -283,7 +283,7 @@ PER_AXIS = np.kron(np.ones((2, 2)), np.eye(3))  # couples p_i with v_i only
 
 
 def process_noise(dt: float, config: EstimatorConfig) -> np.ndarray:
-    """Q of one step of dt s, built with numpy (what estimator_kernels.ekf_process_noise replaces): white
+    """Q of one step of dt s, built with numpy (what filter_updates.ekf_process_noise replaces): white
     acceleration on (p, v) per axis, a random walk of b."""
     g = np.concatenate((np.full(3, 0.5 * dt * dt), np.full(3, dt)))
     q = np.zeros((9, 9))
@@ -295,7 +295,7 @@ def process_noise(dt: float, config: EstimatorConfig) -> np.ndarray:
 def start_state(t0: float, p0: np.ndarray, t: float, position: np.ndarray,
                 config: EstimatorConfig) -> tuple[np.ndarray, np.ndarray]:
     """The filter's first (x, P) from its first two measurements, built with numpy (what
-    estimator_kernels.ekf_start replaces): finite-difference velocity, no bias."""
+    filter_updates.ekf_start replaces): finite-difference velocity, no bias."""
     dt = max(t - t0, 1e-3)
     r = config.measurement_sigma ** 2
     x = np.concatenate((position, (position - p0) / dt, np.zeros(3)))

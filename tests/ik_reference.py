@@ -1,5 +1,5 @@
 """The plain-Python l_HT^-1 (the paper's eq. 13) that Robot.hand_posture ran before it was compiled
-(core/world/kernels.py, hand_solution): the oracle of the compiled kernel."""
+(core/world/arm_kinematics.py, hand_solution): the oracle of the compiled kernel."""
 
 from __future__ import annotations
 

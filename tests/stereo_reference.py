@@ -1,13 +1,12 @@
 """The host's vision step (moments to centroids, servo, rays, outliers, stereo) in plain Python, as it ran before it
-was compiled (batbot.core.sensing.vision.kernels.host_step): the tests' oracle for it. Everything else (exposure,
+was compiled (batbot.core.sensing.vision.frame_pipeline.host_step): the tests' oracle for it. Everything else (exposure,
 rendering, moments, drop chain, delivery) is the core StereoVision's, so the two differ only in that step."""
 
 from __future__ import annotations
 
 import math
 
-from batbot.core.sensing.vision.geometry import camera_to_world_dir, midpoint
-from batbot.core.sensing.vision.kernels import (
+from batbot.core.sensing.vision.frame_pipeline import (
     COUNT,
     FOUND,
     FRAMES_SINCE,
@@ -28,6 +27,7 @@ from batbot.core.sensing.vision.kernels import (
     V0,
     window_moments,
 )
+from batbot.core.sensing.vision.geometry import camera_to_world_dir, midpoint
 from batbot.core.sensing.vision.stereo import CameraMeasurement, Status, StereoMeasurement
 from batbot.core.sensing.vision.stereo import StereoVision as CompiledStereoVision
 

@@ -26,9 +26,9 @@ from batbot.core.throws.aiming import (
 from batbot.core.throws.distributions import BREAK_DRAWS, DRAWS_PER_THROW, draw
 from batbot.core.throws.files import GROUPS, read_throws, throw_records, write_throws
 from batbot.core.throws.throw_config import Family, Normal, ThrowConfig, Uniform
+from batbot.core.world.aerodynamics import late_break_acceleration
 from batbot.core.world.ball import ForceModel, LateBreak, fly, plane_crossing
 from batbot.core.world.ball_config import BallConfig
-from batbot.core.world.kernels import late_break_acceleration
 from batbot.core.world.sim_config import SimConfig
 from batbot.core.world.simulation import BatWorld
 

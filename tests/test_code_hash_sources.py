@@ -1,5 +1,5 @@
-"""The code hash covers the non-Python sources that compute a row (core/provenance.py): the C++ of batbot.core's
-extensions and the robot description (data/robot's .urdf and .toml, nested folders too), and nothing that cannot
+"""The code hash covers the sources that compute a row (core/provenance.py): batbot.core's Python and the robot
+description (data/robot's .urdf and .toml, nested folders too), and nothing that cannot
 change a row. Run on a scratch tree (CORE_DIR and ROBOT_DATA_DIR pointed at it, the cache cleared), so the real
 tree is never touched; the expected hash is computed here by hand from the documented recipe."""
 
@@ -12,21 +12,21 @@ from batbot.core import provenance
 
 TREE = {  # a tree shaped like batbot's: relative path -> content
     "core/__init__.py": "x = 1\n",
-    "core/planning/glue.cpp": "int f() { return 1; }\n",
-    "core/planning/kernels.py": "y = 2\n",
+    "core/planning/tick.py": "y = 2\n",
+    "core/planning/old_glue.cpp": "int f() { return 1; }\n",
     "data/robot/arm.urdf": "<robot name='wam'/>\n",
     "data/robot/arm.toml": "mass = 1.0\n",
     "data/robot/limits/paper.toml": "torque = [1, 2]\n",
     "core/README.md": "# notes\n",
     "core/planning/notes.txt": "scratch\n",
-    "core/__pycache__/kernels.cpython-311.pyc": "bytecode",
+    "core/__pycache__/tick.cpython-311.pyc": "bytecode",
     "data/robot/README.md": "# the robot\n",
     "data/robot/mesh.stl": "solid\n",
     "data/configs/paper.toml": "seed = 1\n",
     "tests/test_a.py": "def test(): pass\n",
     "README.md": "# batbot\n",
 }
-HASHED = ["core/__init__.py", "core/planning/glue.cpp", "core/planning/kernels.py", "data/robot/arm.toml",
+HASHED = ["core/__init__.py", "core/planning/tick.py", "data/robot/arm.toml",
           "data/robot/arm.urdf", "data/robot/limits/paper.toml"]
 
 
@@ -58,7 +58,7 @@ def by_hand(root: Path, files: list[str]) -> str:
     return digest.hexdigest()[:12]
 
 
-def test_the_code_files_are_the_python_and_cpp_sources_and_the_robot_description(tree):
+def test_the_code_files_are_the_python_sources_and_the_robot_description(tree):
     assert provenance.code_files() == sorted(tree / rel for rel in HASHED)
 
 
@@ -68,17 +68,17 @@ def test_the_hash_is_the_documented_recipe_over_those_files(tree):
     assert len(h) == 12 and int(h, 16) >= 0
 
 
-@pytest.mark.parametrize("rel", ["core/planning/glue.cpp", "data/robot/arm.urdf", "data/robot/arm.toml",
-                                 "data/robot/limits/paper.toml", "core/planning/kernels.py"])
+@pytest.mark.parametrize("rel", ["data/robot/arm.urdf", "data/robot/arm.toml", "data/robot/limits/paper.toml",
+                                 "core/planning/tick.py"])
 def test_a_changed_source_changes_the_hash(tree, rel):
-    """One byte more in a C++ source, the URDF or a robot TOML (nested too) gives another hash."""
+    """One byte more in a Python source, the URDF or a robot TOML (nested too) gives another hash."""
     before = fresh_hash()
     path = tree / rel
     path.write_text(path.read_text() + " ")
     assert fresh_hash() != before
 
 
-@pytest.mark.parametrize("rel", ["core/planning/new.cpp", "data/robot/extra.urdf", "data/robot/limits/fast.toml",
+@pytest.mark.parametrize("rel", ["core/planning/new.py", "data/robot/extra.urdf", "data/robot/limits/fast.toml",
                                  "core/world/new.py"])
 def test_a_new_source_changes_the_hash(tree, rel):
     before = fresh_hash()
@@ -87,11 +87,12 @@ def test_a_new_source_changes_the_hash(tree, rel):
     assert fresh_hash() != before
 
 
-@pytest.mark.parametrize("rel", ["core/README.md", "core/planning/notes.txt",
-                                 "core/__pycache__/kernels.cpython-311.pyc", "data/robot/README.md",
+@pytest.mark.parametrize("rel", ["core/README.md", "core/planning/notes.txt", "core/planning/old_glue.cpp",
+                                 "core/__pycache__/tick.cpython-311.pyc", "data/robot/README.md",
                                  "data/robot/mesh.stl", "data/configs/paper.toml", "tests/test_a.py", "README.md"])
 def test_a_changed_file_outside_the_sources_keeps_the_hash(tree, rel):
-    """Docs, bytecode, other files in data/robot, the experiment configs, tests: not part of the hash."""
+    """Docs, bytecode, a stray C++ file (batbot compiles none), other files in data/robot, the experiment configs,
+    tests: not part of the hash."""
     before = fresh_hash()
     (tree / rel).write_text("changed entirely\n")
     (tree / "tests" / "test_new.py").write_text("def test_new(): pass\n")
@@ -102,7 +103,7 @@ def test_a_changed_file_outside_the_sources_keeps_the_hash(tree, rel):
 def test_a_renamed_source_changes_the_hash(tree):
     """The paths are hashed with the contents: the same bytes under another name are other code."""
     before = fresh_hash()
-    (tree / "core/planning/glue.cpp").rename(tree / "core/planning/glue2.cpp")
+    (tree / "core/planning/tick.py").rename(tree / "core/planning/tick2.py")
     assert fresh_hash() != before
 
 
@@ -134,12 +135,4 @@ def test_the_hash_is_cached_until_cleared(tree):
     before = fresh_hash()
     (tree / "core/__init__.py").write_text("x = 2\n")
     assert provenance.code_hash() == before
-    assert fresh_hash() != before
-
-
-def test_a_changed_cpp_header_changes_the_hash(tree):
-    """A C++ header of an extension is C++ source too (core/planning/ruckig_solvers.hpp is one)."""
-    (tree / "core/planning/solvers.hpp").write_text("inline int g() { return 1; }\n")
-    before = fresh_hash()
-    (tree / "core/planning/solvers.hpp").write_text("inline int g() { return 2; }\n")
     assert fresh_hash() != before

@@ -11,12 +11,12 @@ import pytest
 
 from batbot.core.compile_cache import _prune, cpu_key
 from batbot.core.provenance import code_hash
-from batbot.core.world import kernels
+from batbot.core.world import servo_law
 
-# Compile (or load) world.kernels.minus_rotor_share, check its result, and print numba's cache hits and misses.
+# Compile (or load) world.servo_law.minus_rotor_share, check its result, and print numba's cache hits and misses.
 PROBE = """
 import numpy as np
-from batbot.core.world.kernels import minus_rotor_share
+from batbot.core.world.servo_law import minus_rotor_share
 out = np.empty(2)
 minus_rotor_share(np.array([1.0, 2.0]), np.array([0.5, 0.25]), np.array([2.0, 4.0]), out)
 assert out.tolist() == [0.0, 1.0], out
@@ -43,7 +43,7 @@ def test_a_kernel_is_compiled_once_into_the_machine_cache_and_loaded_from_it_aft
     assert _probe({"XDG_CACHE_HOME": str(home)}) == (0, 1)  # compiled, then written
     files = _cached_files(home)
     # The path holds the code version, the CPU and the folder inside core/, nothing of where this checkout is.
-    assert files and all(f.startswith(f"batbot/numba/{code_hash()}/{cpu_key()}/core/world/kernels.minus_rotor_share")
+    assert files and all(f.startswith(f"batbot/numba/{code_hash()}/{cpu_key()}/core/world/servo_law.minus_rotor_share")
                           for f in files), files
     assert _probe({"XDG_CACHE_HOME": str(home)}) == (1, 0)  # the next process loads it
 
@@ -61,7 +61,7 @@ def test_numba_s_own_cache_dir_is_left_to_the_user(tmp_path):
     home, own = tmp_path / "cache-home", tmp_path / "numba-dir"
     assert _probe({"XDG_CACHE_HOME": str(home), "NUMBA_CACHE_DIR": str(own)}) == (0, 1)
     assert not home.exists()
-    assert any(p.name.startswith("kernels.minus_rotor_share") for p in own.rglob("*.nbi"))
+    assert any(p.name.startswith("servo_law.minus_rotor_share") for p in own.rglob("*.nbi"))
 
 
 def test_a_cache_home_that_cannot_be_written_falls_back_to_numba_s_own(tmp_path):
@@ -69,8 +69,8 @@ def test_a_cache_home_that_cannot_be_written_falls_back_to_numba_s_own(tmp_path)
     blocked.write_text("not a folder")
     hits, misses = _probe({"XDG_CACHE_HOME": str(blocked)})  # the kernel still runs, with numba's in-tree cache
     assert hits + misses == 1
-    in_tree = Path(kernels.__file__).parent / "__pycache__"  # (a hit can only have come from there)
-    assert list(in_tree.glob("kernels.minus_rotor_share-*.nbi"))
+    in_tree = Path(servo_law.__file__).parent / "__pycache__"  # (a hit can only have come from there)
+    assert list(in_tree.glob("servo_law.minus_rotor_share-*.nbi"))
 
 
 def test_only_the_newest_code_versions_are_kept(tmp_path):

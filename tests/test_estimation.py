@@ -126,7 +126,7 @@ def test_flight_to_plane_matches_a_fine_reference(x, y, z, vx, vy, vz, b, guess_
     from estimation_reference import flight_to_plane as reference_flight
     from estimation_reference import rk4_tuple
 
-    from batbot.core.sensing.estimator_kernels import flight_to_plane
+    from batbot.core.sensing.filter_updates import flight_to_plane
 
     forces = ForceModel.of(BALL.model_copy(update={"magnus": False}))
     state = (x, y, z, vx, vy, vz, *b)
@@ -158,7 +158,7 @@ def test_kalman_update_equals_filterpys_general_update():
     from filterpy.kalman import ExtendedKalmanFilter
 
     from batbot.core.sensing.estimation import DragKalman
-    from batbot.core.sensing.estimator_kernels import ekf_process_noise, ekf_propagate
+    from batbot.core.sensing.filter_updates import ekf_process_noise, ekf_propagate
 
     rng = np.random.default_rng(3)
     est = DragKalman(EstimatorConfig(gate_chi2=1e6), BALL)

@@ -193,9 +193,9 @@ def test_the_ruckig_re_plan_from_lists_is_the_plan_from_arrays(robot, s, offset,
 def test_a_polynomial_retarget_of_every_joint_is_the_plan_built_from_scratch(variant):
     """Mode "ht": eq. 11 (and the septic's) is linear in q_b, so moving q1, q3, q4 is a rank-one update: the plan
     equals the one built from scratch to the moved q_b, and q2 stays where it was asked to be held."""
-    from batbot.core.planning.generators import PolynomialGenerator
+    from planner_reference import SteppedPolynomialGenerator
 
-    generator = PolynomialGenerator(variant)
+    generator = SteppedPolynomialGenerator(variant)  # (the compiled tick's oracle: its re-plan as plan objects)
     q_s, q_b = np.array([-1.2, 1.35, -1.3, 1.6]), np.array([-0.9, 1.35, -0.9, 0.9])
     c_v, c_a = np.array([1.5, 0.0, -1.0, 1.5]), np.array([1.5, 0.0, -2.0, 2.5])
     request = SwingRequest(q_s, q_b, c_v, c_a, T_B)

@@ -1,12 +1,12 @@
 """The compiled per-tick kernels against their numpy / Python oracles: the same numbers where the operations are
 the same, within a stated rounding bound where they are not (a sum in another order, libm against CPython).
 
-Vision: core/sensing/vision/kernels.py against tests/vision_reference.py (render_stack + stack_moments, the numpy
+Vision: core/sensing/vision/frame_pipeline.py against tests/vision_reference.py (render_stack + stack_moments, the numpy
 path the 1 kHz loop ran before it was compiled), with pixel noise and quantisation as in a trial. Estimators:
-core/sensing/estimator_kernels.py against tests/estimation_reference.py. The trial's statistics
-(core/experiments/tick_kernels.py) against their plain-Python version, kept below. The planner's polynomial path
-(core/planning/kernels.py) against the numpy lines it replaced (the hand's IK against tests/ik_reference.py is in
-tests/test_robot_ik.py).
+core/sensing/filter_updates.py against tests/estimation_reference.py. The trial's statistics
+(core/experiments/tick_statistics.py) against their plain-Python version, kept below. The planner's polynomial path
+(core/planning/polynomial_tick.py) against the numpy lines it replaced (the hand's IK against tests/ik_reference.py is
+in tests/test_robot_ik.py).
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from batbot.core.experiments import trial, trial_stats
 from batbot.core.planning.generators import TICK
 from batbot.core.planning.planner import Phase
 from batbot.core.sensing.vision.config import VisionConfig
-from batbot.core.sensing.vision.kernels import (
+from batbot.core.sensing.vision.frame_pipeline import (
     BLOB_COLUMNS,
     HEAD_COLUMNS,
     LAYOUT_COLUMNS,
@@ -238,7 +238,7 @@ def test_the_compiled_process_noise_is_the_numpy_one_bit_for_bit(dt, accel_sigma
     from estimation_reference import process_noise
 
     from batbot.core.sensing.estimator_config import EstimatorConfig
-    from batbot.core.sensing.estimator_kernels import ekf_process_noise
+    from batbot.core.sensing.filter_updates import ekf_process_noise
 
     cfg = EstimatorConfig(kind="kalman", process_accel_sigma=accel_sigma, bias_accel_sigma=bias_sigma)
     q = np.full((9, 9), np.nan)  # stale contents must not survive
@@ -377,18 +377,29 @@ def test_the_compiled_trial_statistics_are_the_plain_python_ones_bit_for_bit(mon
 
 # ---- the planner's per-tick dynamics check ----------------------------------------------------------------------
 
+def _check_limits(scale, weights, q_min, q_max, v_step, fraction, peaks, mins, gravity):
+    """A check's limits record (dynamics_check.limits_dtype) of these numbers."""
+    from batbot.core.planning.dynamics_check import limits_dtype
+
+    limits = np.zeros(1, limits_dtype(4))
+    rec = limits[0]
+    rec["scale"], rec["j23"], rec["q_min"], rec["q_max"], rec["v_step"] = scale, weights, q_min, q_max, v_step
+    rec["fraction"], rec["peak_rows"], rec["min_margin"], rec["gravity"] = fraction, peaks, mins, gravity
+    return limits
+
+
 @settings(max_examples=200, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), k=st.integers(1, 12), spread=st.sampled_from([0.1, 1.0, 3.0]),
        with_step=st.booleans(), record=st.booleans())
-def test_the_compiled_check_is_the_numpy_lines_bit_for_bit(robot, seed, k, spread, with_step, record):
-    """DynamicsChecker.check_many's common case in C++ (dynamics_glue.cpp's SampleCheck), against pin.rnea and the
-    numpy lines it ran before (|qd| / omega_max, |tau| / tau_max, rows @ J2/J3 weights, np.minimum margins, the
-    running peaks and the verdict): equal, but for the J2/J3 share within 1 ulp (numpy's matrix product may fuse the
-    multiply-add; the loop rounds the product). A check not recorded leaves the peaks alone."""
+def test_the_compiled_check_is_the_numpy_lines(robot, seed, k, spread, with_step, record):
+    """DynamicsChecker.check_many's common case (dynamics_check.check_samples), against pin.rnea and the numpy lines
+    it replaced (|qd| / omega_max, |tau| / tau_max, rows @ J2/J3 weights, np.minimum margins, the running peaks and
+    the verdict): the torques pin.rnea's to rounding (1e-12 of the sample's largest), the usage rows of those torques
+    bit for bit but for the J2/J3 share within 1 ulp (numpy's matrix product may fuse the multiply-add; the loop
+    rounds the product). A check not recorded leaves the peaks alone; nothing is written beyond the samples."""
     import pinocchio as pin
 
-    from batbot.core.planning._dynamics_glue import SampleCheck
-    from batbot.core.planning.dynamics_check import compiled_rnea
+    from batbot.core.planning.dynamics_check import check_samples, rnea_model, rnea_work
 
     rng = np.random.default_rng(seed)
     q_min, q_max = np.array([-2.6, -2.0, -2.8, -0.9]), np.array([2.6, 2.0, 2.8, 3.1])
@@ -402,22 +413,24 @@ def test_the_compiled_check_is_the_numpy_lines_bit_for_bit(robot, seed, k, sprea
     q_prev = q[0] + rng.normal(0, 0.004, 4) if with_step else q[0].copy()
     v_step, dt, fraction = 0.9 * np.array([2.0, 2.0, 4.0, 4.0]), 0.001, 0.9
     peaks, mins = rng.uniform(0, 1, 9), rng.uniform(0, 1, 4)
-    new_peaks, new_mins = peaks.copy(), mins.copy()
-    check = SampleCheck(compiled_rnea(robot.model), scale, weights, q_min, q_max, fraction, v_step, new_peaks, new_mins)
-    tau, rows, margin = np.full((k + 2, 4), np.nan), np.full((k + 2, 9), np.nan), np.full((k + 2, 4), np.nan)
-    fine = check.check(q, qd, qdd, q_prev, dt, record, tau, rows, margin)
-    ref_tau = np.array([pin.rnea(robot.model, robot.data, q[i].copy(), qd[i].copy(), qdd[i].copy()) for i in range(k)])
+    joints, gravity = rnea_model(robot.model)
+    limits = _check_limits(scale, weights, q_min, q_max, v_step, fraction, peaks, mins, gravity)
+    scratch = np.full((k + 2, 17), np.nan)
+    fine = check_samples(joints, limits, values, k, q_prev, dt, record, scratch, rnea_work(4))
+    tau, rows, margin = scratch[:, :4], scratch[:, 4:13], scratch[:, 13:17]
+    pin_tau = np.array([pin.rnea(robot.model, robot.data, q[i].copy(), qd[i].copy(), qdd[i].copy()) for i in range(k)])
+    np.testing.assert_allclose(tau[:k], pin_tau, rtol=0, atol=1e-12 * max(1.0, np.abs(pin_tau).max()))
     ref = np.empty((k, 9))
-    ref[:, :4], ref[:, 4:8] = qd, ref_tau
+    ref[:, :4], ref[:, 4:8] = qd, tau[:k]
     np.abs(ref[:, :8], out=ref[:, :8])
     ref[:, :8] *= scale
     ref[:, 8] = ref[:, :8] @ weights
     ref_margin = np.minimum(q - q_min, q_max - q)
     step_fine = all(abs(a - b) <= 0.9 * v * dt for a, b, v in zip(q[0], q_prev, [2.0, 2.0, 4.0, 4.0], strict=True))
-    assert tau[:k].tobytes() == ref_tau.tobytes()
     assert np.array_equal(rows[:k, :8], ref[:, :8]) and np.array_equal(margin[:k], ref_margin)
     np.testing.assert_array_max_ulp(rows[:k, 8], ref[:, 8], maxulp=1)
-    assert np.isnan(tau[k:]).all() and np.isnan(rows[k:]).all()  # nothing written beyond the samples
+    assert np.isnan(scratch[k:]).all()  # nothing written beyond the samples
+    new_peaks, new_mins = limits[0]["peak_rows"], limits[0]["min_margin"]
     if record:
         np.testing.assert_array_max_ulp(new_peaks, np.maximum(peaks, ref.max(axis=0)), maxulp=1)
         assert np.array_equal(new_mins, np.minimum(mins, ref_margin.min(axis=0)))
@@ -427,17 +440,17 @@ def test_the_compiled_check_is_the_numpy_lines_bit_for_bit(robot, seed, k, sprea
 
 
 def test_the_compiled_check_refuses_buffers_without_room(robot):
-    """Scratch with fewer rows than samples, or peaks of the wrong length, are refused, not overrun."""
-    from batbot.core.planning._dynamics_glue import SampleCheck
-    from batbot.core.planning.dynamics_check import compiled_rnea
+    """Scratch with fewer rows than samples, or values without the q, qd, qdd columns, are refused, not overrun."""
+    from batbot.core.planning.dynamics_check import check_samples, rnea_model, rnea_work
 
-    rnea, ones = compiled_rnea(robot.model), np.ones(8)
-    with pytest.raises(ValueError, match="peaks"):
-        SampleCheck(rnea, ones, ones, -ones[:4], ones[:4], 0.9, ones[:4], np.zeros(8), np.zeros(4))
-    check = SampleCheck(rnea, ones, ones, -ones[:4], ones[:4], 0.9, ones[:4], np.zeros(9), np.zeros(4))
-    q = np.zeros((3, 4))
+    joints, gravity = rnea_model(robot.model)
+    ones = np.ones(8)
+    limits = _check_limits(ones, ones, -ones[:4], ones[:4], ones[:4], 0.9, np.zeros(9), np.zeros(4), gravity)
+    values = np.zeros((3, 12))
     with pytest.raises(ValueError, match="room for every sample"):
-        check.check(q, q, q, q[0], 0.001, True, np.zeros((2, 4)), np.zeros((3, 9)), np.zeros((3, 4)))
+        check_samples(joints, limits, values, 3, values[0, :4], 0.001, True, np.zeros((2, 17)), rnea_work(4))
+    with pytest.raises(ValueError, match="room for every sample"):
+        check_samples(joints, limits, values[:, :8], 3, values[0, :4], 0.001, True, np.zeros((3, 17)), rnea_work(4))
 
 
 # ---- the planner's polynomial path ------------------------------------------------------------------------------
@@ -445,10 +458,10 @@ def test_the_compiled_check_refuses_buffers_without_room(robot):
 @settings(max_examples=200, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), septic=st.booleans(), k=st.integers(1, 12), n=st.integers(1, 5))
 def test_the_compiled_polynomial_evaluation_is_numpys_power_product_to_rounding(seed, septic, k, n):
-    """Polynomial.evaluate and .jerk (core/planning/kernels.py, power_values) against the numpy line they ran before,
-    the powers of t times the (m, 4n) stack in BLAS: within the rounding bound 4 m eps sum |c_i t^i| per entry (each
-    sum rounds within m eps of it, and the loop's t^i by repeated products within m eps of numpy's pow); a scalar time
-    gives the array path's first row exactly."""
+    """Polynomial.evaluate and .jerk (core/planning/polynomial_tick.py, power_values) against the numpy line they ran
+    before, the powers of t times the (m, 4n) stack in BLAS: within the rounding bound 4 m eps sum |c_i t^i| per entry
+    (each sum rounds within m eps of it, and the loop's t^i by repeated products within m eps of numpy's pow); a scalar
+    time gives the array path's first row exactly."""
     from batbot.core.planning.polynomials import Quintic, Septic
 
     rng = np.random.default_rng(seed)
@@ -493,7 +506,7 @@ def test_the_compiled_retarget_is_the_numpy_shift_bit_for_bit(seed, septic, n):
 def test_the_compiled_check_grid_is_the_python_generators_times(s, left, n, turn):
     """The swing times one tick's dynamics check samples (check_times) against the Python generator the planner ran
     before: s, then s + TICK (1 + offset + stride k) while <= the swing's end: the same floats, the same count."""
-    from batbot.core.planning.kernels import check_times
+    from batbot.core.planning.polynomial_tick import check_times
 
     duration = s + left * TICK
     stride = max(left // n, 1)
@@ -548,7 +561,7 @@ def test_the_compiled_host_step_measures_what_the_plain_python_one_does(faults):
 @settings(max_examples=200, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), gravity=st.booleans())
 def test_the_compiled_pd_law_and_rotor_share_are_the_numpy_lines_bit_for_bit(seed, gravity):
-    from batbot.core.world.kernels import minus_rotor_share, pd_law
+    from batbot.core.world.servo_law import minus_rotor_share, pd_law
 
     rng = np.random.default_rng(seed)
     q, qd, q_d, qd_d, g, qdd = (rng.normal(0, 2, 4) for _ in range(6))
@@ -577,10 +590,10 @@ def test_the_force_law_is_gravity_quadratic_drag_and_magnus_and_the_simulator_ap
     """The compiled force law (ForceModel.accel, the flight's and the simulated ball's) against its formula in numpy
     vectors, for any velocity and spin, drag and Magnus each on or off (zero vectors included): g down, -k_d |v| v,
     and k_l C_L |v|^2 along w x v with C_L = min(S r |w| / |v|, C_L,max); and the force the simulator applies to the
-    ball (world.kernels.air_force) is the mass times that acceleration, less gravity, bit for bit."""
+    ball (world.aerodynamics.air_force) is the mass times that acceleration, less gravity, bit for bit."""
+    from batbot.core.world.aerodynamics import air_force
     from batbot.core.world.ball import GRAVITY, ForceModel
     from batbot.core.world.ball_config import BallConfig
-    from batbot.core.world.kernels import air_force
 
     ball = BallConfig(drag=drag, magnus=magnus, lift_slope=slope, lift_max=lift_max)
     f = ForceModel.of(ball)

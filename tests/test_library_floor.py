@@ -11,7 +11,6 @@ from batbot.bench.library_floor import CATEGORIES, LIBRARIES, OUTSIDE, CallTally
 from batbot.core.config import load_config
 from batbot.core.experiments.trial import STAGES, Throw, run_trial
 from batbot.core.planning import dynamics_check
-from batbot.core.planning._dynamics_glue import SampleCheck
 from batbot.core.sensing.vision import stereo
 from batbot.core.throws.aiming import generate_throws
 from batbot.core.world import simulation
@@ -29,7 +28,7 @@ def _throw(seed: int = 7) -> Throw:
 def test_timed_libraries_change_no_row_see_every_physics_step_and_are_undone(robot, variant):
     config = CONFIG.with_fields({"planner.variant": variant})
     throw = _throw()
-    kernel, at_time, check = stereo.render_windows, ruckig.Trajectory.at_time, SampleCheck.check
+    kernel, at_time, check = stereo.render_windows, ruckig.Trajectory.at_time, dynamics_check.check_samples
     with BatWorld(robot, config.sim, config.ball) as world:
         plain = run_trial(config, robot, throw, 7, world=world).row
         tally = CallTally()
@@ -38,7 +37,8 @@ def test_timed_libraries_change_no_row_see_every_physics_step_and_are_undone(rob
             timed = run_trial(config, robot, throw, 7, world=world, clock=tally).row
     assert timed == plain  # the timers observe; the trial is the same
     assert simulation.p is pybullet and simulation.pin is pinocchio and dynamics_check.pin is pinocchio
-    assert stereo.render_windows is kernel and ruckig.Trajectory.at_time is at_time and SampleCheck.check is check
+    assert stereo.render_windows is kernel and ruckig.Trajectory.at_time is at_time
+    assert dynamics_check.check_samples is check
     ticks = round(plain["sim_time"] / 1e-3)
     calls = np.array(tally.calls)
     names = np.array(tally.names)[calls[:, 2]]
@@ -49,10 +49,8 @@ def test_timed_libraries_change_no_row_see_every_physics_step_and_are_undone(rob
     assert set(steps[:, 1].tolist()) == {STAGES.index("physics")}
     ruckig_calls = np.isin(calls[:, 2], [i for i, c in enumerate(tally.categories) if c == LIBRARIES.index("Ruckig")])
     assert ruckig_calls.any() == (variant == "ruckig")
-    glue = np.isin(names, ["batbot's compiled kernels: jerk_limited._side_by_side",
-                           "batbot's compiled kernels: jerk_limited.replan_input"])
-    assert glue.any() == (variant == "ruckig")  # the C++ glue is timed as batbot's compiled code
-    rnea = calls[names == "Pinocchio: SampleCheck.check"]  # the dynamics check's RNEA, called from C++
+    # the dynamics check's RNEA, batbot's compiled kernel (inside the polynomial swing tick's, and on its own)
+    rnea = calls[names == "batbot's compiled kernels: dynamics_check.check_samples"]
     stages = set(rnea[:, 1].tolist())  # in the planner's ticks, and outside them (the row's strike-zone test)
     assert STAGES.index("planner") in stages and stages <= {STAGES.index("planner"), OUTSIDE}
     noise = calls[names == "numpy pixel noise: Generator.standard_normal"]

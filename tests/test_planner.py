@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from planner_reference import step_by_step
 
 from batbot.core.config import load_config
 from batbot.core.planning.generators import TICK
@@ -252,63 +253,6 @@ def test_unreachable_new_target_keeps_the_last_good_one(robot):
     np.testing.assert_allclose(robot.bat_point(at(log, T_B)[1], planner.q_b[4]), NOMINAL, atol=1e-9)
 
 
-@settings(max_examples=15, deadline=None)
-@given(seed=st.integers(0, 2**32 - 1), step=st.floats(0.0, 0.01), jump_at=st.floats(0.05, 0.25),
-       jump=st.sampled_from(["none", "20 cm", "unreachable"]), unconfident=st.floats(0.0, 0.3),
-       bounds=st.sampled_from(["lowest", "full"]))
-def test_a_ruckig_swing_s_compiled_tick_is_the_step_by_step_one(robot, seed, step, jump_at, jump, unconfident, bounds):
-    """The Ruckig swing's compiled tick (kernels.jerk_limited_replan_tick: the hand posture, the re-plan by the glue's
-    Ruckig calculate, the plan's evaluation in C++, the command, the check's C++; jerk_limited_tick without an
-    estimate) against the step-by-step path (Robot.hand_posture, JerkLimitedGenerator.retarget through the binding's
-    calculate, JerkLimitedPlan.evaluate, DynamicsChecker.check_many) on the same estimates: a hitting point that
-    wanders, jumps by 20 cm in z (late re-plans, command-step violations) or out of reach (refused re-plans), and is
-    not confident on a share `unconfident` of the ticks: every command, the plans, their lateness, the checks' peaks
-    and violations, the events and the refusals, bit for bit."""
-    rng = np.random.default_rng(seed)
-    ticks = int(round((T_B + 0.7) / TICK)) + 1
-    walk = NOMINAL + np.cumsum(rng.normal(0.0, step, (ticks, 3)) * [0.0, 1.0, 1.0], axis=0)
-    offset = {"none": np.zeros(3), "20 cm": np.array([0.0, 0.0, 0.2]), "unreachable": np.array([0.0, -0.5, 0.0])}
-    confident = rng.random(ticks) >= unconfident
-    confident[0] = True
-    compiled = planner_for(robot, variant="ruckig", ruckig_bounds=bounds)
-    oracle = planner_for(robot, variant="ruckig", ruckig_bounds=bounds)
-    assert compiled._compiled_ruckig
-    oracle._compiled_ruckig = False
-    stepwise, now = [], [0.0]  # the trial times (s) of the compiled planner's re-plans left to the step-by-step path
-    for k in range(ticks):
-        t = now[0] = k * TICK
-        point = walk[k] + (offset[jump] if t >= jump_at else 0.0)
-        estimate = HitEstimate(point, T_B - t, bool(confident[k]))
-        a, b = compiled.tick(t, estimate), oracle.tick(t, estimate)
-        if k == 0:  # (the swing starts at t = 0: its HT planner's Python re-plan, counted from now on)
-            ht = compiled.plan.planners["ht"]
-            replan_from = ht.replan_from
-            ht.replan_from = lambda *args, f=replan_from: stepwise.append(now[0]) or f(*args)
-        for x, y in ((a.q, b.q), (a.qd, b.qd), (a.qdd, b.qdd)):
-            assert x.tobytes() == y.tobytes()
-        assert (a.q5, a.phase) == (b.q5, b.phase)
-        if a.phase is Phase.DONE:
-            break
-    assert "replan_addresses" in compiled.first_plan.planners["ht"].__dict__  # the compiled re-plan ran
-    # and took every re-plan of the swing (the impact tick's is the step-by-step path's) but those it cannot plan,
-    # which the step-by-step path refuses (HT_PLAN_KEPT)
-    before_impact = compiled.planned_impact - 1e-9
-    kept = sum(e.name is EventKind.HT_PLAN_KEPT and e.t < before_impact for e in compiled.events)
-    assert sum(t < before_impact for t in stepwise) == kept
-    assert compiled.replans == oracle.replans > 0 and compiled.events == oracle.events
-    assert compiled.kept == oracle.kept and compiled.violations == oracle.violations
-    assert compiled.lateness == oracle.lateness
-    assert [(s, p.tolist()) for s, p in compiled.hit_points] == [(s, p.tolist()) for s, p in oracle.hit_points]
-    assert compiled.q_b.tobytes() == oracle.q_b.tobytes() and compiled.plan.ht_start == oracle.plan.ht_start
-    for ours, theirs in ((compiled.plan.ht, oracle.plan.ht), (compiled.plan.sw, oracle.plan.sw)):
-        assert (ours.duration, ours.requested_duration, ours.independent_min_durations) == (
-            theirs.duration, theirs.requested_duration, theirs.independent_min_durations)
-    cu, ou = compiled.checker.usage, oracle.checker.usage
-    for field in ("velocity", "torque", "peak_torque", "position_margin"):
-        assert getattr(cu, field).tobytes() == getattr(ou, field).tobytes()
-    assert cu.j23_motor == ou.j23_motor
-
-
 def _plan_state(plan) -> tuple:
     """What a plan is, as bytes and floats: a polynomial's stack, or Ruckig's segments' durations and HT start."""
     if hasattr(plan, "polynomial"):
@@ -325,7 +269,8 @@ def test_the_plan_built_from_the_compiled_ticks_live_state_is_the_step_by_step_o
     read) is read every tick and one whose plan is never read mid-swing command the same swing, bit for bit, and
     record the same events and refusals, in time order."""
     reader, blind, oracle = (planner_for(robot, variant=variant) for _ in range(3))
-    oracle._compiled_swing = oracle._compiled_ruckig = False
+    if variant != "ruckig":  # (Ruckig has no compiled tick: its three planners run the one path)
+        oracle = step_by_step(oracle)
     point = lambda s: NOMINAL + np.array([0.0, 0.03 * s, 0.08 * s])  # noqa: E731
     grid = np.linspace(0.0, T_B, 9)
     read = 0
@@ -354,13 +299,12 @@ def test_the_plan_built_from_the_compiled_ticks_live_state_is_the_step_by_step_o
 
 
 def test_ruckig_plans_kept_by_a_caller_stay_as_they_were_planned(robot):
-    """The compiled re-plan plans into its pooled trajectories again once the segment holding one is gone: a caller
-    that keeps every plan of a swing finds each as it was planned (none planned into again), and a swing whose old
-    plans nobody keeps plans into a few trajectories only."""
+    """A caller that keeps every plan of a Ruckig swing finds each as it was planned: a re-plan never writes into a
+    trajectory a kept plan holds."""
     keeper, other = planner_for(robot, variant="ruckig"), planner_for(robot, variant="ruckig")
     point = lambda s: NOMINAL + np.array([0.0, 0.02 * s, 0.05 * s])  # noqa: E731
     grid = np.linspace(0.0, T_B, 7)
-    kept, trajectories = [], {}
+    kept = []
     for k in range(int(round(T_B / TICK))):
         t = k * TICK
         estimate = HitEstimate(point(t), T_B - t)
@@ -368,57 +312,39 @@ def test_ruckig_plans_kept_by_a_caller_stay_as_they_were_planned(robot):
         other.tick(t, estimate)
         if not kept or kept[-1][0] is not keeper.plan:
             kept.append((keeper.plan, keeper.plan.evaluate(grid)))
-        traj = other.plan.ht._traj
-        trajectories[id(traj)] = traj  # (held here, so that no id is reused; the pool watches the segments)
     assert len(kept) > 20 and other.replans == keeper.replans
     for plan, states in kept:
         assert all(a.tobytes() == b.tobytes() for a, b in zip(plan.evaluate(grid), states, strict=True))
-    assert len(trajectories) <= other.plan.planners["ht"].POOL + 1  # the pool's, and the first plan's own
 
 
-def test_a_ruckig_re_plan_beyond_the_common_case_takes_the_step_by_step_path(robot):
-    """A re-plan whose target velocity is beyond the bound (the swing's c_v raised after its start) is not the
-    compiled tick's: the step-by-step path takes the tick, keeps the plan with the checks' words (HT_PLAN_KEPT), and
-    the two planners agree tick by tick."""
-    planners = [planner_for(robot, variant="ruckig") for _ in range(2)]
-    planners[1]._compiled_ruckig = False
+def test_a_ruckig_re_plan_beyond_the_velocity_bound_keeps_the_plan(robot):
+    """A re-plan whose target velocity is beyond the bound (the swing's c_v raised after its start) is refused: the
+    plan is kept with the checks' words (HT_PLAN_KEPT), and the swing goes on to its planned impact."""
+    planner = planner_for(robot, variant="ruckig")
     point = lambda s: NOMINAL + np.array([0.0, 0.0, 0.03 * s])  # noqa: E731
-    for p in planners:
-        p.tick(0.0, HitEstimate(point(0.0), T_B))
-        p._request.c_v[2] = 1e3  # rad/s, far beyond J3's bound
-    logs = [run_swing(p, point, start=0.0) for p in planners]
-    for a, b in zip(*logs, strict=True):
-        assert a[0] == b[0] and all(x.tobytes() == y.tobytes() for x, y in zip(a[1:4], b[1:4], strict=True))
-    kept = [e for e in planners[0].events if e.name is EventKind.HT_PLAN_KEPT]
-    assert kept and "exceeds" in kept[0].detail and planners[0].events == planners[1].events
-    assert "replan_addresses" in planners[0].plan.planners["ht"].__dict__
+    planner.tick(0.0, HitEstimate(point(0.0), T_B))
+    planner._request.c_v[2] = 1e3  # rad/s, far beyond J3's bound
+    run_swing(planner, point, start=0.0)
+    kept = [e for e in planner.events if e.name is EventKind.HT_PLAN_KEPT]
+    assert kept and "exceeds" in kept[0].detail
+    assert planner.events[-1].name in (EventKind.PLANNED_IMPACT, EventKind.DONE)
 
 
-@pytest.mark.parametrize("variant", ["quintic", "ruckig"])
+@pytest.mark.parametrize("variant", ["quintic", "septic"])
 def test_the_compiled_swing_ticks_check_as_many_samples_as_allowed(robot, variant):
     """With the most samples a tick may check (64 of the remaining plan and the command: more rows than the check's
     first scratch), the compiled swing tick gives the Python path's commands, peaks and violations."""
     compiled = planner_for(robot, variant=variant, check_samples_per_tick=64)
-    oracle = planner_for(robot, variant=variant, check_samples_per_tick=64)
-    if variant == "ruckig":
-        oracle._compiled_ruckig = False
-    else:
-        oracle._compiled_swing = False
+    oracle = step_by_step(planner_for(robot, variant=variant, check_samples_per_tick=64))
     jump = lambda s: NOMINAL + (np.array([0.0, 0.02, 0.05]) if s >= 0.1 else 0.0)  # noqa: E731
     logs = [run_swing(p, jump) for p in (compiled, oracle)]
-    assert compiled.checker.scratch[0].shape[0] >= 65
+    assert compiled.checker.scratch.shape[0] >= 65
     for a, b in zip(*logs, strict=True):
         assert a[0] == b[0] and all(x.tobytes() == y.tobytes() for x, y in zip(a[1:4], b[1:4], strict=True))
         assert a[4:] == b[4:]
     assert compiled.violations == oracle.violations and compiled.events == oracle.events
     cu, ou = compiled.checker.usage, oracle.checker.usage
     assert cu.torque.tobytes() == ou.torque.tobytes() and cu.velocity.tobytes() == ou.velocity.tobytes()
-
-
-def _step_by_step(planner: HybridPlanner) -> HybridPlanner:
-    """The planner on the step-by-step path of a polynomial swing (the compiled tick's oracle)."""
-    planner._compiled_swing = False
-    return planner
 
 
 @settings(max_examples=15, deadline=None)
@@ -437,7 +363,7 @@ def test_a_polynomial_swing_s_compiled_tick_is_the_step_by_step_one(robot, varia
     jump = np.array([0.0, -0.5, 0.0]) if unreachable else np.array([0.0, 0.0, 0.2])
     confident = rng.random(ticks) >= unconfident
     confident[0] = True
-    compiled, oracle = planner_for(robot, variant=variant), _step_by_step(planner_for(robot, variant=variant))
+    compiled, oracle = planner_for(robot, variant=variant), step_by_step(planner_for(robot, variant=variant))
     assert compiled._compiled_swing
     for k in range(ticks):
         t = k * TICK
@@ -462,3 +388,21 @@ def test_a_polynomial_swing_s_compiled_tick_is_the_step_by_step_one(robot, varia
     replanned_after_jump = confident & (swing_ticks >= jump_at) & (swing_ticks > 0.0) & (swing_ticks < T_B - 1e-9)
     if unreachable and replanned_after_jump.any():  # a confident estimate out of reach before the impact
         assert oracle.kept  # the refused re-plans took the step-by-step path, and were recorded there
+
+
+def test_a_generator_that_does_not_declare_its_compiled_tick_is_refused(robot, monkeypatch):
+    """The generator seam: a generator says whether it has a compiled tick ('polynomial') or none (None: the
+    step-by-step path); one that says nothing is refused when the planner is built, naming the attribute, rather
+    than silently taking a path."""
+    from batbot.core.planning import planner as planner_module
+
+    class Undeclared:
+        name = "new"
+        lateness: list = []
+
+    monkeypatch.setattr(planner_module, "make_generator", lambda *args: Undeclared())
+    with pytest.raises(TypeError, match="Undeclared must declare its compiled tick as `compiled_tick`"):
+        planner_for(robot)
+    monkeypatch.setattr(Undeclared, "compiled_tick", "fast", raising=False)
+    with pytest.raises(TypeError, match="got 'fast'"):
+        planner_for(robot)

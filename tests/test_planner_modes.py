@@ -4,6 +4,7 @@ kinematics, the strike zone's own test, the swing's tick index."""
 
 import numpy as np
 import pytest
+from planner_reference import step_by_step
 from pydantic import ValidationError
 
 from batbot.core.config import load_config
@@ -314,29 +315,24 @@ def test_the_unreachable_flag_clears_when_the_point_comes_back(robot):
 
 
 # ---- the compiled tick against the step-by-step path ---------------------------------------------------------------
-def _oracle(planner: HybridPlanner) -> HybridPlanner:
-    planner._compiled_swing = planner._compiled_ruckig = False
-    return planner
-
-
-@pytest.mark.parametrize(("changes", "compiled"), [
-    ({"mode": "sw", "variant": "quintic"}, "_compiled_swing"),
-    ({"mode": "sw", "variant": "ruckig"}, "_compiled_ruckig"),
-    ({"mode": "hybrid", "variant": "quintic", "start_policy": "commit", "replan_period": 0.004}, "_compiled_swing"),
-    ({"mode": "hybrid", "variant": "ruckig", "start_policy": "commit"}, "_compiled_ruckig"),
-    ({"mode": "ht", "variant": "septic", "replan_period": 0.003}, "_compiled_swing"),
-], ids=["sw quintic", "sw ruckig", "hybrid quintic commit 4 ms", "hybrid ruckig commit", "ht septic 3 ms"])
-def test_the_compiled_ticks_of_every_mode_are_the_step_by_step_ones(robot, changes, compiled):
+@pytest.mark.parametrize("changes", [
+    {"mode": "sw", "variant": "quintic"},
+    {"mode": "hybrid", "variant": "quintic", "start_policy": "commit", "replan_period": 0.004},
+    {"mode": "ht", "variant": "septic", "replan_period": 0.003},
+    {"mode": "ht", "variant": "quintic", "start_policy": "commit"},
+], ids=["sw quintic", "hybrid quintic commit 4 ms", "ht septic 3 ms", "ht quintic commit"])
+def test_the_compiled_ticks_of_every_mode_are_the_step_by_step_ones(robot, changes):
     """On a point that moves, goes out of reach for 60 ms (clamped re-plans) and is unconfident on some ticks: the
-    compiled planner's commands, events, clamps and checks are the step-by-step path's, bit for bit."""
+    compiled planner's commands, events, clamps and checks are the step-by-step path's (tests/planner_reference.py),
+    bit for bit, in every mode."""
     rng = np.random.default_rng(5)
     unconfident = rng.random(SWING_TICKS + 10) < 0.2
 
     def point(s):
         return FAR if 0.12 <= s < 0.18 else moving(s)
 
-    fast, slow = planner_for(robot, **changes), _oracle(planner_for(robot, **changes))
-    assert getattr(fast, compiled)
+    fast, slow = planner_for(robot, **changes), step_by_step(planner_for(robot, **changes))
+    assert fast._compiled_swing and not slow._compiled_swing
     for k in range(SWING_TICKS + 5):
         t = k * TICK
         estimate = HitEstimate(point(t), T_B - t, k == 0 or not unconfident[k])

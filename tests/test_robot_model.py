@@ -164,41 +164,62 @@ def test_bat_jacobian_matches_finite_differences(robot, rng):
         np.testing.assert_allclose(jac, numeric, atol=1e-8)
 
 
+def _rnea_agrees(model, data, q, qd, qdd) -> None:
+    """The dynamics check's RNEA (dynamics_check.rnea_torques over rnea_model) against pin.rnea on one sample: equal
+    to rounding, 1e-12 of the largest torque (the two sum the same terms in different orders)."""
+    from batbot.core.planning.dynamics_check import rnea_model, rnea_torques, rnea_work
+
+    joints, gravity = rnea_model(model)
+    tau = np.full(model.nv, np.nan)
+    rnea_torques(joints, gravity, q, qd, qdd, tau, rnea_work(model.nv))
+    expected = pin.rnea(model, data, q.copy(), qd.copy(), qdd.copy())
+    np.testing.assert_allclose(tau, expected, rtol=0, atol=1e-12 * max(1.0, np.abs(expected).max()))
+
+
 @settings(max_examples=60, deadline=None)
-@given(st.integers(0, 9), st.integers(0, 2**32 - 1), st.sampled_from([1.0, 10.0, 300.0]))
-def test_the_compiled_rnea_is_pin_rnea_bit_for_bit(robot, k, seed, scale):
-    """The dynamics check's RNEA from C++ (dynamics_glue.cpp, on the model rebuilt from the Python model's numbers)
-    gives pin.rnea's torques bit for bit, for any number of samples (none included), on column blocks of one array
-    as the planner passes them, at postures across and beyond the joint range, speeds and accelerations up to
-    `scale` times the swing's."""
-    from batbot.core.planning.dynamics_check import compiled_rnea
-
+@given(st.integers(0, 2**32 - 1), st.sampled_from([1.0, 10.0, 300.0]))
+def test_the_checks_rnea_is_pin_rnea_on_the_wam(robot, seed, scale):
+    """On the WAM's model, at postures across and beyond the joint range, speeds and accelerations up to `scale`
+    times the swing's."""
     rng = np.random.default_rng(seed)
-    values = np.empty((k, 16))  # q, qd, qdd, jerk blocks, as the planner's scratch
-    values[:, :4] = rng.uniform(-2 * np.pi, 2 * np.pi, (k, 4))
-    values[:, 4:8] = rng.uniform(-1, 1, (k, 4)) * 10 * scale
-    values[:, 8:12] = rng.uniform(-1, 1, (k, 4)) * 100 * scale
-    values[:, 12:] = np.nan  # a column the RNEA must not read
-    tau = np.full((k, 4), np.nan)
-    compiled_rnea(robot.model).torques(values[:, :4], values[:, 4:8], values[:, 8:12], tau)
-    for i in range(k):
-        expected = pin.rnea(robot.model, robot.data, values[i, :4].copy(), values[i, 4:8].copy(),
-                            values[i, 8:12].copy())
-        assert tau[i].tobytes() == expected.tobytes(), (i, tau[i], expected)
+    q = rng.uniform(-2 * np.pi, 2 * np.pi, 4)
+    qd, qdd = rng.uniform(-1, 1, 4) * 10 * scale, rng.uniform(-1, 1, 4) * 100 * scale
+    _rnea_agrees(robot.model, robot.data, q, qd, qdd)
 
 
-def test_the_compiled_rnea_refuses_what_it_does_not_rebuild(robot):
-    """A joint kind the C++ model has no constructor for, and arrays of the wrong shape, are refused with the reason,
-    not computed wrongly."""
-    from batbot.core.planning._dynamics_glue import Rnea
-    from batbot.core.planning.dynamics_check import compiled_rnea
+def _random_chain(rng, n: int) -> pin.Model:
+    """A model of n revolute joints about random x, y or z axes, each on a random earlier joint (a tree), at random
+    placements, with random bodies (mass, centre of mass, a positive-definite inertia), armature and gravity."""
+    model = pin.Model()
+    kinds = (pin.JointModelRX, pin.JointModelRY, pin.JointModelRZ)
+    for i in range(n):
+        parent = int(rng.integers(0, i + 1))
+        placement = pin.SE3(pin.exp3(rng.normal(0, 1.5, 3)), rng.normal(0, 0.4, 3))
+        joint = model.addJoint(parent, kinds[int(rng.integers(0, 3))](), placement, f"j{i}")
+        a = rng.normal(0, 0.2, (3, 3))
+        model.appendBodyToJoint(joint, pin.Inertia(float(rng.uniform(0.1, 5.0)), rng.normal(0, 0.2, 3),
+                                                   a @ a.T + 0.01 * np.eye(3)), pin.SE3.Identity())
+    model.armature = rng.uniform(0.0, 0.5, n)
+    model.gravity.linear = rng.normal(0, 10, 3)
+    return model
 
-    eye = np.eye(4)[None]
-    zero3 = np.zeros((1, 3))
-    with pytest.raises(ValueError, match=r"\(JointModelRX/RY/RZ\), not JointModelFreeFlyer"):
-        Rnea(["JointModelFreeFlyer"], [0], eye, np.ones(1), zero3, np.eye(3)[None], np.zeros(6), np.zeros(3))
-    rnea = compiled_rnea(robot.model)
-    with pytest.raises(ValueError, match="the same"):
-        rnea.torques(np.zeros((2, 4)), np.zeros((2, 4)), np.zeros((3, 4)), np.zeros((2, 4)))
-    with pytest.raises(ValueError, match="the same"):
-        rnea.torques(np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((2, 3)))
+
+@settings(max_examples=80, deadline=None)
+@given(st.integers(1, 6), st.integers(0, 2**32 - 1))
+def test_the_checks_rnea_is_pin_rnea_on_any_revolute_tree(n, seed):
+    """On random trees of revolute joints about x, y or z (every axis, branching, off-axis bodies, armature, any
+    gravity): the check's RNEA is Pinocchio's to rounding, so it is no WAM-shaped shortcut."""
+    rng = np.random.default_rng(seed)
+    model = _random_chain(rng, n)
+    _rnea_agrees(model, model.createData(), rng.uniform(-np.pi, np.pi, n), rng.normal(0, 5, n), rng.normal(0, 50, n))
+
+
+def test_the_checks_rnea_refuses_the_joints_it_does_not_model():
+    """A joint that is not revolute about its own x, y or z (here a free flyer) is refused with the reason, not
+    computed wrongly."""
+    from batbot.core.planning.dynamics_check import rnea_model
+
+    model = pin.Model()
+    model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "base")
+    with pytest.raises(ValueError, match="revolute joints about x, y or z.*JointModelFreeFlyer"):
+        rnea_model(model)

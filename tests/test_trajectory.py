@@ -475,41 +475,23 @@ def test_two_segments_side_by_side_are_each_segment_s_scalar_evaluation(first, s
     assert a.side_by_side(b, start, np.empty(0)).shape == (0, 3, a.n + b.n)
 
 
-def _replan_in_python(planner, segment: JerkLimited, t: float, qb, vb, ab, min_duration: float):
-    """The re-plan as the Python path made it before ruckig_glue.cpp (the oracle of `replan_from`): Ruckig's state
-    lists at t, each entry + 0.0, through plan_lists. The segment, or the TrajectoryError's message."""
-    q0, v0, a0 = ([x + 0.0 for x in row] for row in segment.state_lists(t))
-    try:
-        return planner.plan_lists([q0, v0, a0, qb, vb, ab], min_duration)
-    except TrajectoryError as exc:
-        return str(exc)
-
-
-def _replan_in_cxx(planner, segment: JerkLimited, t: float, qb, vb, ab, min_duration: float):
+def _replanned(planner, segment: JerkLimited, t: float, qb, vb, ab, min_duration: float):
+    """`replan_from`'s segment, or its TrajectoryError's message."""
     try:
         return planner.replan_from(segment, t, qb, vb, ab, min_duration)
     except TrajectoryError as exc:
         return str(exc)
 
 
-def _assert_same_replan(got, want, samples) -> None:
-    assert type(got) is type(want)
-    if isinstance(want, str):
-        assert got == want  # the same refusal, word for word
-        return
-    assert (got.duration, got.requested_duration, got.independent_min_durations) == (
-        want.duration, want.requested_duration, want.independent_min_durations)
-    for t in samples:
-        assert got.state_lists(t) == want.state_lists(t)
-
-
 @settings(max_examples=150, deadline=None)
 @given(ruckig_inputs(), st.floats(-0.5, 2.0), st.floats(-1.2, 1.2), st.floats(-1.2, 1.2), st.floats(-2.0, 2.0),
        st.floats(-0.1, 1.0), st.data())
-def test_the_cxx_replan_is_the_python_one_bit_for_bit(inputs, t, v_frac, a_frac, dq, min_duration, data):
-    """`replan_from` (Ruckig's input built in C++ on the binding's objects) plans what plan_lists planned from
-    Ruckig's state lists, to the last bit, at any time of the segment (clamped beyond it), with targets inside and
-    beyond the bounds and negative minimum durations: the same plans, or the same refusals."""
+def test_a_replan_starts_where_the_segment_is_and_ends_on_its_target(inputs, t, v_frac, a_frac, dq, min_duration,
+                                                                      data):
+    """`replan_from` (the 1 kHz re-plan) at any time of a segment (clamped beyond it), with targets inside and beyond
+    the bounds and negative minimum durations: a plan starts in the segment's state there (Ruckig's own evaluation of
+    it, -0.0 as 0.0) and ends on the target at its duration, no shorter than asked; a target beyond the bounds, a
+    non-finite one or a negative minimum duration is refused, naming it."""
     from batbot.core.planning.jerk_limited import JerkLimitedPlanner
 
     segment = plan_jerk_limited(**inputs)
@@ -518,14 +500,25 @@ def test_the_cxx_replan_is_the_python_one_bit_for_bit(inputs, t, v_frac, a_frac,
     qb = (np.asarray(inputs["qb"], float) + dq).tolist()
     vb = (np.asarray(inputs["v_max"], float) * v_frac * np.ones(n)).tolist()  # beyond the bound when |frac| > 1
     ab = (np.asarray(inputs["a_max"], float) * a_frac * np.ones(n)).tolist()
-    if data.draw(st.booleans()):
+    finite = data.draw(st.booleans())
+    if not finite:
         qb[0] = data.draw(st.sampled_from([math.nan, math.inf]))  # a non-finite target: the detailed checks
-    want = _replan_in_python(planner, segment, t, qb, vb, ab, min_duration)
-    got = _replan_in_cxx(planner, segment, t, qb, vb, ab, min_duration)
-    _assert_same_replan(got, want, [0.0, 0.3 * min_duration, 2.0])
+    got = _replanned(planner, segment, t, qb, vb, ab, min_duration)
+    if not finite or min_duration < 0.0 or abs(v_frac) > 1.0:
+        assert isinstance(got, str) and ("qb" in got or "min_duration" in got or "vb" in got), got
+        return
+    if isinstance(got, str):  # Ruckig found no profile (e.g. a target acceleration reachable only beyond v_max)
+        assert "ruckig" in got or "ab" in got, got
+        return
+    start = [np.asarray(x) + 0.0 for x in segment.state_lists(t)]
+    for ours, theirs in zip(got.state_lists(0.0), start, strict=True):
+        assert np.asarray(ours).tobytes() == theirs.tobytes()
+    assert got.duration >= min_duration - 1e-12
+    for ours, want in zip(got.state_lists(got.duration), (qb, vb, ab), strict=True):
+        np.testing.assert_allclose(ours, want, rtol=1e-9, atol=1e-9)
 
 
-def test_the_cxx_replan_refuses_the_mirror_arc_as_the_python_one():
+def test_a_replan_refuses_the_mirror_arc():
     """A re-plan from a segment's end state (q, v, a) = (0.2, 0.5, -2) back to q = 0.2 with the velocity reversed and
     the acceleration kept is the constant-acceleration arc ruckig 0.19 crashes on: refused, with plan_lists' words."""
     from batbot.core.planning.jerk_limited import JerkLimitedPlanner
@@ -534,72 +527,8 @@ def test_the_cxx_replan_refuses_the_mirror_arc_as_the_python_one():
     segment = plan_jerk_limited(q0=0.5, v0=0.0, a0=0.0, qb=0.2, vb=0.5, ab=-2.0, min_duration=0.5, **limits)
     planner = JerkLimitedPlanner(**limits)
     end = segment.duration + 1.0  # clamped: the segment's final state, where the arc starts
-    want = _replan_in_python(planner, segment, end, [0.2], [-0.5], [-2.0], 0.0)
-    assert isinstance(want, str) and "constant-acceleration arc" in want
-    _assert_same_replan(_replan_in_cxx(planner, segment, end, [0.2], [-0.5], [-2.0], 0.0), want, [])
-
-
-def _calculated(otg, inp, n: int, traj=None):
-    """(Ruckig's Result as an int, the trajectory: `traj`, or a new one) of a calculate, or the RuckigError's
-    message."""
-    import ruckig
-
-    traj = ruckig.Trajectory(n) if traj is None else traj
-    try:
-        return int(otg.calculate(inp, traj)), traj
-    except ruckig.RuckigError as exc:
-        return str(exc), None
-
-
-@settings(max_examples=200, deadline=None)
-@given(ruckig_inputs(), st.floats(-1.5, 1.5), st.sampled_from(["feasible", "fast target", "not finite"]))
-def test_the_glue_s_calculate_is_the_binding_s_bit_for_bit(inputs, v_frac, case):
-    """The glue's Calculator (Ruckig's target calculator compiled in the glue, around the binding's own step solvers:
-    ruckig_solvers.cpp) plans what the binding's Ruckig(n).calculate plans, to the last bit: the result, the duration,
-    the joints' own durations, the states at times along it and beyond, the jerk profiles; and refuses what it
-    refuses, with its words (a target velocity beyond the bound, a non-finite input); also into a trajectory that held
-    another plan."""
-    import ruckig
-
-    from batbot.core.planning._ruckig_glue import Calculator
-
-    n = len(inputs["q0"])
-    inp = ruckig.InputParameter(n)
-    inp.current_position, inp.current_velocity = list(inputs["q0"]), list(inputs["v0"])
-    inp.current_acceleration, inp.target_position = list(inputs["a0"]), list(inputs["qb"])
-    inp.target_velocity, inp.target_acceleration = list(inputs["vb"]), list(inputs["ab"])
-    inp.max_velocity, inp.max_acceleration = list(inputs["v_max"]), list(inputs["a_max"])
-    inp.max_jerk, inp.minimum_duration = list(inputs["j_max"]), float(inputs["min_duration"])
-    if case == "fast target":
-        inp.target_velocity = [v_frac * 2.0 * v for v in inputs["v_max"]]
-    elif case == "not finite":
-        inp.target_position = [math.nan] + list(inputs["qb"][1:])
-    want, want_traj = _calculated(ruckig.Ruckig(n), inp, n)
-    # into a trajectory that held another plan (the compiled re-plan plans into its pool's trajectories again)
-    used = ruckig.Trajectory(n)
-    other = ruckig.InputParameter(n)
-    other.target_position, other.max_velocity, other.max_acceleration = [1.0] * n, [1.0] * n, [2.0] * n
-    other.max_jerk, other.minimum_duration = [10.0] * n, 3.0
-    assert Calculator(n).calculate(other, used) == int(ruckig.Result.Working)
-    got, got_traj = _calculated(Calculator(n), inp, n, used)
-    assert got == want
-    if want_traj is None or want not in (int(ruckig.Result.Working), int(ruckig.Result.Finished)):
-        return
-    assert (got_traj.duration, got_traj.independent_min_durations) == (want_traj.duration,
-                                                                       want_traj.independent_min_durations)
-    for t in np.linspace(-0.1, want_traj.duration + 0.1, 13).tolist() + [want_traj.duration]:
-        assert got_traj.at_time(t) == want_traj.at_time(t)
-    for a, b in zip(got_traj.profiles[0], want_traj.profiles[0], strict=True):
-        assert (a.t, a.j, a.brake.t, a.brake.j) == (b.t, b.j, b.brake.t, b.brake.j)
-
-
-def test_the_glue_s_calculator_refuses_another_number_of_joints():
-    import ruckig
-
-    from batbot.core.planning._ruckig_glue import Calculator
-
-    with pytest.raises(ValueError, match="must have its joints"):
-        Calculator(2).calculate(ruckig.InputParameter(3), ruckig.Trajectory(3))
+    got = _replanned(planner, segment, end, [0.2], [-0.5], [-2.0], 0.0)
+    assert isinstance(got, str) and "constant-acceleration arc" in got
 
 
 def test_rebound_plans_as_a_planner_built_with_the_new_bounds_and_refuses_bad_ones():

@@ -1,6 +1,6 @@
 """The numpy reference of the vision kernels, kept here as the tests' oracles: the model in plain Python and numpy
 (window geometry, the one-camera render_window and blob_moments) and the stacked two-camera numpy path (render_stack,
-stack_moments) that the compiled kernels of batbot.core.sensing.vision.kernels must reproduce."""
+stack_moments) that the compiled kernels of batbot.core.sensing.vision.frame_pipeline must reproduce."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from batbot.core.sensing.vision.config import VisionConfig
-from batbot.core.sensing.vision.kernels import normalised_coords, unit_rays
+from batbot.core.sensing.vision.frame_pipeline import normalised_coords, unit_rays
 
 INDEX = np.arange(1024.0)  # pixel indices 0, 1, 2, ... (for the moments; image_size <= 1024)
 INDEX.setflags(write=False)

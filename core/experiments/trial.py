@@ -41,7 +41,7 @@ from .outcome import Contact, Outcome, classify
 from .records import ALL_TICKS, Recording, TickRecord, TrialOutcome
 from .rows import TAU_RATIO_COLUMNS
 from .shared_start import SharedStarts
-from .tick_kernels import (
+from .tick_statistics import (
     NOT_FINITE,
     STOP,
     sanity,

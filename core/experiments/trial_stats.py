@@ -1,5 +1,5 @@
 """A trial's running figures (torques, jerk, tracking, distances, the torque-rate jumps), kept by the compiled
-`tick_statistics` (tick_kernels.py) on arrays allocated once per trial."""
+`tick_statistics` (tick_statistics.py) on arrays allocated once per trial."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import numpy as np
 from ..planning.generators import TICK
 from ..planning.planner import HybridPlanner, Phase
 from ..world.robot import Robot
-from .tick_kernels import (
+from .tick_statistics import (
     ACCUMULATORS,
     BAT_SPEED_AT_IMPACT,
     COMMANDS,
@@ -27,7 +27,7 @@ from .tick_kernels import (
 
 class TrialStats:
     """Running figures of a trial (torques, jerk, tracking, distances), kept by the compiled `tick_statistics` on
-    arrays allocated once per trial (tick_kernels.py)."""
+    arrays allocated once per trial (tick_statistics.py)."""
 
     def __init__(self, robot: Robot):
         self.tau_max = np.asarray(robot.limits.torque_max, float)

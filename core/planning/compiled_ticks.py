@@ -1,183 +1,155 @@
-"""The planner's swing ticks as one compiled call each (kernels.py), beside HybridPlanner's step-by-step path, which
-is their oracle (tests/test_planner.py holds them to it bit for bit) and takes the ticks they leave to it: the modes
-"hybrid" and "sw" run here; "ht" re-plans step by step (a polynomial swing's ticks without a re-plan still run here,
-a Ruckig swing's none).
+"""The planner's compiled swing tick (polynomial_tick.py), for the generators that own one: every tick of a
+polynomial swing (its re-plan toward the newest point, in every mode; the command; the dynamics check) is one
+compiled call, which is the polynomial swing's only path. Python decides only what the kernel cannot: a point
+without a posture is clamped toward the last target (or the target kept) before the kernel re-plans toward it, and
+a refused re-plan's records. A generator without a compiled tick (Ruckig's) runs the planner's step-by-step methods.
 
-A compiled re-plan builds no plan object. It writes the new plan into the swing's live state, allocated once per
-planner: a polynomial's stack (two buffers, the plan in force's and the next re-plan's) or the Ruckig HT trajectory
-(the HT planner's pooled trajectory in force). The planner's `plan` is built from that state on its first read after a
-re-plan, with the numbers the re-plan wrote, so it is the plan the step-by-step path would have built, bit for bit. A
-swing tick reads none: building one a tick cost 7-9 us, more than the rest of the tick's Python.
-
-Why "ht" is not compiled: its re-plans solve the full inverse kinematics (q1 too), and a Ruckig swing's SW segment,
-once re-planned, starts after swing time 0, which the compiled Ruckig tick does not know. A clamp is always step by
-step (the compiled tick hands a point without a posture to it).
+A generator says which it has (`compiled_tick`: "polynomial", or None for none); the planner refuses a generator
+that does not say. A compiled re-plan builds no plan object: it writes the new stack into the other of two buffers,
+allocated once per planner. The planner's `plan` is built from them on its first read after a re-plan, with the
+numbers the re-plan wrote.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..world.kernels import WITHIN_LIMITS
-from .generators import TICK, JerkLimitedGenerator, PolynomialGenerator, PolynomialPlan, SwingPlan, replan_window
-from .kernels import REPLAN_LATE, REPLANNED, SAME_TARGET, jerk_limited_replan_tick, jerk_limited_tick, polynomial_tick
+from ..world.arm_kinematics import WITHIN_LIMITS
+from ..world.robot import ReachError
+from .generators import TICK, PolynomialPlan, SwingPlan
+from .planner_types import EventKind
+from .polynomial_tick import SHIFT_NOT_FINITE, TICK_STATE, polynomial_tick
+from .refusal import Refusal, RefusalKind
+
+COMPILED_TICKS = ("polynomial", None)  # the values a generator's `compiled_tick` may have
 
 
 class CompiledSwingTicks:
-    """HybridPlanner's compiled swing ticks and its `plan` (a mixin: they read and write the planner's state, and fall
-    back on its step-by-step methods)."""
+    """HybridPlanner's compiled swing tick and its `plan` (a mixin: they read and write the planner's state)."""
 
     def _init_compiled_ticks(self) -> None:
-        """The compiled ticks' scratch and live state, allocated once per planner (after its config, generator and
-        checker)."""
+        """The compiled tick's state, allocated once per planner (after its config, generator and checker): the
+        record the command, q_b and the previous command are views of, the two stacks, and the check's times' values
+        (q, qd, qdd and jerk blocks)."""
         config, robot = self.config, self.robot
-        # A polynomial swing's tick is one compiled call (_polynomial_tick); its scratch: the hand posture (5,), the
-        # re-plan's shift (4,), the plan's q, qd, qdd and jerk blocks at the check's times, a point for no re-plan.
-        self._compiled_swing = isinstance(self.generator, PolynomialGenerator)
-        self._hand, self._shift, self._no_point = np.empty(5), np.zeros(4), np.zeros(3)
+        kind = getattr(self.generator, "compiled_tick", "undeclared")
+        if kind not in COMPILED_TICKS:
+            raise TypeError(f"the trajectory generator {type(self.generator).__name__} must declare its compiled "
+                            f"tick as `compiled_tick`: 'polynomial', or None for the step-by-step path; got {kind!r}")
+        self._compiled_swing = kind == "polynomial"
+        self._state = np.zeros(1, TICK_STATE)
+        state = self._state[0]
+        state["upper_arm"], state["elbow_offset"], state["lo5"], state["hi5"] = robot.hand_solution_constants
+        state["sign"], state["shoulder"] = float(self.branch.elbow), float(self.branch.shoulder)
+        state["q2"], state["replan_all"] = float(config.q2), int(config.mode == "ht")
+        state["tick"], state["samples"] = TICK, config.check_samples_per_tick
+        # the planner's command, q_b and previous command live in the record (the compiled tick writes them)
+        c = self.command
+        c.q, c.qd, c.qdd = self._state["command_q"][0], self._state["command_qd"][0], self._state["command_qdd"][0]
+        self._q_prev = self._state["q_prev"][0]
+        self._q_b = self._state["q_b"][0]
+        self._no_point = np.zeros(3)
         self._values = np.empty((config.check_samples_per_tick + 1, 16))
-        # A Ruckig swing's command and check are one compiled call too (_command_and_check); its scratch: the plan's
-        # q, qd, qdd at the check's times. Not in mode "ht": its re-planned SW segment starts after swing time 0, which
-        # the compiled Ruckig tick does not know (the step-by-step path takes its every tick).
-        self._compiled_ruckig = isinstance(self.generator, JerkLimitedGenerator) and config.mode != "ht"
-        self._states = np.empty((config.check_samples_per_tick + 1, 12))
-        # and with a confident estimate its re-plan too (_jerk_limited_tick); its scratch: the targets (2,), and the
-        # new segment's duration and independent durations (3,)
-        self._target, self._durations = np.empty(2), np.empty(3)
         self.checker.reserve(config.check_samples_per_tick + 1)  # the compiled tick checks into its scratch
-        self._hand_constants = robot.hand_solution_constants
-        # The plan in force: `_plan`, the object, or (None) the live state a compiled re-plan left, on `_base`, the
-        # last plan object set, whose swing they share (a polynomial's end stack and duration; Ruckig's SW segment,
-        # bound scale and planners).
+        # The plan in force: `_plan`, the object, or (None) the live stack a compiled re-plan left, on `_base`, the
+        # last plan object set, whose swing it shares (its end stack and duration).
         self._plan: SwingPlan | None = None
         self._base: SwingPlan | None = None
-        self._stacks: tuple[np.ndarray, np.ndarray] | None = None  # polynomial: the two stacks, `_live` in force
-        self._live = 0
+        self._stacks: np.ndarray | None = None  # (2, m, 16): the stack in force (the record's `live`) and the next
         self._end_stack: np.ndarray | None = None
-        self._ht_planner = None  # Ruckig: the HT planner, whose pooled trajectory in force a compiled re-plan took
-        self._sw_address = self._ht_address = 0  # the SW and HT trajectories in force (kernels.jerk_limited_tick)
-        self._ht_start, self._ht_min_duration = 0.0, 0.0  # s: the HT segment's start in swing time, its duration asked
 
     # ---- the plan in force ----------------------------------------------------------------------------------------
     @property
     def plan(self) -> SwingPlan | None:
-        """The current plan; after a compiled re-plan, built from the live state on first read (then kept)."""
+        """The current plan; after a compiled re-plan, built from the live stack on first read (then kept)."""
         if self._plan is None and self._base is not None:
-            self._plan = self._plan_from_live_state()
+            base, live = self._base, int(self._state[0]["live"])
+            self._plan = PolynomialPlan(base.polynomial.with_stack(self._stacks[live].copy()), base.duration)
         return self._plan
 
     @plan.setter
     def plan(self, plan: SwingPlan | None) -> None:
-        """A plan object in force (the swing's first, a step-by-step re-plan's, or None): the live state is its own."""
-        if self._ht_planner is not None:
-            self._ht_planner.release()  # (the plan's HT segment holds its own trajectory)
-            self._ht_planner = None
+        """A plan object in force (the swing's first, a step-by-step re-plan's, or None): the live stack is its own."""
         self._plan = self._base = plan
-        if plan is None:
+        if plan is None or not self._compiled_swing:
             return
-        if self._compiled_swing:
-            stack = plan.polynomial.stack
-            if self._stacks is None or self._stacks[0].shape != stack.shape:
-                self._stacks = (np.empty_like(stack), np.empty_like(stack))
-            self._live = 0
-            self._stacks[0][:] = stack
-            self._end_stack = plan.polynomial.end_stack
-        elif self._compiled_ruckig:
-            self._ht_planner = plan.planners["ht"]
-            self._ht_planner.prepare_replans()  # (at swing start: its first re-plans then allocate nothing)
-            self._sw_address, self._ht_address, self._ht_start = plan.sw.address, plan.ht.address, plan.ht_start
+        stack = plan.polynomial.stack
+        if self._stacks is None or self._stacks.shape[1:] != stack.shape:
+            self._stacks = np.empty((2, *stack.shape))
+        self._state[0]["live"] = 0
+        self._state[0]["end"] = self.duration + 1e-12  # s, the swing's end (a check time may reach it)
+        self._stacks[0] = stack
+        self._end_stack = plan.polynomial.end_stack
 
-    def _plan_from_live_state(self) -> SwingPlan:
-        """The plan object of what the last compiled re-plan left: the live stack as a polynomial of the base's
-        boundary problem, or the HT planner's trajectory in force as the HT segment with the base's SW one."""
-        base = self._base
-        if self._compiled_swing:
-            return PolynomialPlan(base.polynomial.with_stack(self._stacks[self._live].copy()), base.duration)
-        return self.generator.plan_in_force(base, self._ht_start, self._ht_min_duration)
+    def _hitting_posture_in_state(self, q_b: np.ndarray) -> np.ndarray:
+        """q_b (5,) copied into the compiled tick's record, and the record's view of it (the planner's q_b)."""
+        self._q_b[:] = q_b
+        return self._q_b
 
-    # ---- the ticks ------------------------------------------------------------------------------------------------
-    def _compiled_tick(self, s: float, point: np.ndarray | None) -> bool:
-        """A swing tick before impact at swing time s as one compiled call, where there is one: a polynomial swing's,
-        and a Ruckig swing's with a confident estimate's `point` (m). False, with nothing changed, where the
-        step-by-step path takes the tick."""
-        if self._compiled_swing:
-            return self._polynomial_tick(s, point)
-        return point is not None and self._compiled_ruckig and self._jerk_limited_tick(s, point)
-
-    def _jerk_limited_tick(self, s: float, point: np.ndarray) -> bool:
-        """`_replan_ht` with a confident estimate's `point` (m) then `_command_and_check` of a Ruckig swing at swing
-        time s, in one compiled call (kernels.jerk_limited_replan_tick: the hand posture, retarget's re-plan by
-        Ruckig's calculate in C++, the command and the check, in the step-by-step path's order: the same plan,
-        command and checks bit for bit; the plan in force is never more than a tick late, as start and the re-plans
-        refuse that). A re-plan taken is the HT planner's pooled trajectory in force. False, with nothing changed, when
-        the point has no hand posture, or the re-plan's inputs are not the common case, or Ruckig did not plan: the
-        step-by-step path then takes the tick, and records why."""
-        stride = self._check_stride(s)
-        q_b, c, checker, request, ht_planner = self.q_b, self.command, self.checker, self._request, self._ht_planner
-        calculator, ruckig_input = ht_planner.replan_addresses
-        upper_arm, a, lo5, hi5 = self._hand_constants
-        tau, rows, margin = checker.scratch
-        outcome, k, fine, lateness = jerk_limited_replan_tick(
-            point, upper_arm, a, float(self.branch.elbow), lo5, hi5, self._hand, q_b, calculator, ruckig_input,
-            self._sw_address, self._ht_address, self._ht_start, ht_planner.spare_address(), self._base.duration,
-            request.c_v, request.c_a, self._target, self._durations, s, self.duration + 1e-12, TICK,
-            self._grid_offset % stride, stride, self._samples, self._times, self._states, checker.check_address,
-            self._q_prev, c.q, c.qd, c.qdd, tau, rows, margin)
-        if outcome != REPLANNED and outcome != SAME_TARGET and outcome != REPLAN_LATE:
-            return False
-        self._record_replan(s, point)
-        if outcome != SAME_TARGET:  # (a re-plan was planned, taken or not)
-            self.generator.replanned(lateness)
-        if outcome == REPLAN_LATE:
-            self._replan_late(s, lateness)
-        else:  # (the kernel moved q_b's HT joints and q5 to the hand posture's)
-            if outcome == REPLANNED:
-                self._ht_address = ht_planner.take_spare()
-                self._ht_start, self._ht_min_duration = replan_window(self._base, s)
-                self._plan = None
-            c.q5 = float(q_b[4])
-        self._grid_offset += 1
-        self._compiled_check_end(fine, k, self._states)
-        return True
-
-    def _jerk_limited_check(self, s: float, offset: int, stride: int) -> None:
-        """`_command_and_check` of a Ruckig swing at swing time s in one compiled call (kernels.jerk_limited_tick), on
-        the trajectories in force."""
-        checker, c = self.checker, self.command
-        tau, rows, margin = checker.scratch
-        k, fine = jerk_limited_tick(self._sw_address, self._ht_address, self._ht_start, s, self.duration + 1e-12, TICK,
-                                    offset, stride, self._samples, self._times, self._states, checker.check_address,
-                                    self._q_prev, c.q, c.qd, c.qdd, tau, rows, margin)
-        self._compiled_check_end(fine, k, self._states)
-
-    def _polynomial_tick(self, s: float, point: np.ndarray | None) -> bool:
-        """`_replan_ht` (with a confident estimate's `point`, m) then `_command_and_check` of a polynomial swing at
-        swing time s, in one compiled call (kernels.polynomial_tick: the same kernels in the same order, and the
-        same C++ check, so the same plan, command and checks bit for bit), from the live stack in force; a re-plan
-        writes the other one, which is then in force. False, with nothing changed, when the point has no re-plan (no
-        hand posture within the limits, or a non-finite shift): the step-by-step path then takes the tick, and records
-        why."""
-        stride = self._check_stride(s)
-        q_b, c, checker = self.q_b, self.command, self.checker
-        replan = point is not None
-        live = self._live
-        upper_arm, a, lo5, hi5 = self._hand_constants
-        tau, rows, margin = checker.scratch
-        status, k, fine = polynomial_tick(replan, self._no_point if point is None else point, float(q_b[0]),
-                                          float(q_b[1]), upper_arm, a, float(self.branch.elbow), lo5, hi5, self._hand,
-                                          q_b, self._stacks[live], self._end_stack, self._shift, self._stacks[1 - live],
-                                          s, self.duration + 1e-12, TICK, self._grid_offset % stride, stride,
-                                          self._samples, self._times, self._values, checker.check_address,
-                                          self._q_prev, c.q, c.qd, c.qdd, tau, rows, margin)
-        if status != WITHIN_LIMITS:
-            return False
-        if replan:  # (the kernel moved q_b's HT joints and q5 to the hand posture's)
+    # ---- the tick -------------------------------------------------------------------------------------------------
+    def _compiled_swing_tick(self, s: float, point: np.ndarray | None, before_impact: bool) -> None:
+        """A polynomial swing's tick at swing time s: the re-plan toward `point` (m; None: none this tick), and before
+        the impact the command and the check, by the compiled tick. A point with no posture is clamped (or the
+        target kept: `_target_clamped`) first; a re-plan whose shift is not finite is refused and kept."""
+        stride = self._check_stride(s) if before_impact else 1
+        run = lambda p: self._run_tick(s, p, before_impact, stride)  # noqa: E731
+        status, k, fine = run(point)
+        if point is not None and status != WITHIN_LIMITS:
+            found = None
+            if status == SHIFT_NOT_FINITE:
+                self._record_replan(s, point)
+            else:  # no posture within the limits: clamped toward the last target, or the target kept
+                found = self._target_clamped(s, point, self._reach_error(point), self._solve_posture)
+                if found is not None:
+                    point = found[0]
+                    status, k, fine = run(point)
+            if status == SHIFT_NOT_FINITE:
+                self._shift_refused(s)
+            elif status != WITHIN_LIMITS and found is not None:
+                raise RuntimeError(f"the compiled tick found no posture for the clamped point {point.tolist()}")
+            if status != WITHIN_LIMITS:
+                point = None
+                status, k, fine = run(None)
+        elif point is not None:
             self._record_replan(s, point)
-            self._live, self._plan = 1 - live, None
-            c.q5 = float(q_b[4])
-        self._grid_offset += 1
-        self._compiled_check_end(fine, k, self._values)
-        return True
+        if point is not None:  # (the kernel moved q_b's re-planned joints and q5 to the new posture's)
+            self._plan = None
+            self.command.q5 = float(self._q_b[4])
+        if before_impact:
+            self._grid_offset += 1
+            self._compiled_check_end(fine, k, self._values)
+
+    def _run_tick(self, s: float, point: np.ndarray | None, before_impact: bool, stride: int) -> tuple:
+        """polynomial_tick at swing time s, re-planning toward `point` unless None, commanding and checking before
+        the impact: its (status, samples checked, nothing broken)."""
+        checker = self.checker
+        return polynomial_tick(self._state, self._no_point if point is None else point, point is not None,
+                               before_impact, s, self._grid_offset % stride, stride, self._stacks, self._end_stack,
+                               self._times, self._values, checker.joints, checker.limits, checker.scratch,
+                               checker.work)
+
+    def _solve_posture(self, point: np.ndarray):
+        """The posture a re-plan toward `point` (m) takes, as the robot solves it (ReachError when there is none):
+        the full l^-1 with q2 held in mode "ht", l_HT^-1 with the swing's shoulder otherwise; on the swing's branch."""
+        if self.mode == "ht":
+            return self.robot.hitting_posture(point, self.config.q2, self.branch)
+        return self.robot.hand_posture(point, self._q_b[0], self._q_b[1], self.branch.elbow)
+
+    def _reach_error(self, point: np.ndarray) -> ReachError:
+        """Why `point` (m) has no posture, as the robot says it (the kernel's status names no joint in words)."""
+        try:
+            self._solve_posture(point)
+        except ReachError as exc:
+            return exc
+        raise RuntimeError(f"the compiled tick found no posture for {point.tolist()}, the robot's l^-1 found one")
+
+    def _shift_refused(self, s: float) -> None:
+        """A re-plan whose end-position shift is not finite: refused, the plan kept (as Polynomial.retarget words
+        it)."""
+        t = self.swing_start + s
+        detail = f"shift must be 4 finite values, got {self._state[0]['shift'].copy()!r}"
+        self._keep(Refusal(RefusalKind.NO_TRAJECTORY, t, detail=detail))
+        self._event(t, EventKind.HT_PLAN_KEPT, detail)
 
     def _compiled_check_end(self, fine: bool, k: int, values: np.ndarray) -> None:
         """The checker's end after a swing tick's compiled check of k samples, values' first k rows (q, qd in

@@ -1,10 +1,12 @@
 """The trajectory generators of the hybrid planner: one interface, one class per variant.
 
 A generator turns a swing request (q_s at rest, the hitting posture q_b, the terminal state c_v, c_a and
-the swing's duration) into a plan, re-plans the HT joints (q3, q4) toward a moved q_b^HT during the swing
-(`retarget`; every joint but q2 toward a moved q_b: `retarget_all`, the planner's mode "ht"), and makes the
-follow-through to rest. The planner (core/planning/planner.py) does the rest the same way for every variant:
-l^-1, the dynamics checks, the state machine. A plan answers `evaluate(swing times)` for all four joints (SW and
+the swing's duration) into a plan, re-plans the HT joints (q3, q4) toward a moved q_b^HT during the swing, and makes
+the follow-through to rest. It declares how it re-plans (`compiled_tick`): the polynomials' swing ticks are one
+compiled call each (core/planning/compiled_ticks.py); a generator without one (None: Ruckig's) answers `retarget`
+(every joint but q2 toward a moved q_b: `retarget_all`, the planner's mode "ht") on the planner's step-by-step path.
+The planner (core/planning/planner.py) does the rest the same way for every variant: l^-1, the dynamics checks, the
+state machine. A plan answers `evaluate(swing times)` for all four joints (SW and
 HT joined) and is immutable: a re-plan returns a new one, so the plan made at swing start stays available (paper
 Fig. 9's first plan).
 
@@ -98,17 +100,6 @@ class PolynomialPlan:
     def switch_times(self) -> np.ndarray:
         return np.empty(0)  # smooth: the regular grid suffices
 
-    def retargeted(self, q_b: np.ndarray, new_ht: np.ndarray) -> PolynomialPlan:
-        """The same plan ending at q_b^HT = new_ht (2,) instead of q_b[2:4]."""
-        shift = np.zeros(4)
-        shift[HT] = new_ht - q_b[HT]
-        return PolynomialPlan(self.polynomial.retarget(shift), self.duration)
-
-    def retargeted_all(self, q_b: np.ndarray, new_q: np.ndarray) -> PolynomialPlan:
-        """The same plan ending at new_q (4,) instead of q_b[:4], q2 held (its shift is 0): the planner's mode "ht"."""
-        shift = np.asarray(new_q, float) - q_b[:4]
-        shift[1] = 0.0
-        return PolynomialPlan(self.polynomial.retarget(shift), self.duration)
 
 
 @dataclass(frozen=True, eq=False)
@@ -125,7 +116,7 @@ class JerkLimitedPlan:
     sw_start: float = 0.0  # s
 
     def evaluate(self, s):
-        if self.sw_start != 0.0:  # (a re-planned SW segment: its own time; the compiled tick never sees one)
+        if self.sw_start != 0.0:  # (a re-planned SW segment: its own time)
             return self._evaluate_shifted(s)
         if np.ndim(s):  # both segments' states per time, side by side (the 1 kHz path)
             out = self.sw.side_by_side(self.ht, self.ht_start, s)
@@ -161,6 +152,10 @@ class PolynomialGenerator:
     ends each segment with a given jerk (zero at rest; the swing's end jerk is carried into the follow-through),
     so that the torque's rate is continuous at swing start and at impact (the paper's section 4.1)."""
 
+    # its swing ticks are one compiled call each (compiled_ticks.py): an HT re-plan moves q_b^HT, and since eq. 11 is
+    # linear in q_b that is a rank-one update of the stack (polynomial_tick.shifted_stack; Polynomial.retarget)
+    compiled_tick = "polynomial"
+
     def __init__(self, name: str, limits=None):
         self.name = name
         self.septic = name == "septic"
@@ -181,17 +176,6 @@ class PolynomialGenerator:
         found = check(plan)
         return (None, Refusal.of_violation(found[0], t)) if found else (plan, None)
 
-    def retarget(self, plan: PolynomialPlan, s: float, q_b: np.ndarray, new_ht: np.ndarray,
-                 request: SwingRequest) -> PolynomialPlan:
-        """The boundary problem with the new q_b^HT: linear in q_b, so a rank-one update (no time dependence)."""
-        return plan.retargeted(q_b, new_ht)
-
-    def retarget_all(self, plan: PolynomialPlan, s: float, q_b: np.ndarray, new_q: np.ndarray,
-                     request: SwingRequest) -> PolynomialPlan:
-        """Every joint's end position moved to new_q (4,; q2 held): the planner's mode "ht". Eq. 11 is linear in q_b,
-        so this is the same rank-one update as `retarget`, with a shift on q1 too."""
-        return plan.retargeted_all(q_b, new_q)
-
     def follow_through(self, q0, v0, a0, j0, q_rest, duration: float, scale: float = 1.0):
         """To rest at q_rest in `duration` s from the state (and, for the septic, the jerk) at impact."""
         return self._segment(q0, v0, a0, j0, q_rest, 0.0, 0.0, duration)
@@ -210,6 +194,7 @@ class JerkLimitedGenerator:
     dynamics check (the behaviour before; kept to show what full bounds do)."""
 
     name = "ruckig"
+    compiled_tick = None  # its swing ticks run step by step (Ruckig through its Python API)
     SCALE_MIN = 1e-3  # the lowest scale tried
     SCALE_TOLERANCE = 2e-3  # relative resolution of the bisection
 
@@ -324,7 +309,7 @@ class JerkLimitedGenerator:
                 return None, Refusal(RefusalKind.NO_TRAJECTORY, t, detail=str(exc))
             late = max(sw.lateness, ht.lateness)
             # gentler bounds only make it later: this point is out of reach in the time (and so no plan in force is
-            # ever more than a tick late, which the compiled tick's SAME_TARGET relies on: kernels.py)
+            # ever more than a tick late)
             if late > TICK:
                 return None, Refusal(RefusalKind.NO_TRAJECTORY, t, value=r.duration + late, limit=r.duration,
                                      detail=f"the jerk-limited swing needs {late * 1e3:.0f} ms more than "
@@ -366,18 +351,6 @@ class JerkLimitedGenerator:
         self.lateness.extend((sw.lateness, ht.lateness))
         return JerkLimitedPlan(sw, ht, start, plan.duration, plan.scale, plan.planners, sw_start=start)
 
-    def replanned(self, lateness: float) -> None:
-        """After a compiled re-plan (kernels.jerk_limited_replan_tick: retarget's re-plan, in C++, into the HT
-        planner's spare trajectory), taken or not, its lateness (s) recorded as retarget records it."""
-        self.lateness.append(lateness)
-
-    @staticmethod
-    def plan_in_force(base: JerkLimitedPlan, ht_start: float, min_duration: float) -> JerkLimitedPlan:
-        """The plan of `base`'s swing whose HT segment is the HT planner's trajectory in force (a compiled re-plan's,
-        taken), starting at swing time ht_start s and planned for min_duration s."""
-        ht = base.planners["ht"].segment_in_force(min_duration)
-        return JerkLimitedPlan(base.sw, ht, ht_start, base.duration, base.scale, base.planners)
-
     def follow_through(self, q0, v0, a0, j0, q_rest, duration: float, scale: float = 1.0):
         """To rest at q_rest in (at least) `duration` s at the swing's bound scale (the impact's jerk is not
         carried: a Ruckig segment starts from a state, and jerk is not part of it)."""
@@ -388,8 +361,7 @@ class JerkLimitedGenerator:
 
 def replan_window(plan: JerkLimitedPlan, s: float) -> tuple[float, float]:
     """(start, minimum duration) in s of a Ruckig HT re-plan at swing time s: from the state commanded a tick before
-    (not before the swing's start), for the time left from then (kernels.jerk_limited_replan_tick computes the same
-    two floats for the compiled tick)."""
+    (not before the swing's start), for the time left from then."""
     start = max(s - TICK, 0.0)
     return start, max(plan.duration - start, 0.0)
 

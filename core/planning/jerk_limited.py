@@ -1,8 +1,7 @@
 """A Ruckig jerk-limited joint trajectory segment (ruckig community edition, offline).
 
-numpy + ruckig, and batbot's C++ glue on ruckig's own objects for the 1 kHz evaluation, re-plan input and, for the
-compiled swing tick, Ruckig's calculate (ruckig_glue.cpp, with the binding's step solvers: ruckig_solvers.cpp); nothing
-here knows about the robot. Every function works on n joints at once (joint_inputs).
+numpy + ruckig, through ruckig's public Python API only (Ruckig.calculate, InputParameter, Trajectory.at_time and its
+profiles); nothing here knows about the robot. Every function works on n joints at once (joint_inputs).
 
 Ruckig segment: a time-synchronised, jerk-limited state-to-state trajectory (ruckig community
 edition, offline: no control cycle). Its duration can be longer than the one asked for; the returned
@@ -34,7 +33,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import weakref
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -43,9 +41,11 @@ import numpy.typing as npt
 import ruckig
 
 from ..errors import TrajectoryError
-from ._ruckig_glue import INPUT_OK, MIRROR_RTOL, Calculator, input_address, replan_input, trajectory_address
-from ._ruckig_glue import side_by_side as _side_by_side
 from .joint_inputs import check_duration, classify_times, joint_vectors
+
+# The relative closeness of vb to -v0, ab to a0 and qb to q0 under which an input counts as a constant-acceleration
+# arc (_check_not_mirror_arc)
+MIRROR_RTOL = 1e-13
 
 
 def _jerk_table(profiles: list) -> tuple[np.ndarray, np.ndarray]:
@@ -89,12 +89,6 @@ class JerkLimited:
         """Number of joints."""
         return self._traj.degrees_of_freedom
 
-    @cached_property
-    def address(self) -> int:
-        """Where its Ruckig trajectory is in memory, for a compiled caller of ruckig_glue.cpp's batbot_side_by_side
-        (kernels.jerk_limited_tick); valid while this segment lives (it holds the trajectory)."""
-        return trajectory_address(self._traj)
-
     @property
     def lateness(self) -> float:
         """duration - requested_duration in s; >= 0 (rounding below zero is reported as 0)."""
@@ -131,12 +125,12 @@ class JerkLimited:
 
     def side_by_side(self, other: JerkLimited, other_start: float, times: np.ndarray) -> np.ndarray:
         """(len(times), 3, n + other.n): (q, qd, qdd) of this segment and `other` (starting at `other_start` s) side by
-        side, joint-wise, at times (s, a 1-D array): `states` of both joined, the same floats (each clamped to its own
-        [0, duration]), evaluated in C++ on the two Ruckig trajectories (ruckig_glue.cpp; the 1 kHz check's
-        evaluation)."""
-        times = np.ascontiguousarray(times, dtype=float)
+        side, joint-wise, at times (s, a 1-D array): `states` of both joined (each clamped to its own [0, duration];
+        the 1 kHz check's evaluation)."""
+        times = np.asarray(times, dtype=float)
         out = np.empty((times.shape[0], 3, self.n + other.n))
-        _side_by_side(self._traj, other._traj, other_start, times, out)
+        out[:, :, :self.n] = self.states(times)
+        out[:, :, self.n:] = other.states(times - other_start)
         return out
 
     def jerk(self, t: npt.ArrayLike) -> np.ndarray:
@@ -153,22 +147,6 @@ class JerkLimited:
         tt = np.clip(tt, 0.0, self.duration)
         k = np.count_nonzero(edges[None, :, :] <= tt[:, None, None], axis=2)  # (len(t), n)
         return np.take_along_axis(jerks[None, :, :], k[:, :, None], axis=2)[:, :, 0]
-
-
-class _Pooled:
-    """A trajectory of JerkLimitedPlanner's pool, its address, and a weak reference to the segment holding it."""
-
-    __slots__ = ("trajectory", "address", "segment")
-
-    def __init__(self, trajectory: ruckig.Trajectory):
-        self.trajectory = trajectory
-        self.address = trajectory_address(trajectory)
-        self.segment: weakref.ref | None = None
-
-    @property
-    def free(self) -> bool:
-        """No live segment holds the trajectory: it can be planned into again."""
-        return self.segment is None or self.segment() is None
 
 
 def _check_limits(v: dict[str, np.ndarray]) -> None:
@@ -193,8 +171,6 @@ def _check_limits(v: dict[str, np.ndarray]) -> None:
 
 def _check_not_mirror_arc(v: dict[str, list[float]]) -> None:
     """Refuse the inputs on which ruckig 0.19.4 was found to crash; raise TrajectoryError naming the joint.
-    (MIRROR_RTOL, the relative closeness of vb to -v0, ab to a0, qb to q0 under which an input counts as such an arc,
-    is defined once, in the C++ glue, whose common-case check tests the same arc.)
 
     A joint with qb == q0, ab == a0 != 0, vb == -v0 and a0 v0 < 0 is solved exactly by one
     constant-acceleration arc (zero jerk for 2 |v0| / |a0| s). On such inputs, equal to within a few
@@ -221,8 +197,7 @@ def _one_line(exc: BaseException) -> str:
 
 
 class JerkLimitedPlanner:
-    """Plans jerk-limited segments for fixed limits, reusing one Ruckig instance (and, for the compiled swing tick's
-    re-plan, the glue's Calculator: replan_addresses).
+    """Plans jerk-limited segments for fixed limits, reusing one Ruckig instance.
 
     The limits are validated once; each `plan` checks only what can change per call. Not thread-safe.
     """
@@ -239,11 +214,6 @@ class JerkLimitedPlanner:
         self._otg = ruckig.Ruckig(self.n)
         self._inp = ruckig.InputParameter(self.n)
         self._inp.max_velocity, self._inp.max_acceleration, self._inp.max_jerk = self.v_max, self.a_max, self.j_max
-        # The compiled re-plan's trajectories (spare_address): one whose segment is gone is planned into again (no
-        # allocation per tick); `_spare` is the one the next re-plan plans into.
-        self._pool: list[_Pooled] = []
-        self._spare: _Pooled | None = None
-        self._in_force: _Pooled | None = None  # the pool's trajectory a taken compiled re-plan left in force
 
     def rebound(self, a_max: np.ndarray, j_max: np.ndarray) -> None:
         """Plan with new acceleration and jerk bounds ((n,) rad/s^2, rad/s^3, each finite and > 0) from now on, with
@@ -329,8 +299,7 @@ class JerkLimitedPlanner:
 
     def plan_lists(self, rows: list[list[float]], min_duration: float) -> JerkLimited:
         """`plan` from the six inputs already as n-float lists (q0, v0, a0, qb, vb, ab): the 1 kHz re-plan, whose
-        start state comes from Ruckig as lists (the step-by-step path's; the compiled tick's oracle). The same checks
-        and errors as `plan`."""
+        start state comes from Ruckig as lists. The same checks and errors as `plan`."""
         if len(rows) == 6 and all(len(row) == self.n for row in rows) and self._fine(rows):
             v = dict(zip(("q0", "v0", "a0", "qb", "vb", "ab"), rows, strict=True))
             _check_not_mirror_arc(v)
@@ -339,69 +308,12 @@ class JerkLimitedPlanner:
 
     def replan_from(self, segment: JerkLimited, t: float, qb: list[float], vb: list[float], ab: list[float],
                     min_duration: float) -> JerkLimited:
-        """`plan_lists` from `segment`'s state at time t (s, clamped to its [0, duration], each entry + 0.0) to
-        (qb, vb, ab) (n-float lists; rad, rad/s, rad/s^2) in >= min_duration s: the step-by-step 1 kHz re-plan (the
-        compiled tick's oracle, and its fallback). Ruckig's input is built in place in C++ (ruckig_glue.cpp), which
-        also tests the common case of plan_lists' checks; anything else goes through plan_lists itself. The same
-        plan, checks and errors as plan_lists on those lists."""
-        inp = self._inp
-        if replan_input(inp, segment._traj, t, qb, vb, ab, min_duration) != INPUT_OK:
-            return self.plan_lists([inp.current_position, inp.current_velocity, inp.current_acceleration, qb, vb, ab],
-                                   min_duration)
-        min_duration = check_duration("min_duration", min_duration, allow_zero=True)
-        try:
-            traj, result = self._calculate_input()
-        except (ruckig.RuckigError, RuntimeError) as exc:
-            raise TrajectoryError(f"ruckig rejected the input: {_one_line(exc)}") from None
-        return self._segment_of(traj, result, min_duration)
-
-    @cached_property
-    def replan_addresses(self) -> tuple[int, int]:
-        """(Ruckig calculator, Ruckig input) addresses for the compiled re-plan (kernels.jerk_limited_replan_tick,
-        ruckig_glue.cpp's batbot_ruckig_replan): the glue's Calculator, built on first use, and this planner's own
-        input, which it fills as replan_from does; valid while this planner lives."""
-        self._calculator = Calculator(self.n)
-        return self._calculator.address, input_address(self._inp)
-
-    POOL = 4  # trajectories kept for the compiled re-plan (the one in force, a plan's kept by a caller, a spare or two)
-
-    def prepare_replans(self, spares: int = 2) -> None:
-        """Build what the compiled re-plans need before the first one (the calculator, `spares` pooled trajectories:
-        the one in force and the next): a swing's first ticks then allocate nothing."""
-        _ = self.replan_addresses
-        while len(self._pool) < min(spares, self.POOL):
-            self._pool.append(_Pooled(ruckig.Trajectory(self.n)))
-
-    def spare_address(self) -> int:
-        """The address of the trajectory the compiled re-plan plans into next: one of the pool's neither in force nor
-        held by a live segment (the plan it was part of was replaced), else a new one."""
-        for entry in self._pool:
-            if entry.free and entry is not self._in_force:
-                break
-        else:
-            entry = _Pooled(ruckig.Trajectory(self.n))
-            if len(self._pool) < self.POOL:  # (more alive at once only if a caller keeps old plans: not pooled)
-                self._pool.append(entry)
-        self._spare = entry
-        return entry.address
-
-    def take_spare(self) -> int:
-        """The compiled re-plan into the spare trajectory was taken: it is the one in force now (not planned into
-        again until `release`, or another is taken); its address."""
-        self._in_force = self._spare
-        return self._in_force.address
-
-    def release(self) -> None:
-        """No trajectory of the pool is in force any more (a plan whose HT segment holds its own is)."""
-        self._in_force = None
-
-    def segment_in_force(self, min_duration: float) -> JerkLimited:
-        """The segment of the trajectory in force, which the compiled re-plan planned for min_duration (s): the
-        trajectory is the segment's while the segment lives."""
-        entry = self._in_force
-        segment = self._segment(entry.trajectory, min_duration)
-        entry.segment = weakref.ref(segment)
-        return segment
+        """`plan_lists` from `segment`'s state at time t (s, clamped to its [0, duration], each entry + 0.0: -0.0
+        becomes 0.0) to (qb, vb, ab) (n-float lists; rad, rad/s, rad/s^2) in >= min_duration s: the 1 kHz re-plan.
+        The same plan, checks and errors as plan_lists on those lists."""
+        q, qd, qdd = segment.state_lists(t)
+        return self.plan_lists([[x + 0.0 for x in q], [x + 0.0 for x in qd], [x + 0.0 for x in qdd], qb, vb, ab],
+                               min_duration)
 
     def _planned(self, v: dict[str, list[float]], min_duration: float) -> JerkLimited:
         """Ruckig's plan of validated inputs v, or TrajectoryError."""

@@ -24,7 +24,8 @@ tick; the others command and check the plan in force):
 Every hitting posture stays on the branch of the nominal one (core/world/robot.py, Branch): l^-1 never switches elbow
 branch. Every mode works with every generator and is checked the same way, with the same events and refusals.
 
-Paths: which ticks are compiled, per mode, in core/planning/compiled_ticks.py. Terminal state: (c_v, c_a) from the bat
+Paths: a generator with a compiled tick (the polynomials) runs every swing tick, in every mode, as one compiled call
+(core/planning/compiled_ticks.py); Ruckig's ticks run step by step (`retarget`). Terminal state: (c_v, c_a) from the bat
 velocity wanted at contact, designed at q_b(0) at swing start, or the config's joint vectors (swing_design.py); the
 trajectory comes from the variant's generator (generators.py). q2 is held at q_s2 for the whole swing (the paper's
 q2 = constant). After impact the generator stops the arm in the follow-through time at q(t_b) + qd(t_b) T / 2.
@@ -57,8 +58,8 @@ from .generators import (
     SwingRequest,
     make_generator,
 )
-from .kernels import check_times
 from .planner_types import Clamp, Command, Event, EventKind, HitEstimate, Phase, PreparedSwing
+from .polynomial_tick import check_times
 from .refusal import Refusal, RefusalKind
 from .swing_design import design_swing
 
@@ -200,17 +201,13 @@ class HybridPlanner(SwingClamps, CompiledSwingTicks):
             s = min(t - self.swing_start, self.duration)
             point = self._replan_point(s, estimate)
             before_impact = s < self.duration - 1e-9
-            if not (before_impact and (point is None or self.mode != "ht") and self._compiled_tick(s, point)):
-                if point is not None:
-                    if self.mode == "ht":
-                        self._replan_all(s, point)
-                    else:
-                        self._replan_ht(s, point)
+            if self._compiled_swing:  # (the generator's own compiled tick: compiled_ticks.py)
+                self._compiled_swing_tick(s, point, before_impact)
+            else:
+                self._stepwise_swing_tick(s, point, before_impact)
+            if not before_impact:
                 self._q_prev[:] = self.command.q
-                if before_impact:
-                    self._command_and_check(s)
-                else:
-                    self._impact(t)
+                self._impact(t)
         if self.phase is Phase.FOLLOW_THROUGH:
             s = t - self.planned_impact
             if s >= self._follow.duration - 1e-9:
@@ -351,7 +348,7 @@ class HybridPlanner(SwingClamps, CompiledSwingTicks):
         self.swing_start, self.duration = t, duration
         self.hit_plane_x = float(point[0])
         self.q_b_initial = posture.q5dof
-        self.q_b = posture.q5dof
+        self.q_b = self._hitting_posture_in_state(posture.q5dof)
         self.end_velocity, self.end_acceleration = c_v, c_a
         self.hit_points.append((0.0, point.copy()))
         self.plan = self.first_plan = plan
@@ -372,6 +369,19 @@ class HybridPlanner(SwingClamps, CompiledSwingTicks):
         return self.checker.check_many(times, *plan.evaluate(times), record=False)
 
     # ---- during the swing ---------------------------------------------------------------------
+    def _stepwise_swing_tick(self, s: float, point: np.ndarray | None, before_impact: bool) -> None:
+        """A swing tick at swing time s of a generator without a compiled tick (Ruckig's): the re-plan toward `point`
+        (m; None: none this tick) by the generator's `retarget` (`retarget_all` in mode "ht"), and before the
+        impact the command and the check."""
+        if point is not None:
+            if self.mode == "ht":
+                self._replan_all(s, point)
+            else:
+                self._replan_ht(s, point)
+        if before_impact:
+            self._q_prev[:] = self.command.q
+            self._command_and_check(s)
+
     def _replan_ht(self, s: float, point: np.ndarray) -> None:
         """Eq. 13 with the newest r_b(t), then a new HT trajectory."""
         q_b = self.q_b
@@ -453,9 +463,6 @@ class HybridPlanner(SwingClamps, CompiledSwingTicks):
         stride = self._check_stride(s)
         offset = self._grid_offset % stride
         self._grid_offset += 1
-        if self._compiled_ruckig:  # the plan's evaluation, the command and the check in one compiled call
-            self._jerk_limited_check(s, offset, stride)
-            return
         k = check_times(s, self.duration + 1e-12, TICK, offset, stride, n, self._times)
         times = self._times[:k]
         q, qd, qdd = self.plan.evaluate(times)

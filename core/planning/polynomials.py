@@ -1,7 +1,7 @@
 """Polynomial joint trajectories: the paper's quintic (eq. 11) and a septic.
 
-numpy, and two compiled kernels on the 1 kHz path (core/planning/kernels.py: evaluation and the re-plan's shift);
-nothing here knows about the robot. Every function works on n joints at once (joint_inputs).
+numpy, and two compiled kernels on the 1 kHz path (core/planning/polynomial_tick.py: evaluation and the re-plan's
+shift); nothing here knows about the robot. Every function works on n joints at once (joint_inputs).
 
 Quintic (Senoo, Namiki, Ishikawa 2006, eq. 11): q(t) = sum_i k_i t^i with the six boundary values
 q(0) = q0, qd(0) = v0, qdd(0) = a0, q(tb) = qb, qd(tb) = cv, qdd(tb) = ca.
@@ -21,7 +21,7 @@ import numpy.typing as npt
 
 from ..errors import TrajectoryError
 from .joint_inputs import check_duration, classify_times, joint_vectors
-from .kernels import power_values, shifted_stack
+from .polynomial_tick import power_values, shifted_stack
 
 
 def quintic_coefficients(

@@ -17,7 +17,7 @@ x = r_b(0) . e_x.
   noise and the b states); the measurement is the position. An innovation (Mahalanobis) gate rejects outliers.
   The crossing is predicted by integrating the same force law forward (RK4, steps of at most predict_step).
 
-Both run every 1 ms, so their arithmetic is compiled (estimator_kernels.py, numba) on arrays allocated once per
+Both run every 1 ms, so their arithmetic is compiled (filter_updates.py, numba) on arrays allocated once per
 estimator; the plain-Python and filterpy versions they reproduce are the tests' oracles
 (tests/estimation_reference.py).
 """
@@ -31,7 +31,7 @@ import numpy as np
 from ..world.ball import ForceModel
 from ..world.ball_config import BallConfig
 from .estimator_config import EstimatorConfig
-from .estimator_kernels import (
+from .filter_updates import (
     ekf_crossing,
     ekf_start,
     ekf_step,
@@ -84,7 +84,7 @@ class PaperRLS(GatedEstimator):
     """The paper's estimator: x, y linear and z quadratic in time (section 3.2), by recursive least squares
     (Sherman-Morrison updates on the time since first sight, scaled by SCALE for conditioning). x and y share one
     2-parameter fit (same regressors, same covariance), z has its own 3-parameter one. The arithmetic is compiled
-    (estimator_kernels.paper_update / paper_predict) on arrays allocated here once; tests/estimation_reference.py
+    (filter_updates.paper_update / paper_predict) on arrays allocated here once; tests/estimation_reference.py
     holds the plain-Python RecursiveLeastSquares it reproduces bit for bit (and a test checks that against a batch
     numpy.linalg.lstsq fit)."""
 
@@ -149,7 +149,7 @@ START_BIAS_VAR = 3.0**2  # m^2/s^4, the first P of b: Magnus of a 25 rad/s ball 
 class DragKalman(GatedEstimator):
     """Drag-aware EKF on the state (p, v, b), b an unknown slowly varying acceleration (Magnus from the spin it
     cannot see, drag-model error) as a random walk: filterpy's ExtendedKalmanFilter predict (P = F P F^T + Q, x
-    by the ball's nonlinear flight) and the position-only update, compiled (estimator_kernels) on arrays allocated
+    by the ball's nonlinear flight) and the position-only update, compiled (filter_updates) on arrays allocated
     here once. tests/estimation_reference.py keeps the filterpy-based filter it reproduces to float rounding."""
 
     def __init__(self, config: EstimatorConfig, ball: BallConfig):

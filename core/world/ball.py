@@ -28,7 +28,7 @@ gust or a knuckle-like deflection, as one constant acceleration b (m/s²) that s
 
 It is part of the throw's true physics, not of the ball: `fly` takes it (integrated in two pieces, before and
 after t_on, so the solver never steps across the switch) and the simulator applies it as an external force
-with the exact impulse of the step that straddles t_on; both evaluate kernels.late_break_acceleration. The
+with the exact impulse of the step that straddles t_on; both evaluate aerodynamics.late_break_acceleration. The
 estimators build their own ForceModel from the BallConfig and never see it.
 """
 
@@ -39,8 +39,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .aerodynamics import ball_acceleration, late_break_acceleration
 from .ball_config import BallConfig
-from .kernels import ball_acceleration, late_break_acceleration
 
 GRAVITY = 9.81  # m/s²
 
@@ -64,8 +64,8 @@ class ForceModel:
     def accel(self, vx: float, vy: float, vz: float, wx: float = 0.0, wy: float = 0.0,
               wz: float = 0.0) -> tuple[float, float, float]:
         """THE force law: acceleration (m/s²) at velocity (m/s) and spin (rad/s): gravity, drag and
-        Magnus (kernels.ball_acceleration, compiled: the simulated ball runs the same code every step). Plain floats
-        in and out (one compiled signature; the flight's ODE calls it at every step)."""
+        Magnus (aerodynamics.ball_acceleration, compiled: the simulated ball runs the same code every step). Plain
+        floats in and out (one compiled signature; the flight's ODE calls it at every step)."""
         return ball_acceleration(self.k_drag, self.k_lift, self.radius, self.lift_slope, self.lift_max, GRAVITY,
                                  float(vx), float(vy), float(vz), float(wx), float(wy), float(wz))
 

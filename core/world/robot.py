@@ -35,7 +35,7 @@ from pydantic import field_validator, model_validator
 from ..errors import DomainError, InputError, load_toml_model
 from ..paths import DATA_DIR
 from ..validation import Frozen, finite_vector
-from .kernels import NO_SOLUTION, WITHIN_LIMITS, bat_point_speed, hand_solution
+from .arm_kinematics import NO_SOLUTION, WITHIN_LIMITS, bat_point_speed, hand_solution, shoulder_yaw
 from .robot_urdf import BAT_LINK, JOINT_NAMES, LINK_NAMES
 
 N_JOINTS = 4
@@ -326,12 +326,13 @@ class Robot:
     def _shoulder_yaw(self, r_b, q2: float) -> float:
         """|q1| of a hitting point (eq. 14 puts the elbow at the point's x): acos(x / (L_u sin q2)) in rad."""
         x = float(r_b[0])
-        reach = self.upper_arm_length * math.sin(q2)
-        if abs(reach) < 1e-12 or abs(x / reach) > 1.0:
+        base = shoulder_yaw(x, float(q2), self.upper_arm_length)  # (the compiled tick's own l^-1: the same floats)
+        if math.isnan(base):
+            reach = self.upper_arm_length * math.sin(q2)
             raise ReachError(ReachFailure.UNREACHABLE, 1, x, -abs(reach), abs(reach), np.asarray(r_b, float),
                              f"x is beyond the elbow's reach |x| <= L_u |sin q2| = {abs(reach):.4f} m "
                              f"(q2 = {q2:.4f} rad)")
-        return math.acos(x / reach)
+        return base
 
     def hitting_posture(self, r_b: np.ndarray, q2: float, branch: Branch,
                         check_limits: bool = True) -> HittingPosture:
@@ -350,7 +351,7 @@ class Robot:
         elbow branch `elbow` (the sign of rho, module docstring).
 
         Raises ReachError when the solution is beyond a joint or the q5 range (if `check_limits`), or
-        when the branch has no solution. Compiled (core/world/kernels.py): it runs every 1 ms tick."""
+        when the branch has no solution. Compiled (core/world/arm_kinematics.py): it runs every 1 ms tick."""
         c = self._hand_solution(r_b, q1, q2, elbow, check_limits)
         if c is None:
             raise ReachError(ReachFailure.UNREACHABLE, 5, math.nan, float(self._lo5[4]), float(self._hi5[4]),
@@ -360,8 +361,9 @@ class Robot:
 
     @property
     def hand_solution_constants(self) -> tuple[float, float, np.ndarray, np.ndarray]:
-        """The arm's part of the compiled l_HT^-1 (kernels.hand_solution's upper_arm, a, lo5, hi5): the upper arm's
-        length (m), the elbow offset (m) and the ranges of (q1..q4 rad, q5 m), for a kernel that calls it itself."""
+        """The arm's part of the compiled l_HT^-1 (arm_kinematics.hand_solution's upper_arm, a, lo5, hi5): the upper
+        arm's length (m), the elbow offset (m) and the ranges of (q1..q4 rad, q5 m), for a kernel that calls it
+        itself."""
         return self.upper_arm_length, self.elbow_offset, self._lo5, self._hi5
 
     def _hand_solution(self, r_b, q1: float, q2: float, elbow: int, check_limits: bool) -> np.ndarray | None:

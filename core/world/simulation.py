@@ -7,7 +7,7 @@
 - Drag and Magnus act on the ball as an external force every substep, from the same force law as
   the throw generator (ball.ForceModel.accel), so the simulated flight matches the truth flight.
   A throw's late break (ball.LateBreak, given to `reset`) adds to that force the mass times its
-  acceleration averaged over the substep (kernels.late_break_acceleration, the term `fly` integrates):
+  acceleration averaged over the substep (aerodynamics.late_break_acceleration, the term `fly` integrates):
   zero before the onset, the whole acceleration after it, and the share after the onset in the one
   substep that straddles it (the exact impulse). World time is time since `reset`, i.e. since release.
 - Armature (rotor inertia): PyBullet's bodies carry only the link inertias, so the simulator applies
@@ -52,12 +52,13 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from .aerodynamics import air_force, air_force_with_break
 from .ball import GRAVITY, ForceModel, LateBreak
 from .ball_config import BallConfig
-from .kernels import air_force, air_force_with_break, minus_rotor_share, pd_law
 from .quiet_pybullet import pybullet as p
 from .robot import URDF_PATH, Robot
 from .robot_urdf import BAT_LINK
+from .servo_law import minus_rotor_share, pd_law
 from .sim_config import SimConfig
 
 

@@ -62,7 +62,7 @@ one draw per tick for both cameras' windows.
 A tick is two steps (`StereoVision.tick` = `expose` then `process`): `expose` is the camera hardware, image
 synthesis (simulation cost only); `process` is what is computed from the images (threshold, moments, the
 servo step, rays, stereo, faults, delivery), the part that counts in the controller's 1 kHz budget. Both run on
-the two cameras at once and are compiled (`kernels.py`: the windows laid out in one stack padded to a common
+the two cameras at once and are compiled (`frame_pipeline.py`: the windows laid out in one stack padded to a common
 size, one pixel-noise draw for both, rendering, moments, and the host's step on the heads' state array); the
 numpy and plain-Python versions they reproduce are the tests' oracles (tests/vision_reference.py,
 tests/stereo_reference.py). `make bench` times both steps (README, "Speed").

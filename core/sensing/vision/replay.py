@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .kernels import PAN, TILT
+from .frame_pipeline import PAN, TILT
 from .stereo import Status, StereoMeasurement, StereoVision, VisionState
 
 

@@ -14,7 +14,7 @@ import numpy as np
 
 from ...errors import InputError
 from .config import VisionConfig, aim_angles
-from .kernels import (
+from .frame_pipeline import (
     BLOB_COLUMNS,
     CAM_COLUMNS,
     CAMERA_LOST,
@@ -177,7 +177,7 @@ class StereoVision:
          rng_spike) = rng.spawn(6)  # the first five as before: adding a stream changes no draw
         self._mounts = [tuple(map(float, cam.position)) for cam in config.cameras]  # m, true
         self._mount_array = np.array(self._mounts)  # (2, 3) m, for expose_layout
-        self._heads = np.zeros((2, HEAD_COLUMNS))  # per head: pan, tilt (rad, true), rates, servo memory (kernels)
+        self._heads = np.zeros((2, HEAD_COLUMNS))  # per head: pan, tilt (rad, true), rates, servo memory
         pos_err = config.calibration_position_sd * rng_calib.standard_normal((2, 3))
         ang_err = config.calibration_angle_sd * rng_calib.standard_normal((2, 2))
         self._believed_mounts = np.array([[float(a + e) for a, e in zip(m, pos_err[i], strict=True)]
@@ -198,7 +198,7 @@ class StereoVision:
         self._latency_ticks = config.latency_ticks
         self._spike_ticks = round(config.latency_spike_ms * config.frame_rate_hz / 1000.0)
         self._pipe: deque[tuple[float, tuple | None, Status]] = deque()
-        # The compiled kernels' buffers (core/sensing/vision/kernels.py), allocated once: nothing per tick.
+        # The compiled kernels' buffers (core/sensing/vision/frame_pipeline.py), allocated once: nothing per tick.
         n = config.image_size
         self._rays = unit_rays(n, self._f)
         self._cams, self._sees = np.zeros((2, 3)), np.zeros(2, bool)
@@ -259,7 +259,7 @@ class StereoVision:
 
     def pan_tilt(self) -> np.ndarray:
         """True (pan, tilt) rad of both heads, shape (2, 2), for logging."""
-        return self._heads[:, PAN:TILT + 1].copy()  # (a slice copy: PAN and TILT are adjacent columns, kernels.py)
+        return self._heads[:, PAN:TILT + 1].copy()  # (a slice copy: PAN and TILT are adjacent columns)
 
     # -- the frame --
 
