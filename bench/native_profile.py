@@ -31,14 +31,17 @@ CODE_GROUPS: dict[str, list[str]] = {"Python": [PYTHON_CODE]}  # column -> its c
 for _label, _column, _, _ in WHERE:
     CODE_GROUPS.setdefault(_column, []).append(_label)
 CODE_GROUPS["libc, libm, other"].append(OTHER_CODE)
-# The function a trial's _run calls, by the stage of the 1 kHz loop it belongs to (trial.STAGES); the rest of
-# _run's own work is bookkeeping; what run_trial does around _run is trial setup, and what the executor does
-# around run_trial (EXECUTOR) is the log and the row.
+# The frames of the 1 kHz loop (core/experiments/stepping.py: a tick, and its sensing); the function the innermost
+# of them calls, by the stage of the loop it belongs to (trial.STAGES); the rest of the loop's own work (and its
+# hooks': the log's ticks, the strobe) is bookkeeping; what run_trial does outside the loop (Trial.reset: seeding,
+# the planner, the cameras, the strike zone's verdict) is trial setup, and what the executor does around run_trial
+# (EXECUTOR) is the log and the row.
+LOOP_FRAMES = ("Trial.step", "Trial._sense_frame")
 STAGE_OF_CALL = {"StereoVision.expose": "synthesis", "StereoVision.process": "vision",
+                 "HeadAngles.expose": "synthesis", "HeadAngles.process": "vision",  # (a recorded trial's cameras)
                  "GatedEstimator.update": "estimator", "PaperRLS.predict_crossing": "estimator",
                  "DragKalman.predict_crossing": "estimator", "HybridPlanner.tick": "planner",
-                 "BatWorld.servo": "pd", "BatWorld.advance": "physics", "BatWorld.ball_state": "physics",
-                 "StereoVision.pan_tilt": "synthesis"}  # (a recorded trial's head angles: before the clock's mark 1)
+                 "BatWorld.servo": "pd", "BatWorld.advance": "physics"}
 TRIAL_SETUP = ("StereoVision.__init__", "StereoVision.reset", "HybridPlanner.__init__", "BatWorld.reset",
                "make_estimator", "HybridPlanner.zone_refusal")  # (the row's strike-zone label, before the loop)
 
@@ -61,10 +64,11 @@ def sample_stage(frames: list[str]) -> str | None:
     names = [f.split(" (", 1)[0] for f in frames]
     if EXECUTOR not in names:
         return None
-    if "_run" not in names:  # run_trial around _run (seeding, the row's keys) is setup; the executor's own work the log
+    loop = [i for i, name in enumerate(names) if name in LOOP_FRAMES]
+    if not loop:  # run_trial outside the loop (Trial.reset, the row's keys) is setup; the executor's own work the log
         return "trial setup" if "run_trial" in names else "log and row"
-    i = names.index("_run")
-    callee = names[i + 1] if i + 1 < len(names) else "_run"
+    i = loop[-1]
+    callee = names[i + 1] if i + 1 < len(names) else names[i]
     if callee in TRIAL_SETUP:
         return "trial setup"
     return STAGE_OF_CALL.get(callee, "bookkeeping")

@@ -19,6 +19,7 @@ from batbot.bench.bench import (
 from batbot.bench.native_profile import (
     CODE_GROUPS,
     EXECUTOR,
+    LOOP_FRAMES,
     PYTHON_CODE,
     STAGE_OF_CALL,
     TRIAL_SETUP,
@@ -150,21 +151,25 @@ def test_samples_are_classified_by_stage_and_by_the_code_the_cpu_was_in():
     run = (f"<module> (batbot:8);simulate (core/experiments/runs.py:50);{EXECUTOR} (core/experiments/executor.py:80);"
            "run_trial (core/experiments/trial.py:110)")
     raw = [
-        f"{run};_run (core/trial.py:175);BatWorld.advance (core/simulation.py:167);"
+        f"{run};Trial.step (core/stepping.py:175);BatWorld.advance (core/simulation.py:167);"
         "pybullet_stepSimulation (pybullet.c);"
         "btDiscreteDynamicsWorld::stepSimulation (btDiscreteDynamicsWorld.cpp:412) 6",
-        f"{run};_run (core/trial.py:150);StereoVision.expose (core/vision.py:850);"
+        f"{run};Trial.step (core/stepping.py:150);Trial._sense_frame (core/stepping.py:220);"
+        "StereoVision.expose (core/vision.py:850);"
         "render_stack (core/vision.py:530) 3",
-        f"{run};_run (core/trial.py:159);HybridPlanner.tick (core/planner.py:170);"
+        f"{run};Trial.step (core/stepping.py:159);HybridPlanner.tick (core/planner.py:170);"
         "ufunc_generic_fastcall (numpy/_core/_multiarray_umath.cpython-311-x86_64-linux-gnu.so) 2",
-        f"{run};_run (core/trial.py:177);_Stats.update (core/trial.py:294);rnea (pinocchio_pywrap_default.so) 1",
-        f"{run};_run (core/trial.py:153);StereoVision.process (core/vision.py:900);"
+        f"{run};Trial.step (core/stepping.py:177);TrialStats.update (core/trial_stats.py:54);"
+        "rnea (pinocchio_pywrap_default.so) 1",
+        f"{run};Trial.step (core/stepping.py:153);Trial._sense_frame (core/stepping.py:224);"
+        "StereoVision.process (core/vision.py:900);"
         "centroid (core/vision.py:610) 2",
-        f"{run};_run (core/trial.py:156);GatedEstimator.update (core/estimation.py:300);"
+        f"{run};Trial.step (core/stepping.py:156);Trial._sense_frame (core/stepping.py:229);"
+        "GatedEstimator.update (core/estimation.py:300);"
         "DragKalman.update (core/estimation.py:200) 1",
         f"<module> (batbot:8);simulate (core/experiments/runs.py:50);{EXECUTOR} (core/experiments/executor.py:86);"
         "write_trial_log (core/trial_log.py:40);malloc (libc.so.6) 4",
-        f"{run};trial_rng (core/trial.py:81);malloc (libc.so.6) 2",  # run_trial around _run: setup
+        f"{run};Trial.reset (core/stepping.py:140);trial_rng (core/trial_inputs.py:60);malloc (libc.so.6) 2",  # setup
         "<module> (batbot:8);load_config (core/config.py:90) 50",  # outside the executor: not counted
     ]
     out = classify_samples(raw)
@@ -198,12 +203,17 @@ def test_each_library_s_frames_land_in_its_column(frame, column):
 
 
 def test_the_strike_zone_label_is_setup_and_a_recorded_trial_s_head_angles_are_synthesis():
-    """_run's calls outside the clock's stage calls go where the clock puts them: the zone label before the loop
-    is setup; the head angles, read between marks 0 and 1, are synthesis."""
-    run = f"{EXECUTOR} (core/experiments/executor.py:80);run_trial (core/experiments/trial.py:110);_run (t.py:1)"
-    raw = [f"{run};HybridPlanner.zone_refusal (core/planner.py:223);HybridPlanner._start_swing (p.py:284) 3",
-           f"{run};StereoVision.pan_tilt (core/sensing/vision/stereo.py:258);array_subscript (numpy/x.so) 1"]
-    assert classify_samples(raw)["by_stage"] == pytest.approx({"trial setup": 0.75, "synthesis": 0.25})
+    """The trial's calls outside the clock's stage calls go where the clock puts them: the zone label at reset,
+    before the loop, is setup; the head angles of a recorded trial's cameras, read between marks 0 and 1, are
+    synthesis; its log's ticks, after the physics, bookkeeping."""
+    run = f"{EXECUTOR} (core/experiments/executor.py:80);run_trial (core/experiments/trial.py:110)"
+    raw = [f"{run};Trial.reset (s.py:1);Trial._zone_verdict (s.py:2);HybridPlanner.zone_refusal (core/planner.py:223);"
+           "HybridPlanner._start_swing (p.py:284) 3",
+           f"{run};Trial.step (s.py:3);Trial._sense_frame (s.py:4);HeadAngles.expose (h.py:1);"
+           "StereoVision.pan_tilt (core/sensing/vision/stereo.py:258);array_subscript (numpy/x.so) 1",
+           f"{run};Trial.step (s.py:3);TickRecorder.after_tick (h.py:2);BatWorld.ball_state (w.py:1) 1"]
+    assert classify_samples(raw)["by_stage"] == pytest.approx({"trial setup": 0.6, "synthesis": 0.2,
+                                                               "bookkeeping": 0.2})
 
 
 def test_py_spy_samples_a_real_simulate_run(tmp_path):
@@ -235,7 +245,8 @@ def test_the_stage_map_names_functions_that_exist():
     import importlib
 
     modules = [importlib.import_module(f"batbot.core.{m}") for m in (
-        "sensing.vision.stereo", "sensing.estimation", "planning.planner", "world.simulation", "experiments.trial")]
+        "sensing.vision.stereo", "sensing.estimation", "planning.planner", "world.simulation", "experiments.trial",
+        "experiments.trial_hooks")]
 
     def exists(qualified: str) -> bool:
         head, *rest = qualified.split(".")
@@ -248,7 +259,7 @@ def test_the_stage_map_names_functions_that_exist():
         return False
 
     assert set(STAGE_OF_CALL.values()) <= set(STAGES)
-    missing = [name for name in (*STAGE_OF_CALL, *TRIAL_SETUP) if not exists(name)]
+    missing = [name for name in (*LOOP_FRAMES, *STAGE_OF_CALL, *TRIAL_SETUP) if not exists(name)]
     assert not missing
 
 

@@ -21,7 +21,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from vision_reference import render_stack, stack_moments
 
-from batbot.core.experiments import trial, trial_stats
+from batbot.core.experiments import stepping, trial, trial_stats
 from batbot.core.planning.generators import TICK
 from batbot.core.planning.planner import Phase
 from batbot.core.sensing.vision.config import VisionConfig
@@ -359,7 +359,7 @@ def test_the_compiled_trial_statistics_are_the_plain_python_ones_bit_for_bit(mon
     config = load_config().with_fields({"planner.variant": variant, "estimator.kind": estimator})
     robot = Robot(config.robot_profile)
     monkeypatch.setattr(_BothStats, "instances", [])
-    monkeypatch.setattr(trial, "TrialStats", _BothStats)
+    monkeypatch.setattr(stepping, "TrialStats", _BothStats)
     for row in generate_throws(config.throws, config.ball, 3, 11).to_dict("records"):
         trial.run_trial(config, robot, trial.Throw.from_row(row), 11)
     assert len(_BothStats.instances) == 3

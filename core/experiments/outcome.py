@@ -135,15 +135,22 @@ def classify(contact: Contact | None, swung: bool, planned_impact: float, config
     return Outcome.UNREACHABLE if target_unreachable and outcome is not Outcome.BATTED else outcome
 
 
-def _contact_outcome(contact: Contact | None, planned_impact: float, config: OutcomeConfig,
+def classify_unplanned(contact: Contact | None, config: OutcomeConfig,
+                       usable_q5: tuple[float, float] | None = None) -> Outcome:
+    """The outcome of a trial whose arm something other than the planner drove (a policy's joint targets,
+    core/experiments/stepping.py): its first contact judged as a swing's is, but for the swing window, which only a
+    planned impact has (OFF_WINDOW never happens); no contact is a MISS (the arm was driven: it counts as a swing)."""
+    return _contact_outcome(contact, None, config, usable_q5)
+
+
+def _contact_outcome(contact: Contact | None, planned_impact: float | None, config: OutcomeConfig,
                      usable_q5: tuple[float, float] | None) -> Outcome:
-    """The outcome of a swing's first contact (None: no contact)."""
+    """The outcome of a swing's first contact (None: no contact); `planned_impact` (s) None: no window to be in."""
     if contact is None:
         return Outcome.MISS
     if contact.impulse < config.min_normal_impulse:
         return Outcome.GRAZE
-    dt = contact.t - planned_impact
-    if not -config.window_before <= dt <= config.window_after:
+    if planned_impact is not None and not -config.window_before <= contact.t - planned_impact <= config.window_after:
         return Outcome.OFF_WINDOW
     if usable_q5 is not None and not usable_q5[0] <= contact.q5 <= usable_q5[1]:
         return Outcome.OFF_BAT

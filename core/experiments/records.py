@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .outcome import Contact
+from .outcome import Contact, Outcome
 
 
 @dataclass(frozen=True)
@@ -51,7 +51,8 @@ class TickRecord:
 
 @dataclass
 class TrialOutcome:
-    """The result row (`row`) and, if asked, the per-tick records and events."""
+    """The result row (`row`), its typed outcome (`outcome`; row["outcome"] is its value) and, if asked, the
+    per-tick records and events."""
 
     row: dict
     ticks: list[TickRecord] = field(default_factory=list)
@@ -60,3 +61,4 @@ class TrialOutcome:
     first_plan: dict | None = None  # the swing as planned at its start from r_b(0) alone (paper Fig. 9), for the
     # log of a trial that keeps its ticks
     contact: Contact | None = None
+    outcome: Outcome | None = None
