@@ -14,7 +14,7 @@ def _phase_cell(p: dict) -> str:
 
 
 def print_results(results: dict, console: Console) -> None:
-    """Every table of a benchmark run, in the order of the README's "Speed" section."""
+    """Every table of a benchmark run, in the order of docs/speed.md."""
     loop = Table(title="The 1 kHz loop in closed-loop trials: µs per tick, median / p99 (controller = "
                        "vision + estimator + planner + pd)")
     combos = results["controller_loop"]

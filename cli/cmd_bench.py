@@ -19,7 +19,7 @@ def bench(
     = Path("benchmarks/results.json"),
 ) -> None:
     """Measure speed: the controller's 1 kHz loop per stage, the planner tick, library floors, trial
-    throughput against PyBullet alone, sweep scaling, memory; against the targets in the README."""
+    throughput against PyBullet alone, sweep scaling, memory; against the targets in docs/speed.md."""
     from batbot.bench.bench import run_benchmarks, write_results
     from batbot.bench.tables import print_results
     from batbot.core.atomic import writable_file

@@ -186,3 +186,17 @@ def test_a_scheduler_that_does_not_answer_is_one_line_within_the_timeout(tmp_pat
         assert f"'{address}' did not answer within 2 s" in line, line
     assert os.path.isdir(tmp_path / f"run{silent_server}")  # the folder was claimed, nothing else written
     assert not list((tmp_path / f"run{silent_server}").glob("trials/*.json"))
+
+
+def test_a_claim_creates_the_folder_it_names(tmp_path):
+    """A library caller (the bench calls runs.simulate directly) may name a folder that does not exist: the claim
+    creates it, parents too, and writes the run's name into it; a folder that cannot be created is one OutputError."""
+    from batbot.core.errors import OutputError
+    from batbot.core.experiments.run_folder import CLAIM, claim
+
+    out = tmp_path / "new" / "deeper"
+    claim(out, {"command": "simulate", "seed": 1})
+    assert json.loads((out / CLAIM).read_text()) == {"command": "simulate", "seed": 1}
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(OutputError, match="cannot be created"):
+        claim(tmp_path / "file" / "run", {"command": "simulate"})

@@ -27,11 +27,15 @@ RUN_OUTPUTS = (CLAIM, "spec.json", ENVIRONMENTS, "results.parquet", "throws.parq
 
 
 def claim(out: Path, identity: dict, overwrite: bool = False) -> None:
-    """Make `out` this run's, or check that it already is (`identity`: what names the run, JSON; its "command" and
+    """Make `out` (created if need be) this run's, or check that it already is (`identity`: what names the run, JSON; its "command" and
     "name" are shown when another run finds it). InputError if the folder holds another run (or outputs of a run
     that claimed nothing: batbot before run.json), unless `overwrite`."""
     out = Path(out)
     text = json.dumps(identity, sort_keys=True, indent=2)
+    try:  # (a caller of the library, not only the CLI, may name a folder that does not exist yet)
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(str(out), f"cannot be created ({exc.strerror or type(exc).__name__})") from exc
     if overwrite:
         clear_run(out)
     if not (out / CLAIM).exists():

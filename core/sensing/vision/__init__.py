@@ -65,5 +65,5 @@ servo step, rays, stereo, faults, delivery), the part that counts in the control
 the two cameras at once and are compiled (`frame_pipeline.py`: the windows laid out in one stack padded to a common
 size, one pixel-noise draw for both, rendering, moments, and the host's step on the heads' state array); the
 numpy and plain-Python versions they reproduce are the tests' oracles (tests/vision_reference.py,
-tests/stereo_reference.py). `make bench` times both steps (README, "Speed").
+tests/stereo_reference.py). `make bench` times both steps (docs/speed.md).
 """
