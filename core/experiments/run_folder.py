@@ -27,9 +27,10 @@ RUN_OUTPUTS = (CLAIM, "spec.json", ENVIRONMENTS, "results.parquet", "throws.parq
 
 
 def claim(out: Path, identity: dict, overwrite: bool = False) -> None:
-    """Make `out` (created if need be) this run's, or check that it already is (`identity`: what names the run, JSON; its "command" and
-    "name" are shown when another run finds it). InputError if the folder holds another run (or outputs of a run
-    that claimed nothing: batbot before run.json), unless `overwrite`."""
+    """Make `out` (created if need be) this run's, or check that it already is (`identity`: what names the run,
+    JSON; its "command" and "name" are shown when another run finds it). InputError if the folder holds another run
+    (or outputs of a run that claimed nothing: batbot before run.json), unless `overwrite`; OutputError if it cannot
+    be created."""
     out = Path(out)
     text = json.dumps(identity, sort_keys=True, indent=2)
     try:  # (a caller of the library, not only the CLI, may name a folder that does not exist yet)

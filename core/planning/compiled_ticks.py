@@ -92,32 +92,37 @@ class CompiledSwingTicks:
         the impact the command and the check, by the compiled tick. A point with no posture is clamped (or the
         target kept: `_target_clamped`) first; a re-plan whose shift is not finite is refused and kept."""
         stride = self._check_stride(s) if before_impact else 1
-        run = lambda p: self._run_tick(s, p, before_impact, stride)  # noqa: E731
-        status, k, fine = run(point)
-        if point is not None and status != WITHIN_LIMITS:
-            found = None
-            if status == SHIFT_NOT_FINITE:
-                self._record_replan(s, point)
-            else:  # no posture within the limits: clamped toward the last target, or the target kept
-                found = self._target_clamped(s, point, self._reach_error(point), self._solve_posture)
-                if found is not None:
-                    point = found[0]
-                    status, k, fine = run(point)
-            if status == SHIFT_NOT_FINITE:
-                self._shift_refused(s)
-            elif status != WITHIN_LIMITS and found is not None:
-                raise RuntimeError(f"the compiled tick found no posture for the clamped point {point.tolist()}")
-            if status != WITHIN_LIMITS:
-                point = None
-                status, k, fine = run(None)
-        elif point is not None:
+        status, k, fine = self._run_tick(s, point, before_impact, stride)
+        if point is not None and status == WITHIN_LIMITS:
             self._record_replan(s, point)
+        elif point is not None:
+            point, (status, k, fine) = self._refused_replan(s, point, status, before_impact, stride)
         if point is not None:  # (the kernel moved q_b's re-planned joints and q5 to the new posture's)
             self._plan = None
             self.command.q5 = float(self._q_b[4])
         if before_impact:
             self._grid_offset += 1
             self._compiled_check_end(fine, k, self._values)
+
+    def _refused_replan(self, s: float, point: np.ndarray, status: int, before_impact: bool,
+                        stride: int) -> tuple[np.ndarray | None, tuple]:
+        """The tick after the kernel refused to re-plan toward `point` with `status`: a point with no posture clamped
+        toward the last target and re-planned toward (`_target_clamped`, which records it), or the target kept; a
+        shift that is not finite refused. (The point re-planned toward, or None; the kernel's last result.)"""
+        if status != SHIFT_NOT_FINITE:
+            found = self._target_clamped(s, point, self._reach_error(point), self._solve_posture)
+            if found is None:
+                return None, self._run_tick(s, None, before_impact, stride)
+            point = found[0]
+            status, k, fine = self._run_tick(s, point, before_impact, stride)
+            if status == WITHIN_LIMITS:
+                return point, (status, k, fine)
+            if status != SHIFT_NOT_FINITE:
+                raise RuntimeError(f"the compiled tick found no posture for the clamped point {point.tolist()}")
+        else:
+            self._record_replan(s, point)  # (a posture was found: the re-plan is recorded, then refused)
+        self._shift_refused(s)
+        return None, self._run_tick(s, None, before_impact, stride)
 
     def _run_tick(self, s: float, point: np.ndarray | None, before_impact: bool, stride: int) -> tuple:
         """polynomial_tick at swing time s, re-planning toward `point` unless None, commanding and checking before
