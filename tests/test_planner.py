@@ -406,3 +406,22 @@ def test_a_generator_that_does_not_declare_its_compiled_tick_is_refused(robot, m
     monkeypatch.setattr(Undeclared, "compiled_tick", "fast", raising=False)
     with pytest.raises(TypeError, match="got 'fast'"):
         planner_for(robot)
+
+
+@pytest.mark.parametrize("mode", ["hybrid", "ht"])
+def test_a_re_plan_whose_shift_is_not_finite_is_refused_as_the_step_by_step_path_refuses_it(robot, mode):
+    """A confident estimate whose point is not finite has a posture of NaNs (l^-1 compares nothing), so its shift is
+    not finite: the compiled tick refuses the re-plan and keeps the plan (NO_TRAJECTORY, HT_PLAN_KEPT, in
+    Polynomial.retarget's words), as the step-by-step oracle does, and the swing goes on bit for bit."""
+    nan_at = 0.1  # s of swing time: one tick's point is NaN
+    point = lambda s: np.full(3, np.nan) if abs(s - nan_at) < TICK / 2 else NOMINAL + [0.0, 0.02 * s, 0.03 * s]  # noqa: E731
+    compiled = planner_for(robot, mode=mode)
+    oracle = step_by_step(planner_for(robot, mode=mode))
+    logs = [run_swing(p, point) for p in (compiled, oracle)]
+    for a, b in zip(*logs, strict=True):
+        assert a[0] == b[0] and all(x.tobytes() == y.tobytes() for x, y in zip(a[1:4], b[1:4], strict=True))
+    kept = [e for e in compiled.events if e.name is EventKind.HT_PLAN_KEPT]
+    assert len(kept) == 1 and kept[0].detail.startswith("shift must be 4 finite values")
+    assert abs(kept[0].t - nan_at) < TICK / 2
+    assert compiled.events == oracle.events and compiled.kept == oracle.kept
+    assert [r.kind for r in compiled.kept] == [RefusalKind.NO_TRAJECTORY]

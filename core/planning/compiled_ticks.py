@@ -19,6 +19,7 @@ from ..world.robot import ReachError
 from .generators import TICK, PolynomialPlan, SwingPlan
 from .planner_types import EventKind
 from .polynomial_tick import SHIFT_NOT_FINITE, TICK_STATE, polynomial_tick
+from .polynomials import shift_refusal
 from .refusal import Refusal, RefusalKind
 
 COMPILED_TICKS = ("polynomial", None)  # the values a generator's `compiled_tick` may have
@@ -149,10 +150,9 @@ class CompiledSwingTicks:
         raise RuntimeError(f"the compiled tick found no posture for {point.tolist()}, the robot's l^-1 found one")
 
     def _shift_refused(self, s: float) -> None:
-        """A re-plan whose end-position shift is not finite: refused, the plan kept (as Polynomial.retarget words
-        it)."""
+        """A re-plan whose end-position shift is not finite: refused, the plan kept (in Polynomial.retarget's words)."""
         t = self.swing_start + s
-        detail = f"shift must be 4 finite values, got {self._state[0]['shift'].copy()!r}"
+        detail = shift_refusal(4, self._state[0]["shift"].copy())
         self._keep(Refusal(RefusalKind.NO_TRAJECTORY, t, detail=detail))
         self._event(t, EventKind.HT_PLAN_KEPT, detail)
 

@@ -313,15 +313,6 @@ class DynamicsChecker:
         rows, margin = self.limits["peak_rows"][0].copy(), self.limits["min_margin"][0].copy()
         return Usage(rows[:nv], rows[nv:2 * nv], rows[nv:2 * nv] * self.tau_max, margin, float(rows[2 * nv]))
 
-    def torques(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
-        """The check's torques (N m, (k, nv)) of samples q, qd, qdd ((k, nv): rad, rad/s, rad/s^2), by the check's
-        own RNEA (rnea_torques)."""
-        q, qd, qdd = (np.atleast_2d(np.asarray(x, float)) for x in (q, qd, qdd))
-        tau = np.empty_like(q)
-        for i in range(q.shape[0]):
-            rnea_torques(self.joints, self.limits[0]["gravity"], q[i], qd[i], qdd[i], tau[i], self.work)
-        return tau
-
     def check_many(self, times: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
                    record: bool = True, q_prev: np.ndarray | None = None, dt: float = 0.0,
                    time_offset: float = 0.0) -> list[Violation]:

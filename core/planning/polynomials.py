@@ -121,6 +121,11 @@ _END_BASIS = {6: np.array([0.0, 0.0, 0.0, 10.0, -15.0, 6.0]),
               8: np.array([0.0, 0.0, 0.0, 0.0, *_END_SOLVE[:, 0]])}
 
 
+def shift_refusal(n: int, shift: np.ndarray) -> str:
+    """Why a re-plan's end-position shift (rad) is refused: it is not n finite values."""
+    return f"shift must be {n} finite values, got {shift!r}"
+
+
 @dataclass(frozen=True, eq=False)
 class Polynomial:
     """A polynomial joint trajectory q(t) = sum_i coeffs[i] t^i over [0, duration], of the orders with a
@@ -165,7 +170,7 @@ class Polynomial:
         shift = np.asarray(shift, dtype=float)
         stack = np.empty_like(self._stack)
         if shift.shape != (self.n,) or not shifted_stack(self._stack, self._end_stack, shift, stack):
-            raise TrajectoryError(f"shift must be {self.n} finite values, got {shift!r}")
+            raise TrajectoryError(shift_refusal(self.n, shift))
         return self.with_stack(stack)
 
     @property

@@ -79,11 +79,12 @@ def hand_solution(point, q1, q2, upper_arm, a, sign, lo5, hi5, check, out):
 @njit(cache=True)
 def shoulder_yaw(x, q2, upper_arm):
     """|q1| of a hitting point at x (m) with the shoulder pitch q2 (eq. 14 puts the elbow at the point's x):
-    acos(x / (L_u sin q2)) rad for the upper arm's length L_u = upper_arm (m); NaN when |x| is beyond the elbow's
-    reach L_u |sin q2| (or sin q2 is about 0)."""
+    acos(x / (L_u sin q2)) rad, in [0, pi], for the upper arm's length L_u = upper_arm (m); -1 when |x| is beyond
+    the elbow's reach L_u |sin q2| (or sin q2 is about 0). A NaN x gives NaN (not out of reach: its posture is NaN,
+    which the re-plan refuses as a shift that is not finite)."""
     reach = upper_arm * math.sin(q2)
     if abs(reach) < 1e-12 or abs(x / reach) > 1.0:
-        return math.nan
+        return -1.0
     return math.acos(x / reach)
 
 
@@ -93,6 +94,6 @@ def hitting_solution(point, q2, shoulder, upper_arm, a, elbow, lo5, hi5, check, 
     l_HT^-1 (hand_solution) into out (5,) with q2 fixed. Returns OUT_OF_REACH when the point's x is beyond the
     elbow's reach, else hand_solution's status."""
     base = shoulder_yaw(point[0], q2, upper_arm)
-    if math.isnan(base):
+    if base == -1.0:
         return OUT_OF_REACH
     return hand_solution(point, shoulder * base, q2, upper_arm, a, elbow, lo5, hi5, check, out)

@@ -35,7 +35,15 @@ from pydantic import field_validator, model_validator
 from ..errors import DomainError, InputError, load_toml_model
 from ..paths import DATA_DIR
 from ..validation import Frozen, finite_vector
-from .arm_kinematics import NO_SOLUTION, WITHIN_LIMITS, bat_point_speed, hand_solution, shoulder_yaw
+from .arm_kinematics import (
+    NO_SOLUTION,
+    OUT_OF_REACH,
+    WITHIN_LIMITS,
+    bat_point_speed,
+    hand_solution,
+    hitting_solution,
+    shoulder_yaw,
+)
 from .robot_urdf import BAT_LINK, JOINT_NAMES, LINK_NAMES
 
 N_JOINTS = 4
@@ -327,7 +335,7 @@ class Robot:
         """|q1| of a hitting point (eq. 14 puts the elbow at the point's x): acos(x / (L_u sin q2)) in rad."""
         x = float(r_b[0])
         base = shoulder_yaw(x, float(q2), self.upper_arm_length)  # (the compiled tick's own l^-1: the same floats)
-        if math.isnan(base):
+        if base == -1.0:  # (beyond the elbow's reach)
             reach = self.upper_arm_length * math.sin(q2)
             raise ReachError(ReachFailure.UNREACHABLE, 1, x, -abs(reach), abs(reach), np.asarray(r_b, float),
                              f"x is beyond the elbow's reach |x| <= L_u |sin q2| = {abs(reach):.4f} m "
@@ -342,8 +350,13 @@ class Robot:
         q1 = branch.shoulder * acos(x_b / (L_u sin q2)), then l_HT^-1 on branch.elbow. The branch is
         never changed: a solution beyond a limit on it raises ReachError (JOINT_RANGE or Q5_RANGE, with
         the joint and how far), even when the other branch would be inside (it needs another swing)."""
-        q1 = branch.shoulder * self._shoulder_yaw(r_b, q2)
-        return self.hand_posture(r_b, q1, q2, branch.elbow, check_limits)
+        point = np.asarray(r_b, float)
+        c = np.empty(5)  # (the compiled tick's own l^-1, arm_kinematics.hitting_solution: the same floats)
+        status = hitting_solution(point, float(q2), float(branch.shoulder), self.upper_arm_length, self.elbow_offset,
+                                  float(branch.elbow), self._lo5, self._hi5, check_limits, c)
+        if status == OUT_OF_REACH:
+            self._shoulder_yaw(point, q2)  # (raises the reach's ReachError, with its words)
+        return self._posture_of(self._solution_of(status, c, point), point, branch.elbow)
 
     def hand_posture(self, r_b: np.ndarray, q1: float, q2: float, elbow: int,
                      check_limits: bool = True) -> HittingPosture:
@@ -352,7 +365,10 @@ class Robot:
 
         Raises ReachError when the solution is beyond a joint or the q5 range (if `check_limits`), or
         when the branch has no solution. Compiled (core/world/arm_kinematics.py): it runs every 1 ms tick."""
-        c = self._hand_solution(r_b, q1, q2, elbow, check_limits)
+        return self._posture_of(self._hand_solution(r_b, q1, q2, elbow, check_limits), r_b, elbow)
+
+    def _posture_of(self, c: np.ndarray | None, r_b, elbow: int) -> HittingPosture:
+        """The posture of a solution c (5,), or ReachError when the elbow branch has none (c None)."""
         if c is None:
             raise ReachError(ReachFailure.UNREACHABLE, 5, math.nan, float(self._lo5[4]), float(self._hi5[4]),
                              np.asarray(r_b, float), f"the elbow branch {elbow:+d} has no solution (the point is "
@@ -373,6 +389,11 @@ class Robot:
         c = np.empty(5)
         status = hand_solution(point, float(q1), float(q2), self.upper_arm_length, self.elbow_offset, float(elbow),
                                self._lo5, self._hi5, check_limits, c)
+        return self._solution_of(status, c, point)
+
+    def _solution_of(self, status: int, c: np.ndarray, point: np.ndarray) -> np.ndarray | None:
+        """A compiled l_HT^-1's solution c (5,) by its status: c, None when the branch has none, or ReachError naming
+        the coordinate (1-5, 5 = q5) furthest beyond its range."""
         if status == NO_SOLUTION:
             return None
         if status != WITHIN_LIMITS:
